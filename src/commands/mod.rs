@@ -1,0 +1,29 @@
+//! One module a subcommand; each parses its arguments with clap and returns `anyhow::Result`.
+
+pub mod plan;
+
+use sarpilot::geo::Vec2;
+
+/// Parses `X,Y` (metres) for clap.
+pub fn parse_point(text: &str) -> Result<Vec2, String> {
+    let (x, y) = text
+        .split_once(',')
+        .ok_or_else(|| format!("expected X,Y in metres, got {text:?}"))?;
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{v:?} is not a finite number"))
+    };
+    Ok(Vec2::new(parse(x)?, parse(y)?))
+}
+
+/// Parses a finite number for clap (NaN and infinities are refused at the door).
+pub fn parse_finite(text: &str) -> Result<f64, String> {
+    text.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| format!("{text:?} is not a finite number"))
+}

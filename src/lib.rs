@@ -1,0 +1,8 @@
+//! sarpilot: an on-board search-and-rescue mission daemon.
+//!
+//! The planners are pure and shared by the daemon, the simulator and the tests.
+
+pub mod geo;
+pub mod planner;
+#[cfg(feature = "plot")]
+pub mod plot;

@@ -1,0 +1,242 @@
+//! The lawn-mower (boustrophedon) baseline: lanes one cell apart over a rectangle of cells.
+
+use super::{Cell, Grid, Plan, PlanError, Quadrant, WeightField};
+use crate::geo::Vec2;
+
+/// An inclusive rectangle of cells.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellRect {
+    pub min: Cell,
+    pub max: Cell,
+}
+
+impl CellRect {
+    pub fn whole(grid: &Grid) -> Self {
+        Self {
+            min: Cell { col: 0, row: 0 },
+            max: Cell {
+                col: grid.cols() - 1,
+                row: grid.rows() - 1,
+            },
+        }
+    }
+
+    pub fn cols(&self) -> u32 {
+        self.max.col - self.min.col + 1
+    }
+
+    pub fn rows(&self) -> u32 {
+        self.max.row - self.min.row + 1
+    }
+}
+
+/// The cells of `rect` in boustrophedon order, from the corner nearest `from`. Lanes run along
+/// the longer side (fewer turns); with a multirotor the turn-around is at the lane's last cell
+/// (QGroundControl's multirotor survey default of 0 m turn-around distance).
+pub fn boustrophedon(grid: &Grid, rect: CellRect, from: Vec2) -> impl Iterator<Item = Cell> {
+    let corners = [
+        (rect.min.col, rect.min.row),
+        (rect.max.col, rect.min.row),
+        (rect.min.col, rect.max.row),
+        (rect.max.col, rect.max.row),
+    ];
+    let (start_col, start_row) = corners
+        .into_iter()
+        .min_by(|a, b| {
+            let da = grid.center(Cell { col: a.0, row: a.1 }).distance(from);
+            let db = grid.center(Cell { col: b.0, row: b.1 }).distance(from);
+            da.total_cmp(&db)
+        })
+        .unwrap_or(corners[0]);
+    let lanes_along_x = rect.cols() >= rect.rows();
+    let (lane_len, lane_count) = if lanes_along_x {
+        (rect.cols(), rect.rows())
+    } else {
+        (rect.rows(), rect.cols())
+    };
+    let col_up = start_col == rect.min.col;
+    let row_up = start_row == rect.min.row;
+    (0..lane_count).flat_map(move |lane| {
+        (0..lane_len).map(move |step| {
+            // Odd lanes run back the other way.
+            let along = if lane % 2 == 0 {
+                step
+            } else {
+                lane_len - 1 - step
+            };
+            let (dc, dr) = if lanes_along_x {
+                (along, lane)
+            } else {
+                (lane, along)
+            };
+            Cell {
+                col: if col_up {
+                    start_col + dc
+                } else {
+                    start_col - dc
+                },
+                row: if row_up {
+                    start_row + dr
+                } else {
+                    start_row - dr
+                },
+            }
+        })
+    })
+}
+
+/// The lawn-mower plan over the whole grid from the corner nearest `start`. Waypoints carry
+/// the weight map of the sighting, so the two plans can be compared cell by cell.
+pub fn lawn_mower_plan(
+    grid: &Grid,
+    start: Vec2,
+    survivor: Vec2,
+    heading_deg: f64,
+) -> Result<Plan, PlanError> {
+    if !start.is_finite() {
+        return Err(PlanError::invalid("start", "must be finite"));
+    }
+    let field = WeightField::new(grid, survivor, heading_deg)?;
+    let waypoints = boustrophedon(grid, CellRect::whole(grid), start)
+        .map(|cell| field.waypoint(grid, cell))
+        .collect();
+    Ok(Plan {
+        strategy: "lawn-mower",
+        n: field.weights.n,
+        weights: field.weights,
+        waypoints,
+    })
+}
+
+/// The paper's second baseline: the survivor's cell, then lawn-mower lanes inside each
+/// quadrant's rectangle, quadrants in the weight-based priority, each from the corner nearest
+/// where the previous one ended.
+pub fn weighted_lawn_mower_plan(
+    grid: &Grid,
+    start: Vec2,
+    survivor: Vec2,
+    heading_deg: f64,
+) -> Result<Plan, PlanError> {
+    if !start.is_finite() {
+        return Err(PlanError::invalid("start", "must be finite"));
+    }
+    let field = WeightField::new(grid, survivor, heading_deg)?;
+    let mut waypoints = Vec::with_capacity(grid.cell_count());
+    waypoints.push(field.waypoint(grid, field.survivor));
+    let mut position = grid.center(field.survivor);
+    for &quadrant in &field.priority.order {
+        let Some(rect) = quadrant_rect(grid, field.survivor, quadrant) else {
+            continue;
+        };
+        for cell in boustrophedon(grid, rect, position) {
+            waypoints.push(field.waypoint(grid, cell));
+        }
+        position = waypoints.last().map_or(position, |w| w.position());
+    }
+    Ok(Plan {
+        strategy: "weighted-lawn-mower",
+        n: field.weights.n,
+        weights: field.weights,
+        waypoints,
+    })
+}
+
+/// The rectangle of cells of one pinwheel quadrant around `s`, if it has any.
+pub fn quadrant_rect(grid: &Grid, s: Cell, quadrant: Quadrant) -> Option<CellRect> {
+    let (last_col, last_row) = (grid.cols() - 1, grid.rows() - 1);
+    // (min col, max col, min row, max row) as signed bounds; empty when min > max.
+    let (c0, c1, r0, r1): (i64, i64, i64, i64) = {
+        let (sc, sr) = (i64::from(s.col), i64::from(s.row));
+        let (lc, lr) = (i64::from(last_col), i64::from(last_row));
+        match quadrant {
+            Quadrant::NE => (sc + 1, lc, sr, lr),
+            Quadrant::NW => (0, sc, sr + 1, lr),
+            Quadrant::SW => (0, sc - 1, 0, sr),
+            Quadrant::SE => (sc, lc, 0, sr - 1),
+        }
+    };
+    (c0 <= c1 && r0 <= r1).then_some(CellRect {
+        min: Cell {
+            col: c0 as u32,
+            row: r0 as u32,
+        },
+        max: Cell {
+            col: c1 as u32,
+            row: r1 as u32,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashSet;
+
+    #[test]
+    fn starts_at_the_nearest_corner_and_serpentines() {
+        let grid = Grid::new(Vec2::ZERO, 4.0, 3.0, 1.0).unwrap();
+        let cells: Vec<(u32, u32)> =
+            boustrophedon(&grid, CellRect::whole(&grid), Vec2::new(0.0, 3.0))
+                .map(|c| (c.col, c.row))
+                .collect();
+        assert_eq!(
+            cells,
+            [
+                (0, 2),
+                (1, 2),
+                (2, 2),
+                (3, 2),
+                (3, 1),
+                (2, 1),
+                (1, 1),
+                (0, 1),
+                (0, 0),
+                (1, 0),
+                (2, 0),
+                (3, 0)
+            ]
+        );
+    }
+
+    #[test]
+    fn tall_rectangles_get_lanes_along_y() {
+        let grid = Grid::new(Vec2::ZERO, 2.0, 5.0, 1.0).unwrap();
+        let cells: Vec<Cell> =
+            boustrophedon(&grid, CellRect::whole(&grid), Vec2::new(9.0, 0.0)).collect();
+        assert_eq!(cells[0], Cell { col: 1, row: 0 });
+        assert_eq!(cells[4], Cell { col: 1, row: 4 });
+        assert_eq!(cells[5], Cell { col: 0, row: 4 });
+        assert_eq!(cells.iter().collect::<HashSet<_>>().len(), 10);
+    }
+
+    #[test]
+    fn every_step_is_to_a_neighbour() {
+        let grid = Grid::new(Vec2::ZERO, 20.0, 20.0, 1.0).unwrap();
+        let plan = lawn_mower_plan(&grid, Vec2::new(20.0, 20.0), Vec2::new(5.0, 5.0), 0.0).unwrap();
+        assert_eq!(plan.waypoints.len(), 400);
+        assert_eq!(plan.path_length_m(), 399.0);
+        assert_eq!((plan.waypoints[0].col, plan.waypoints[0].row), (19, 19));
+    }
+
+    #[test]
+    fn weighted_lawn_mower_covers_quadrants_in_priority_order() {
+        let grid = Grid::new(Vec2::ZERO, 15.0, 11.0, 1.0).unwrap();
+        let plan = weighted_lawn_mower_plan(&grid, Vec2::ZERO, Vec2::new(4.5, 7.5), 100.0).unwrap();
+        assert_eq!(plan.waypoints.len(), grid.cell_count());
+        let cells: HashSet<Cell> = plan.waypoints.iter().map(|w| w.cell()).collect();
+        assert_eq!(cells.len(), grid.cell_count());
+        assert_eq!(plan.waypoints[0].quadrant, None);
+        // Heading 100 is SE; then left NE, right SW, opposite NW. Weights fall by quadrant.
+        let mut last_rank_weight = u64::MAX;
+        for w in &plan.waypoints[1..] {
+            let band = plan.weights.of_rank(match w.quadrant {
+                Some(Quadrant::SE) => 0,
+                Some(Quadrant::NE) => 1,
+                Some(Quadrant::SW) => 2,
+                _ => 3,
+            });
+            assert!(band <= last_rank_weight);
+            last_rank_weight = band;
+        }
+    }
+}

@@ -1,0 +1,106 @@
+//! The probability-based baseline: a static probability map from the sighting, visited
+//! greedily by probability per distance flown.
+
+use super::strategy::{Context, SearchPlanner, Sighting};
+use super::{Grid, PlanError};
+use crate::geo::{Vec2, bearing_difference_deg};
+
+/// Speed assumed when the observer gave none: a person wading or walking slowly.
+const DEFAULT_SURVIVOR_SPEED_MPS: f64 = 1.0;
+/// Concentration of the heading belief (von Mises kappa): about +-40 degrees at one sigma.
+const HEADING_CONCENTRATION: f64 = 2.0;
+
+#[derive(Default)]
+pub(super) struct ProbabilityPlanner {
+    /// Unnormalised probability per cell (row-major); 0 once looked at.
+    probability: Vec<f64>,
+}
+
+impl SearchPlanner for ProbabilityPlanner {
+    fn begin(&mut self, grid: &Grid, sighting: &Sighting, ctx: &Context) -> Result<(), PlanError> {
+        if !(sighting.position.is_finite() && sighting.heading_deg.is_finite()) {
+            return Err(PlanError::invalid("sighting", "must be finite"));
+        }
+        grid.cell_of(sighting.position)?;
+        let speed = sighting
+            .speed_mps
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .unwrap_or(DEFAULT_SURVIVOR_SPEED_MPS);
+        let elapsed = (ctx.now_s - sighting.time_s).max(0.0);
+        // Expected distance travelled since the sighting, and a spread that grows with it.
+        let mean = speed * elapsed;
+        let spread = 2.0 * grid.cell_m() + 0.5 * mean;
+        self.probability = (0..grid.cell_count())
+            .map(|index| {
+                let centre = grid.center(grid.cell_at_index(index));
+                let offset = centre - sighting.position;
+                let distance = offset.length();
+                let alignment = if distance < grid.cell_m() / 2.0 {
+                    1.0
+                } else {
+                    bearing_difference_deg(offset.bearing_deg(), sighting.heading_deg)
+                        .to_radians()
+                        .cos()
+                };
+                let radial = (distance - mean) / spread;
+                (HEADING_CONCENTRATION * (alignment - 1.0) - 0.5 * radial * radial).exp()
+            })
+            .collect();
+        Ok(())
+    }
+
+    fn next(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
+        let cell_m = grid.cell_m();
+        let best = self
+            .probability
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| **p > 0.0)
+            .map(|(index, p)| {
+                let centre = grid.center(grid.cell_at_index(index));
+                (index, centre, p / (centre.distance(ctx.uav) + cell_m))
+            })
+            .max_by(|a, b| a.2.total_cmp(&b.2).then(b.0.cmp(&a.0)))?;
+        self.probability[best.0] = 0.0;
+        Some(best.1)
+    }
+
+    fn looked(&mut self, grid: &Grid, centre: Vec2, _ctx: &Context) {
+        if let Ok(cell) = grid.cell_of(centre) {
+            self.probability[grid.index(cell)] = 0.0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn greedy_starts_at_the_report_and_leans_along_the_heading() {
+        let grid = Grid::new(Vec2::ZERO, 21.0, 21.0, 1.0).unwrap();
+        let sighting = Sighting {
+            position: Vec2::new(10.5, 10.5),
+            heading_deg: 90.0,
+            time_s: 0.0,
+            speed_mps: Some(0.5),
+        };
+        let ctx = Context {
+            now_s: 0.0,
+            uav: Vec2::new(10.5, 10.5),
+        };
+        let mut planner = ProbabilityPlanner::default();
+        planner.begin(&grid, &sighting, &ctx).unwrap();
+        let first = planner.next(&grid, &ctx).unwrap();
+        assert_eq!(first, Vec2::new(10.5, 10.5));
+        let east = planner.probability[grid.index(grid.cell_of(Vec2::new(14.5, 10.5)).unwrap())];
+        let west = planner.probability[grid.index(grid.cell_of(Vec2::new(6.5, 10.5)).unwrap())];
+        assert!(east > 10.0 * west, "east {east} west {west}");
+        // Every cell once, then nothing.
+        let mut count = 1;
+        while planner.next(&grid, &ctx).is_some() {
+            count += 1;
+        }
+        assert_eq!(count, grid.cell_count());
+    }
+}

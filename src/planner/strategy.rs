@@ -1,0 +1,225 @@
+//! The one interface every search strategy offers to the mission, the simulator and the tests.
+
+use super::probability::ProbabilityPlanner;
+use super::{
+    CellRect, Grid, PlanError, boustrophedon, weight_based_plan, weighted_lawn_mower_plan,
+};
+use crate::geo::Vec2;
+use serde::{Deserialize, Serialize};
+
+/// An observer's sighting, in the local frame of the search area.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Sighting {
+    pub position: Vec2,
+    /// Compass heading of the survivor, degrees.
+    pub heading_deg: f64,
+    /// When the survivor was seen, seconds on the mission clock.
+    pub time_s: f64,
+    /// The survivor's speed if the observer estimated it.
+    pub speed_mps: Option<f64>,
+}
+
+/// What a strategy may know when it decides.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Context {
+    pub now_s: f64,
+    pub uav: Vec2,
+}
+
+/// A search strategy: it patrols until a sighting arrives, then searches. The host asks for
+/// the next target whenever the current one is reached and right after a sighting.
+pub trait Strategy: Send {
+    fn name(&self) -> &'static str;
+
+    /// A new sighting. A strategy that ignores reports returns `Ok(())` and carries on.
+    fn on_sighting(&mut self, sighting: &Sighting, ctx: &Context) -> Result<(), PlanError>;
+
+    /// The next point to fly to; `None` when there is nothing left to search.
+    fn next_target(&mut self, ctx: &Context) -> Option<Vec2>;
+
+    /// The camera looked at the footprint around `centre` and found nobody.
+    fn on_looked(&mut self, _centre: Vec2, _ctx: &Context) {}
+}
+
+/// The strategies this crate ships, by their command-line and scenario-file names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum StrategyKind {
+    /// Boustrophedon over the whole area; ignores reports.
+    LawnMower,
+    /// The paper's weight-based search around the reported point.
+    WeightBased,
+    /// Lawn-mower lanes inside each quadrant, quadrants in the weight-based priority.
+    WeightedLawnMower,
+    /// Greedy on a static probability map from the report, per distance flown.
+    ProbabilityBased,
+}
+
+impl StrategyKind {
+    pub const ALL: [StrategyKind; 4] = [
+        StrategyKind::LawnMower,
+        StrategyKind::WeightBased,
+        StrategyKind::WeightedLawnMower,
+        StrategyKind::ProbabilityBased,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            StrategyKind::LawnMower => "lawn-mower",
+            StrategyKind::WeightBased => "weight-based",
+            StrategyKind::WeightedLawnMower => "weighted-lawn-mower",
+            StrategyKind::ProbabilityBased => "probability-based",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    pub fn build(self, grid: Grid) -> Box<dyn Strategy> {
+        let search: Box<dyn SearchPlanner> = match self {
+            StrategyKind::LawnMower => return Box::new(Patrolling::new(self, grid, None)),
+            StrategyKind::WeightBased => Box::new(RoutePlanner::new(weight_based_route)),
+            StrategyKind::WeightedLawnMower => {
+                Box::new(RoutePlanner::new(weighted_lawn_mower_route))
+            }
+            StrategyKind::ProbabilityBased => Box::new(ProbabilityPlanner::default()),
+        };
+        Box::new(Patrolling::new(self, grid, Some(search)))
+    }
+}
+
+/// How a strategy searches after a sighting; patrol before and after is shared.
+pub(super) trait SearchPlanner: Send {
+    /// Start (or restart) the search for a sighting.
+    fn begin(&mut self, grid: &Grid, sighting: &Sighting, ctx: &Context) -> Result<(), PlanError>;
+    /// The next search point, `None` when the search is done.
+    fn next(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2>;
+    /// The camera saw nobody around `centre`.
+    fn looked(&mut self, _grid: &Grid, _centre: Vec2, _ctx: &Context) {}
+}
+
+/// Lawn-mower patrol until a sighting, the search planner after it, patrol again when the
+/// search is exhausted.
+struct Patrolling {
+    kind: StrategyKind,
+    grid: Grid,
+    patrol: Vec<Vec2>,
+    patrol_next: usize,
+    search: Option<Box<dyn SearchPlanner>>,
+    searching: bool,
+}
+
+impl Patrolling {
+    fn new(kind: StrategyKind, grid: Grid, search: Option<Box<dyn SearchPlanner>>) -> Self {
+        Self {
+            kind,
+            grid,
+            patrol: Vec::new(),
+            patrol_next: 0,
+            search,
+            searching: false,
+        }
+    }
+
+    fn next_patrol_point(&mut self, ctx: &Context) -> Option<Vec2> {
+        if self.patrol_next >= self.patrol.len() {
+            // A patrol repeats for as long as the flight lasts, from the nearest corner.
+            self.patrol = boustrophedon(&self.grid, CellRect::whole(&self.grid), ctx.uav)
+                .map(|cell| self.grid.center(cell))
+                .collect();
+            self.patrol_next = 0;
+        }
+        let point = self.patrol.get(self.patrol_next).copied();
+        self.patrol_next += 1;
+        point
+    }
+}
+
+impl Strategy for Patrolling {
+    fn name(&self) -> &'static str {
+        self.kind.name()
+    }
+
+    fn on_sighting(&mut self, sighting: &Sighting, ctx: &Context) -> Result<(), PlanError> {
+        if let Some(search) = &mut self.search {
+            search.begin(&self.grid, sighting, ctx)?;
+            self.searching = true;
+        }
+        Ok(())
+    }
+
+    fn next_target(&mut self, ctx: &Context) -> Option<Vec2> {
+        if self.searching {
+            if let Some(point) = self.search.as_mut().and_then(|s| s.next(&self.grid, ctx)) {
+                return Some(point);
+            }
+            self.searching = false;
+            self.patrol.clear();
+        }
+        self.next_patrol_point(ctx)
+    }
+
+    fn on_looked(&mut self, centre: Vec2, ctx: &Context) {
+        if let (true, Some(search)) = (self.searching, &mut self.search) {
+            search.looked(&self.grid, centre, ctx);
+        }
+    }
+}
+
+/// A fixed list of points, consumed in order.
+#[derive(Default)]
+struct Route {
+    points: Vec<Vec2>,
+    next: usize,
+}
+
+impl Route {
+    fn replace(&mut self, points: Vec<Vec2>) {
+        self.points = points;
+        self.next = 0;
+    }
+
+    fn pop(&mut self) -> Option<Vec2> {
+        let point = self.points.get(self.next).copied();
+        self.next += 1;
+        point
+    }
+}
+
+/// A search that is a fixed route, planned whole at each sighting.
+struct RoutePlanner {
+    make: fn(&Grid, &Sighting, Vec2) -> Result<Vec<Vec2>, PlanError>,
+    route: Route,
+}
+
+impl RoutePlanner {
+    fn new(make: fn(&Grid, &Sighting, Vec2) -> Result<Vec<Vec2>, PlanError>) -> Self {
+        Self {
+            make,
+            route: Route::default(),
+        }
+    }
+}
+
+impl SearchPlanner for RoutePlanner {
+    fn begin(&mut self, grid: &Grid, sighting: &Sighting, ctx: &Context) -> Result<(), PlanError> {
+        let points = (self.make)(grid, sighting, ctx.uav)?;
+        self.route.replace(points);
+        Ok(())
+    }
+
+    fn next(&mut self, _: &Grid, _: &Context) -> Option<Vec2> {
+        self.route.pop()
+    }
+}
+
+fn weight_based_route(grid: &Grid, s: &Sighting, _uav: Vec2) -> Result<Vec<Vec2>, PlanError> {
+    let plan = weight_based_plan(grid, s.position, s.heading_deg)?;
+    Ok(plan.waypoints.iter().map(|w| w.position()).collect())
+}
+
+fn weighted_lawn_mower_route(grid: &Grid, s: &Sighting, uav: Vec2) -> Result<Vec<Vec2>, PlanError> {
+    let plan = weighted_lawn_mower_plan(grid, uav, s.position, s.heading_deg)?;
+    Ok(plan.waypoints.iter().map(|w| w.position()).collect())
+}
