@@ -6,3 +6,4 @@ pub mod geo;
 pub mod planner;
 #[cfg(feature = "plot")]
 pub mod plot;
+pub mod sim;

@@ -20,12 +20,15 @@ struct Cli {
 enum Command {
     /// Print the search plan for one observer report.
     Plan(commands::plan::PlanArgs),
+    /// Monte-Carlo comparison of search strategies on a scenario.
+    Sim(commands::sim::SimArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Plan(args) => commands::plan::run(&args),
+        Command::Sim(args) => commands::sim::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,6 +1,7 @@
 //! One module a subcommand; each parses its arguments with clap and returns `anyhow::Result`.
 
 pub mod plan;
+pub mod sim;
 
 use sarpilot::geo::Vec2;
 

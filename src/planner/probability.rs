@@ -26,10 +26,14 @@ impl SearchPlanner for ProbabilityPlanner {
             .speed_mps
             .filter(|v| v.is_finite() && *v >= 0.0)
             .unwrap_or(DEFAULT_SURVIVOR_SPEED_MPS);
-        let elapsed = (ctx.now_s - sighting.time_s).max(0.0);
-        // Expected distance travelled since the sighting, and a spread that grows with it.
-        let mean = speed * elapsed;
-        let spread = 2.0 * grid.cell_m() + 0.5 * mean;
+        // How far the survivor may have gone by the time the drone gets to the report point.
+        let arrival_s = if ctx.cruise_speed_mps > 0.0 {
+            ctx.uav.distance(sighting.position) / ctx.cruise_speed_mps
+        } else {
+            0.0
+        };
+        let elapsed = (ctx.now_s - sighting.time_s).max(0.0) + arrival_s;
+        let reach = (speed * elapsed).max(2.0 * grid.cell_m());
         self.probability = (0..grid.cell_count())
             .map(|index| {
                 let centre = grid.center(grid.cell_at_index(index));
@@ -42,8 +46,8 @@ impl SearchPlanner for ProbabilityPlanner {
                         .to_radians()
                         .cos()
                 };
-                let radial = (distance - mean) / spread;
-                (HEADING_CONCENTRATION * (alignment - 1.0) - 0.5 * radial * radial).exp()
+                // Heading belief times an exponential fall-off with the reachable distance.
+                (HEADING_CONCENTRATION * (alignment - 1.0) - distance / reach).exp()
             })
             .collect();
         Ok(())
@@ -88,6 +92,7 @@ mod tests {
         let ctx = Context {
             now_s: 0.0,
             uav: Vec2::new(10.5, 10.5),
+            cruise_speed_mps: 1.0,
         };
         let mut planner = ProbabilityPlanner::default();
         planner.begin(&grid, &sighting, &ctx).unwrap();

@@ -24,6 +24,8 @@ pub struct Sighting {
 pub struct Context {
     pub now_s: f64,
     pub uav: Vec2,
+    /// The speed the drone flies between waypoints, for time-of-arrival estimates.
+    pub cruise_speed_mps: f64,
 }
 
 /// A search strategy: it patrols until a sighting arrives, then searches. The host asks for

@@ -1,0 +1,267 @@
+//! `sarpilot sim`: Monte-Carlo comparison of strategies on a scenario.
+
+use anyhow::{Context as _, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use sarpilot::planner::StrategyKind;
+use sarpilot::sim::{self, Comparison, Recording, Scenario, StrategySummary};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct SimArgs {
+    /// A built-in scenario name or a scenario .toml file.
+    #[arg(long, default_value = "paper-table-1.1-v0.6")]
+    scenario: String,
+    /// Strategies to compare, comma separated.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "lawn-mower,weight-based,weighted-lawn-mower,probability-based"
+    )]
+    strategies: Vec<StrategyKind>,
+    #[arg(long, default_value_t = 1000)]
+    runs: u64,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long, value_enum, default_value = "table")]
+    format: Format,
+    /// Write runs.csv and plots (CDFs, trajectories of one run) into this folder.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the timeline of one run (see --run) instead of the comparison.
+    #[arg(long)]
+    trace: bool,
+    /// The run whose timeline --trace prints and whose trajectories --out draws.
+    #[arg(long, default_value_t = 0)]
+    run: u64,
+    /// List the built-in scenarios and exit.
+    #[arg(long)]
+    list: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Format {
+    Table,
+    Json,
+    Csv,
+}
+
+pub fn run(args: &SimArgs) -> Result<()> {
+    if args.list {
+        for (name, text) in sim::BUILT_IN {
+            let scenario = Scenario::parse(text)?;
+            println!("{name:24} {}", scenario.description);
+        }
+        return Ok(());
+    }
+    let scenario =
+        Scenario::load(&args.scenario).with_context(|| format!("--scenario {}", args.scenario))?;
+    let grid = scenario.grid()?;
+    if args.trace {
+        for &kind in &args.strategies {
+            let mut recording = Recording::default();
+            let outcome = sim::run_once(
+                &scenario,
+                &grid,
+                kind,
+                args.seed,
+                args.run,
+                Some(&mut recording),
+            );
+            println!(
+                "== {} run {} of {} (seed {})",
+                kind.name(),
+                args.run,
+                scenario.name,
+                args.seed
+            );
+            for event in &recording.events {
+                println!("{:8.1} s  {}", event.time_s, event.what);
+            }
+            println!(
+                "result: {}, {:.0} m flown, {} waypoints after the report\n",
+                outcome
+                    .time_to_find_s
+                    .map_or("not found".to_string(), |t| format!("found after {t:.1} s")),
+                outcome.distance_flown_m,
+                outcome.iterations
+            );
+        }
+        return Ok(());
+    }
+
+    let bar = ProgressBar::new(args.runs);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} runs, {eta} left")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message(scenario.name.clone());
+    let comparison = sim::compare(&scenario, &args.strategies, args.runs, args.seed, &|| {
+        bar.inc(1)
+    })?;
+    bar.finish_and_clear();
+
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    match args.format {
+        Format::Table => write_table(&mut out, &comparison)?,
+        Format::Json => {
+            serde_json::to_writer_pretty(&mut out, &comparison)?;
+            writeln!(out)?;
+        }
+        Format::Csv => write_runs_csv(&mut out, &comparison)?,
+    }
+    if let Some(dir) = &args.out {
+        write_out_dir(dir, &scenario, &comparison, args)?;
+    }
+    Ok(())
+}
+
+fn seconds(v: Option<f64>) -> String {
+    v.map_or("-".to_string(), |v| format!("{v:.0}"))
+}
+
+fn write_table(out: &mut impl Write, c: &Comparison) -> Result<()> {
+    writeln!(
+        out,
+        "scenario {}: {} runs, seed {}",
+        c.scenario, c.runs, c.seed
+    )?;
+    writeln!(
+        out,
+        "{:20} {:>16} {:>8} {:>8} {:>8} {:>12} {:>10} {:>10} {:>11}",
+        "strategy",
+        "found (95% CI)",
+        "med s",
+        "p90 s",
+        "mean s",
+        "med after s",
+        "med dist m",
+        "med iter",
+        "decision us"
+    )?;
+    for name in &c.order {
+        let Some(s) = c.strategies.get(name) else {
+            continue;
+        };
+        writeln!(out, "{}", table_row(name, s))?;
+    }
+    Ok(())
+}
+
+fn table_row(name: &str, s: &StrategySummary) -> String {
+    format!(
+        "{:20} {:>5.1}% {:>4.1}-{:<4.1} {:>8} {:>8} {:>8} {:>12} {:>10} {:>10} {:>11.1}",
+        name,
+        s.success_rate * 100.0,
+        s.success_rate_ci95[0] * 100.0,
+        s.success_rate_ci95[1] * 100.0,
+        seconds(s.median_time_to_find_s),
+        seconds(s.p90_time_to_find_s),
+        seconds(s.mean_time_to_find_s),
+        seconds(s.median_time_after_report_s),
+        seconds(s.median_distance_flown_m),
+        seconds(s.median_iterations),
+        s.mean_decision_time_us
+    )
+}
+
+fn write_runs_csv(out: &mut impl Write, c: &Comparison) -> Result<()> {
+    let mut writer = csv::Writer::from_writer(out);
+    for outcome in &c.outcomes {
+        writer.serialize(outcome)?;
+    }
+    writer.flush()?;
+    Ok(())
+}
+
+fn write_out_dir(dir: &Path, scenario: &Scenario, c: &Comparison, args: &SimArgs) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("--out {}", dir.display()))?;
+    let path = dir.join("runs.csv");
+    let file =
+        std::fs::File::create(&path).with_context(|| format!("writing {}", path.display()))?;
+    write_runs_csv(&mut std::io::BufWriter::new(file), c)?;
+    let path = dir.join("summary.json");
+    std::fs::write(&path, serde_json::to_string_pretty(c)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    plots(dir, scenario, c, args)
+}
+
+#[cfg(feature = "plot")]
+fn plots(dir: &Path, scenario: &Scenario, c: &Comparison, args: &SimArgs) -> Result<()> {
+    use plotters::style::{BLUE, RED};
+    use sarpilot::plot::{Track, plot_cdf, plot_tracks};
+    let series = |after: bool| -> Vec<(String, Vec<f64>, usize)> {
+        c.order
+            .iter()
+            .map(|name| {
+                let mine = c.outcomes.iter().filter(|o| o.strategy == *name);
+                let times = mine
+                    .clone()
+                    .filter_map(|o| {
+                        if after {
+                            o.time_after_report_s
+                        } else {
+                            o.time_to_find_s
+                        }
+                    })
+                    .collect();
+                (name.to_string(), times, mine.count())
+            })
+            .collect()
+    };
+    plot_cdf(
+        &dir.join("cdf-time-to-find.png"),
+        &format!("{}: time to find, {} runs", c.scenario, c.runs),
+        "time from take-off (s)",
+        &series(false),
+    )?;
+    plot_cdf(
+        &dir.join("cdf-time-after-report.png"),
+        &format!("{}: time to find after the first report", c.scenario),
+        "time from the first report (s)",
+        &series(true),
+    )?;
+    let grid = scenario.grid()?;
+    for &kind in &args.strategies {
+        let mut rec = Recording::default();
+        let outcome = sim::run_once(scenario, &grid, kind, args.seed, args.run, Some(&mut rec));
+        let mut markers: Vec<(&str, sarpilot::geo::Vec2)> =
+            rec.observers.iter().map(|p| ("obs", *p)).collect();
+        if let Some(end) = rec.survivor_track.last() {
+            markers.push((if outcome.found { "found" } else { "survivor" }, *end));
+        }
+        plot_tracks(
+            &dir.join(format!("trajectory-{}.png", kind.name())),
+            &format!(
+                "{} run {}: {}",
+                kind.name(),
+                args.run,
+                outcome
+                    .time_to_find_s
+                    .map_or("not found".into(), |t| format!("found after {t:.0} s"))
+            ),
+            &grid,
+            &[
+                Track {
+                    label: "UAV",
+                    points: &rec.uav_track,
+                    colour: BLUE,
+                },
+                Track {
+                    label: "survivor",
+                    points: &rec.survivor_track,
+                    colour: RED,
+                },
+            ],
+            &markers,
+        )?;
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "plot"))]
+fn plots(_: &Path, _: &Scenario, _: &Comparison, _: &SimArgs) -> Result<()> {
+    Ok(())
+}

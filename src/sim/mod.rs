@@ -1,0 +1,69 @@
+//! The simulator: seeded survivors, observers and a point-mass UAV, driving the same
+//! [`Strategy`](crate::planner::Strategy) code the daemon flies. Pure but for the wall clock
+//! that measures decision time.
+
+pub mod models;
+pub mod run;
+pub mod scenario;
+pub mod stats;
+
+pub use run::{Recording, RunOutcome, TraceEvent, run_once};
+pub use scenario::{BUILT_IN, Scenario, ScenarioError};
+pub use stats::StrategySummary;
+
+use crate::planner::{Grid, StrategyKind};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// The Monte-Carlo comparison of several strategies on one scenario.
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    pub scenario: String,
+    pub runs: u64,
+    pub seed: u64,
+    pub strategies: BTreeMap<&'static str, StrategySummary>,
+    #[serde(skip)]
+    pub order: Vec<&'static str>,
+    #[serde(skip)]
+    pub outcomes: Vec<RunOutcome>,
+}
+
+/// Runs every strategy on runs `0..runs` of the scenario, in parallel; `progress` is called
+/// once per finished run.
+pub fn compare(
+    scenario: &Scenario,
+    strategies: &[StrategyKind],
+    runs: u64,
+    seed: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Comparison, ScenarioError> {
+    let grid: Grid = scenario.grid()?;
+    let outcomes: Vec<RunOutcome> = (0..runs)
+        .into_par_iter()
+        .flat_map_iter(|run| {
+            let row: Vec<RunOutcome> = strategies
+                .iter()
+                .map(|&kind| run_once(scenario, &grid, kind, seed, run, None))
+                .collect();
+            progress();
+            row
+        })
+        .collect();
+    let mut summaries = BTreeMap::new();
+    for &kind in strategies {
+        let mine: Vec<&RunOutcome> = outcomes
+            .iter()
+            .filter(|o| o.strategy == kind.name())
+            .collect();
+        summaries.insert(kind.name(), StrategySummary::of(&mine));
+    }
+    Ok(Comparison {
+        scenario: scenario.name.clone(),
+        runs,
+        seed,
+        strategies: summaries,
+        order: strategies.iter().map(|k| k.name()).collect(),
+        outcomes,
+    })
+}

@@ -1,0 +1,297 @@
+//! The simulated world: a survivor, observers and a point-mass UAV with a downward camera.
+
+use super::scenario::{Motion, Scenario};
+use crate::geo::{Vec2, normalize_bearing_deg};
+use crate::planner::{Grid, Sighting};
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+
+/// The survivor: moves on a heading (with optional heading noise) or toward a goal, and stops
+/// at the area's edge.
+#[derive(Debug, Clone)]
+pub struct Survivor {
+    pub position: Vec2,
+    pub heading_deg: f64,
+    speed_mps: f64,
+    motion: Motion,
+    heading_noise_deg: f64,
+    goal: Option<Vec2>,
+    stopped: bool,
+}
+
+impl Survivor {
+    pub fn new(scenario: &Scenario, start: Vec2, heading_deg: f64) -> Self {
+        let s = &scenario.survivor;
+        let goal = s.goal_m.map(|g| Vec2::new(g[0], g[1]));
+        let heading_deg = match (s.motion, goal) {
+            (Motion::Drifting, Some(goal)) if goal != start => (goal - start).bearing_deg(),
+            _ => heading_deg,
+        };
+        Self {
+            position: start,
+            heading_deg,
+            speed_mps: s.speed_mps,
+            motion: s.motion,
+            heading_noise_deg: s.heading_noise_deg,
+            goal,
+            stopped: false,
+        }
+    }
+
+    pub fn step(&mut self, grid: &Grid, dt: f64, rng: &mut impl Rng) {
+        if self.stopped {
+            return;
+        }
+        if self.motion == Motion::Wandering && self.heading_noise_deg > 0.0 {
+            let turn: f64 = rng.sample(rand_distr::StandardNormal);
+            self.heading_deg =
+                normalize_bearing_deg(self.heading_deg + turn * self.heading_noise_deg * dt.sqrt());
+        }
+        let step = self.speed_mps * dt;
+        let next = match (self.motion, self.goal) {
+            (Motion::Drifting, Some(goal)) => {
+                let next = self.position.step_toward(goal, step);
+                if next == goal {
+                    self.stopped = true;
+                }
+                next
+            }
+            _ => self.position + Vec2::from_bearing_deg(self.heading_deg) * step,
+        };
+        if grid.contains(next) {
+            self.position = next;
+        } else {
+            // The paper's survivor stops at the edge of the environment.
+            let origin = grid.origin();
+            self.position = Vec2::new(
+                next.x.clamp(origin.x, origin.x + grid.width_m()),
+                next.y.clamp(origin.y, origin.y + grid.height_m()),
+            );
+            self.stopped = true;
+        }
+    }
+}
+
+/// An on-ground observer watching a circle; reports the survivor once, when first seen.
+#[derive(Debug, Clone)]
+pub struct Observer {
+    pub position: Vec2,
+    pub radius_m: f64,
+    pub reported: bool,
+}
+
+/// A report on its way to the drone.
+#[derive(Debug, Clone, Copy)]
+pub struct PendingReport {
+    pub observer: usize,
+    pub deliver_at_s: f64,
+    pub sighting: Sighting,
+}
+
+/// Reports from every observer whose circle the survivor is in, with the scenario's errors.
+pub fn observe(
+    observers: &mut [Observer],
+    survivor: &Survivor,
+    now_s: f64,
+    scenario: &Scenario,
+    grid: &Grid,
+    rng: &mut impl Rng,
+    out: &mut Vec<PendingReport>,
+) {
+    let config = &scenario.observers;
+    for (index, observer) in observers.iter_mut().enumerate() {
+        if observer.reported || survivor.position.distance(observer.position) > observer.radius_m {
+            continue;
+        }
+        observer.reported = true;
+        let position = survivor.position
+            + Vec2::new(
+                gaussian(rng, config.position_error_m),
+                gaussian(rng, config.position_error_m),
+            );
+        // A report is always of a point in the area: observers know where the area is.
+        let origin = grid.origin();
+        let position = Vec2::new(
+            position.x.clamp(origin.x, origin.x + grid.width_m()),
+            position.y.clamp(origin.y, origin.y + grid.height_m()),
+        );
+        let heading_deg =
+            normalize_bearing_deg(survivor.heading_deg + gaussian(rng, config.heading_error_deg));
+        out.push(PendingReport {
+            observer: index,
+            deliver_at_s: now_s + config.delay_s,
+            sighting: Sighting {
+                position,
+                heading_deg,
+                time_s: now_s,
+                speed_mps: None,
+            },
+        });
+    }
+}
+
+fn gaussian(rng: &mut impl Rng, sigma: f64) -> f64 {
+    if sigma > 0.0 {
+        Normal::new(0.0, sigma).map_or(0.0, |n| n.sample(rng))
+    } else {
+        0.0
+    }
+}
+
+/// A point mass with a speed and an acceleration limit, flying at the target at full speed and
+/// braking so as to stop on it (what a position setpoint makes a multirotor do).
+#[derive(Debug, Clone)]
+pub struct Uav {
+    pub position: Vec2,
+    pub velocity: Vec2,
+    max_speed: f64,
+    max_accel: f64,
+    footprint_half: f64,
+}
+
+impl Uav {
+    pub fn new(scenario: &Scenario, start: Vec2) -> Self {
+        Self {
+            position: start,
+            velocity: Vec2::ZERO,
+            max_speed: scenario.uav.max_speed_mps,
+            max_accel: scenario.uav.max_accel_mps2,
+            footprint_half: scenario.footprint_m() / 2.0,
+        }
+    }
+
+    /// Advances `dt` toward `target` (hovering without one); returns the distance flown.
+    pub fn step(&mut self, target: Option<Vec2>, dt: f64) -> f64 {
+        let desired = match target {
+            Some(target) => {
+                let offset = target - self.position;
+                let distance = offset.length();
+                if distance < 1e-9 {
+                    Vec2::ZERO
+                } else {
+                    let speed = self.max_speed.min((2.0 * self.max_accel * distance).sqrt());
+                    offset * (speed / distance)
+                }
+            }
+            None => Vec2::ZERO,
+        };
+        let change = desired - self.velocity;
+        let limit = self.max_accel * dt;
+        let change = if change.length() > limit {
+            change * (limit / change.length())
+        } else {
+            change
+        };
+        self.velocity = self.velocity + change;
+        let before = self.position;
+        self.position = self.position + self.velocity * dt;
+        before.distance(self.position)
+    }
+
+    /// Whether `point` is inside the camera's square footprint (camera pointing down, north up).
+    pub fn sees(&self, point: Vec2) -> bool {
+        let d = point - self.position;
+        d.x.abs() <= self.footprint_half && d.y.abs() <= self.footprint_half
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::scenario::BUILT_IN;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn scenario() -> Scenario {
+        Scenario::parse(BUILT_IN[0].1).unwrap()
+    }
+
+    #[test]
+    fn straight_survivor_walks_then_stops_at_the_edge() {
+        let s = scenario();
+        let grid = s.grid().unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut survivor = Survivor::new(&s, Vec2::new(590.0, 100.0), 90.0);
+        for _ in 0..100 {
+            survivor.step(&grid, 0.1, &mut rng);
+        }
+        // 10 s at 0.6 m/s east: 6 m.
+        assert!(
+            (survivor.position.x - 596.0).abs() < 1e-9,
+            "{:?}",
+            survivor.position
+        );
+        for _ in 0..1000 {
+            survivor.step(&grid, 0.1, &mut rng);
+        }
+        assert_eq!(survivor.position, Vec2::new(600.0, 100.0));
+    }
+
+    #[test]
+    fn drifting_survivor_reaches_its_goal_and_stays() {
+        let mut s = scenario();
+        s.survivor.motion = Motion::Drifting;
+        s.survivor.goal_m = Some([100.0, 100.0]);
+        let grid = s.grid().unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut survivor = Survivor::new(&s, Vec2::new(100.0, 94.0), 0.0);
+        assert!((survivor.heading_deg - 0.0).abs() < 1e-9);
+        for _ in 0..200 {
+            survivor.step(&grid, 0.1, &mut rng);
+        }
+        assert_eq!(survivor.position, Vec2::new(100.0, 100.0));
+    }
+
+    #[test]
+    fn uav_accelerates_to_max_speed_and_stops_on_target() {
+        let s = scenario();
+        let mut uav = Uav::new(&s, Vec2::ZERO);
+        // 3 m/s^2 for 1 s: 3 m/s, about 1.5 m flown.
+        for _ in 0..10 {
+            uav.step(Some(Vec2::new(500.0, 0.0)), 0.1);
+        }
+        assert!((uav.velocity.x - 3.0).abs() < 1e-9);
+        assert!((uav.position.x - 1.65).abs() < 1e-9, "{:?}", uav.position);
+        for _ in 0..100 {
+            uav.step(Some(Vec2::new(500.0, 0.0)), 0.1);
+        }
+        assert!((uav.velocity.x - 12.0).abs() < 1e-9);
+        for _ in 0..600 {
+            uav.step(Some(Vec2::new(500.0, 0.0)), 0.1);
+        }
+        assert!(uav.position.distance(Vec2::new(500.0, 0.0)) < 0.5);
+        assert!(uav.velocity.length() < 1.0);
+    }
+
+    #[test]
+    fn footprint_is_a_square_of_the_camera_side() {
+        let s = scenario();
+        let uav = Uav::new(&s, Vec2::new(100.0, 100.0));
+        assert!(uav.sees(Vec2::new(109.0, 91.0)));
+        assert!(!uav.sees(Vec2::new(109.1, 100.0)));
+        assert!(!uav.sees(Vec2::new(100.0, 90.9)));
+    }
+
+    #[test]
+    fn observer_reports_once_inside_its_circle() {
+        let s = scenario();
+        let grid = s.grid().unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut observers = vec![Observer {
+            position: Vec2::new(50.0, 50.0),
+            radius_m: 30.0,
+            reported: false,
+        }];
+        let mut out = Vec::new();
+        let far = Survivor::new(&s, Vec2::new(90.0, 50.0), 270.0);
+        observe(&mut observers, &far, 1.0, &s, &grid, &mut rng, &mut out);
+        assert!(out.is_empty());
+        let near = Survivor::new(&s, Vec2::new(70.0, 50.0), 270.0);
+        observe(&mut observers, &near, 2.0, &s, &grid, &mut rng, &mut out);
+        observe(&mut observers, &near, 3.0, &s, &grid, &mut rng, &mut out);
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].sighting.position, Vec2::new(70.0, 50.0));
+        assert_eq!(out[0].sighting.heading_deg, 270.0);
+        assert_eq!(out[0].deliver_at_s, 2.0);
+    }
+}

@@ -1,0 +1,385 @@
+//! Scenario files: TOML, every key checked, errors name the key and the reason.
+
+use crate::geo::Vec2;
+use crate::planner::{Grid, camera_footprint_m};
+use serde::{Deserialize, Serialize};
+
+/// Scenarios shipped inside the binary, by name.
+pub const BUILT_IN: &[(&str, &str)] = &[
+    (
+        "paper-table-1.1-v0.6",
+        include_str!("../../scenarios/paper-table-1.1-v0.6.toml"),
+    ),
+    (
+        "paper-table-1.1-v2.0",
+        include_str!("../../scenarios/paper-table-1.1-v2.0.toml"),
+    ),
+    (
+        "paper-ros-18x18-v0.6",
+        include_str!("../../scenarios/paper-ros-18x18-v0.6.toml"),
+    ),
+    (
+        "paper-ros-20x20-v0.6",
+        include_str!("../../scenarios/paper-ros-20x20-v0.6.toml"),
+    ),
+    (
+        "paper-ros-18x18-v0.3",
+        include_str!("../../scenarios/paper-ros-18x18-v0.3.toml"),
+    ),
+    (
+        "paper-ros-20x20-v0.3",
+        include_str!("../../scenarios/paper-ros-20x20-v0.3.toml"),
+    ),
+];
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("{0}")]
+    Syntax(String),
+    #[error("{key}: {reason}")]
+    Invalid { key: &'static str, reason: String },
+    #[error("no built-in scenario {0:?} (built in: {1})")]
+    Unknown(String, String),
+}
+
+fn invalid(key: &'static str, reason: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        key,
+        reason: reason.into(),
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub area: AreaConfig,
+    pub uav: UavConfig,
+    pub survivor: SurvivorConfig,
+    pub observers: ObserversConfig,
+    #[serde(default)]
+    pub sim: SimConfig,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AreaConfig {
+    pub width_m: f64,
+    pub height_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UavConfig {
+    /// Take-off point, metres from the area's south-west corner.
+    pub start_m: [f64; 2],
+    pub max_speed_mps: f64,
+    pub max_accel_mps2: f64,
+    pub altitude_m: f64,
+    pub fov_deg: f64,
+    /// Ground footprint side; when absent, `2 * altitude * tan(fov / 2)`.
+    pub footprint_m: Option<f64>,
+    pub flight_time_s: f64,
+    /// Chance that one look at a survivor inside the footprint sees them.
+    #[serde(default = "one")]
+    pub detection_probability: f64,
+    /// Looks a second while the survivor is in the footprint.
+    #[serde(default = "one")]
+    pub looks_per_s: f64,
+    /// A waypoint counts as reached within this distance; default half a footprint.
+    pub acceptance_radius_m: Option<f64>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Motion {
+    /// Straight on the heading, stopping at the area's edge (the paper's model).
+    Straight,
+    /// Like straight, with the heading doing a random walk.
+    Wandering,
+    /// Toward `goal_m` (dry land), stopping there.
+    Drifting,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurvivorConfig {
+    /// Start point; random in the area when absent (or at an observer, see below).
+    pub start_m: Option<[f64; 2]>,
+    /// Start at the first observer's position (the paper's ROS setup).
+    #[serde(default)]
+    pub start_at_observer: bool,
+    /// Heading; uniformly random when absent.
+    pub heading_deg: Option<f64>,
+    pub speed_mps: f64,
+    #[serde(default = "straight")]
+    pub motion: Motion,
+    /// Wandering: standard deviation of the heading change over one second.
+    #[serde(default)]
+    pub heading_noise_deg: f64,
+    /// Drifting: where the survivor heads for.
+    pub goal_m: Option<[f64; 2]>,
+}
+
+fn straight() -> Motion {
+    Motion::Straight
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserversConfig {
+    /// Fixed positions; the random ones (`count`) come on top.
+    #[serde(default)]
+    pub positions_m: Vec<[f64; 2]>,
+    /// Observers at uniformly random positions.
+    #[serde(default)]
+    pub count: u32,
+    pub radius_m: f64,
+    /// Standard deviation of the reported position, metres.
+    #[serde(default)]
+    pub position_error_m: f64,
+    /// Standard deviation of the reported heading, degrees.
+    #[serde(default)]
+    pub heading_error_deg: f64,
+    /// Time from the sighting to the report reaching the drone.
+    #[serde(default)]
+    pub delay_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimConfig {
+    #[serde(default = "default_dt")]
+    pub dt_s: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self { dt_s: default_dt() }
+    }
+}
+
+fn default_dt() -> f64 {
+    0.1
+}
+
+impl Scenario {
+    /// A built-in scenario by name, or a file.
+    pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
+        if let Some((_, text)) = BUILT_IN.iter().find(|(name, _)| *name == name_or_path) {
+            return Self::parse(text);
+        }
+        if name_or_path.ends_with(".toml") {
+            let text = std::fs::read_to_string(name_or_path)
+                .map_err(|e| ScenarioError::Syntax(format!("{name_or_path}: {e}")))?;
+            return Self::parse(&text);
+        }
+        let names: Vec<&str> = BUILT_IN.iter().map(|(n, _)| *n).collect();
+        Err(ScenarioError::Unknown(
+            name_or_path.to_string(),
+            names.join(", "),
+        ))
+    }
+
+    pub fn parse(text: &str) -> Result<Self, ScenarioError> {
+        let scenario: Scenario =
+            toml::from_str(text).map_err(|e| ScenarioError::Syntax(one_line(&e.to_string())))?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    pub fn footprint_m(&self) -> f64 {
+        self.uav.footprint_m.unwrap_or_else(|| {
+            camera_footprint_m(self.uav.altitude_m, self.uav.fov_deg).unwrap_or(1.0)
+        })
+    }
+
+    pub fn acceptance_radius_m(&self) -> f64 {
+        self.uav
+            .acceptance_radius_m
+            .unwrap_or(self.footprint_m() / 2.0)
+    }
+
+    /// The search grid: one cell per camera footprint.
+    pub fn grid(&self) -> Result<Grid, ScenarioError> {
+        Grid::new(
+            Vec2::ZERO,
+            self.area.width_m,
+            self.area.height_m,
+            self.footprint_m(),
+        )
+        .map_err(|e| invalid("area", e.to_string()))
+    }
+
+    fn validate(&self) -> Result<(), ScenarioError> {
+        let positive = |key: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(
+                    key,
+                    format!("must be a finite number above 0, got {v}"),
+                ))
+            }
+        };
+        let non_negative = |key: &'static str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(
+                    key,
+                    format!("must be a finite number >= 0, got {v}"),
+                ))
+            }
+        };
+        let inside = |key: &'static str, p: [f64; 2]| {
+            let ok = p.iter().all(|v| v.is_finite())
+                && (0.0..=self.area.width_m).contains(&p[0])
+                && (0.0..=self.area.height_m).contains(&p[1]);
+            if ok {
+                Ok(())
+            } else {
+                Err(invalid(
+                    key,
+                    format!(
+                        "[{}, {}] is outside the area (0..{} x 0..{})",
+                        p[0], p[1], self.area.width_m, self.area.height_m
+                    ),
+                ))
+            }
+        };
+        positive("area.width_m", self.area.width_m)?;
+        positive("area.height_m", self.area.height_m)?;
+        let u = &self.uav;
+        inside("uav.start_m", u.start_m)?;
+        positive("uav.max_speed_mps", u.max_speed_mps)?;
+        positive("uav.max_accel_mps2", u.max_accel_mps2)?;
+        positive("uav.altitude_m", u.altitude_m)?;
+        if !(u.fov_deg.is_finite() && u.fov_deg > 0.0 && u.fov_deg < 180.0) {
+            return Err(invalid("uav.fov_deg", "must be between 0 and 180"));
+        }
+        if let Some(f) = u.footprint_m {
+            positive("uav.footprint_m", f)?;
+        }
+        positive("uav.flight_time_s", u.flight_time_s)?;
+        if !(u.detection_probability > 0.0 && u.detection_probability <= 1.0) {
+            return Err(invalid("uav.detection_probability", "must be in (0, 1]"));
+        }
+        positive("uav.looks_per_s", u.looks_per_s)?;
+        if let Some(r) = u.acceptance_radius_m {
+            positive("uav.acceptance_radius_m", r)?;
+        }
+        let s = &self.survivor;
+        if let Some(p) = s.start_m {
+            inside("survivor.start_m", p)?;
+            if s.start_at_observer {
+                return Err(invalid(
+                    "survivor.start_at_observer",
+                    "conflicts with survivor.start_m",
+                ));
+            }
+        }
+        if let Some(h) = s.heading_deg
+            && !(h.is_finite() && (0.0..360.0).contains(&h))
+        {
+            return Err(invalid("survivor.heading_deg", "must be in [0, 360)"));
+        }
+        non_negative("survivor.speed_mps", s.speed_mps)?;
+        non_negative("survivor.heading_noise_deg", s.heading_noise_deg)?;
+        match (s.motion, s.goal_m) {
+            (Motion::Drifting, None) => {
+                return Err(invalid(
+                    "survivor.goal_m",
+                    "is required with motion = \"drifting\"",
+                ));
+            }
+            (_, Some(goal)) => inside("survivor.goal_m", goal)?,
+            _ => {}
+        }
+        let o = &self.observers;
+        for &p in &o.positions_m {
+            inside("observers.positions_m", p)?;
+        }
+        if s.start_at_observer && o.positions_m.is_empty() {
+            return Err(invalid(
+                "survivor.start_at_observer",
+                "needs at least one entry in observers.positions_m",
+            ));
+        }
+        positive("observers.radius_m", o.radius_m)?;
+        non_negative("observers.position_error_m", o.position_error_m)?;
+        non_negative("observers.heading_error_deg", o.heading_error_deg)?;
+        non_negative("observers.delay_s", o.delay_s)?;
+        if o.count > 10_000 {
+            return Err(invalid("observers.count", "must be at most 10000"));
+        }
+        let dt = self.sim.dt_s;
+        if !(dt.is_finite() && dt > 0.0 && dt <= 1.0) {
+            return Err(invalid("sim.dt_s", "must be in (0, 1] seconds"));
+        }
+        self.grid()?;
+        Ok(())
+    }
+}
+
+fn one_line(text: &str) -> String {
+    text.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_built_in_scenario_parses() {
+        for (name, text) in BUILT_IN {
+            let scenario = Scenario::parse(text).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(scenario.name, *name);
+        }
+    }
+
+    #[test]
+    fn bad_files_name_the_key_and_the_reason() {
+        let base = BUILT_IN[0].1;
+        let cases = [
+            ("speed_mps = 0.6", "speed_mps = -1", "survivor.speed_mps"),
+            (
+                "max_speed_mps = 12",
+                "max_speed_mps = nan",
+                "uav.max_speed_mps",
+            ),
+            ("radius_m = 30", "radius_m = 0", "observers.radius_m"),
+            (
+                "start_m = [0.0, 600.0]",
+                "start_m = [0.0, 601.0]",
+                "uav.start_m",
+            ),
+            (
+                "flight_time_s = 1800",
+                "flight_time_s = \"long\"",
+                "flight_time_s",
+            ),
+            ("[sim]", "[sim]\ncolour = 3", "colour"),
+            ("width_m = 600", "width_m = 600\nwidht_m = 1", "widht_m"),
+        ];
+        for (from, to, key) in cases {
+            assert!(base.contains(from), "{from}");
+            let text = base.replacen(from, to, 1);
+            let error = Scenario::parse(&text).unwrap_err().to_string();
+            assert!(error.contains(key), "{to}: {error}");
+            assert!(!error.contains('\n'), "{error}");
+        }
+    }
+
+    #[test]
+    fn unknown_names_list_the_built_in_ones() {
+        let error = Scenario::load("paper-table-9").unwrap_err().to_string();
+        assert!(error.contains("paper-ros-20x20-v0.6"), "{error}");
+    }
+}
