@@ -73,6 +73,62 @@ impl Mul<f64> for Vec2 {
     }
 }
 
+/// A WGS84 point: degrees, metres above mean sea level.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LatLon {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+}
+
+impl LatLon {
+    pub fn is_valid(self) -> bool {
+        self.lat_deg.is_finite()
+            && self.lon_deg.is_finite()
+            && (-90.0..=90.0).contains(&self.lat_deg)
+            && (-180.0..=180.0).contains(&self.lon_deg)
+    }
+}
+
+/// A local tangent plane at `origin` (home, the autopilot's EKF origin): WGS84 to metres east
+/// and north and back, with the ellipsoid's radii of curvature at the origin. Good to
+/// centimetres over the few kilometres a search covers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalFrame {
+    pub origin: LatLon,
+    metres_per_deg_lat: f64,
+    metres_per_deg_lon: f64,
+}
+
+impl LocalFrame {
+    pub fn new(origin: LatLon) -> Self {
+        const A: f64 = 6_378_137.0;
+        const E2: f64 = 6.694_379_990_14e-3;
+        let phi = origin.lat_deg.to_radians();
+        let w = (1.0 - E2 * phi.sin().powi(2)).sqrt();
+        let meridian = A * (1.0 - E2) / (w * w * w);
+        let prime_vertical = A / w;
+        Self {
+            origin,
+            metres_per_deg_lat: meridian.to_radians(),
+            metres_per_deg_lon: (prime_vertical * phi.cos()).to_radians(),
+        }
+    }
+
+    pub fn to_local(&self, point: LatLon) -> Vec2 {
+        Vec2::new(
+            (point.lon_deg - self.origin.lon_deg) * self.metres_per_deg_lon,
+            (point.lat_deg - self.origin.lat_deg) * self.metres_per_deg_lat,
+        )
+    }
+
+    pub fn to_global(&self, local: Vec2) -> LatLon {
+        LatLon {
+            lat_deg: self.origin.lat_deg + local.y / self.metres_per_deg_lat,
+            lon_deg: self.origin.lon_deg + local.x / self.metres_per_deg_lon,
+        }
+    }
+}
+
 /// A bearing folded into [0, 360).
 pub fn normalize_bearing_deg(bearing_deg: f64) -> f64 {
     let folded = bearing_deg.rem_euclid(360.0);
@@ -121,6 +177,37 @@ mod tests {
         assert!(normalize_bearing_deg(-1e-300) < 360.0);
         assert!((bearing_difference_deg(10.0, 350.0) - 20.0).abs() < 1e-9);
         assert!((bearing_difference_deg(350.0, 10.0) + 20.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn local_frame_round_trips_and_has_the_right_scale() {
+        let frame = LocalFrame::new(LatLon {
+            lat_deg: 47.397742,
+            lon_deg: 8.545594,
+        });
+        let p = frame.to_global(Vec2::new(300.0, -450.0));
+        let back = frame.to_local(p);
+        assert!((back.x - 300.0).abs() < 1e-6 && (back.y + 450.0).abs() < 1e-6);
+        // One degree of latitude is about 111.2 km at 47 deg north.
+        let north = frame.to_local(LatLon {
+            lat_deg: 48.397742,
+            lon_deg: 8.545594,
+        });
+        assert!((north.y - 111_200.0).abs() < 300.0, "{north:?}");
+        assert!(
+            !LatLon {
+                lat_deg: 91.0,
+                lon_deg: 0.0
+            }
+            .is_valid()
+        );
+        assert!(
+            !LatLon {
+                lat_deg: f64::NAN,
+                lon_deg: 0.0
+            }
+            .is_valid()
+        );
     }
 
     #[test]

@@ -3,7 +3,10 @@
 //! The planners are pure and shared by the daemon, the simulator and the tests.
 
 pub mod geo;
+pub mod kinematics;
 pub mod planner;
 #[cfg(feature = "plot")]
 pub mod plot;
 pub mod sim;
+pub mod sitl;
+pub mod vehicle;

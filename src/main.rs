@@ -22,13 +22,17 @@ enum Command {
     Plan(commands::plan::PlanArgs),
     /// Monte-Carlo comparison of search strategies on a scenario.
     Sim(commands::sim::SimArgs),
+    /// A simulated PX4 or ArduPilot autopilot speaking MAVLink, for the demo and tests.
+    VehicleSim(commands::vehicle_sim::VehicleSimArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
     let result = match cli.command {
         Command::Plan(args) => commands::plan::run(&args),
         Command::Sim(args) => commands::sim::run(&args),
+        Command::VehicleSim(args) => commands::vehicle_sim::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

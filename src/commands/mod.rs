@@ -2,6 +2,7 @@
 
 pub mod plan;
 pub mod sim;
+pub mod vehicle_sim;
 
 use sarpilot::geo::Vec2;
 

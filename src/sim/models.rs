@@ -2,6 +2,7 @@
 
 use super::scenario::{Motion, Scenario};
 use crate::geo::{Vec2, normalize_bearing_deg};
+use crate::kinematics::PointMass;
 use crate::planner::{Grid, Sighting};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
@@ -138,59 +139,37 @@ fn gaussian(rng: &mut impl Rng, sigma: f64) -> f64 {
     }
 }
 
-/// A point mass with a speed and an acceleration limit, flying at the target at full speed and
-/// braking so as to stop on it (what a position setpoint makes a multirotor do).
+/// The UAV: the shared point-mass model with a downward camera.
 #[derive(Debug, Clone)]
 pub struct Uav {
-    pub position: Vec2,
-    pub velocity: Vec2,
-    max_speed: f64,
-    max_accel: f64,
+    pub body: PointMass,
     footprint_half: f64,
 }
 
 impl Uav {
     pub fn new(scenario: &Scenario, start: Vec2) -> Self {
         Self {
-            position: start,
-            velocity: Vec2::ZERO,
-            max_speed: scenario.uav.max_speed_mps,
-            max_accel: scenario.uav.max_accel_mps2,
+            body: PointMass::new(
+                start,
+                scenario.uav.max_speed_mps,
+                scenario.uav.max_accel_mps2,
+            ),
             footprint_half: scenario.footprint_m() / 2.0,
         }
     }
 
-    /// Advances `dt` toward `target` (hovering without one); returns the distance flown.
+    pub fn position(&self) -> Vec2 {
+        self.body.position
+    }
+
+    /// Advances `dt` toward `target`; returns the distance flown.
     pub fn step(&mut self, target: Option<Vec2>, dt: f64) -> f64 {
-        let desired = match target {
-            Some(target) => {
-                let offset = target - self.position;
-                let distance = offset.length();
-                if distance < 1e-9 {
-                    Vec2::ZERO
-                } else {
-                    let speed = self.max_speed.min((2.0 * self.max_accel * distance).sqrt());
-                    offset * (speed / distance)
-                }
-            }
-            None => Vec2::ZERO,
-        };
-        let change = desired - self.velocity;
-        let limit = self.max_accel * dt;
-        let change = if change.length() > limit {
-            change * (limit / change.length())
-        } else {
-            change
-        };
-        self.velocity = self.velocity + change;
-        let before = self.position;
-        self.position = self.position + self.velocity * dt;
-        before.distance(self.position)
+        self.body.step(target, dt)
     }
 
     /// Whether `point` is inside the camera's square footprint (camera pointing down, north up).
     pub fn sees(&self, point: Vec2) -> bool {
-        let d = point - self.position;
+        let d = point - self.body.position;
         d.x.abs() <= self.footprint_half && d.y.abs() <= self.footprint_half
     }
 }
@@ -240,27 +219,6 @@ mod tests {
             survivor.step(&grid, 0.1, &mut rng);
         }
         assert_eq!(survivor.position, Vec2::new(100.0, 100.0));
-    }
-
-    #[test]
-    fn uav_accelerates_to_max_speed_and_stops_on_target() {
-        let s = scenario();
-        let mut uav = Uav::new(&s, Vec2::ZERO);
-        // 3 m/s^2 for 1 s: 3 m/s, about 1.5 m flown.
-        for _ in 0..10 {
-            uav.step(Some(Vec2::new(500.0, 0.0)), 0.1);
-        }
-        assert!((uav.velocity.x - 3.0).abs() < 1e-9);
-        assert!((uav.position.x - 1.65).abs() < 1e-9, "{:?}", uav.position);
-        for _ in 0..100 {
-            uav.step(Some(Vec2::new(500.0, 0.0)), 0.1);
-        }
-        assert!((uav.velocity.x - 12.0).abs() < 1e-9);
-        for _ in 0..600 {
-            uav.step(Some(Vec2::new(500.0, 0.0)), 0.1);
-        }
-        assert!(uav.position.distance(Vec2::new(500.0, 0.0)) < 0.5);
-        assert!(uav.velocity.length() < 1.0);
     }
 
     #[test]

@@ -184,7 +184,7 @@ pub fn run_once(
 
         ctx = Context {
             now_s: now,
-            uav: uav.position,
+            uav: uav.position(),
             cruise_speed_mps,
         };
         let mut index = 0;
@@ -223,9 +223,9 @@ pub fn run_once(
         }
 
         outcome.distance_flown_m += uav.step(target, dt);
-        ctx.uav = uav.position;
+        ctx.uav = uav.position();
         if let Some(t) = target
-            && uav.position.distance(t) <= acceptance
+            && uav.position().distance(t) <= acceptance
         {
             strategy.on_looked(t, &ctx);
             target = timed(&mut outcome, &mut || strategy.next_target(&ctx));
@@ -237,7 +237,7 @@ pub fn run_once(
         if let Some(r) = recording.as_deref_mut()
             && step % sample_every == 0
         {
-            r.uav_track.push(uav.position);
+            r.uav_track.push(uav.position());
             r.survivor_track.push(survivor.position);
         }
 
@@ -254,8 +254,8 @@ pub fn run_once(
                     "found the survivor at ({:.1}, {:.1}); drone at ({:.1}, {:.1}), {:.0} m flown",
                     survivor.position.x,
                     survivor.position.y,
-                    uav.position.x,
-                    uav.position.y,
+                    uav.position().x,
+                    uav.position().y,
                     outcome.distance_flown_m
                 ),
             );
@@ -270,7 +270,7 @@ pub fn run_once(
         );
     }
     if let Some(r) = recording {
-        r.uav_track.push(uav.position);
+        r.uav_track.push(uav.position());
         r.survivor_track.push(survivor.position);
     }
     outcome

@@ -120,6 +120,9 @@ mod tests {
             "{lo} {hi}"
         );
         let [lo, hi] = wilson_interval(10, 10);
-        assert!(hi == 1.0 && lo > 0.69 && lo < 0.73, "{lo}");
+        assert!(
+            (hi - 1.0).abs() < 1e-9 && lo > 0.69 && lo < 0.73,
+            "{lo} {hi}"
+        );
     }
 }

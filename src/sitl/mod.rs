@@ -1,0 +1,406 @@
+//! The built-in simulated autopilot (`sarpilot vehicle-sim`): a MAVLink endpoint that behaves
+//! like PX4 or ArduPilot copter, for the demo and the tests. It stands in for the Pixhawk and
+//! nothing else: the daemon talks to it exactly as to a real one.
+
+mod vehicle;
+
+pub use vehicle::{SimVehicle, VehicleParams};
+
+use crate::geo::{LatLon, LocalFrame, Vec2};
+use crate::vehicle::{AUTOPILOT_COMPONENT_ID, Flavour, Message};
+use log::{debug, info};
+use mavlink::dialects::common::*;
+use mavlink::{AsyncMavConnection, MavHeader};
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::task::JoinHandle;
+
+#[derive(Debug, Clone)]
+pub struct SitlConfig {
+    /// Where to listen, e.g. `udpin:127.0.0.1:14540` (PX4's offboard port).
+    pub listen: String,
+    pub flavour: Flavour,
+    pub home: LatLon,
+    /// Simulated seconds per wall-clock second.
+    pub speedup: f64,
+    pub system_id: u8,
+    pub params: VehicleParams,
+}
+
+impl SitlConfig {
+    pub fn new(listen: impl Into<String>, flavour: Flavour) -> Self {
+        Self {
+            listen: listen.into(),
+            flavour,
+            // A field near Zurich, PX4 SITL's default home.
+            home: LatLon {
+                lat_deg: 47.397_742,
+                lon_deg: 8.545_594,
+            },
+            speedup: 1.0,
+            system_id: 1,
+            params: VehicleParams {
+                home_alt_m: 488.0,
+                ..VehicleParams::new(flavour)
+            },
+        }
+    }
+}
+
+/// Physics step in simulated seconds.
+const PHYSICS_DT_S: f64 = 0.02;
+
+/// Default telemetry periods in simulated seconds, by message id; SET_MESSAGE_INTERVAL
+/// changes them.
+const DEFAULT_PERIODS_S: [(u32, f64); 7] = [
+    (0, 1.0),         // HEARTBEAT
+    (32, 1.0 / 30.0), // LOCAL_POSITION_NED
+    (33, 1.0 / 10.0), // GLOBAL_POSITION_INT
+    (1, 1.0),         // SYS_STATUS
+    (242, 2.0),       // HOME_POSITION
+    (245, 1.0),       // EXTENDED_SYS_STATE
+    (24, 1.0),        // GPS_RAW_INT
+];
+
+struct Shared {
+    vehicle: SimVehicle,
+    /// Period per message id; `None` = disabled.
+    periods: HashMap<u32, Option<f64>>,
+    next_due: HashMap<u32, f64>,
+    /// One-off messages asked for with REQUEST_MESSAGE.
+    requested: Vec<u32>,
+    /// Counts for tests.
+    setpoints_received: u64,
+}
+
+/// A running simulated autopilot.
+pub struct Sitl {
+    shared: Arc<Mutex<Shared>>,
+    silent: Arc<AtomicBool>,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+impl Drop for Sitl {
+    fn drop(&mut self) {
+        for task in &self.tasks {
+            task.abort();
+        }
+    }
+}
+
+impl Sitl {
+    /// Opens the endpoint and starts simulating.
+    pub async fn start(config: SitlConfig) -> std::io::Result<Self> {
+        let mut connection = mavlink::connect_async::<Message>(&config.listen).await?;
+        connection.set_protocol_version(mavlink::MavlinkVersion::V2);
+        connection.set_allow_recv_any_version(true);
+        let connection = Arc::new(connection);
+        let periods = DEFAULT_PERIODS_S
+            .iter()
+            .map(|&(id, period)| (id, Some(period)))
+            .collect();
+        let shared = Arc::new(Mutex::new(Shared {
+            vehicle: SimVehicle::new(config.params.clone()),
+            periods,
+            next_due: HashMap::new(),
+            requested: Vec::new(),
+            setpoints_received: 0,
+        }));
+        let silent = Arc::new(AtomicBool::new(false));
+        let started = Instant::now();
+        let config = Arc::new(config);
+        info!(
+            "vehicle-sim ({:?}) listening on {}, speed-up {}",
+            config.flavour, config.listen, config.speedup
+        );
+        let tasks = vec![
+            tokio::spawn(receive_loop(
+                connection.clone(),
+                shared.clone(),
+                silent.clone(),
+                config.clone(),
+                started,
+            )),
+            tokio::spawn(physics_loop(
+                connection,
+                shared.clone(),
+                silent.clone(),
+                config,
+                started,
+            )),
+        ];
+        Ok(Self {
+            shared,
+            silent,
+            tasks,
+        })
+    }
+
+    /// Stops answering and sending, as if the radio were unplugged (for link-loss tests).
+    pub fn set_silent(&self, silent: bool) {
+        self.silent.store(silent, Ordering::Relaxed);
+    }
+
+    /// A copy of the simulated vehicle.
+    pub fn vehicle(&self) -> Option<SimVehicle> {
+        self.shared.lock().ok().map(|s| s.vehicle.clone())
+    }
+
+    pub fn setpoints_received(&self) -> u64 {
+        self.shared.lock().map_or(0, |s| s.setpoints_received)
+    }
+
+    /// Runs until the tasks end (they do not, unless aborted).
+    pub async fn run_forever(mut self) {
+        for task in self.tasks.drain(..) {
+            let _ = task.await;
+        }
+    }
+}
+
+fn header(config: &SitlConfig) -> MavHeader {
+    MavHeader {
+        system_id: config.system_id.into(),
+        component_id: AUTOPILOT_COMPONENT_ID,
+        sequence: 0,
+    }
+}
+
+async fn receive_loop(
+    connection: Arc<mavlink::AsyncConnection<Message>>,
+    shared: Arc<Mutex<Shared>>,
+    silent: Arc<AtomicBool>,
+    config: Arc<SitlConfig>,
+    started: Instant,
+) {
+    loop {
+        let Ok((from, message)) = connection.recv().await else {
+            // A socket error on a listening UDP socket: keep serving.
+            tokio::time::sleep(Duration::from_millis(50)).await;
+            continue;
+        };
+        if silent.load(Ordering::Relaxed) {
+            continue;
+        }
+        let wall_s = started.elapsed().as_secs_f64();
+        let ours = |target: u8| target == 0 || target == config.system_id;
+        let mut replies = Vec::new();
+        match message {
+            Message::COMMAND_LONG(c) if ours(c.target_system) => {
+                let params = [
+                    c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+                ];
+                let Ok(mut s) = shared.lock() else { return };
+                let result = match c.command {
+                    MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => set_interval(&mut s, params),
+                    MavCmd::MAV_CMD_REQUEST_MESSAGE => {
+                        s.requested.push(params[0] as u32);
+                        MavResult::MAV_RESULT_ACCEPTED
+                    }
+                    command => s.vehicle.command(command, params, wall_s),
+                };
+                debug!(
+                    "command {:?} from {} -> {result:?}",
+                    c.command, from.system_id
+                );
+                replies.push(Message::COMMAND_ACK(COMMAND_ACK_DATA {
+                    command: c.command,
+                    result,
+                }));
+                replies.extend(s.vehicle.notices.drain(..).map(statustext));
+            }
+            Message::SET_POSITION_TARGET_LOCAL_NED(sp) if ours(sp.target_system) => {
+                if sp.coordinate_frame == MavFrame::MAV_FRAME_LOCAL_NED
+                    && let Ok(mut s) = shared.lock()
+                {
+                    s.setpoints_received += 1;
+                    s.vehicle
+                        .setpoint([sp.x.into(), sp.y.into(), sp.z.into()], wall_s);
+                }
+            }
+            _ => {}
+        }
+        for reply in replies {
+            let _ = connection.send(&header(&config), &reply).await;
+        }
+    }
+}
+
+fn set_interval(s: &mut Shared, params: [f32; 7]) -> MavResult {
+    let id = params[0] as u32;
+    let interval_us = params[1];
+    let period = if interval_us < 0.0 {
+        None
+    } else if interval_us == 0.0 {
+        DEFAULT_PERIODS_S
+            .iter()
+            .find(|(i, _)| *i == id)
+            .map(|(_, p)| *p)
+    } else {
+        Some(f64::from(interval_us) / 1e6)
+    };
+    if !DEFAULT_PERIODS_S.iter().any(|(i, _)| *i == id) {
+        return MavResult::MAV_RESULT_UNSUPPORTED;
+    }
+    s.periods.insert(id, period);
+    s.next_due.remove(&id);
+    MavResult::MAV_RESULT_ACCEPTED
+}
+
+async fn physics_loop(
+    connection: Arc<mavlink::AsyncConnection<Message>>,
+    shared: Arc<Mutex<Shared>>,
+    silent: Arc<AtomicBool>,
+    config: Arc<SitlConfig>,
+    started: Instant,
+) {
+    let speedup = config.speedup.clamp(0.01, 1000.0);
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(PHYSICS_DT_S / speedup));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let frame = LocalFrame::new(config.home);
+    loop {
+        tick.tick().await;
+        let wall_s = started.elapsed().as_secs_f64();
+        let mut outgoing = Vec::new();
+        {
+            let Ok(mut s) = shared.lock() else { return };
+            s.vehicle.step(PHYSICS_DT_S, wall_s);
+            let now = s.vehicle.time_s;
+            let mut due = std::mem::take(&mut s.requested);
+            let periods: Vec<(u32, f64)> = s
+                .periods
+                .iter()
+                .filter_map(|(id, p)| p.map(|p| (*id, p)))
+                .collect();
+            for (id, period) in periods {
+                let next = s.next_due.entry(id).or_insert(now);
+                if now + 1e-9 >= *next {
+                    *next += period;
+                    if *next < now {
+                        *next = now + period;
+                    }
+                    due.push(id);
+                }
+            }
+            for id in due {
+                if let Some(message) = telemetry(id, &s.vehicle, &config, &frame) {
+                    outgoing.push(message);
+                }
+            }
+            outgoing.extend(s.vehicle.notices.drain(..).map(statustext));
+        }
+        if silent.load(Ordering::Relaxed) {
+            continue;
+        }
+        for message in outgoing {
+            let _ = connection.send(&header(&config), &message).await;
+        }
+    }
+}
+
+fn statustext(text: String) -> Message {
+    Message::STATUSTEXT(STATUSTEXT_DATA {
+        severity: MavSeverity::MAV_SEVERITY_INFO,
+        text: text.as_str().into(),
+    })
+}
+
+fn telemetry(id: u32, v: &SimVehicle, config: &SitlConfig, frame: &LocalFrame) -> Option<Message> {
+    let time_boot_ms = (v.time_s * 1000.0) as u32;
+    let [n, e, d] = v.position_ned();
+    let [vn, ve, vd] = v.velocity_ned();
+    let flavour = config.flavour;
+    Some(match id {
+        0 => {
+            let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+            if v.armed {
+                base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+            }
+            Message::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: flavour.custom_mode(v.mode),
+                mavtype: MavType::MAV_TYPE_QUADROTOR,
+                autopilot: flavour.autopilot(),
+                base_mode,
+                system_status: if v.armed {
+                    MavState::MAV_STATE_ACTIVE
+                } else {
+                    MavState::MAV_STATE_STANDBY
+                },
+                mavlink_version: 3,
+            })
+        }
+        32 => Message::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            time_boot_ms,
+            x: n as f32,
+            y: e as f32,
+            z: d as f32,
+            vx: vn as f32,
+            vy: ve as f32,
+            vz: vd as f32,
+        }),
+        33 => {
+            let here = frame.to_global(Vec2::new(e, n));
+            Message::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                time_boot_ms,
+                lat: (here.lat_deg * 1e7).round() as i32,
+                lon: (here.lon_deg * 1e7).round() as i32,
+                alt: ((config.params.home_alt_m - d) * 1000.0) as i32,
+                relative_alt: (-d * 1000.0) as i32,
+                vx: (vn * 100.0) as i16,
+                vy: (ve * 100.0) as i16,
+                vz: (vd * 100.0) as i16,
+                hdg: u16::MAX,
+            })
+        }
+        1 => {
+            let charge = v.battery_fraction();
+            Message::SYS_STATUS(SYS_STATUS_DATA {
+                voltage_battery: ((14.0 + 2.8 * charge) * 1000.0) as u16,
+                current_battery: if v.armed { 1500 } else { 50 },
+                battery_remaining: (charge * 100.0).round() as i8,
+                ..Default::default()
+            })
+        }
+        242 if v.ready() => Message::HOME_POSITION(HOME_POSITION_DATA {
+            latitude: (config.home.lat_deg * 1e7).round() as i32,
+            longitude: (config.home.lon_deg * 1e7).round() as i32,
+            altitude: (config.params.home_alt_m * 1000.0) as i32,
+            q: [1.0, 0.0, 0.0, 0.0],
+            ..Default::default()
+        }),
+        245 => Message::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+            vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+            landed_state: if v.on_ground() {
+                MavLandedState::MAV_LANDED_STATE_ON_GROUND
+            } else if v.is_taking_off() {
+                MavLandedState::MAV_LANDED_STATE_TAKEOFF
+            } else if v.is_landing() {
+                MavLandedState::MAV_LANDED_STATE_LANDING
+            } else {
+                MavLandedState::MAV_LANDED_STATE_IN_AIR
+            },
+        }),
+        24 => {
+            let here = frame.to_global(Vec2::new(e, n));
+            Message::GPS_RAW_INT(GPS_RAW_INT_DATA {
+                time_usec: (v.time_s * 1e6) as u64,
+                lat: (here.lat_deg * 1e7).round() as i32,
+                lon: (here.lon_deg * 1e7).round() as i32,
+                alt: ((config.params.home_alt_m - d) * 1000.0) as i32,
+                eph: 80,
+                epv: 120,
+                vel: u16::MAX,
+                cog: u16::MAX,
+                fix_type: if v.ready() {
+                    GpsFixType::GPS_FIX_TYPE_3D_FIX
+                } else {
+                    GpsFixType::GPS_FIX_TYPE_NO_FIX
+                },
+                satellites_visible: if v.ready() { 12 } else { 0 },
+            })
+        }
+        _ => return None,
+    })
+}

@@ -1,0 +1,175 @@
+//! Flight procedures on top of the link: arming, take-off, external (offboard / guided)
+//! control, return and landing, in each autopilot's own way.
+
+use super::{CommandError, Flavour, FlightMode, Setpoint, SetpointStreamer, VehicleLink};
+use log::info;
+use mavlink::dialects::common::MavCmd;
+use std::time::Duration;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FlightError {
+    #[error(transparent)]
+    Command(#[from] CommandError),
+    #[error("timed out waiting for {0}")]
+    Timeout(&'static str),
+    #[error("autopilot not identified yet")]
+    NoAutopilot,
+}
+
+/// Message ids and rates the mission needs (MAV_CMD_SET_MESSAGE_INTERVAL).
+pub const TELEMETRY_RATES_HZ: [(u32, f32); 6] = [
+    (32, 20.0), // LOCAL_POSITION_NED
+    (33, 10.0), // GLOBAL_POSITION_INT
+    (1, 1.0),   // SYS_STATUS
+    (242, 1.0), // HOME_POSITION
+    (245, 2.0), // EXTENDED_SYS_STATE
+    (24, 1.0),  // GPS_RAW_INT
+];
+
+/// PX4 refuses OFFBOARD unless setpoints have streamed for longer than this.
+const PX4_OFFBOARD_PRESTREAM: Duration = Duration::from_millis(1200);
+
+/// The vehicle as the mission flies it: one link and one setpoint stream.
+pub struct Flight {
+    pub link: VehicleLink,
+    pub setpoints: SetpointStreamer,
+}
+
+impl Flight {
+    pub fn new(link: VehicleLink, setpoint_rate_hz: f64) -> Self {
+        let setpoints = SetpointStreamer::start(link.clone(), setpoint_rate_hz);
+        Self { link, setpoints }
+    }
+
+    fn flavour(&self) -> Result<Flavour, FlightError> {
+        self.link.snapshot().flavour.ok_or(FlightError::NoAutopilot)
+    }
+
+    /// Waits for the autopilot's first heartbeat.
+    pub async fn wait_for_autopilot(&self, timeout: Duration) -> Result<Flavour, FlightError> {
+        self.link
+            .wait_for(timeout, |s| s.flavour.is_some())
+            .await
+            .and_then(|s| s.flavour)
+            .ok_or(FlightError::Timeout("the autopilot's heartbeat"))
+    }
+
+    /// Asks for the telemetry the mission uses, at the rates it needs.
+    pub async fn request_telemetry(&self) -> Result<(), FlightError> {
+        for (id, rate) in TELEMETRY_RATES_HZ {
+            self.link.set_message_rate(id, rate).await?;
+        }
+        Ok(())
+    }
+
+    pub async fn set_mode(&self, mode: FlightMode) -> Result<(), FlightError> {
+        let flavour = self.flavour()?;
+        let (main, sub) = flavour.set_mode_params(mode);
+        // param1 = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        self.link
+            .command(
+                MavCmd::MAV_CMD_DO_SET_MODE,
+                [1.0, main, sub, 0.0, 0.0, 0.0, 0.0],
+            )
+            .await?;
+        Ok(())
+    }
+
+    pub async fn arm(&self) -> Result<(), FlightError> {
+        self.link
+            .command(
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            )
+            .await?;
+        Ok(())
+    }
+
+    pub async fn disarm(&self) -> Result<(), FlightError> {
+        self.link
+            .command(
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            )
+            .await?;
+        Ok(())
+    }
+
+    /// Arms and climbs to `altitude_m` above home: ArduPilot in GUIDED with NAV_TAKEOFF
+    /// (relative altitude), PX4 with NAV_TAKEOFF (altitude above mean sea level).
+    pub async fn arm_and_take_off(
+        &self,
+        altitude_m: f32,
+        timeout: Duration,
+    ) -> Result<(), FlightError> {
+        let flavour = self.flavour()?;
+        let param7 = match flavour {
+            Flavour::ArduPilot => {
+                self.set_mode(FlightMode::External).await?;
+                altitude_m
+            }
+            Flavour::Px4 => {
+                let home = self.link.snapshot().home.map(|h| h.value.alt_m as f32);
+                home.map_or(f32::NAN, |h| h + altitude_m)
+            }
+        };
+        self.arm().await?;
+        self.link
+            .command(
+                MavCmd::MAV_CMD_NAV_TAKEOFF,
+                [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, param7],
+            )
+            .await?;
+        info!("taking off to {altitude_m} m");
+        self.link
+            .wait_for(timeout, |s| {
+                s.local.is_some_and(|l| -l.value.z >= 0.9 * altitude_m)
+            })
+            .await
+            .map(|_| ())
+            .ok_or(FlightError::Timeout("take-off altitude"))
+    }
+
+    /// Hands control to our setpoints, starting with `hold`: PX4 OFFBOARD after a pre-stream,
+    /// ArduPilot GUIDED.
+    pub async fn start_external_control(&self, hold: Setpoint) -> Result<(), FlightError> {
+        self.setpoints.set(Some(hold));
+        if self.flavour()? == Flavour::Px4 {
+            tokio::time::sleep(PX4_OFFBOARD_PRESTREAM).await;
+        }
+        self.set_mode(FlightMode::External).await
+    }
+
+    pub fn go_to(&self, target: Setpoint) {
+        self.setpoints.set(Some(target));
+    }
+
+    /// RETURN_TO_LAUNCH; on success the setpoint stream stops (the autopilot flies home).
+    pub async fn return_to_launch(&self) -> Result<(), FlightError> {
+        self.link
+            .command(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7])
+            .await?;
+        self.setpoints.set(None);
+        Ok(())
+    }
+
+    pub async fn land(&self) -> Result<(), FlightError> {
+        self.link
+            .command(
+                MavCmd::MAV_CMD_NAV_LAND,
+                [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
+            )
+            .await?;
+        self.setpoints.set(None);
+        Ok(())
+    }
+
+    /// Waits until the vehicle reports being on the ground and disarmed.
+    pub async fn wait_landed_and_disarmed(&self, timeout: Duration) -> Result<(), FlightError> {
+        self.link
+            .wait_for(timeout, |s| !s.armed && !s.in_air() && s.landed.is_some())
+            .await
+            .map(|_| ())
+            .ok_or(FlightError::Timeout("landing and disarm"))
+    }
+}

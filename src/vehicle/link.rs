@@ -1,0 +1,373 @@
+//! The connection: our heartbeat, the autopilot's telemetry, liveness, reconnects and the
+//! command protocol (COMMAND_LONG answered by COMMAND_ACK).
+
+use super::state::VehicleState;
+use super::{AUTOPILOT_COMPONENT_ID, Message, ONBOARD_COMPONENT_ID};
+use log::{info, warn};
+use mavlink::dialects::common::{
+    COMMAND_LONG_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavModeFlag, MavResult, MavState,
+    MavType,
+};
+use mavlink::{AsyncMavConnection, MavHeader};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, RwLock};
+use std::time::{Duration, Instant};
+use tokio::sync::{Mutex, broadcast, watch};
+use tokio::task::JoinHandle;
+
+type Connection = mavlink::AsyncConnection<Message>;
+
+#[derive(Debug, Clone)]
+pub struct LinkConfig {
+    /// A connection URL as the mavlink crate spells it: `udpin:0.0.0.0:14540`,
+    /// `udpout:127.0.0.1:14540`, `tcpout:127.0.0.1:5760`, `serial:/dev/ttyAMA0:921600`.
+    pub url: String,
+    /// Our system id; a companion computer shares the autopilot's.
+    pub system_id: u8,
+    /// Silence from the autopilot for this long means the link is lost.
+    pub heartbeat_timeout: Duration,
+    /// How long to wait for a COMMAND_ACK before sending again.
+    pub command_timeout: Duration,
+    /// Sends of a command after the first.
+    pub command_retries: u8,
+    /// Wait between attempts to (re)open the connection.
+    pub reconnect_delay: Duration,
+}
+
+impl LinkConfig {
+    pub fn new(url: impl Into<String>) -> Self {
+        Self {
+            url: url.into(),
+            system_id: 1,
+            heartbeat_timeout: Duration::from_secs(3),
+            command_timeout: Duration::from_millis(1000),
+            command_retries: 3,
+            reconnect_delay: Duration::from_millis(500),
+        }
+    }
+}
+
+/// Whether the autopilot is talking to us.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinkStatus {
+    /// Nothing heard yet.
+    Waiting,
+    Up,
+    /// Silent for longer than the heartbeat timeout.
+    Lost,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CommandError {
+    #[error("no autopilot heard yet")]
+    NoAutopilot,
+    #[error("{command:?}: no COMMAND_ACK after {attempts} attempts")]
+    Timeout { command: MavCmd, attempts: u8 },
+    #[error("{command:?} refused: {result:?}")]
+    Rejected { command: MavCmd, result: MavResult },
+    #[error("link error: {0}")]
+    Link(String),
+}
+
+/// Counters for status output and tests.
+#[derive(Debug, Default)]
+pub struct LinkCounters {
+    pub received: AtomicU64,
+    pub reconnects: AtomicU64,
+    pub receive_errors: AtomicU64,
+    pub sent: AtomicU64,
+}
+
+struct Inner {
+    config: LinkConfig,
+    connection: RwLock<Option<Arc<Connection>>>,
+    state: watch::Sender<VehicleState>,
+    status: watch::Sender<LinkStatus>,
+    acks: broadcast::Sender<(u8, mavlink::dialects::common::COMMAND_ACK_DATA)>,
+    messages: broadcast::Sender<(MavHeader, Message)>,
+    command_lock: Mutex<()>,
+    counters: LinkCounters,
+}
+
+/// A running link. Cloning shares it; the tasks end when the last clone is dropped.
+#[derive(Clone)]
+pub struct VehicleLink {
+    inner: Arc<Inner>,
+    _tasks: Arc<TaskGuard>,
+}
+
+struct TaskGuard(Vec<JoinHandle<()>>);
+
+impl Drop for TaskGuard {
+    fn drop(&mut self) {
+        for task in &self.0 {
+            task.abort();
+        }
+    }
+}
+
+impl VehicleLink {
+    /// Starts the link's tasks; the connection is opened (and reopened) in the background.
+    pub fn start(config: LinkConfig) -> Self {
+        let inner = Arc::new(Inner {
+            config,
+            connection: RwLock::new(None),
+            state: watch::channel(VehicleState::default()).0,
+            status: watch::channel(LinkStatus::Waiting).0,
+            acks: broadcast::channel(32).0,
+            messages: broadcast::channel(256).0,
+            command_lock: Mutex::new(()),
+            counters: LinkCounters::default(),
+        });
+        let tasks = vec![
+            tokio::spawn(receive_loop(inner.clone())),
+            tokio::spawn(heartbeat_loop(inner.clone())),
+            tokio::spawn(liveness_loop(inner.clone())),
+        ];
+        Self {
+            inner,
+            _tasks: Arc::new(TaskGuard(tasks)),
+        }
+    }
+
+    pub fn config(&self) -> &LinkConfig {
+        &self.inner.config
+    }
+
+    pub fn state(&self) -> watch::Receiver<VehicleState> {
+        self.inner.state.subscribe()
+    }
+
+    pub fn snapshot(&self) -> VehicleState {
+        self.inner.state.borrow().clone()
+    }
+
+    pub fn status(&self) -> watch::Receiver<LinkStatus> {
+        self.inner.status.subscribe()
+    }
+
+    /// Every message received, from any system (the autopilot's and others').
+    pub fn messages(&self) -> broadcast::Receiver<(MavHeader, Message)> {
+        self.inner.messages.subscribe()
+    }
+
+    pub fn counters(&self) -> &LinkCounters {
+        &self.inner.counters
+    }
+
+    /// Waits until `pred` holds for the state, or `timeout` passes.
+    pub async fn wait_for(
+        &self,
+        timeout: Duration,
+        pred: impl FnMut(&VehicleState) -> bool,
+    ) -> Option<VehicleState> {
+        let mut rx = self.state();
+        tokio::time::timeout(timeout, rx.wait_for(pred))
+            .await
+            .ok()
+            .and_then(|r| r.ok().map(|s| s.clone()))
+    }
+
+    /// Sends one message as us (our system id, component 191).
+    pub async fn send(&self, message: &Message) -> Result<(), CommandError> {
+        send(&self.inner, message).await
+    }
+
+    /// The autopilot's (system, component), once heard.
+    pub fn autopilot(&self) -> Option<(u8, u8)> {
+        self.inner
+            .state
+            .borrow()
+            .system_id
+            .map(|s| (s, AUTOPILOT_COMPONENT_ID))
+    }
+
+    /// COMMAND_LONG with ACK matching, timeout and retries (incrementing `confirmation`).
+    pub async fn command(&self, command: MavCmd, params: [f32; 7]) -> Result<(), CommandError> {
+        let (system, component) = self.autopilot().ok_or(CommandError::NoAutopilot)?;
+        let _one_at_a_time = self.inner.command_lock.lock().await;
+        let mut acks = self.inner.acks.subscribe();
+        let config = &self.inner.config;
+        let attempts = config.command_retries.saturating_add(1);
+        for confirmation in 0..attempts {
+            let message = Message::COMMAND_LONG(COMMAND_LONG_DATA {
+                param1: params[0],
+                param2: params[1],
+                param3: params[2],
+                param4: params[3],
+                param5: params[4],
+                param6: params[5],
+                param7: params[6],
+                command,
+                target_system: system,
+                target_component: component,
+                confirmation,
+            });
+            send(&self.inner, &message).await?;
+            let mut deadline = tokio::time::Instant::now() + config.command_timeout;
+            loop {
+                let ack = tokio::time::timeout_at(deadline, acks.recv()).await;
+                match ack {
+                    Err(_elapsed) => break,
+                    Ok(Err(broadcast::error::RecvError::Lagged(_))) => continue,
+                    Ok(Err(broadcast::error::RecvError::Closed)) => {
+                        return Err(CommandError::Link("link closed".into()));
+                    }
+                    Ok(Ok((from, ack))) if from == system && ack.command == command => {
+                        match ack.result {
+                            MavResult::MAV_RESULT_ACCEPTED => return Ok(()),
+                            // Still working on it: wait for the final answer, no resend.
+                            MavResult::MAV_RESULT_IN_PROGRESS => {
+                                deadline = tokio::time::Instant::now() + config.command_timeout;
+                            }
+                            result => return Err(CommandError::Rejected { command, result }),
+                        }
+                    }
+                    Ok(Ok(_)) => {}
+                }
+            }
+        }
+        Err(CommandError::Timeout { command, attempts })
+    }
+
+    /// Asks the autopilot to send `message_id` at `rate_hz` (MAV_CMD_SET_MESSAGE_INTERVAL).
+    pub async fn set_message_rate(
+        &self,
+        message_id: u32,
+        rate_hz: f32,
+    ) -> Result<(), CommandError> {
+        let interval_us = if rate_hz > 0.0 { 1e6 / rate_hz } else { -1.0 };
+        self.command(
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [message_id as f32, interval_us, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+        .await
+    }
+}
+
+async fn send(inner: &Inner, message: &Message) -> Result<(), CommandError> {
+    let connection = inner.connection.read().ok().and_then(|c| c.clone());
+    let Some(connection) = connection else {
+        return Err(CommandError::Link("not connected".into()));
+    };
+    let header = MavHeader {
+        system_id: inner.config.system_id.into(),
+        component_id: ONBOARD_COMPONENT_ID,
+        sequence: 0,
+    };
+    connection
+        .send(&header, message)
+        .await
+        .map_err(|e| CommandError::Link(e.to_string()))?;
+    inner.counters.sent.fetch_add(1, Ordering::Relaxed);
+    Ok(())
+}
+
+async fn connect(inner: &Inner) -> Arc<Connection> {
+    loop {
+        match mavlink::connect_async::<Message>(&inner.config.url).await {
+            Ok(mut connection) => {
+                connection.set_protocol_version(mavlink::MavlinkVersion::V2);
+                // Accept MAVLink 1 from older radios and autopilots; we always send 2.
+                connection.set_allow_recv_any_version(true);
+                let connection = Arc::new(connection);
+                if let Ok(mut slot) = inner.connection.write() {
+                    *slot = Some(connection.clone());
+                }
+                info!("vehicle link open on {}", inner.config.url);
+                return connection;
+            }
+            Err(error) => {
+                warn!("vehicle link {}: {error}; retrying", inner.config.url);
+                tokio::time::sleep(inner.config.reconnect_delay).await;
+            }
+        }
+    }
+}
+
+async fn receive_loop(inner: Arc<Inner>) {
+    loop {
+        let connection = connect(&inner).await;
+        loop {
+            match connection.recv().await {
+                Ok((header, message)) => {
+                    inner.counters.received.fetch_add(1, Ordering::Relaxed);
+                    handle(&inner, header, message);
+                }
+                Err(error) => {
+                    // A serial port unplugged, a socket error: reopen, keep the process.
+                    inner
+                        .counters
+                        .receive_errors
+                        .fetch_add(1, Ordering::Relaxed);
+                    warn!("vehicle link receive error: {error}; reconnecting");
+                    break;
+                }
+            }
+        }
+        if let Ok(mut slot) = inner.connection.write() {
+            *slot = None;
+        }
+        inner.counters.reconnects.fetch_add(1, Ordering::Relaxed);
+        tokio::time::sleep(inner.config.reconnect_delay).await;
+    }
+}
+
+fn handle(inner: &Inner, header: MavHeader, message: Message) {
+    let system = u8::try_from(header.system_id).unwrap_or(0);
+    let now = Instant::now();
+    let mut from_autopilot = false;
+    inner.state.send_if_modified(|state| {
+        from_autopilot = state.apply(system, header.component_id, &message, now);
+        from_autopilot
+    });
+    if from_autopilot && let Message::COMMAND_ACK(ack) = &message {
+        let _ = inner.acks.send((system, ack.clone()));
+    }
+    // Nobody listening is fine.
+    let _ = inner.messages.send((header, message));
+}
+
+async fn heartbeat_loop(inner: Arc<Inner>) {
+    let mut tick = tokio::time::interval(Duration::from_secs(1));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let heartbeat = Message::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    });
+    loop {
+        tick.tick().await;
+        // Not connected yet: the next beat will go.
+        let _ = send(&inner, &heartbeat).await;
+    }
+}
+
+async fn liveness_loop(inner: Arc<Inner>) {
+    let mut tick = tokio::time::interval(Duration::from_millis(100));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tick.tick().await;
+        let heard = inner.state.borrow().last_heard;
+        let status = match heard {
+            None => LinkStatus::Waiting,
+            Some(h) if h.at.elapsed() <= inner.config.heartbeat_timeout => LinkStatus::Up,
+            Some(_) => LinkStatus::Lost,
+        };
+        inner.status.send_if_modified(|current| {
+            if *current == status {
+                return false;
+            }
+            match status {
+                LinkStatus::Up => info!("autopilot link up"),
+                LinkStatus::Lost => warn!("autopilot link lost"),
+                LinkStatus::Waiting => {}
+            }
+            *current = status;
+            true
+        });
+    }
+}

@@ -1,0 +1,21 @@
+//! The daemon's link to the flight controller: MAVLink 2 over UDP, TCP or serial, on tokio.
+
+mod control;
+mod flavour;
+mod link;
+mod setpoint;
+mod state;
+
+pub use control::{Flight, FlightError};
+pub use flavour::{Flavour, FlightMode};
+pub use link::{CommandError, LinkConfig, LinkStatus, VehicleLink};
+pub use setpoint::{Setpoint, SetpointStreamer};
+pub use state::{GlobalPosition, LandedState, LocalNed, Stamped, VehicleState};
+
+/// The message set spoken on the vehicle link.
+pub type Message = mavlink::dialects::common::MavMessage;
+
+/// MAV_COMP_ID_AUTOPILOT1: the component every autopilot answers as.
+pub const AUTOPILOT_COMPONENT_ID: u8 = 1;
+/// MAV_COMP_ID_ONBOARD_COMPUTER: the component sarpilot speaks as.
+pub const ONBOARD_COMPONENT_ID: u8 = 191;

@@ -1,0 +1,303 @@
+//! The vehicle's state as telemetry tells it: one snapshot, each field with its age.
+
+use super::Message;
+use super::flavour::{Flavour, FlightMode};
+use mavlink::dialects::common::{GpsFixType, MavLandedState, MavModeFlag};
+use serde::Serialize;
+use std::time::Instant;
+
+/// Position and velocity in the autopilot's local NED frame (x north, y east, z down).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct LocalNed {
+    pub x: f32,
+    pub y: f32,
+    pub z: f32,
+    pub vx: f32,
+    pub vy: f32,
+    pub vz: f32,
+}
+
+/// A WGS84 position: degrees and metres above mean sea level.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct GlobalPosition {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
+    pub relative_alt_m: f64,
+}
+
+/// A value and when it arrived.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stamped<T> {
+    pub value: T,
+    #[serde(skip)]
+    pub at: Instant,
+}
+
+/// `value` as received at `at`.
+fn stamp<T>(at: Instant, value: T) -> Option<Stamped<T>> {
+    Some(Stamped { value, at })
+}
+
+impl<T> Stamped<T> {
+    pub fn age_s(&self, now: Instant) -> f64 {
+        now.saturating_duration_since(self.at).as_secs_f64()
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct VehicleState {
+    /// The autopilot's system id, once its heartbeat was heard.
+    pub system_id: Option<u8>,
+    pub flavour: Option<Flavour>,
+    pub armed: bool,
+    pub mode: Option<FlightMode>,
+    pub custom_mode: u32,
+    pub last_heartbeat: Option<Stamped<()>>,
+    /// Any message from the autopilot.
+    pub last_heard: Option<Stamped<()>>,
+    pub local: Option<Stamped<LocalNed>>,
+    pub global: Option<Stamped<GlobalPosition>>,
+    pub home: Option<Stamped<GlobalPosition>>,
+    /// Home in the local frame (NED metres), from HOME_POSITION.
+    pub home_local: Option<Stamped<[f32; 3]>>,
+    /// Battery remaining, percent (SYS_STATUS / BATTERY_STATUS), and voltage.
+    pub battery_percent: Option<Stamped<f32>>,
+    pub battery_voltage: Option<Stamped<f32>>,
+    pub landed: Option<Stamped<LandedState>>,
+    pub gps_fix: Option<Stamped<u8>>,
+    pub status_text: Option<Stamped<String>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum LandedState {
+    Unknown,
+    OnGround,
+    InAir,
+    TakingOff,
+    Landing,
+}
+
+impl VehicleState {
+    /// Whether `(system, component)` is the autopilot this state follows. The first autopilot
+    /// heartbeat (component 1) picks it; everything else is another system's business.
+    pub fn is_autopilot(&self, system: u8, component: u8) -> bool {
+        self.system_id == Some(system) && component == super::AUTOPILOT_COMPONENT_ID
+    }
+
+    /// Folds one message from `(system, component)` into the snapshot. Returns whether the
+    /// message came from the autopilot.
+    pub fn apply(&mut self, system: u8, component: u8, message: &Message, now: Instant) -> bool {
+        if let Message::HEARTBEAT(hb) = message
+            && self.system_id.is_none()
+            && component == super::AUTOPILOT_COMPONENT_ID
+            && let Some(flavour) = Flavour::from_autopilot(hb.autopilot)
+        {
+            self.system_id = Some(system);
+            self.flavour = Some(flavour);
+        }
+        if !self.is_autopilot(system, component) {
+            return false;
+        }
+        self.last_heard = stamp(now, ());
+        match message {
+            Message::HEARTBEAT(hb) => {
+                self.last_heartbeat = stamp(now, ());
+                self.armed = hb
+                    .base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                self.custom_mode = hb.custom_mode;
+                self.mode = self.flavour.map(|f| f.mode_of(hb.custom_mode));
+            }
+            Message::LOCAL_POSITION_NED(p) => {
+                self.local = Some(Stamped {
+                    value: LocalNed {
+                        x: p.x,
+                        y: p.y,
+                        z: p.z,
+                        vx: p.vx,
+                        vy: p.vy,
+                        vz: p.vz,
+                    },
+                    at: now,
+                });
+            }
+            Message::GLOBAL_POSITION_INT(p) => {
+                self.global = stamp(
+                    now,
+                    GlobalPosition {
+                        lat_deg: f64::from(p.lat) * 1e-7,
+                        lon_deg: f64::from(p.lon) * 1e-7,
+                        alt_m: f64::from(p.alt) * 1e-3,
+                        relative_alt_m: f64::from(p.relative_alt) * 1e-3,
+                    },
+                );
+            }
+            Message::HOME_POSITION(h) => {
+                self.home = stamp(
+                    now,
+                    GlobalPosition {
+                        lat_deg: f64::from(h.latitude) * 1e-7,
+                        lon_deg: f64::from(h.longitude) * 1e-7,
+                        alt_m: f64::from(h.altitude) * 1e-3,
+                        relative_alt_m: 0.0,
+                    },
+                );
+                self.home_local = stamp(now, [h.x, h.y, h.z]);
+            }
+            Message::SYS_STATUS(s) => {
+                if s.battery_remaining >= 0 {
+                    self.battery_percent = stamp(now, f32::from(s.battery_remaining));
+                }
+                if s.voltage_battery != u16::MAX {
+                    self.battery_voltage = stamp(now, f32::from(s.voltage_battery) / 1000.0);
+                }
+            }
+            Message::BATTERY_STATUS(b) if b.battery_remaining >= 0 => {
+                self.battery_percent = stamp(now, f32::from(b.battery_remaining));
+            }
+            Message::EXTENDED_SYS_STATE(e) => {
+                self.landed = stamp(
+                    now,
+                    match e.landed_state {
+                        MavLandedState::MAV_LANDED_STATE_ON_GROUND => LandedState::OnGround,
+                        MavLandedState::MAV_LANDED_STATE_IN_AIR => LandedState::InAir,
+                        MavLandedState::MAV_LANDED_STATE_TAKEOFF => LandedState::TakingOff,
+                        MavLandedState::MAV_LANDED_STATE_LANDING => LandedState::Landing,
+                        _ => LandedState::Unknown,
+                    },
+                );
+            }
+            Message::GPS_RAW_INT(g) => {
+                self.gps_fix = stamp(now, g.fix_type as u8);
+            }
+            Message::STATUSTEXT(t) => {
+                let text = t
+                    .text
+                    .to_str()
+                    .unwrap_or("")
+                    .trim_end_matches('\0')
+                    .to_string();
+                self.status_text = stamp(now, text);
+            }
+            _ => {}
+        }
+        true
+    }
+
+    /// A 3D GPS fix or better.
+    pub fn has_3d_fix(&self) -> bool {
+        self.gps_fix
+            .is_some_and(|f| f.value >= GpsFixType::GPS_FIX_TYPE_3D_FIX as u8)
+    }
+
+    pub fn in_air(&self) -> bool {
+        matches!(
+            self.landed.map(|l| l.value),
+            Some(LandedState::InAir | LandedState::TakingOff | LandedState::Landing)
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::*;
+
+    fn heartbeat(autopilot: MavAutopilot, armed: bool, custom_mode: u32) -> Message {
+        Message::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot,
+            base_mode: if armed {
+                MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
+                    | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            } else {
+                MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            },
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        })
+    }
+
+    #[test]
+    fn the_first_autopilot_heartbeat_picks_the_vehicle() {
+        let now = Instant::now();
+        let mut state = VehicleState::default();
+        // A ground station's heartbeat is not an autopilot.
+        assert!(!state.apply(
+            255,
+            190,
+            &heartbeat(MavAutopilot::MAV_AUTOPILOT_INVALID, false, 0),
+            now
+        ));
+        assert!(state.apply(
+            1,
+            1,
+            &heartbeat(MavAutopilot::MAV_AUTOPILOT_PX4, true, 6 << 16),
+            now
+        ));
+        assert_eq!(state.flavour, Some(Flavour::Px4));
+        assert!(state.armed);
+        assert_eq!(state.mode, Some(FlightMode::External));
+        // Another autopilot on the same link does not take over.
+        assert!(!state.apply(
+            2,
+            1,
+            &heartbeat(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA, false, 6),
+            now
+        ));
+        assert_eq!(state.system_id, Some(1));
+        assert!(state.armed);
+    }
+
+    #[test]
+    fn telemetry_fills_the_snapshot() {
+        let now = Instant::now();
+        let mut state = VehicleState::default();
+        state.apply(
+            1,
+            1,
+            &heartbeat(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA, false, 4),
+            now,
+        );
+        state.apply(
+            1,
+            1,
+            &Message::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                lat: 473_977_418,
+                lon: 85_455_938,
+                alt: 488_000,
+                relative_alt: 10_000,
+                ..Default::default()
+            }),
+            now,
+        );
+        let g = state.global.unwrap().value;
+        assert!((g.lat_deg - 47.3977418).abs() < 1e-9);
+        assert!((g.relative_alt_m - 10.0).abs() < 1e-9);
+        state.apply(
+            1,
+            1,
+            &Message::SYS_STATUS(SYS_STATUS_DATA {
+                battery_remaining: 73,
+                voltage_battery: 15_800,
+                ..Default::default()
+            }),
+            now,
+        );
+        assert_eq!(state.battery_percent.unwrap().value, 73.0);
+        assert!((state.battery_voltage.unwrap().value - 15.8).abs() < 1e-6);
+        // Other systems' telemetry is ignored.
+        state.apply(
+            7,
+            1,
+            &Message::SYS_STATUS(SYS_STATUS_DATA {
+                battery_remaining: 5,
+                ..Default::default()
+            }),
+            now,
+        );
+        assert_eq!(state.battery_percent.unwrap().value, 73.0);
+    }
+}

@@ -1,0 +1,147 @@
+//! The vehicle link against the simulated autopilot over real UDP sockets on 127.0.0.1.
+
+use sarpilot::sitl::{Sitl, SitlConfig};
+use sarpilot::vehicle::{
+    Flavour, Flight, FlightMode, LinkConfig, LinkStatus, Setpoint, VehicleLink,
+};
+use std::time::Duration;
+
+pub fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+async fn sitl(flavour: Flavour, speedup: f64) -> (Sitl, u16) {
+    let port = free_udp_port();
+    let mut config = SitlConfig::new(format!("udpin:127.0.0.1:{port}"), flavour);
+    config.speedup = speedup;
+    (Sitl::start(config).await.expect("vehicle-sim starts"), port)
+}
+
+fn link(port: u16) -> VehicleLink {
+    let mut config = LinkConfig::new(format!("udpout:127.0.0.1:{port}"));
+    config.heartbeat_timeout = Duration::from_millis(1500);
+    VehicleLink::start(config)
+}
+
+const WAIT: Duration = Duration::from_secs(20);
+
+async fn full_flight(flavour: Flavour) {
+    let (sim, port) = sitl(flavour, 4.0).await;
+    let flight = Flight::new(link(port), 20.0);
+    assert_eq!(flight.wait_for_autopilot(WAIT).await.unwrap(), flavour);
+    flight.request_telemetry().await.unwrap();
+    flight
+        .link
+        .wait_for(WAIT, |s| s.has_3d_fix() && s.home.is_some())
+        .await
+        .expect("GPS fix and home");
+    flight.arm_and_take_off(10.0, WAIT).await.unwrap();
+    let hold = Setpoint {
+        north: 0.0,
+        east: 0.0,
+        down: -10.0,
+        yaw_rad: None,
+    };
+    flight.start_external_control(hold).await.unwrap();
+    flight
+        .link
+        .wait_for(WAIT, |s| s.mode == Some(FlightMode::External))
+        .await
+        .expect("external control mode");
+    for (north, east) in [(30.0, 0.0), (30.0, 25.0), (-10.0, 15.0)] {
+        flight.go_to(Setpoint {
+            north,
+            east,
+            down: -10.0,
+            yaw_rad: None,
+        });
+        flight
+            .link
+            .wait_for(WAIT, |s| {
+                s.local
+                    .is_some_and(|l| (l.value.x - north).hypot(l.value.y - east) < 1.0)
+            })
+            .await
+            .unwrap_or_else(|| panic!("reached ({north}, {east})"));
+    }
+    flight.return_to_launch().await.unwrap();
+    flight
+        .wait_landed_and_disarmed(Duration::from_secs(60))
+        .await
+        .unwrap();
+    let v = sim.vehicle().unwrap();
+    let [n, e, _] = v.position_ned();
+    assert!(n.hypot(e) < 1.5, "landed at home, not ({n}, {e})");
+    assert!(sim.setpoints_received() > 20);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn px4_full_flight() {
+    full_flight(Flavour::Px4).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ardupilot_full_flight() {
+    full_flight(Flavour::ArduPilot).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn px4_refuses_offboard_without_a_setpoint_stream() {
+    let (_sim, port) = sitl(Flavour::Px4, 4.0).await;
+    let flight = Flight::new(link(port), 20.0);
+    flight.wait_for_autopilot(WAIT).await.unwrap();
+    let error = flight.set_mode(FlightMode::External).await.unwrap_err();
+    assert!(error.to_string().contains("DENIED"), "{error}");
+    let text = flight
+        .link
+        .wait_for(WAIT, |s| s.status_text.is_some())
+        .await
+        .and_then(|s| s.status_text)
+        .unwrap();
+    assert!(text.value.contains("Offboard denied"), "{}", text.value);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn link_loss_is_reported_and_recovers() {
+    let (sim, port) = sitl(Flavour::Px4, 1.0).await;
+    let link = link(port);
+    let mut status = link.status();
+    tokio::time::timeout(WAIT, status.wait_for(|s| *s == LinkStatus::Up))
+        .await
+        .unwrap()
+        .unwrap();
+    sim.set_silent(true);
+    tokio::time::timeout(
+        Duration::from_secs(5),
+        status.wait_for(|s| *s == LinkStatus::Lost),
+    )
+    .await
+    .expect("loss reported within 5 s")
+    .unwrap();
+    sim.set_silent(false);
+    tokio::time::timeout(
+        Duration::from_secs(5),
+        status.wait_for(|s| *s == LinkStatus::Up),
+    )
+    .await
+    .expect("link back once the autopilot answers")
+    .unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_command_nobody_answers_times_out_after_its_retries() {
+    let (sim, port) = sitl(Flavour::ArduPilot, 1.0).await;
+    let mut config = LinkConfig::new(format!("udpout:127.0.0.1:{port}"));
+    config.command_timeout = Duration::from_millis(150);
+    config.command_retries = 2;
+    let flight = Flight::new(VehicleLink::start(config), 20.0);
+    flight.wait_for_autopilot(WAIT).await.unwrap();
+    sim.set_silent(true);
+    let started = std::time::Instant::now();
+    let error = flight.arm().await.unwrap_err().to_string();
+    assert!(error.contains("3 attempts"), "{error}");
+    assert!(started.elapsed() >= Duration::from_millis(440));
+}
