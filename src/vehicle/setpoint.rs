@@ -96,8 +96,9 @@ async fn stream(
 ) {
     let started = tokio::time::Instant::now();
     let mut tick = tokio::time::interval(period);
-    // After a stall the next send is one period later: no burst of catch-up sends.
-    tick.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    // After a stall, one send and back on the original beat: no burst of catch-up sends, and
+    // no drift from timer lateness (which `Delay` would accumulate, tick after tick).
+    tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
     loop {
         tokio::select! {
             _ = tick.tick() => {}

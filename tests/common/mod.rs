@@ -1,0 +1,90 @@
+//! Helpers shared by the integration tests: free ports and a raw MAVLink UDP peer.
+#![allow(dead_code)]
+
+use mavlink::MavHeader;
+use mavlink::dialects::common::*;
+use sarpilot::vehicle::Message;
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+use tokio::net::UdpSocket;
+
+pub fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+pub fn encode(system: u8, component: u8, message: &Message) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    let header = MavHeader {
+        system_id: system.into(),
+        component_id: component,
+        sequence: 0,
+    };
+    mavlink::write_v2_msg(&mut bytes, header, message).expect("encodes");
+    bytes
+}
+
+pub fn decode(bytes: &[u8]) -> Option<(MavHeader, Message)> {
+    mavlink::MavlinkReader::new(bytes)
+        .read_any_message::<Message>()
+        .ok()
+}
+
+pub fn px4_heartbeat() -> Message {
+    Message::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_QUADROTOR,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        system_status: MavState::MAV_STATE_STANDBY,
+        mavlink_version: 3,
+    })
+}
+
+/// A bare UDP socket that plays the autopilot: it learns the daemon's address from the first
+/// datagram and records what arrives, with arrival times.
+pub struct RawPeer {
+    pub socket: UdpSocket,
+    pub port: u16,
+    pub daemon: Option<SocketAddr>,
+}
+
+impl RawPeer {
+    pub async fn bind() -> Self {
+        let socket = UdpSocket::bind("127.0.0.1:0").await.expect("binds");
+        let port = socket.local_addr().expect("address").port();
+        Self {
+            socket,
+            port,
+            daemon: None,
+        }
+    }
+
+    /// The next decodable message, within `timeout`.
+    pub async fn recv(&mut self, timeout: Duration) -> Option<(Instant, MavHeader, Message)> {
+        let deadline = tokio::time::Instant::now() + timeout;
+        let mut buf = [0u8; 2048];
+        loop {
+            let (len, from) = tokio::time::timeout_at(deadline, self.socket.recv_from(&mut buf))
+                .await
+                .ok()?
+                .ok()?;
+            self.daemon = Some(from);
+            if let Some((header, message)) = decode(&buf[..len]) {
+                return Some((Instant::now(), header, message));
+            }
+        }
+    }
+
+    pub async fn send_bytes(&self, bytes: &[u8]) {
+        if let Some(to) = self.daemon {
+            self.socket.send_to(bytes, to).await.expect("sends");
+        }
+    }
+
+    pub async fn send(&self, system: u8, component: u8, message: &Message) {
+        self.send_bytes(&encode(system, component, message)).await;
+    }
+}

@@ -1,0 +1,92 @@
+//! Interoperability with pymavlink, an independent MAVLink implementation.
+
+mod common;
+
+use sarpilot::vehicle::{LinkConfig, Setpoint, SetpointStreamer, VehicleLink};
+use serde_json::Value;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+fn python_script(name: &str) -> String {
+    format!("{}/tests/interop/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn run_python(args: &[String]) -> Value {
+    let out = Command::new("python3")
+        .args(args)
+        .stderr(Stdio::piped())
+        .output()
+        .expect("python3 runs (bash .ci/setup installs pymavlink)");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("the script prints JSON")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn pymavlink_autopilot_sees_our_heartbeat_and_setpoint_stream() {
+    let port = common::free_udp_port();
+    let script = python_script("fake_autopilot.py");
+    let peer =
+        tokio::task::spawn_blocking(move || run_python(&[script, port.to_string(), "4".into()]));
+    // Give the script time to bind before we send (the link retries anyway).
+    tokio::time::sleep(Duration::from_millis(700)).await;
+    let link = VehicleLink::start(LinkConfig::new(format!("udpout:127.0.0.1:{port}")));
+    link.wait_for(Duration::from_secs(10), |s| s.system_id == Some(1))
+        .await
+        .expect("pymavlink's PX4 heartbeat understood");
+    let streamer = SetpointStreamer::start(link.clone(), 20.0);
+    streamer.set(Some(Setpoint {
+        north: 5.0,
+        east: -3.0,
+        down: -12.0,
+        yaw_rad: None,
+    }));
+    let report = peer.await.unwrap();
+
+    let hb = &report["heartbeat"];
+    assert_eq!(hb["type"], 18, "MAV_TYPE_ONBOARD_CONTROLLER");
+    assert_eq!(hb["autopilot"], 8, "MAV_AUTOPILOT_INVALID");
+    assert_eq!(hb["component"], 191);
+    let setpoints = report["setpoints"].as_array().unwrap();
+    assert!(setpoints.len() > 20, "{} setpoints", setpoints.len());
+    for sp in setpoints {
+        assert_eq!(sp["frame"], 1, "MAV_FRAME_LOCAL_NED");
+        assert_eq!(sp["type_mask"], 3576, "position only, yaw ignored");
+        assert_eq!(sp["target_system"], 1);
+        assert_eq!(
+            (sp["x"].as_f64(), sp["z"].as_f64()),
+            (Some(5.0), Some(-12.0))
+        );
+    }
+    let t: Vec<f64> = setpoints.iter().map(|s| s["t"].as_f64().unwrap()).collect();
+    let rate = (t.len() - 1) as f64 / (t[t.len() - 1] - t[0]);
+    assert!((rate - 20.0).abs() < 2.0, "pymavlink measured {rate:.1} Hz");
+}
+
+#[test]
+fn pymavlink_ground_station_arms_vehicle_sim_and_reads_telemetry() {
+    let port = common::free_udp_port();
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_sarpilot"))
+        .args([
+            "vehicle-sim",
+            "--listen",
+            &format!("udpin:127.0.0.1:{port}"),
+            "--speedup",
+            "4",
+        ])
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("vehicle-sim starts");
+    let report = run_python(&[python_script("ground_station.py"), port.to_string()]);
+    let _ = sim.kill();
+    let _ = sim.wait();
+    assert_eq!(report["autopilot"], 12, "MAV_AUTOPILOT_PX4");
+    assert_eq!(report["arm_result"], 0, "MAV_RESULT_ACCEPTED");
+    assert_eq!(report["armed"], true);
+    let telemetry = &report["telemetry"];
+    assert!((telemetry["lat"].as_f64().unwrap() - 47.397742).abs() < 1e-4);
+    assert_eq!(telemetry["battery_remaining"], 100);
+}

@@ -1,0 +1,187 @@
+//! The setpoint stream as a peer on the wire sees it, and what garbage does to the link.
+
+mod common;
+
+use common::{RawPeer, encode, px4_heartbeat};
+use mavlink::dialects::common::*;
+use sarpilot::vehicle::{LinkConfig, Message, Setpoint, SetpointStreamer, VehicleLink};
+use std::time::{Duration, Instant};
+
+async fn link_with_autopilot(peer: &mut RawPeer) -> VehicleLink {
+    let link = VehicleLink::start(LinkConfig::new(format!("udpout:127.0.0.1:{}", peer.port)));
+    // Our heartbeat arrives first (sent from the start), then we answer as PX4.
+    let (_, header, message) = peer
+        .recv(Duration::from_secs(5))
+        .await
+        .expect("our heartbeat");
+    assert!(matches!(message, Message::HEARTBEAT(_)));
+    assert_eq!(header.component_id, 191);
+    peer.send(1, 1, &px4_heartbeat()).await;
+    link.wait_for(Duration::from_secs(5), |s| s.system_id == Some(1))
+        .await
+        .expect("autopilot seen");
+    link
+}
+
+async fn setpoint_times(peer: &mut RawPeer, window: Duration) -> Vec<Instant> {
+    let end = Instant::now() + window;
+    let mut times = Vec::new();
+    while Instant::now() < end {
+        let Some((at, _, message)) = peer.recv(end - Instant::now()).await else {
+            break;
+        };
+        if let Message::SET_POSITION_TARGET_LOCAL_NED(sp) = message {
+            assert_eq!(sp.coordinate_frame, MavFrame::MAV_FRAME_LOCAL_NED);
+            assert_eq!(
+                sp.type_mask.bits(),
+                0b0000_1101_1111_1000,
+                "position-only mask"
+            );
+            assert_eq!((sp.target_system, sp.target_component), (1, 1));
+            times.push(at);
+        }
+    }
+    times
+}
+
+fn gaps_ms(times: &[Instant]) -> Vec<f64> {
+    times
+        .windows(2)
+        .map(|w| (w[1] - w[0]).as_secs_f64() * 1e3)
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn rate_and_gaps_match_the_configured_rate() {
+    let mut peer = RawPeer::bind().await;
+    let link = link_with_autopilot(&mut peer).await;
+    let streamer = SetpointStreamer::start(link.clone(), 20.0);
+    streamer.set(Some(Setpoint {
+        north: 1.0,
+        east: 2.0,
+        down: -10.0,
+        yaw_rad: None,
+    }));
+    // Settle, then measure for 3 s.
+    setpoint_times(&mut peer, Duration::from_millis(300)).await;
+    let times = setpoint_times(&mut peer, Duration::from_secs(3)).await;
+    let span = (*times.last().unwrap() - times[0]).as_secs_f64();
+    let rate = (times.len() - 1) as f64 / span;
+    assert!((rate - 20.0).abs() <= 1.0, "measured {rate:.2} Hz");
+    let mut gaps = gaps_ms(&times);
+    gaps.sort_by(f64::total_cmp);
+    let p99 = gaps[(gaps.len() * 99 / 100).min(gaps.len() - 1)];
+    assert!(p99 < 100.0, "p99 gap {p99:.1} ms");
+}
+
+#[test]
+fn a_stalled_runtime_does_not_burst_afterwards() {
+    // One thread: a blocking stall stops the streamer's timer for 400 ms.
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    runtime.block_on(async {
+        let mut peer = RawPeer::bind().await;
+        let link = link_with_autopilot(&mut peer).await;
+        let streamer = SetpointStreamer::start(link.clone(), 20.0);
+        streamer.set(Some(Setpoint {
+            north: 0.0,
+            east: 0.0,
+            down: -5.0,
+            yaw_rad: None,
+        }));
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        std::thread::sleep(Duration::from_millis(400));
+        let before = streamer.sent();
+        tokio::time::sleep(Duration::from_millis(120)).await;
+        let burst = streamer.sent() - before;
+        // Delay behaviour: one late send, then one period later; never the 8 missed ones.
+        assert!(burst <= 4, "{burst} sends within 120 ms after the stall");
+    });
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_new_target_goes_out_at_once() {
+    let mut peer = RawPeer::bind().await;
+    let link = link_with_autopilot(&mut peer).await;
+    // 5 Hz: waiting for the next tick would take up to 200 ms.
+    let streamer = SetpointStreamer::start(link.clone(), 5.0);
+    streamer.set(Some(Setpoint {
+        north: 0.0,
+        east: 0.0,
+        down: -5.0,
+        yaw_rad: None,
+    }));
+    setpoint_times(&mut peer, Duration::from_millis(450)).await;
+    let sent = Instant::now();
+    streamer.set(Some(Setpoint {
+        north: 42.0,
+        east: 0.0,
+        down: -5.0,
+        yaw_rad: None,
+    }));
+    loop {
+        let (at, _, message) = peer.recv(Duration::from_secs(1)).await.expect("a setpoint");
+        if let Message::SET_POSITION_TARGET_LOCAL_NED(sp) = message
+            && sp.x == 42.0
+        {
+            assert!(
+                at - sent < Duration::from_millis(50),
+                "took {:?}",
+                at - sent
+            );
+            break;
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn garbage_on_the_wire_is_ignored() {
+    let mut peer = RawPeer::bind().await;
+    let link = link_with_autopilot(&mut peer).await;
+    let status = Message::SYS_STATUS(SYS_STATUS_DATA {
+        battery_remaining: 64,
+        ..Default::default()
+    });
+    let good = encode(1, 1, &status);
+    let mut wrong_crc = good.clone();
+    let last = wrong_crc.len() - 1;
+    wrong_crc[last] ^= 0xff;
+    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    let mut random = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    for round in 0..200 {
+        let noise: Vec<u8> = (0..(random() % 300) as usize)
+            .map(|_| random() as u8)
+            .collect();
+        peer.send_bytes(&noise).await;
+        peer.send_bytes(&good[..(round % good.len()).max(1)]).await;
+        peer.send_bytes(&wrong_crc).await;
+        // Another system's autopilot telemetry must not leak into ours.
+        let other = Message::SYS_STATUS(SYS_STATUS_DATA {
+            battery_remaining: 3,
+            ..Default::default()
+        });
+        peer.send(42, 1, &other).await;
+    }
+    // The mavlink crate reads UDP as a byte stream, so a bogus length can swallow the next
+    // datagram; the autopilot's steady stream resynchronises it, as on a real link.
+    let resend = async {
+        loop {
+            peer.send_bytes(&good).await;
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    };
+    let state = tokio::select! {
+        state = link.wait_for(Duration::from_secs(5), |s| s.battery_percent.is_some()) => state,
+        _ = resend => None,
+    }
+    .expect("valid frames still get through");
+    assert_eq!(state.battery_percent.unwrap().value, 64.0);
+    assert_eq!(state.system_id, Some(1));
+}
