@@ -4,6 +4,7 @@
 
 pub mod geo;
 pub mod kinematics;
+pub mod mission;
 pub mod planner;
 #[cfg(feature = "plot")]
 pub mod plot;

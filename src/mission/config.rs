@@ -1,0 +1,96 @@
+//! What the mission needs to know: the search area, the flight, the failsafe limits.
+
+use crate::geo::Vec2;
+use crate::planner::{Grid, PlanError, StrategyKind};
+use serde::{Deserialize, Serialize};
+
+/// The search: an area relative to home, flown at one altitude with one strategy.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SearchConfig {
+    /// South-west corner of the search area, metres east and north of home.
+    pub origin_m: [f64; 2],
+    pub width_m: f64,
+    pub height_m: f64,
+    /// Cell side: the camera footprint at the search altitude.
+    pub cell_m: f64,
+    pub altitude_m: f64,
+    pub strategy: StrategyKind,
+    /// Horizontal speed the vehicle flies at, for time and energy estimates.
+    pub cruise_speed_mps: f64,
+    /// A waypoint counts as reached within this distance.
+    pub acceptance_radius_m: f64,
+    /// After a detection, hover over the survivor this long before returning.
+    pub found_hover_s: f64,
+}
+
+impl Default for SearchConfig {
+    fn default() -> Self {
+        Self {
+            origin_m: [-300.0, -300.0],
+            width_m: 600.0,
+            height_m: 600.0,
+            cell_m: 18.0,
+            altitude_m: 20.0,
+            strategy: StrategyKind::WeightBased,
+            cruise_speed_mps: 12.0,
+            acceptance_radius_m: 3.0,
+            found_hover_s: 10.0,
+        }
+    }
+}
+
+impl SearchConfig {
+    pub fn grid(&self) -> Result<Grid, PlanError> {
+        Grid::new(
+            Vec2::new(self.origin_m[0], self.origin_m[1]),
+            self.width_m,
+            self.height_m,
+            self.cell_m,
+        )
+    }
+}
+
+/// Return-to-home triggers; each can be set per flight.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FailsafeConfig {
+    /// Flight time after take-off before returning (the paper's 30 min).
+    pub flight_time_limit_s: f64,
+    /// How far outside the search area the vehicle may be before returning.
+    pub geofence_margin_m: f64,
+    /// Battery percent to land with, on top of the estimated need for the flight home.
+    pub battery_reserve_percent: f64,
+    /// Drain assumed until enough flight has been measured, percent per minute.
+    pub battery_drain_percent_per_min: f64,
+    /// A position estimate older than this is stale.
+    pub position_timeout_s: f64,
+    /// Return when the ground link has been silent this long; 0 disables it.
+    pub ground_link_timeout_s: f64,
+    /// After the autopilot link comes back, the operator has this long to resume before the
+    /// vehicle is sent home.
+    pub link_regained_grace_s: f64,
+}
+
+impl Default for FailsafeConfig {
+    fn default() -> Self {
+        Self {
+            flight_time_limit_s: 1800.0,
+            geofence_margin_m: 20.0,
+            battery_reserve_percent: 15.0,
+            battery_drain_percent_per_min: 4.0,
+            position_timeout_s: 1.0,
+            ground_link_timeout_s: 0.0,
+            link_regained_grace_s: 10.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MissionConfig {
+    #[serde(default)]
+    pub search: SearchConfig,
+    #[serde(default)]
+    pub failsafe: FailsafeConfig,
+}

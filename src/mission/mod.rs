@@ -1,0 +1,901 @@
+//! The on-board search executive, sans-IO: `Mission::handle(event, now) -> actions`. The
+//! daemon, the demo and the tests drive the same code; it never touches a socket, a clock or
+//! a file. Positions are local ENU metres from home (x east, y north).
+
+mod config;
+mod record;
+
+pub use config::{FailsafeConfig, MissionConfig, SearchConfig};
+pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
+
+use crate::geo::Vec2;
+use crate::planner::{Cell, Context, Grid, PlanError, Sighting, Strategy};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
+use std::fmt;
+
+/// Where the mission is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Phase {
+    WaitingForVehicle,
+    Preflight,
+    TakingOff,
+    Patrol,
+    Dash,
+    Search,
+    Found,
+    /// The autopilot link is down: setpoints stopped, the autopilot's own failsafe acts.
+    LinkLost,
+    Returning,
+    /// The autopilot refused or ignored RETURN_TO_LAUNCH: flying home by setpoints.
+    ReturningBySetpoints,
+    Landing,
+    Landed,
+}
+
+impl Phase {
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::WaitingForVehicle => "waiting-for-vehicle",
+            Phase::Preflight => "preflight",
+            Phase::TakingOff => "taking-off",
+            Phase::Patrol => "patrol",
+            Phase::Dash => "dash",
+            Phase::Search => "search",
+            Phase::Found => "found",
+            Phase::LinkLost => "link-lost",
+            Phase::Returning => "returning",
+            Phase::ReturningBySetpoints => "returning-by-setpoints",
+            Phase::Landing => "landing",
+            Phase::Landed => "landed",
+        }
+    }
+
+    /// Flying the search under our control.
+    pub fn is_searching(self) -> bool {
+        matches!(
+            self,
+            Phase::Patrol | Phase::Dash | Phase::Search | Phase::Found
+        )
+    }
+}
+
+impl fmt::Display for Phase {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The vehicle as the mission sees it, in the mission's frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VehicleView {
+    /// Local ENU position from home; `None` before any estimate.
+    pub position: Option<Vec2>,
+    pub altitude_m: f64,
+    /// How old the position estimate is.
+    pub position_age_s: f64,
+    pub armed: bool,
+    pub in_air: bool,
+    pub on_ground: bool,
+    pub gps_ok: bool,
+    pub home_set: bool,
+    pub battery_percent: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum OperatorCommand {
+    Start,
+    Abort,
+    Resume,
+}
+
+/// A host operation that can fail, for `Event::CommandFailed`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Operation {
+    TakeOff,
+    TakeControl,
+    ReturnToLaunch,
+    Land,
+    Hold,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    Vehicle(VehicleView),
+    LinkUp,
+    LinkLost,
+    Sighting(Sighting),
+    /// The camera (or the virtual survivor) saw the survivor here.
+    Detection(Vec2),
+    Operator(OperatorCommand),
+    /// Anything from the ground station.
+    GroundHeard,
+    /// Take-off finished and our setpoints are in control.
+    TookOff,
+    CommandFailed(Operation, String),
+    Fault(String),
+    /// The daemon is stopping: return home, or hold where it is.
+    Shutdown {
+        hold: bool,
+    },
+    Tick,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    Info,
+    Warn,
+    Error,
+}
+
+/// A structured log record: a message and journald-style fields.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogRecord {
+    pub level: Level,
+    pub message: String,
+    pub fields: Vec<(&'static str, String)>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    /// Arm, climb to the search altitude and hand control to our setpoints.
+    TakeOff {
+        altitude_m: f64,
+    },
+    /// Take control again in flight (after a restart or a resumed link), holding `at`.
+    TakeControl {
+        at: Vec2,
+        altitude_m: f64,
+    },
+    Goto {
+        position: Vec2,
+        altitude_m: f64,
+    },
+    StopSetpoints,
+    ReturnToLaunch,
+    Land,
+    Hold,
+    /// Tell the ground (STATUSTEXT) and the operator.
+    Status(String),
+    Log(LogRecord),
+    /// Write this record to the state directory (atomically).
+    Persist(MissionRecord),
+}
+
+/// How a restarted daemon treats a mission it finds in flight.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ResumePolicy {
+    /// Carry on searching, skipping the cells already searched.
+    Search,
+    /// Return home.
+    Return,
+}
+
+pub struct Mission {
+    config: MissionConfig,
+    grid: Grid,
+    strategy: Box<dyn Strategy>,
+    phase: Phase,
+    auto_start: bool,
+    start_requested: bool,
+    vehicle: Option<VehicleView>,
+    position_at: f64,
+    link_up: bool,
+    target: Option<Vec2>,
+    sightings: Vec<SightingRecord>,
+    /// Cells reached since the latest sighting.
+    searched: BTreeSet<Cell>,
+    flight_time_before_s: f64,
+    airborne_since: Option<f64>,
+    battery_at_takeoff: Option<(f64, f64)>,
+    last_ground_heard: f64,
+    found_at: Option<f64>,
+    /// The phase to go back to when the operator resumes after a link loss.
+    resume_phase: Option<Phase>,
+    link_regained_at: Option<f64>,
+    retry_takeoff_at: Option<f64>,
+    /// A restored in-flight record waiting for the first vehicle view.
+    restored: Option<(MissionRecord, ResumePolicy)>,
+    return_reason: Option<String>,
+}
+
+impl Mission {
+    pub fn new(config: MissionConfig, auto_start: bool) -> Result<Self, PlanError> {
+        let grid = config.search.grid()?;
+        let strategy = config.search.strategy.build(grid.clone());
+        Ok(Self {
+            config,
+            grid,
+            strategy,
+            phase: Phase::WaitingForVehicle,
+            auto_start,
+            start_requested: false,
+            vehicle: None,
+            position_at: f64::NEG_INFINITY,
+            link_up: false,
+            target: None,
+            sightings: Vec::new(),
+            searched: BTreeSet::new(),
+            flight_time_before_s: 0.0,
+            airborne_since: None,
+            battery_at_takeoff: None,
+            last_ground_heard: 0.0,
+            found_at: None,
+            resume_phase: None,
+            link_regained_at: None,
+            retry_takeoff_at: None,
+            restored: None,
+            return_reason: None,
+        })
+    }
+
+    /// A mission continuing from a record a previous run left. The record is applied when
+    /// the first vehicle view arrives: in flight, per `policy`; on the ground, from scratch.
+    pub fn restore(
+        config: MissionConfig,
+        auto_start: bool,
+        record: MissionRecord,
+        policy: ResumePolicy,
+    ) -> Result<Self, PlanError> {
+        let mut mission = Self::new(config, auto_start)?;
+        mission.restored = Some((record, policy));
+        Ok(mission)
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    pub fn target(&self) -> Option<Vec2> {
+        self.target
+    }
+
+    pub fn searched_cells(&self) -> &BTreeSet<Cell> {
+        &self.searched
+    }
+
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    pub fn config(&self) -> &MissionConfig {
+        &self.config
+    }
+
+    pub fn flight_time_s(&self, now: f64) -> f64 {
+        self.flight_time_before_s + self.airborne_since.map_or(0.0, |t| now - t)
+    }
+
+    pub fn return_reason(&self) -> Option<&str> {
+        self.return_reason.as_deref()
+    }
+
+    pub fn record(&self, now: f64) -> MissionRecord {
+        MissionRecord {
+            version: RECORD_VERSION,
+            phase: self.phase,
+            strategy: self.config.search.strategy,
+            sightings: self.sightings.clone(),
+            searched: self.searched.iter().copied().collect(),
+            target: self.target,
+            flight_time_s: self.flight_time_s(now),
+            return_reason: self.return_reason.clone(),
+        }
+    }
+
+    /// Feeds one event; returns what the host must do, in order.
+    pub fn handle(&mut self, event: Event, now: f64) -> Vec<Action> {
+        let mut out = Vec::new();
+        match event {
+            Event::Vehicle(view) => self.on_vehicle(view, now, &mut out),
+            Event::LinkUp => self.on_link_up(now, &mut out),
+            Event::LinkLost => self.on_link_lost(now, &mut out),
+            Event::Sighting(sighting) => self.on_sighting(sighting, now, &mut out),
+            Event::Detection(at) => self.on_detection(at, now, &mut out),
+            Event::Operator(command) => self.on_operator(command, now, &mut out),
+            Event::GroundHeard => self.last_ground_heard = now,
+            Event::TookOff => self.on_took_off(now, &mut out),
+            Event::CommandFailed(operation, reason) => {
+                self.on_command_failed(operation, &reason, now, &mut out)
+            }
+            Event::Fault(reason) => {
+                self.return_home(&format!("internal fault: {reason}"), now, &mut out)
+            }
+            Event::Shutdown { hold } => self.on_shutdown(hold, now, &mut out),
+            Event::Tick => self.on_tick(now, &mut out),
+        }
+        out
+    }
+
+    fn log(
+        &self,
+        out: &mut Vec<Action>,
+        level: Level,
+        message: String,
+        fields: Vec<(&'static str, String)>,
+    ) {
+        let mut fields = fields;
+        fields.push(("SARPILOT_PHASE", self.phase.name().to_string()));
+        out.push(Action::Log(LogRecord {
+            level,
+            message,
+            fields,
+        }));
+    }
+
+    fn set_phase(&mut self, phase: Phase, reason: &str, now: f64, out: &mut Vec<Action>) {
+        if self.phase == phase {
+            return;
+        }
+        let from = self.phase;
+        self.phase = phase;
+        self.log(
+            out,
+            Level::Info,
+            format!("phase {from} -> {phase}: {reason}"),
+            vec![
+                ("SARPILOT_PHASE_FROM", from.name().to_string()),
+                ("REASON", reason.to_string()),
+            ],
+        );
+        out.push(Action::Status(format!("sarpilot: {phase} ({reason})")));
+        out.push(Action::Persist(self.record(now)));
+    }
+
+    fn altitude(&self) -> f64 {
+        self.config.search.altitude_m
+    }
+
+    fn position(&self) -> Option<Vec2> {
+        self.vehicle.and_then(|v| v.position)
+    }
+
+    fn context(&self, now: f64) -> Context {
+        Context {
+            now_s: now,
+            uav: self.position().unwrap_or(Vec2::ZERO),
+            cruise_speed_mps: self.config.search.cruise_speed_mps,
+        }
+    }
+
+    fn goto(&mut self, position: Vec2, out: &mut Vec<Action>) {
+        self.target = Some(position);
+        out.push(Action::Goto {
+            position,
+            altitude_m: self.altitude(),
+        });
+    }
+
+    /// The strategy's next target, skipping cells already searched (after a restart).
+    fn advance(&mut self, now: f64, out: &mut Vec<Action>) {
+        let ctx = self.context(now);
+        let skip = matches!(self.phase, Phase::Dash | Phase::Search);
+        // Bounded: the strategy holds at most one pass over the grid before patrolling again.
+        for _ in 0..=self.grid.cell_count() {
+            let Some(next) = self.strategy.next_target(&ctx) else {
+                self.target = None;
+                return;
+            };
+            let cell = self.grid.nearest_cell(next);
+            if skip && self.searched.contains(&cell) {
+                continue;
+            }
+            self.goto(next, out);
+            return;
+        }
+        self.target = None;
+    }
+
+    fn on_vehicle(&mut self, view: VehicleView, now: f64, out: &mut Vec<Action>) {
+        if view.position.is_some() {
+            self.position_at = now - view.position_age_s.max(0.0);
+        }
+        self.vehicle = Some(view);
+        if let Some((record, policy)) = self.restored.take() {
+            self.apply_restored(record, policy, view, now, out);
+        }
+        match self.phase {
+            Phase::WaitingForVehicle => {
+                self.set_phase(Phase::Preflight, "autopilot heard", now, out);
+                self.preflight(now, out);
+            }
+            Phase::Preflight => self.preflight(now, out),
+            Phase::Patrol | Phase::Dash | Phase::Search => {
+                if self.failsafes(now, out) {
+                    return;
+                }
+                self.progress(now, out);
+            }
+            Phase::Found => {
+                self.failsafes(now, out);
+            }
+            Phase::ReturningBySetpoints => {
+                if let Some(p) = view.position
+                    && p.length() <= self.config.search.acceptance_radius_m
+                {
+                    out.push(Action::Land);
+                    self.set_phase(Phase::Landing, "home reached by setpoints", now, out);
+                }
+            }
+            Phase::Returning | Phase::Landing => {
+                if view.on_ground && !view.armed {
+                    self.landed(now, out);
+                }
+            }
+            Phase::TakingOff | Phase::LinkLost | Phase::Landed => {}
+        }
+    }
+
+    fn landed(&mut self, now: f64, out: &mut Vec<Action>) {
+        if let Some(since) = self.airborne_since.take() {
+            self.flight_time_before_s += now - since;
+        }
+        self.target = None;
+        out.push(Action::StopSetpoints);
+        self.set_phase(Phase::Landed, "on the ground and disarmed", now, out);
+    }
+
+    fn apply_restored(
+        &mut self,
+        record: MissionRecord,
+        policy: ResumePolicy,
+        view: VehicleView,
+        now: f64,
+        out: &mut Vec<Action>,
+    ) {
+        if !view.in_air {
+            self.log(
+                out,
+                Level::Info,
+                "previous mission ended on the ground; starting afresh".into(),
+                vec![],
+            );
+            return;
+        }
+        self.flight_time_before_s = record.flight_time_s;
+        self.airborne_since = Some(now);
+        self.last_ground_heard = now;
+        self.sightings = record.sightings.clone();
+        self.searched = record.searched.iter().copied().collect();
+        self.return_reason = record.return_reason.clone();
+        let ctx = self.context(now);
+        for s in &record.sightings {
+            let at = Context {
+                uav: s.uav_at,
+                ..ctx
+            };
+            // A record's sightings were valid when planned; a failure here is logged.
+            if let Err(error) = self.strategy.on_sighting(&s.sighting, &at) {
+                self.log(
+                    out,
+                    Level::Error,
+                    format!("restored sighting rejected: {error}"),
+                    vec![],
+                );
+            }
+        }
+        let flying_search = record.phase.is_searching() || record.phase == Phase::LinkLost;
+        let here = view.position.unwrap_or(Vec2::ZERO);
+        match (flying_search, policy) {
+            (true, ResumePolicy::Search) => {
+                self.phase = if self.sightings.is_empty() {
+                    Phase::Patrol
+                } else {
+                    Phase::Search
+                };
+                out.push(Action::TakeControl {
+                    at: here,
+                    altitude_m: self.altitude(),
+                });
+                self.log(
+                    out,
+                    Level::Warn,
+                    format!(
+                        "resuming the {} after a restart, {} cells already searched",
+                        self.phase,
+                        self.searched.len()
+                    ),
+                    vec![],
+                );
+                self.advance(now, out);
+                out.push(Action::Persist(self.record(now)));
+            }
+            _ => {
+                self.phase = record.phase;
+                let reason = record
+                    .return_reason
+                    .clone()
+                    .unwrap_or_else(|| "restarted in flight".to_string());
+                self.return_home(&reason, now, out);
+            }
+        }
+    }
+
+    fn preflight(&mut self, now: f64, out: &mut Vec<Action>) {
+        let Some(v) = self.vehicle else { return };
+        if !(self.auto_start || self.start_requested) {
+            return;
+        }
+        if self.retry_takeoff_at.is_some_and(|t| now < t) {
+            return;
+        }
+        let battery_ok = v
+            .battery_percent
+            .is_some_and(|b| b > self.config.failsafe.battery_reserve_percent + 10.0);
+        if v.gps_ok && v.home_set && battery_ok && v.position.is_some() && self.link_up {
+            self.retry_takeoff_at = None;
+            out.push(Action::TakeOff {
+                altitude_m: self.altitude(),
+            });
+            self.set_phase(Phase::TakingOff, "preflight checks passed", now, out);
+        }
+    }
+
+    fn on_took_off(&mut self, now: f64, out: &mut Vec<Action>) {
+        if self.phase != Phase::TakingOff {
+            return;
+        }
+        self.airborne_since = Some(now);
+        self.last_ground_heard = now;
+        self.battery_at_takeoff = self
+            .vehicle
+            .and_then(|v| v.battery_percent)
+            .map(|b| (now, b));
+        self.set_phase(Phase::Patrol, "at search altitude, patrolling", now, out);
+        self.advance(now, out);
+    }
+
+    fn progress(&mut self, now: f64, out: &mut Vec<Action>) {
+        let (Some(target), Some(position)) = (self.target, self.position()) else {
+            if self.target.is_none() && self.phase.is_searching() {
+                self.advance(now, out);
+            }
+            return;
+        };
+        if position.distance(target) > self.config.search.acceptance_radius_m {
+            return;
+        }
+        let ctx = self.context(now);
+        self.strategy.on_looked(target, &ctx);
+        if matches!(self.phase, Phase::Dash | Phase::Search) {
+            self.searched.insert(self.grid.nearest_cell(target));
+        }
+        if self.phase == Phase::Dash {
+            self.set_phase(Phase::Search, "at the reported position", now, out);
+        }
+        self.advance(now, out);
+        if matches!(self.phase, Phase::Search) {
+            out.push(Action::Persist(self.record(now)));
+        }
+    }
+
+    fn on_sighting(&mut self, sighting: Sighting, now: f64, out: &mut Vec<Action>) {
+        let ctx = self.context(now);
+        let fields = vec![
+            ("REPORT_X", format!("{:.1}", sighting.position.x)),
+            ("REPORT_Y", format!("{:.1}", sighting.position.y)),
+            ("REPORT_HEADING", format!("{:.0}", sighting.heading_deg)),
+        ];
+        if !matches!(
+            self.phase,
+            Phase::Patrol
+                | Phase::Dash
+                | Phase::Search
+                | Phase::TakingOff
+                | Phase::Preflight
+                | Phase::WaitingForVehicle
+        ) {
+            self.log(
+                out,
+                Level::Info,
+                format!("report kept, not acted on in phase {}", self.phase),
+                fields,
+            );
+            return;
+        }
+        if let Err(error) = self.strategy.on_sighting(&sighting, &ctx) {
+            let mut fields = fields;
+            fields.push(("REJECT_REASON", error.to_string()));
+            self.log(
+                out,
+                Level::Warn,
+                format!("report rejected by the planner: {error}"),
+                fields,
+            );
+            return;
+        }
+        self.sightings.push(SightingRecord {
+            sighting,
+            uav_at: ctx.uav,
+        });
+        self.searched.clear();
+        self.log(
+            out,
+            Level::Info,
+            "report accepted, replanning".into(),
+            fields,
+        );
+        if self.phase.is_searching() {
+            self.set_phase(Phase::Dash, "observer report", now, out);
+            self.advance(now, out);
+        } else {
+            out.push(Action::Persist(self.record(now)));
+        }
+    }
+
+    fn on_detection(&mut self, at: Vec2, now: f64, out: &mut Vec<Action>) {
+        if !matches!(self.phase, Phase::Patrol | Phase::Dash | Phase::Search) {
+            return;
+        }
+        self.found_at = Some(now);
+        self.log(
+            out,
+            Level::Info,
+            format!("survivor found at ({:.1}, {:.1})", at.x, at.y),
+            vec![
+                ("FOUND_X", format!("{:.1}", at.x)),
+                ("FOUND_Y", format!("{:.1}", at.y)),
+            ],
+        );
+        self.goto(at, out);
+        self.set_phase(Phase::Found, "detection", now, out);
+    }
+
+    fn on_operator(&mut self, command: OperatorCommand, now: f64, out: &mut Vec<Action>) {
+        match command {
+            OperatorCommand::Start => {
+                self.start_requested = true;
+                if self.phase == Phase::Preflight {
+                    self.preflight(now, out);
+                }
+            }
+            OperatorCommand::Abort => self.return_home("operator abort", now, out),
+            OperatorCommand::Resume => {
+                if self.phase == Phase::LinkLost && self.link_up {
+                    let phase = self.resume_phase.take().unwrap_or(Phase::Patrol);
+                    let at = self.position().unwrap_or(Vec2::ZERO);
+                    out.push(Action::TakeControl {
+                        at,
+                        altitude_m: self.altitude(),
+                    });
+                    self.link_regained_at = None;
+                    self.set_phase(phase, "operator resumed after link loss", now, out);
+                    match self.target {
+                        Some(t) => self.goto(t, out),
+                        None => self.advance(now, out),
+                    }
+                }
+            }
+        }
+    }
+
+    fn on_link_up(&mut self, now: f64, out: &mut Vec<Action>) {
+        self.link_up = true;
+        if self.phase == Phase::LinkLost {
+            self.link_regained_at = Some(now);
+            out.push(Action::Status(format!(
+                "sarpilot: link back; returning home in {:.0} s unless resumed",
+                self.config.failsafe.link_regained_grace_s
+            )));
+        }
+        if self.phase == Phase::Preflight {
+            self.preflight(now, out);
+        }
+    }
+
+    fn on_link_lost(&mut self, now: f64, out: &mut Vec<Action>) {
+        self.link_up = false;
+        if self.phase.is_searching() {
+            self.resume_phase = Some(self.phase);
+            out.push(Action::StopSetpoints);
+            self.log(
+                out,
+                Level::Warn,
+                "autopilot link lost: setpoints stopped".into(),
+                vec![("FAILSAFE", "link-lost".into())],
+            );
+            self.set_phase(Phase::LinkLost, "autopilot link lost", now, out);
+        }
+    }
+
+    fn on_command_failed(
+        &mut self,
+        operation: Operation,
+        reason: &str,
+        now: f64,
+        out: &mut Vec<Action>,
+    ) {
+        self.log(
+            out,
+            Level::Error,
+            format!("{operation:?} failed: {reason}"),
+            vec![],
+        );
+        match operation {
+            Operation::TakeOff => {
+                // Try again in a while from preflight; the checks run again first.
+                self.retry_takeoff_at = Some(now + 5.0);
+                self.set_phase(Phase::Preflight, "take-off failed", now, out);
+            }
+            Operation::TakeControl => self.return_home("could not take control", now, out),
+            Operation::ReturnToLaunch => {
+                self.set_phase(
+                    Phase::ReturningBySetpoints,
+                    "return-to-launch refused",
+                    now,
+                    out,
+                );
+                self.goto(Vec2::ZERO, out);
+            }
+            Operation::Land | Operation::Hold => {}
+        }
+    }
+
+    fn on_shutdown(&mut self, hold: bool, now: f64, out: &mut Vec<Action>) {
+        let airborne = self.airborne_since.is_some()
+            && !matches!(
+                self.phase,
+                Phase::Returning | Phase::Landing | Phase::Landed
+            );
+        if !airborne {
+            return;
+        }
+        if hold {
+            out.push(Action::Hold);
+            self.log(
+                out,
+                Level::Warn,
+                "shutting down: vehicle told to hold".into(),
+                vec![],
+            );
+        } else {
+            self.return_home("daemon shutting down", now, out);
+        }
+    }
+
+    fn on_tick(&mut self, now: f64, out: &mut Vec<Action>) {
+        match self.phase {
+            Phase::Preflight => self.preflight(now, out),
+            Phase::Patrol | Phase::Dash | Phase::Search => {
+                self.failsafes(now, out);
+            }
+            Phase::Found => {
+                if self.failsafes(now, out) {
+                    return;
+                }
+                if self
+                    .found_at
+                    .is_some_and(|t| now - t >= self.config.search.found_hover_s)
+                {
+                    self.return_home("survivor found", now, out);
+                }
+            }
+            Phase::LinkLost => {
+                if self
+                    .link_regained_at
+                    .is_some_and(|t| now - t >= self.config.failsafe.link_regained_grace_s)
+                {
+                    self.link_regained_at = None;
+                    self.return_home("autopilot link was lost", now, out);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Checks every return-to-home trigger; true if one fired.
+    fn failsafes(&mut self, now: f64, out: &mut Vec<Action>) -> bool {
+        let f = self.config.failsafe.clone();
+        let trigger = self.failsafe_trigger(&f, now);
+        if let Some((name, reason)) = trigger {
+            self.log(
+                out,
+                Level::Warn,
+                format!("failsafe {name}: {reason}"),
+                vec![("FAILSAFE", name.to_string())],
+            );
+            self.return_home(&format!("failsafe {name}: {reason}"), now, out);
+            return true;
+        }
+        false
+    }
+
+    fn failsafe_trigger(&self, f: &FailsafeConfig, now: f64) -> Option<(&'static str, String)> {
+        let flight = self.flight_time_s(now);
+        if flight >= f.flight_time_limit_s {
+            return Some((
+                "flight-time",
+                format!("{flight:.0} s flown, limit {:.0} s", f.flight_time_limit_s),
+            ));
+        }
+        if now - self.position_at > f.position_timeout_s {
+            return Some((
+                "stale-position",
+                format!("no position for {:.1} s", now - self.position_at),
+            ));
+        }
+        let view = self.vehicle?;
+        let Some(position) = view.position.filter(|p| p.is_finite()) else {
+            return Some(("invalid-position", "position estimate is not finite".into()));
+        };
+        let origin = self.grid.origin();
+        let m = f.geofence_margin_m;
+        let inside = position.x >= origin.x - m
+            && position.x <= origin.x + self.grid.width_m() + m
+            && position.y >= origin.y - m
+            && position.y <= origin.y + self.grid.height_m() + m;
+        if !inside {
+            return Some((
+                "geofence",
+                format!(
+                    "at ({:.0}, {:.0}), outside the search area plus {m:.0} m",
+                    position.x, position.y
+                ),
+            ));
+        }
+        if let Some(battery) = view.battery_percent {
+            let needed = self.battery_needed_percent(position, battery, now, f);
+            if battery < needed {
+                return Some((
+                    "battery",
+                    format!("{battery:.0}% left, {needed:.0}% needed to get home"),
+                ));
+            }
+        }
+        if f.ground_link_timeout_s > 0.0 && now - self.last_ground_heard >= f.ground_link_timeout_s
+        {
+            return Some((
+                "ground-link",
+                format!("ground silent for {:.0} s", now - self.last_ground_heard),
+            ));
+        }
+        None
+    }
+
+    /// Energy for the flight home (measured drain, or the configured one early on) plus the
+    /// reserve.
+    fn battery_needed_percent(
+        &self,
+        position: Vec2,
+        battery: f64,
+        now: f64,
+        f: &FailsafeConfig,
+    ) -> f64 {
+        let default_per_s = f.battery_drain_percent_per_min / 60.0;
+        let per_s = match self.battery_at_takeoff {
+            Some((t0, b0)) if now - t0 >= 60.0 && b0 > battery => (b0 - battery) / (now - t0),
+            _ => default_per_s,
+        };
+        let time_home = position.length() / self.config.search.cruise_speed_mps.max(0.1)
+            + self.altitude() / 1.0; // descent at about 1 m/s
+        // 30% margin on the estimate for wind and the climb.
+        f.battery_reserve_percent + 1.3 * per_s * time_home
+    }
+
+    fn return_home(&mut self, reason: &str, now: f64, out: &mut Vec<Action>) {
+        if matches!(
+            self.phase,
+            Phase::Returning | Phase::ReturningBySetpoints | Phase::Landing | Phase::Landed
+        ) {
+            return;
+        }
+        if self.airborne_since.is_none() {
+            self.log(
+                out,
+                Level::Info,
+                format!("{reason}: on the ground, nothing to do"),
+                vec![],
+            );
+            return;
+        }
+        self.return_reason = Some(reason.to_string());
+        out.push(Action::ReturnToLaunch);
+        self.target = None;
+        self.set_phase(Phase::Returning, reason, now, out);
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,30 @@
+//! What survives a crash: the mission's state as written to the state directory.
+
+use super::Phase;
+use crate::geo::Vec2;
+use crate::planner::{Cell, Sighting, StrategyKind};
+use serde::{Deserialize, Serialize};
+
+/// Bumped whenever the record's meaning changes; a record of another version is not trusted.
+pub const RECORD_VERSION: u32 = 1;
+
+/// A sighting and where the drone was when it planned from it: with the strategy, enough to
+/// rebuild the same plan (planning is deterministic).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SightingRecord {
+    pub sighting: Sighting,
+    pub uav_at: Vec2,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MissionRecord {
+    pub version: u32,
+    pub phase: Phase,
+    pub strategy: StrategyKind,
+    pub sightings: Vec<SightingRecord>,
+    /// Cells searched since the latest sighting.
+    pub searched: Vec<Cell>,
+    pub target: Option<Vec2>,
+    pub flight_time_s: f64,
+    pub return_reason: Option<String>,
+}

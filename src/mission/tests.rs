@@ -1,0 +1,421 @@
+//! Pure-logic tests of the phases and failsafes: events in, actions out.
+
+use super::*;
+
+fn config() -> MissionConfig {
+    MissionConfig {
+        search: SearchConfig {
+            origin_m: [-100.0, -100.0],
+            width_m: 200.0,
+            height_m: 200.0,
+            cell_m: 20.0,
+            altitude_m: 15.0,
+            acceptance_radius_m: 2.0,
+            found_hover_s: 5.0,
+            ..SearchConfig::default()
+        },
+        failsafe: FailsafeConfig::default(),
+    }
+}
+
+fn view(x: f64, y: f64) -> VehicleView {
+    VehicleView {
+        position: Some(Vec2::new(x, y)),
+        altitude_m: 15.0,
+        position_age_s: 0.0,
+        armed: true,
+        in_air: true,
+        on_ground: false,
+        gps_ok: true,
+        home_set: true,
+        battery_percent: Some(90.0),
+    }
+}
+
+fn on_ground() -> VehicleView {
+    VehicleView {
+        altitude_m: 0.0,
+        armed: false,
+        in_air: false,
+        on_ground: true,
+        ..view(0.0, 0.0)
+    }
+}
+
+fn goto(actions: &[Action]) -> Option<Vec2> {
+    actions.iter().rev().find_map(|a| match a {
+        Action::Goto { position, .. } => Some(*position),
+        _ => None,
+    })
+}
+
+fn has(actions: &[Action], wanted: &Action) -> bool {
+    actions.contains(wanted)
+}
+
+/// A mission patrolling at t = 10 s.
+fn patrolling() -> (Mission, f64) {
+    let mut m = Mission::new(config(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    let a = m.handle(Event::Vehicle(on_ground()), 0.1);
+    assert_eq!(m.phase(), Phase::TakingOff);
+    assert!(has(&a, &Action::TakeOff { altitude_m: 15.0 }));
+    let a = m.handle(Event::TookOff, 10.0);
+    assert_eq!(m.phase(), Phase::Patrol);
+    assert!(goto(&a).is_some(), "patrol starts at once: {a:?}");
+    (m, 10.0)
+}
+
+/// Flies to each target the mission asks for, `steps` times.
+fn fly(m: &mut Mission, mut now: f64, steps: usize) -> f64 {
+    for _ in 0..steps {
+        let Some(t) = m.target() else { break };
+        now += 1.0;
+        m.handle(Event::Vehicle(view(t.x, t.y)), now);
+    }
+    now
+}
+
+fn sighting(x: f64, y: f64, heading: f64, time_s: f64) -> Sighting {
+    Sighting {
+        position: Vec2::new(x, y),
+        heading_deg: heading,
+        time_s,
+        speed_mps: None,
+    }
+}
+
+#[test]
+fn waits_for_the_vehicle_then_checks_before_take_off() {
+    let mut m = Mission::new(config(), true).unwrap();
+    assert_eq!(m.phase(), Phase::WaitingForVehicle);
+    m.handle(Event::LinkUp, 0.0);
+    let no_gps = VehicleView {
+        gps_ok: false,
+        ..on_ground()
+    };
+    m.handle(Event::Vehicle(no_gps), 0.1);
+    assert_eq!(m.phase(), Phase::Preflight);
+    let low = VehicleView {
+        battery_percent: Some(20.0),
+        ..on_ground()
+    };
+    m.handle(Event::Vehicle(low), 0.2);
+    assert_eq!(m.phase(), Phase::Preflight, "battery too low to start");
+    m.handle(Event::Vehicle(on_ground()), 0.3);
+    assert_eq!(m.phase(), Phase::TakingOff);
+}
+
+#[test]
+fn without_auto_start_the_operator_starts_it() {
+    let mut m = Mission::new(config(), false).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    assert_eq!(m.phase(), Phase::Preflight);
+    m.handle(Event::Tick, 5.0);
+    assert_eq!(m.phase(), Phase::Preflight);
+    m.handle(Event::Operator(OperatorCommand::Start), 6.0);
+    assert_eq!(m.phase(), Phase::TakingOff);
+}
+
+#[test]
+fn a_failed_take_off_is_retried_from_preflight() {
+    let mut m = Mission::new(config(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(
+        Event::CommandFailed(Operation::TakeOff, "denied".into()),
+        1.0,
+    );
+    assert_eq!(m.phase(), Phase::Preflight);
+    m.handle(Event::Tick, 2.0);
+    assert_eq!(m.phase(), Phase::Preflight, "waits before retrying");
+    m.handle(Event::Tick, 6.5);
+    assert_eq!(m.phase(), Phase::TakingOff);
+}
+
+#[test]
+fn report_dash_search_found_return_landed() {
+    let (mut m, now) = patrolling();
+    let now = fly(&mut m, now, 3);
+    let a = m.handle(Event::Sighting(sighting(30.0, 30.0, 45.0, now)), now);
+    assert_eq!(m.phase(), Phase::Dash);
+    // The dash goes to the reported cell's centre.
+    assert_eq!(goto(&a), Some(Vec2::new(30.0, 30.0)));
+    let now = fly(&mut m, now, 1);
+    assert_eq!(m.phase(), Phase::Search);
+    let now = fly(&mut m, now, 5);
+    assert!(m.searched_cells().len() >= 5);
+    let a = m.handle(Event::Detection(Vec2::new(41.0, 39.0)), now);
+    assert_eq!(m.phase(), Phase::Found);
+    assert_eq!(goto(&a), Some(Vec2::new(41.0, 39.0)));
+    m.handle(Event::Vehicle(view(41.0, 39.0)), now + 2.0);
+    m.handle(Event::Tick, now + 2.0);
+    assert_eq!(m.phase(), Phase::Found, "hovers over the survivor first");
+    m.handle(Event::Vehicle(view(41.0, 39.0)), now + 5.5);
+    let a = m.handle(Event::Tick, now + 5.5);
+    assert_eq!(m.phase(), Phase::Returning);
+    assert!(has(&a, &Action::ReturnToLaunch));
+    assert_eq!(m.return_reason(), Some("survivor found"));
+    let a = m.handle(Event::Vehicle(on_ground()), now + 60.0);
+    assert_eq!(m.phase(), Phase::Landed);
+    assert!(has(&a, &Action::StopSetpoints));
+}
+
+#[test]
+fn every_phase_change_is_logged_with_its_reason_and_persisted() {
+    let (mut m, now) = patrolling();
+    let a = m.handle(Event::Sighting(sighting(30.0, 30.0, 45.0, now)), now);
+    let log = a.iter().find_map(|a| match a {
+        Action::Log(r) if r.message.starts_with("phase patrol -> dash") => Some(r),
+        _ => None,
+    });
+    let log = log.expect("phase change logged");
+    assert!(
+        log.fields
+            .contains(&("REASON", "observer report".to_string()))
+    );
+    assert!(
+        a.iter()
+            .any(|a| matches!(a, Action::Persist(r) if r.phase == Phase::Dash))
+    );
+    assert!(
+        a.iter()
+            .any(|a| matches!(a, Action::Status(s) if s.contains("dash")))
+    );
+}
+
+#[test]
+fn a_second_report_replans_from_the_current_position() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Sighting(sighting(30.0, 30.0, 45.0, now)), now);
+    let now = fly(&mut m, now, 6);
+    let a = m.handle(Event::Sighting(sighting(-50.0, -50.0, 200.0, now)), now);
+    assert_eq!(m.phase(), Phase::Dash);
+    assert_eq!(goto(&a), Some(Vec2::new(-50.0, -50.0)));
+    assert!(
+        m.searched_cells().is_empty(),
+        "a new plan, nothing of it searched yet"
+    );
+}
+
+#[test]
+fn a_report_outside_the_area_is_rejected_and_the_search_goes_on() {
+    let (mut m, now) = patrolling();
+    let before = m.target();
+    let a = m.handle(Event::Sighting(sighting(500.0, 0.0, 45.0, now)), now);
+    assert_eq!(m.phase(), Phase::Patrol);
+    assert_eq!(m.target(), before);
+    assert!(
+        a.iter().any(
+            |a| matches!(a, Action::Log(r) if r.fields.iter().any(|f| f.0 == "REJECT_REASON"))
+        )
+    );
+}
+
+fn returned_for(m: &Mission, actions: &[Action], failsafe: &str) {
+    assert_eq!(m.phase(), Phase::Returning, "{actions:?}");
+    assert!(has(actions, &Action::ReturnToLaunch));
+    assert!(
+        actions.iter().any(|a| matches!(a, Action::Log(r) if r.fields.contains(&("FAILSAFE", failsafe.to_string())))),
+        "{actions:?}"
+    );
+}
+
+#[test]
+fn failsafe_flight_time() {
+    let (mut m, now) = patrolling();
+    let t = m.target().unwrap();
+    let a = m.handle(Event::Vehicle(view(t.x + 10.0, t.y)), now + 1800.0);
+    returned_for(&m, &a, "flight-time");
+}
+
+#[test]
+fn failsafe_geofence() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Vehicle(view(-115.0, 0.0)), now + 1.0);
+    assert_eq!(m.phase(), Phase::Patrol, "inside the 20 m margin");
+    let a = m.handle(Event::Vehicle(view(-125.0, 0.0)), now + 2.0);
+    returned_for(&m, &a, "geofence");
+}
+
+#[test]
+fn failsafe_battery_uses_the_distance_home() {
+    let (mut m, now) = patrolling();
+    // 20% left, near home: enough.
+    let near = VehicleView {
+        battery_percent: Some(20.0),
+        ..view(5.0, 5.0)
+    };
+    m.handle(Event::Vehicle(near), now + 1.0);
+    assert_eq!(m.phase(), Phase::Patrol);
+    // The same 20% at the far corner is not (reserve 15% + the flight home).
+    let far = VehicleView {
+        battery_percent: Some(16.0),
+        ..view(95.0, 95.0)
+    };
+    let a = m.handle(Event::Vehicle(far), now + 2.0);
+    returned_for(&m, &a, "battery");
+}
+
+#[test]
+fn failsafe_stale_and_invalid_position() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Vehicle(view(0.0, 0.0)), now);
+    m.handle(Event::Tick, now + 0.5);
+    assert_eq!(m.phase(), Phase::Patrol);
+    let a = m.handle(Event::Tick, now + 1.5);
+    returned_for(&m, &a, "stale-position");
+
+    let (mut m, now) = patrolling();
+    let a = m.handle(Event::Vehicle(view(f64::NAN, 0.0)), now + 0.1);
+    returned_for(&m, &a, "invalid-position");
+}
+
+#[test]
+fn failsafe_ground_link_silence() {
+    let mut c = config();
+    c.failsafe.ground_link_timeout_s = 30.0;
+    let mut m = Mission::new(c, true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff, 10.0);
+    m.handle(Event::Vehicle(view(0.0, 0.0)), 30.0);
+    m.handle(Event::GroundHeard, 30.0);
+    m.handle(Event::Vehicle(view(0.0, 0.0)), 45.0);
+    assert_eq!(m.phase(), Phase::Patrol);
+    let a = m.handle(Event::Vehicle(view(0.0, 0.0)), 61.0);
+    returned_for(&m, &a, "ground-link");
+}
+
+#[test]
+fn link_loss_stops_setpoints_and_returns_unless_resumed() {
+    let (mut m, now) = patrolling();
+    let a = m.handle(Event::LinkLost, now + 1.0);
+    assert_eq!(m.phase(), Phase::LinkLost);
+    assert!(has(&a, &Action::StopSetpoints));
+    m.handle(Event::LinkUp, now + 5.0);
+    m.handle(Event::Tick, now + 10.0);
+    assert_eq!(m.phase(), Phase::LinkLost, "the operator has 10 s");
+    let a = m.handle(Event::Tick, now + 15.5);
+    assert_eq!(m.phase(), Phase::Returning);
+    assert!(has(&a, &Action::ReturnToLaunch));
+}
+
+#[test]
+fn the_operator_can_resume_after_a_link_loss() {
+    let (mut m, now) = patrolling();
+    let target = m.target();
+    m.handle(Event::LinkLost, now + 1.0);
+    m.handle(Event::LinkUp, now + 3.0);
+    let a = m.handle(Event::Operator(OperatorCommand::Resume), now + 4.0);
+    assert_eq!(m.phase(), Phase::Patrol);
+    assert!(a.iter().any(|a| matches!(a, Action::TakeControl { .. })));
+    assert_eq!(goto(&a), target);
+}
+
+#[test]
+fn operator_abort_and_internal_fault_return_home() {
+    let (mut m, now) = patrolling();
+    let a = m.handle(Event::Operator(OperatorCommand::Abort), now);
+    assert_eq!(m.phase(), Phase::Returning);
+    assert!(has(&a, &Action::ReturnToLaunch));
+    assert_eq!(m.return_reason(), Some("operator abort"));
+
+    let (mut m, now) = patrolling();
+    m.handle(Event::Fault("planner task died".into()), now);
+    assert_eq!(m.phase(), Phase::Returning);
+    assert!(m.return_reason().unwrap().contains("planner task died"));
+}
+
+#[test]
+fn a_refused_return_flies_home_by_setpoints_and_lands() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Operator(OperatorCommand::Abort), now);
+    let a = m.handle(
+        Event::CommandFailed(Operation::ReturnToLaunch, "timeout".into()),
+        now + 3.0,
+    );
+    assert_eq!(m.phase(), Phase::ReturningBySetpoints);
+    assert_eq!(goto(&a), Some(Vec2::ZERO));
+    let a = m.handle(Event::Vehicle(view(0.5, 0.5)), now + 20.0);
+    assert!(has(&a, &Action::Land));
+    assert_eq!(m.phase(), Phase::Landing);
+    m.handle(Event::Vehicle(on_ground()), now + 40.0);
+    assert_eq!(m.phase(), Phase::Landed);
+}
+
+#[test]
+fn shutdown_returns_home_or_holds() {
+    let (mut m, now) = patrolling();
+    let a = m.handle(Event::Shutdown { hold: true }, now);
+    assert!(has(&a, &Action::Hold));
+    let (mut m, now) = patrolling();
+    let a = m.handle(Event::Shutdown { hold: false }, now);
+    assert!(has(&a, &Action::ReturnToLaunch));
+    // On the ground nothing flies.
+    let mut m = Mission::new(config(), true).unwrap();
+    assert!(
+        m.handle(Event::Shutdown { hold: false }, 0.0)
+            .iter()
+            .all(|a| !matches!(a, Action::ReturnToLaunch))
+    );
+}
+
+#[test]
+fn a_restart_mid_search_resumes_without_reflying_searched_cells() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Sighting(sighting(30.0, 30.0, 45.0, now)), now);
+    let now = fly(&mut m, now, 12);
+    let record = m.record(now);
+    let searched: BTreeSet<Cell> = m.searched_cells().clone();
+    assert!(searched.len() >= 10);
+    let next_before = m.target();
+
+    let mut resumed = Mission::restore(config(), true, record, ResumePolicy::Search).unwrap();
+    resumed.handle(Event::LinkUp, now + 5.0);
+    let here = next_before.unwrap();
+    let a = resumed.handle(Event::Vehicle(view(here.x, here.y)), now + 5.0);
+    assert_eq!(resumed.phase(), Phase::Search);
+    assert!(a.iter().any(|a| matches!(a, Action::TakeControl { .. })));
+    // Fly the rest of the plan: no cell of the first life is visited again.
+    let mut t = now + 5.0;
+    for _ in 0..60 {
+        let Some(target) = resumed.target() else {
+            break;
+        };
+        let cell = resumed.grid().nearest_cell(target);
+        assert!(!searched.contains(&cell), "re-flew {cell:?}");
+        t += 1.0;
+        resumed.handle(Event::Vehicle(view(target.x, target.y)), t);
+        if resumed.phase() != Phase::Search {
+            break;
+        }
+    }
+    assert!(
+        resumed.flight_time_s(t) >= m.flight_time_s(now),
+        "flight time carries over"
+    );
+}
+
+#[test]
+fn a_restart_with_the_return_policy_goes_home() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Sighting(sighting(30.0, 30.0, 45.0, now)), now);
+    let record = m.record(now);
+    let mut resumed = Mission::restore(config(), true, record, ResumePolicy::Return).unwrap();
+    let a = resumed.handle(Event::Vehicle(view(30.0, 30.0)), now + 3.0);
+    assert_eq!(resumed.phase(), Phase::Returning);
+    assert!(has(&a, &Action::ReturnToLaunch));
+}
+
+#[test]
+fn a_record_from_a_landed_vehicle_starts_afresh() {
+    let (mut m, now) = patrolling();
+    let record = m.record(now);
+    let mut resumed = Mission::restore(config(), true, record, ResumePolicy::Search).unwrap();
+    resumed.handle(Event::LinkUp, 0.0);
+    resumed.handle(Event::Vehicle(on_ground()), 1.0);
+    assert_eq!(resumed.phase(), Phase::TakingOff);
+    let _ = m.handle(Event::Tick, now);
+}
