@@ -2,6 +2,7 @@
 //!
 //! The planners are pure and shared by the daemon, the simulator and the tests.
 
+pub mod daemon;
 pub mod geo;
 pub mod kinematics;
 pub mod mission;

@@ -18,20 +18,33 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The whole system on the built-in simulated vehicle: daemon, autopilot, survivor.
+    Demo(commands::demo::DemoArgs),
     /// Print the search plan for one observer report.
     Plan(commands::plan::PlanArgs),
     /// Monte-Carlo comparison of search strategies on a scenario.
     Sim(commands::sim::SimArgs),
+    /// The on-board daemon: flies the search on the vehicle.
+    Run(commands::run::RunArgs),
     /// A simulated PX4 or ArduPilot autopilot speaking MAVLink, for the demo and tests.
     VehicleSim(commands::vehicle_sim::VehicleSimArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
+    // The demo prints its own timeline; elsewhere the log is the interface.
+    let default_level = if matches!(cli.command, Command::Demo(_)) {
+        "warn"
+    } else {
+        "info"
+    };
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(default_level))
+        .init();
     let result = match cli.command {
+        Command::Demo(args) => commands::demo::run(&args),
         Command::Plan(args) => commands::plan::run(&args),
         Command::Sim(args) => commands::sim::run(&args),
+        Command::Run(args) => commands::run::run(&args),
         Command::VehicleSim(args) => commands::vehicle_sim::run(&args),
     };
     match result {

@@ -1,6 +1,8 @@
 //! One module a subcommand; each parses its arguments with clap and returns `anyhow::Result`.
 
+pub mod demo;
 pub mod plan;
+pub mod run;
 pub mod sim;
 pub mod vehicle_sim;
 

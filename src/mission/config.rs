@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 /// The search: an area relative to home, flown at one altitude with one strategy.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct SearchConfig {
     /// South-west corner of the search area, metres east and north of home.
     pub origin_m: [f64; 2],
@@ -53,7 +53,7 @@ impl SearchConfig {
 
 /// Return-to-home triggers; each can be set per flight.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct FailsafeConfig {
     /// Flight time after take-off before returning (the paper's 30 min).
     pub flight_time_limit_s: f64,

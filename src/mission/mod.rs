@@ -543,7 +543,16 @@ impl Mission {
             .vehicle
             .and_then(|v| v.battery_percent)
             .map(|b| (now, b));
-        self.set_phase(Phase::Patrol, "at search altitude, patrolling", now, out);
+        if self.sightings.is_empty() {
+            self.set_phase(Phase::Patrol, "at search altitude, patrolling", now, out);
+        } else {
+            self.set_phase(
+                Phase::Dash,
+                "at search altitude, to the reported position",
+                now,
+                out,
+            );
+        }
         self.advance(now, out);
     }
 
@@ -772,14 +781,13 @@ impl Mission {
                     self.return_home("survivor found", now, out);
                 }
             }
-            Phase::LinkLost => {
+            Phase::LinkLost
                 if self
                     .link_regained_at
-                    .is_some_and(|t| now - t >= self.config.failsafe.link_regained_grace_s)
-                {
-                    self.link_regained_at = None;
-                    self.return_home("autopilot link was lost", now, out);
-                }
+                    .is_some_and(|t| now - t >= self.config.failsafe.link_regained_grace_s) =>
+            {
+                self.link_regained_at = None;
+                self.return_home("autopilot link was lost", now, out);
             }
             _ => {}
         }

@@ -7,7 +7,7 @@ pub mod run;
 pub mod scenario;
 pub mod stats;
 
-pub use run::{Recording, RunOutcome, TraceEvent, run_once};
+pub use run::{Recording, RunOutcome, TraceEvent, World, run_once, world};
 pub use scenario::{BUILT_IN, Scenario, ScenarioError};
 pub use stats::StrategySummary;
 

@@ -24,16 +24,35 @@ impl Survivor {
     pub fn new(scenario: &Scenario, start: Vec2, heading_deg: f64) -> Self {
         let s = &scenario.survivor;
         let goal = s.goal_m.map(|g| Vec2::new(g[0], g[1]));
-        let heading_deg = match (s.motion, goal) {
+        Self::moving(
+            start,
+            heading_deg,
+            s.speed_mps,
+            s.motion,
+            s.heading_noise_deg,
+            goal,
+        )
+    }
+
+    /// A survivor with its motion given directly (the daemon's virtual survivor).
+    pub fn moving(
+        start: Vec2,
+        heading_deg: f64,
+        speed_mps: f64,
+        motion: Motion,
+        heading_noise_deg: f64,
+        goal: Option<Vec2>,
+    ) -> Self {
+        let heading_deg = match (motion, goal) {
             (Motion::Drifting, Some(goal)) if goal != start => (goal - start).bearing_deg(),
             _ => heading_deg,
         };
         Self {
             position: start,
             heading_deg,
-            speed_mps: s.speed_mps,
-            motion: s.motion,
-            heading_noise_deg: s.heading_noise_deg,
+            speed_mps,
+            motion,
+            heading_noise_deg,
             goal,
             stopped: false,
         }

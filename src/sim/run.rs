@@ -48,13 +48,14 @@ pub struct Recording {
 
 /// The random world of run `run`: the same for every strategy (common random numbers), so the
 /// strategies are compared on the same survivors.
-struct World {
-    survivor: Survivor,
-    observers: Vec<Observer>,
-    rng: ChaCha8Rng,
+pub struct World {
+    pub survivor: Survivor,
+    pub observers: Vec<Observer>,
+    /// What the survivor's wandering and the observers' errors draw from next.
+    pub rng: ChaCha8Rng,
 }
 
-fn world(scenario: &Scenario, seed: u64, run: u64) -> World {
+pub fn world(scenario: &Scenario, seed: u64, run: u64) -> World {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(run);
     let (w, h) = (scenario.area.width_m, scenario.area.height_m);

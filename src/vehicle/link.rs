@@ -173,6 +173,19 @@ impl VehicleLink {
         send(&self.inner, message).await
     }
 
+    /// STATUSTEXT to the autopilot, which forwards it to the ground station.
+    pub async fn send_status_text(&self, text: &str) -> Result<(), CommandError> {
+        let mut bytes = [0u8; 50];
+        for (slot, byte) in bytes.iter_mut().zip(text.bytes()) {
+            *slot = byte;
+        }
+        let message = Message::STATUSTEXT(mavlink::dialects::common::STATUSTEXT_DATA {
+            severity: mavlink::dialects::common::MavSeverity::MAV_SEVERITY_INFO,
+            text: bytes.into(),
+        });
+        self.send(&message).await
+    }
+
     /// The autopilot's (system, component), once heard.
     pub fn autopilot(&self) -> Option<(u8, u8)> {
         self.inner

@@ -1,0 +1,37 @@
+//! `sarpilot run`: the daemon.
+
+use anyhow::{Context, Result};
+use sarpilot::daemon::{self, DaemonConfig, RunOptions};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// The configuration file.
+    #[arg(long, default_value = "/etc/sarpilot/sarpilot.toml")]
+    config: PathBuf,
+    /// Exit once the vehicle has landed after its mission (tests, field trials).
+    #[arg(long)]
+    exit_when_landed: bool,
+}
+
+pub fn run(args: &RunArgs) -> Result<()> {
+    let config = DaemonConfig::load(&args.config)?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the runtime")?;
+    let summary = runtime.block_on(daemon::run(
+        config,
+        RunOptions {
+            exit_when_landed: args.exit_when_landed,
+            log_copy: None,
+        },
+    ))?;
+    log::info!(
+        "mission ended in phase {}: {}",
+        summary.phase,
+        summary.return_reason.as_deref().unwrap_or("no return")
+    );
+    Ok(())
+}

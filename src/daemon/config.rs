@@ -1,0 +1,225 @@
+//! The daemon's configuration file (TOML). Every key has a default; unknown keys are errors.
+
+use crate::mission::{FailsafeConfig, MissionConfig, ResumePolicy, SearchConfig};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleConfig {
+    /// MAVLink URL of the flight controller.
+    pub url: String,
+    /// Our MAVLink system id (the autopilot's, on a companion computer).
+    pub system_id: u8,
+    pub setpoint_rate_hz: f64,
+    pub heartbeat_timeout_s: f64,
+    pub command_timeout_s: f64,
+    pub command_retries: u8,
+}
+
+impl Default for VehicleConfig {
+    fn default() -> Self {
+        Self {
+            url: "udpin:0.0.0.0:14540".into(),
+            system_id: 1,
+            setpoint_rate_hz: 20.0,
+            heartbeat_timeout_s: 3.0,
+            command_timeout_s: 1.0,
+            command_retries: 3,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StateConfig {
+    /// Where the mission record lives (systemd's StateDirectory).
+    pub dir: PathBuf,
+    /// A daemon restarted in flight carries on searching or returns home.
+    pub resume: ResumePolicy,
+}
+
+impl Default for StateConfig {
+    fn default() -> Self {
+        Self {
+            dir: PathBuf::from("/var/lib/sarpilot"),
+            resume: ResumePolicy::Search,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShutdownAction {
+    Return,
+    Hold,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    /// Take off as soon as the preflight checks pass (field tests, simulation). Off, an
+    /// operator's start command is needed.
+    pub auto_start: bool,
+    /// What a drone in the air is told when the daemon is stopped.
+    pub on_shutdown: ShutdownAction,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            auto_start: false,
+            on_shutdown: ShutdownAction::Return,
+        }
+    }
+}
+
+/// A simulated survivor and observer for field tests and the demo, as in the paper's physical
+/// tests: seen by the camera when inside the footprint, reported by the observer when inside
+/// its circle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VirtualSurvivorConfig {
+    /// Start, metres east and north of home.
+    pub start_m: [f64; 2],
+    pub heading_deg: f64,
+    pub speed_mps: f64,
+    /// Observer position (east, north of home) and radius; no observer, no report.
+    pub observer_m: Option<[f64; 2]>,
+    #[serde(default = "default_observer_radius")]
+    pub observer_radius_m: f64,
+    /// Survivor time per wall-clock second (match the vehicle simulator's speed-up).
+    #[serde(default = "one")]
+    pub time_scale: f64,
+}
+
+fn default_observer_radius() -> f64 {
+    30.0
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DaemonConfig {
+    #[serde(default)]
+    pub vehicle: VehicleConfig,
+    #[serde(default)]
+    pub search: SearchConfig,
+    #[serde(default)]
+    pub failsafe: FailsafeConfig,
+    #[serde(default)]
+    pub state: StateConfig,
+    #[serde(default)]
+    pub control: ControlConfig,
+    pub virtual_survivor: Option<VirtualSurvivorConfig>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{path}: {reason}")]
+    File { path: String, reason: String },
+    #[error("{key}: {reason}")]
+    Invalid { key: &'static str, reason: String },
+}
+
+impl DaemonConfig {
+    pub fn load(path: &std::path::Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::File {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Self::parse(&text).map_err(|e| match e {
+            ConfigError::File { reason, .. } => ConfigError::File {
+                path: path.display().to_string(),
+                reason,
+            },
+            other => other,
+        })
+    }
+
+    pub fn parse(text: &str) -> Result<Self, ConfigError> {
+        let config: DaemonConfig = toml::from_str(text).map_err(|e| ConfigError::File {
+            path: String::new(),
+            reason: e
+                .to_string()
+                .split_whitespace()
+                .collect::<Vec<_>>()
+                .join(" "),
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    pub fn mission(&self) -> MissionConfig {
+        MissionConfig {
+            search: self.search.clone(),
+            failsafe: self.failsafe.clone(),
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let invalid = |key, reason: &str| ConfigError::Invalid {
+            key,
+            reason: reason.to_string(),
+        };
+        let positive = |key, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(key, "must be a finite number above 0"))
+            }
+        };
+        let v = &self.vehicle;
+        if !(5.0..=50.0).contains(&v.setpoint_rate_hz) {
+            return Err(invalid(
+                "vehicle.setpoint_rate_hz",
+                "must be between 5 and 50",
+            ));
+        }
+        positive("vehicle.heartbeat_timeout_s", v.heartbeat_timeout_s)?;
+        positive("vehicle.command_timeout_s", v.command_timeout_s)?;
+        if mavlink::ConnectionAddress::parse_address(&v.url).is_err() {
+            return Err(invalid(
+                "vehicle.url",
+                "not a MAVLink address (udpin:, udpout:, tcpout:, tcpin:, serial:PORT:BAUD)",
+            ));
+        }
+        let s = &self.search;
+        positive("search.width_m", s.width_m)?;
+        positive("search.height_m", s.height_m)?;
+        positive("search.cell_m", s.cell_m)?;
+        positive("search.altitude_m", s.altitude_m)?;
+        positive("search.cruise_speed_mps", s.cruise_speed_mps)?;
+        positive("search.acceptance_radius_m", s.acceptance_radius_m)?;
+        if !s.origin_m.iter().all(|v| v.is_finite()) {
+            return Err(invalid("search.origin_m", "must be finite"));
+        }
+        s.grid().map_err(|e| ConfigError::Invalid {
+            key: "search",
+            reason: e.to_string(),
+        })?;
+        let f = &self.failsafe;
+        positive("failsafe.flight_time_limit_s", f.flight_time_limit_s)?;
+        positive("failsafe.position_timeout_s", f.position_timeout_s)?;
+        if !(f.geofence_margin_m.is_finite() && f.geofence_margin_m >= 0.0) {
+            return Err(invalid("failsafe.geofence_margin_m", "must be >= 0"));
+        }
+        if !(0.0..100.0).contains(&f.battery_reserve_percent) {
+            return Err(invalid(
+                "failsafe.battery_reserve_percent",
+                "must be in [0, 100)",
+            ));
+        }
+        if let Some(vs) = &self.virtual_survivor {
+            positive("virtual_survivor.time_scale", vs.time_scale)?;
+            positive("virtual_survivor.observer_radius_m", vs.observer_radius_m)?;
+            if !(vs.speed_mps.is_finite() && vs.speed_mps >= 0.0) {
+                return Err(invalid("virtual_survivor.speed_mps", "must be >= 0"));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,375 @@
+//! `sarpilot run`: the daemon. It wires the vehicle link, the report inputs, the mission and
+//! the setpoint streamer together as tokio tasks, and turns the mission's actions into
+//! MAVLink. The mission itself is `crate::mission`, the same code the tests drive by hand.
+
+mod config;
+mod state_store;
+mod virtual_survivor;
+
+pub use config::{
+    ConfigError, ControlConfig, DaemonConfig, ShutdownAction, StateConfig, VehicleConfig,
+    VirtualSurvivorConfig,
+};
+pub use state_store::{Loaded, StateStore};
+
+use crate::geo::Vec2;
+use crate::mission::{Action, Event, Level, LogRecord, Mission, Operation, Phase, VehicleView};
+use crate::vehicle::{Flight, LinkConfig, LinkStatus, Setpoint, VehicleLink, VehicleState};
+use anyhow::Result;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+
+/// Extras for hosts that embed the daemon (the demo, tests).
+#[derive(Default)]
+pub struct RunOptions {
+    /// End when the vehicle has landed after a mission.
+    pub exit_when_landed: bool,
+    /// A copy of every mission log record, with its mission time.
+    pub log_copy: Option<mpsc::UnboundedSender<(f64, LogRecord)>>,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    pub phase: Phase,
+    pub found: Option<(f64, Vec2)>,
+    pub return_reason: Option<String>,
+    pub flight_time_s: f64,
+}
+
+/// Setpoint for a local ENU position at an altitude above home (the autopilot's NED frame).
+pub fn setpoint(position: Vec2, altitude_m: f64) -> Setpoint {
+    Setpoint {
+        north: position.y as f32,
+        east: position.x as f32,
+        down: -altitude_m as f32,
+        yaw_rad: None,
+    }
+}
+
+/// The vehicle state in the mission's frame.
+pub fn view_of(state: &VehicleState, now: Instant) -> VehicleView {
+    let local = state.local;
+    VehicleView {
+        position: local.map(|l| Vec2::new(f64::from(l.value.y), f64::from(l.value.x))),
+        altitude_m: local.map_or(0.0, |l| -f64::from(l.value.z)),
+        position_age_s: local.map_or(f64::INFINITY, |l| l.age_s(now)),
+        armed: state.armed,
+        in_air: state.in_air(),
+        on_ground: matches!(
+            state.landed.map(|l| l.value),
+            Some(crate::vehicle::LandedState::OnGround)
+        ),
+        gps_ok: state.has_3d_fix(),
+        home_set: state.home.is_some(),
+        battery_percent: state.battery_percent.map(|b| f64::from(b.value)),
+    }
+}
+
+/// Emits a mission log record through `log`, with its fields as structured key-values.
+pub fn emit(record: &LogRecord) {
+    let level = match record.level {
+        Level::Info => log::Level::Info,
+        Level::Warn => log::Level::Warn,
+        Level::Error => log::Level::Error,
+    };
+    let fields: Vec<(&str, &str)> = record
+        .fields
+        .iter()
+        .map(|(k, v)| (*k, v.as_str()))
+        .collect();
+    let kvs: &[(&str, &str)] = &fields;
+    log::logger().log(
+        &log::Record::builder()
+            .args(format_args!("{}", record.message))
+            .level(level)
+            .target("sarpilot::mission")
+            .key_values(&kvs)
+            .build(),
+    );
+}
+
+/// Runs the daemon until a signal (or, with `exit_when_landed`, the end of the mission).
+pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary> {
+    let store = StateStore::new(&config.state.dir);
+    let mission_config = config.mission();
+    let mission = match store.load() {
+        Loaded::Nothing => Mission::new(mission_config, config.control.auto_start)?,
+        Loaded::Record(record) => {
+            log::warn!(
+                "found a mission record in phase {} ({} cells searched): {:?} policy",
+                record.phase,
+                record.searched.len(),
+                config.state.resume
+            );
+            Mission::restore(
+                mission_config,
+                config.control.auto_start,
+                record,
+                config.state.resume,
+            )?
+        }
+        Loaded::Rejected { reason, moved_to } => {
+            log::error!(
+                "mission record rejected ({reason}); moved to {}",
+                moved_to.display()
+            );
+            Mission::new(mission_config, config.control.auto_start)?
+        }
+    };
+
+    let v = &config.vehicle;
+    let mut link_config = LinkConfig::new(v.url.clone());
+    link_config.system_id = v.system_id;
+    link_config.heartbeat_timeout = Duration::from_secs_f64(v.heartbeat_timeout_s);
+    link_config.command_timeout = Duration::from_secs_f64(v.command_timeout_s);
+    link_config.command_retries = v.command_retries;
+    let link = VehicleLink::start(link_config);
+    let flight = Arc::new(Flight::new(link.clone(), v.setpoint_rate_hz));
+
+    let (events, inbox) = mpsc::unbounded_channel::<Event>();
+    let started = Instant::now();
+    let mut tasks = tokio::task::JoinSet::new();
+    tasks.spawn(forward_vehicle_state(link.clone(), events.clone()));
+    tasks.spawn(forward_link_status(link.clone(), events.clone()));
+    tasks.spawn(tick(events.clone()));
+    if let Some(survivor) = config.virtual_survivor.clone() {
+        tasks.spawn(virtual_survivor::play(
+            survivor,
+            config.search.clone(),
+            link.clone(),
+            events.clone(),
+            started,
+        ));
+    }
+    let hold_on_shutdown = config.control.on_shutdown == ShutdownAction::Hold;
+    tasks.spawn(forward_signals(events.clone(), hold_on_shutdown));
+
+    // The mission loop runs as its own task: if it panics, the supervisor below still
+    // commands the return before the process exits.
+    let host = Host {
+        mission,
+        flight: flight.clone(),
+        events,
+        store,
+        started,
+        options,
+        found: None,
+        operations: tokio::task::JoinSet::new(),
+    };
+    let mission_task = tokio::spawn(host.serve(inbox));
+    let outcome = mission_task.await;
+    tasks.abort_all();
+    match outcome {
+        Ok(summary) => summary,
+        Err(join_error) => {
+            log::error!("mission task failed ({join_error}); commanding return to launch");
+            for _ in 0..3 {
+                if flight.return_to_launch().await.is_ok() {
+                    break;
+                }
+            }
+            anyhow::bail!("internal fault: {join_error}")
+        }
+    }
+}
+
+struct Host {
+    mission: Mission,
+    flight: Arc<Flight>,
+    events: mpsc::UnboundedSender<Event>,
+    store: StateStore,
+    started: Instant,
+    options: RunOptions,
+    found: Option<(f64, Vec2)>,
+    /// Commands in flight (take-off, return, land), each reporting back by an event.
+    operations: tokio::task::JoinSet<()>,
+}
+
+impl Host {
+    async fn serve(mut self, mut inbox: mpsc::UnboundedReceiver<Event>) -> Result<RunSummary> {
+        let mut shutting_down = false;
+        while let Some(event) = inbox.recv().await {
+            let now = self.started.elapsed().as_secs_f64();
+            if let Event::Shutdown { .. } = event {
+                shutting_down = true;
+            }
+            if let Event::Detection(at) = event
+                && self.mission.phase().is_searching()
+            {
+                self.found.get_or_insert((now, at));
+            }
+            for action in self.mission.handle(event, now) {
+                self.execute(action, now).await;
+            }
+            let landed = self.mission.phase() == Phase::Landed;
+            if shutting_down || (landed && self.options.exit_when_landed) {
+                break;
+            }
+        }
+        // A return commanded on the way out must reach the autopilot before we exit.
+        let _ = tokio::time::timeout(Duration::from_secs(10), async {
+            while self.operations.join_next().await.is_some() {}
+        })
+        .await;
+        if self.mission.phase() == Phase::Landed
+            && let Err(e) = self.store.clear()
+        {
+            log::warn!("could not clear the mission record: {e}");
+        }
+        let now = self.started.elapsed().as_secs_f64();
+        Ok(RunSummary {
+            phase: self.mission.phase(),
+            found: self.found,
+            return_reason: self.mission.return_reason().map(str::to_string),
+            flight_time_s: self.mission.flight_time_s(now),
+        })
+    }
+
+    /// Carries out one action. Long operations run as their own tasks and report back.
+    async fn execute(&mut self, action: Action, now: f64) {
+        let flight = self.flight.clone();
+        let events = self.events.clone();
+        match action {
+            Action::TakeOff { altitude_m } => {
+                self.operations.spawn(async move {
+                    let result = async {
+                        flight
+                            .arm_and_take_off(altitude_m as f32, Duration::from_secs(120))
+                            .await?;
+                        let here = flight.link.snapshot().local.map(|l| l.value);
+                        let (n, e) = here.map_or((0.0, 0.0), |l| (l.x, l.y));
+                        let hold = Setpoint {
+                            north: n,
+                            east: e,
+                            down: -altitude_m as f32,
+                            yaw_rad: None,
+                        };
+                        flight.start_external_control(hold).await
+                    }
+                    .await;
+                    let _ = events.send(match result {
+                        Ok(()) => Event::TookOff,
+                        Err(e) => Event::CommandFailed(Operation::TakeOff, e.to_string()),
+                    });
+                });
+            }
+            Action::TakeControl { at, altitude_m } => {
+                self.operations.spawn(async move {
+                    if let Err(e) = flight
+                        .start_external_control(setpoint(at, altitude_m))
+                        .await
+                    {
+                        let _ = events
+                            .send(Event::CommandFailed(Operation::TakeControl, e.to_string()));
+                    }
+                });
+            }
+            Action::Goto {
+                position,
+                altitude_m,
+            } => flight.go_to(setpoint(position, altitude_m)),
+            Action::StopSetpoints => flight.setpoints.set(None),
+            Action::ReturnToLaunch => {
+                self.operations.spawn(async move {
+                    if let Err(e) = flight.return_to_launch().await {
+                        let _ = events.send(Event::CommandFailed(
+                            Operation::ReturnToLaunch,
+                            e.to_string(),
+                        ));
+                    }
+                });
+            }
+            Action::Land => {
+                self.operations.spawn(async move {
+                    if let Err(e) = flight.land().await {
+                        let _ = events.send(Event::CommandFailed(Operation::Land, e.to_string()));
+                    }
+                });
+            }
+            Action::Hold => {
+                let _ = flight.set_mode(crate::vehicle::FlightMode::Hold).await;
+            }
+            Action::Status(text) => {
+                // The phase change itself is logged by the mission; this goes to the ground.
+                log::debug!("{text}");
+                let _ = flight.link.send_status_text(&text).await;
+            }
+            Action::Log(record) => {
+                emit(&record);
+                if let Some(copy) = &self.options.log_copy {
+                    let _ = copy.send((now, record));
+                }
+            }
+            Action::Persist(record) => {
+                if let Err(e) = self.store.save(&record) {
+                    log::error!("could not write the mission record: {e}");
+                }
+            }
+        }
+    }
+}
+
+async fn forward_vehicle_state(link: VehicleLink, events: mpsc::UnboundedSender<Event>) {
+    let mut state = link.state();
+    loop {
+        if state.changed().await.is_err() {
+            return;
+        }
+        let view = {
+            let s = state.borrow_and_update();
+            if s.system_id.is_none() {
+                continue;
+            }
+            view_of(&s, Instant::now())
+        };
+        if events.send(Event::Vehicle(view)).is_err() {
+            return;
+        }
+    }
+}
+
+async fn forward_link_status(link: VehicleLink, events: mpsc::UnboundedSender<Event>) {
+    let mut status = link.status();
+    loop {
+        if status.changed().await.is_err() {
+            return;
+        }
+        let event = match *status.borrow_and_update() {
+            LinkStatus::Up => Event::LinkUp,
+            LinkStatus::Lost => Event::LinkLost,
+            LinkStatus::Waiting => continue,
+        };
+        if events.send(event).is_err() {
+            return;
+        }
+    }
+}
+
+async fn tick(events: mpsc::UnboundedSender<Event>) {
+    let mut tick = tokio::time::interval(Duration::from_millis(100));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    loop {
+        tick.tick().await;
+        if events.send(Event::Tick).is_err() {
+            return;
+        }
+    }
+}
+
+async fn forward_signals(events: mpsc::UnboundedSender<Event>, hold: bool) {
+    use tokio::signal::unix::{SignalKind, signal};
+    let (Ok(mut term), Ok(mut int)) = (
+        signal(SignalKind::terminate()),
+        signal(SignalKind::interrupt()),
+    ) else {
+        log::error!("cannot listen for SIGTERM/SIGINT");
+        return;
+    };
+    tokio::select! {
+        _ = term.recv() => log::info!("SIGTERM"),
+        _ = int.recv() => log::info!("SIGINT"),
+    }
+    let _ = events.send(Event::Shutdown { hold });
+}

@@ -1,0 +1,164 @@
+//! The mission record on disk: written atomically (temp file, fsync, rename, fsync of the
+//! folder), read back with its version checked. A corrupt or foreign record is moved aside
+//! and reported, never trusted.
+
+use crate::mission::{MissionRecord, RECORD_VERSION};
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+const FILE_NAME: &str = "mission.json";
+
+#[derive(Debug)]
+pub struct StateStore {
+    dir: PathBuf,
+}
+
+/// What loading found.
+#[derive(Debug)]
+pub enum Loaded {
+    Nothing,
+    Record(MissionRecord),
+    /// The file was unusable and now lives at `moved_to`.
+    Rejected {
+        reason: String,
+        moved_to: PathBuf,
+    },
+}
+
+impl StateStore {
+    pub fn new(dir: impl Into<PathBuf>) -> Self {
+        Self { dir: dir.into() }
+    }
+
+    pub fn path(&self) -> PathBuf {
+        self.dir.join(FILE_NAME)
+    }
+
+    pub fn save(&self, record: &MissionRecord) -> std::io::Result<()> {
+        fs::create_dir_all(&self.dir)?;
+        let path = self.path();
+        let temp = self.dir.join(format!(".{FILE_NAME}.tmp"));
+        let bytes = serde_json::to_vec_pretty(record).map_err(std::io::Error::other)?;
+        {
+            let mut file = fs::File::create(&temp)?;
+            file.write_all(&bytes)?;
+            file.sync_all()?;
+        }
+        fs::rename(&temp, &path)?;
+        // The rename itself is durable only once the folder is synced.
+        fs::File::open(&self.dir)?.sync_all()
+    }
+
+    pub fn load(&self) -> Loaded {
+        let path = self.path();
+        let bytes = match fs::read(&path) {
+            Ok(bytes) => bytes,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Loaded::Nothing,
+            Err(e) => return self.reject(&path, format!("unreadable: {e}")),
+        };
+        let value: serde_json::Value = match serde_json::from_slice(&bytes) {
+            Ok(v) => v,
+            Err(e) => return self.reject(&path, format!("corrupt: {e}")),
+        };
+        let version = value.get("version").and_then(|v| v.as_u64());
+        if version != Some(u64::from(RECORD_VERSION)) {
+            return self.reject(
+                &path,
+                format!("record version {version:?}, this sarpilot reads {RECORD_VERSION}"),
+            );
+        }
+        match serde_json::from_value::<MissionRecord>(value) {
+            Ok(record) => Loaded::Record(record),
+            Err(e) => self.reject(&path, format!("invalid: {e}")),
+        }
+    }
+
+    /// Removes the record (a finished mission).
+    pub fn clear(&self) -> std::io::Result<()> {
+        match fs::remove_file(self.path()) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+            _ => Ok(()),
+        }
+    }
+
+    fn reject(&self, path: &Path, reason: String) -> Loaded {
+        let stamp = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        let moved_to = self.dir.join(format!("{FILE_NAME}.rejected-{stamp}"));
+        match fs::rename(path, &moved_to) {
+            Ok(()) => Loaded::Rejected { reason, moved_to },
+            Err(e) => Loaded::Rejected {
+                reason: format!("{reason}; could not move it aside: {e}"),
+                moved_to: path.to_path_buf(),
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::Phase;
+    use crate::planner::StrategyKind;
+
+    fn record() -> MissionRecord {
+        MissionRecord {
+            version: RECORD_VERSION,
+            phase: Phase::Search,
+            strategy: StrategyKind::WeightBased,
+            sightings: vec![],
+            searched: vec![crate::planner::Cell { col: 3, row: 4 }],
+            target: None,
+            flight_time_s: 12.5,
+            return_reason: None,
+        }
+    }
+
+    fn temp_dir(name: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("sarpilot-state-{name}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        dir
+    }
+
+    #[test]
+    fn round_trips_and_leaves_no_temp_file() {
+        let dir = temp_dir("roundtrip");
+        let store = StateStore::new(&dir);
+        assert!(matches!(store.load(), Loaded::Nothing));
+        store.save(&record()).unwrap();
+        match store.load() {
+            Loaded::Record(r) => assert_eq!(r, record()),
+            other => panic!("{other:?}"),
+        }
+        let names: Vec<_> = fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 1, "{names:?}");
+        fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn corrupt_and_foreign_records_are_moved_aside() {
+        for (name, content) in [
+            ("corrupt", "{\"version\": 1, \"phase\""),
+            ("foreign", "{\"version\": 99}"),
+        ] {
+            let dir = temp_dir(name);
+            fs::create_dir_all(&dir).unwrap();
+            let store = StateStore::new(&dir);
+            fs::write(store.path(), content).unwrap();
+            match store.load() {
+                Loaded::Rejected { moved_to, .. } => {
+                    assert!(moved_to.exists());
+                    assert!(!store.path().exists());
+                }
+                other => panic!("{name}: {other:?}"),
+            }
+            fs::remove_dir_all(&dir).ok();
+        }
+    }
+}
