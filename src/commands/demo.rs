@@ -116,6 +116,7 @@ fn plan(args: &DemoArgs, scenario: &Scenario, port: u16, state_dir: PathBuf) -> 
             observer_m: Some([observer.x, observer.y]),
             observer_radius_m: 2.0,
             time_scale: k,
+            visible: true,
         }),
     };
     config.validate()?;

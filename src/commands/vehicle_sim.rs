@@ -19,6 +19,9 @@ pub struct VehicleSimArgs {
     /// Simulated seconds per wall-clock second.
     #[arg(long, default_value_t = 1.0)]
     speedup: f64,
+    /// Flight time on a full battery, simulated seconds.
+    #[arg(long, default_value_t = 1500.0)]
+    endurance_s: f64,
     /// MAVLink system id of the simulated autopilot.
     #[arg(long, default_value_t = 1)]
     system_id: u8,
@@ -45,6 +48,11 @@ pub fn run(args: &VehicleSimArgs) -> Result<()> {
         config.home = home;
     }
     config.speedup = args.speedup;
+    anyhow::ensure!(
+        args.endurance_s.is_finite() && args.endurance_s > 0.0,
+        "--endurance-s must be above 0"
+    );
+    config.params.endurance_s = args.endurance_s;
     config.system_id = args.system_id;
     let runtime = tokio::runtime::Runtime::new()?;
     runtime.block_on(async {

@@ -91,6 +91,13 @@ pub struct VirtualSurvivorConfig {
     /// Survivor time per wall-clock second (match the vehicle simulator's speed-up).
     #[serde(default = "one")]
     pub time_scale: f64,
+    /// Whether the camera can see them; `false` exercises a search that finds nobody.
+    #[serde(default = "yes")]
+    pub visible: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn default_observer_radius() -> f64 {

@@ -31,6 +31,7 @@ pub async fn play(
     );
     let observer = config.observer_m.map(|p| Vec2::new(p[0], p[1]));
     let mut reported = false;
+    let mut seen = false;
     let half = search.cell_m / 2.0;
     // Straight motion draws no random numbers; the model takes an RNG for wandering.
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
@@ -67,12 +68,11 @@ pub async fn play(
         let uav = Vec2::new(f64::from(local.value.y), f64::from(local.value.x));
         let d = survivor.position - uav;
         let airborne = -local.value.z > 1.0;
-        if airborne
-            && d.x.abs() <= half
-            && d.y.abs() <= half
-            && events.send(Event::Detection(survivor.position)).is_err()
-        {
-            return;
+        if config.visible && !seen && airborne && d.x.abs() <= half && d.y.abs() <= half {
+            seen = true;
+            if events.send(Event::Detection(survivor.position)).is_err() {
+                return;
+            }
         }
     }
 }

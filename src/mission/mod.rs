@@ -182,6 +182,7 @@ pub struct Mission {
     start_requested: bool,
     vehicle: Option<VehicleView>,
     position_at: f64,
+    vehicle_heard_at: f64,
     link_up: bool,
     target: Option<Vec2>,
     sightings: Vec<SightingRecord>,
@@ -214,6 +215,7 @@ impl Mission {
             start_requested: false,
             vehicle: None,
             position_at: f64::NEG_INFINITY,
+            vehicle_heard_at: f64::NEG_INFINITY,
             link_up: false,
             target: None,
             sightings: Vec::new(),
@@ -240,6 +242,18 @@ impl Mission {
         policy: ResumePolicy,
     ) -> Result<Self, PlanError> {
         let mut mission = Self::new(config, auto_start)?;
+        let ctx = mission.context(0.0);
+        for s in &record.sightings {
+            let at = Context {
+                uav: s.uav_at,
+                ..ctx
+            };
+            // The record's sightings were valid when first planned; the strategy re-derives
+            // the same plan from them (planning is deterministic).
+            mission.strategy.on_sighting(&s.sighting, &at)?;
+        }
+        mission.sightings = record.sightings.clone();
+        mission.searched = record.searched.iter().copied().collect();
         mission.restored = Some((record, policy));
         Ok(mission)
     }
@@ -389,6 +403,7 @@ impl Mission {
     }
 
     fn on_vehicle(&mut self, view: VehicleView, now: f64, out: &mut Vec<Action>) {
+        self.vehicle_heard_at = now;
         if view.position.is_some() {
             self.position_at = now - view.position_age_s.max(0.0);
         }
@@ -446,6 +461,10 @@ impl Mission {
         out: &mut Vec<Action>,
     ) {
         if !view.in_air {
+            // The previous flight is over: forget its sightings and plan.
+            self.strategy = self.config.search.strategy.build(self.grid.clone());
+            self.sightings.clear();
+            self.searched.clear();
             self.log(
                 out,
                 Level::Info,
@@ -457,25 +476,7 @@ impl Mission {
         self.flight_time_before_s = record.flight_time_s;
         self.airborne_since = Some(now);
         self.last_ground_heard = now;
-        self.sightings = record.sightings.clone();
-        self.searched = record.searched.iter().copied().collect();
         self.return_reason = record.return_reason.clone();
-        let ctx = self.context(now);
-        for s in &record.sightings {
-            let at = Context {
-                uav: s.uav_at,
-                ..ctx
-            };
-            // A record's sightings were valid when planned; a failure here is logged.
-            if let Err(error) = self.strategy.on_sighting(&s.sighting, &at) {
-                self.log(
-                    out,
-                    Level::Error,
-                    format!("restored sighting rejected: {error}"),
-                    vec![],
-                );
-            }
-        }
         let flying_search = record.phase.is_searching() || record.phase == Phase::LinkLost;
         let here = view.position.unwrap_or(Vec2::ZERO);
         match (flying_search, policy) {
@@ -600,6 +601,24 @@ impl Mission {
                 out,
                 Level::Info,
                 format!("report kept, not acted on in phase {}", self.phase),
+                fields,
+            );
+            return;
+        }
+        let duplicate = self.sightings.iter().any(|known| {
+            known.sighting.position.distance(sighting.position) < 1.0
+                && crate::geo::bearing_difference_deg(
+                    known.sighting.heading_deg,
+                    sighting.heading_deg,
+                )
+                .abs()
+                    < 1.0
+        });
+        if duplicate {
+            self.log(
+                out,
+                Level::Info,
+                "report repeats a known sighting; plan kept".into(),
                 fields,
             );
             return;
@@ -818,7 +837,10 @@ impl Mission {
                 format!("{flight:.0} s flown, limit {:.0} s", f.flight_time_limit_s),
             ));
         }
-        if now - self.position_at > f.position_timeout_s {
+        // A silent autopilot is the link-loss failsafe's business; a talking one whose position
+        // does not update is a stale estimate.
+        let talking = now - self.vehicle_heard_at <= f.position_timeout_s;
+        if talking && now - self.position_at > f.position_timeout_s {
             return Some((
                 "stale-position",
                 format!("no position for {:.1} s", now - self.position_at),

@@ -264,7 +264,15 @@ fn failsafe_stale_and_invalid_position() {
     m.handle(Event::Vehicle(view(0.0, 0.0)), now);
     m.handle(Event::Tick, now + 0.5);
     assert_eq!(m.phase(), Phase::Patrol);
-    let a = m.handle(Event::Tick, now + 1.5);
+    // A silent vehicle is not a stale estimate (that is the link-loss failsafe's case)...
+    m.handle(Event::Tick, now + 1.5);
+    assert_eq!(m.phase(), Phase::Patrol);
+    // ...a vehicle that talks but whose position is old is.
+    let old = VehicleView {
+        position_age_s: 1.2,
+        ..view(0.0, 0.0)
+    };
+    let a = m.handle(Event::Vehicle(old), now + 1.6);
     returned_for(&m, &a, "stale-position");
 
     let (mut m, now) = patrolling();
@@ -418,4 +426,23 @@ fn a_record_from_a_landed_vehicle_starts_afresh() {
     resumed.handle(Event::Vehicle(on_ground()), 1.0);
     assert_eq!(resumed.phase(), Phase::TakingOff);
     let _ = m.handle(Event::Tick, now);
+}
+
+#[test]
+fn a_repeated_report_keeps_the_plan() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Sighting(sighting(30.0, 30.0, 45.0, now)), now);
+    let now = fly(&mut m, now, 4);
+    let searched = m.searched_cells().len();
+    let target = m.target();
+    let a = m.handle(
+        Event::Sighting(sighting(30.2, 30.1, 45.3, now + 1.0)),
+        now + 1.0,
+    );
+    assert_eq!(m.searched_cells().len(), searched);
+    assert_eq!(m.target(), target);
+    assert!(
+        a.iter()
+            .any(|a| matches!(a, Action::Log(r) if r.message.contains("repeats")))
+    );
 }

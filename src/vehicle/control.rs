@@ -130,10 +130,12 @@ impl Flight {
             .ok_or(FlightError::Timeout("take-off altitude"))
     }
 
-    /// Hands control to our setpoints, starting with `hold`: PX4 OFFBOARD after a pre-stream,
-    /// ArduPilot GUIDED.
+    /// Hands control to our setpoints: PX4 OFFBOARD after a pre-stream, ArduPilot GUIDED. The
+    /// stream starts with `hold` unless a target is already streaming.
     pub async fn start_external_control(&self, hold: Setpoint) -> Result<(), FlightError> {
-        self.setpoints.set(Some(hold));
+        if self.setpoints.current().is_none() {
+            self.setpoints.set(Some(hold));
+        }
         if self.flavour()? == Flavour::Px4 {
             tokio::time::sleep(PX4_OFFBOARD_PRESTREAM).await;
         }

@@ -1,0 +1,388 @@
+//! `sarpilot run` end to end against `sarpilot vehicle-sim`: two processes, MAVLink over UDP
+//! on 127.0.0.1, the daemon's log read back from its stderr.
+
+mod common;
+
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_sarpilot");
+
+struct VehicleSim {
+    child: Child,
+    port: u16,
+}
+
+impl VehicleSim {
+    fn start(flavour: &str, extra: &[&str]) -> Self {
+        let port = common::free_udp_port();
+        let listen = format!("udpin:127.0.0.1:{port}");
+        let mut args = vec![
+            "vehicle-sim",
+            "--listen",
+            &listen,
+            "--flavour",
+            flavour,
+            "--speedup",
+            "5",
+        ];
+        args.extend_from_slice(extra);
+        let child = Command::new(BIN)
+            .args(&args)
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("vehicle-sim starts");
+        Self { child, port }
+    }
+
+    fn signal(&self, signal: &str) {
+        let status = Command::new("kill")
+            .args([signal, &self.child.id().to_string()])
+            .status()
+            .expect("kill runs");
+        assert!(status.success());
+    }
+}
+
+impl Drop for VehicleSim {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+struct Daemon {
+    dir: PathBuf,
+    config: PathBuf,
+}
+
+impl Daemon {
+    /// A state folder and config for one test; `sections` are appended to the base config.
+    fn new(name: &str, sim: &VehicleSim, sections: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("sarpilot-e2e-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let config = dir.join("sarpilot.toml");
+        let text = format!(
+            r#"
+[vehicle]
+url = "udpout:127.0.0.1:{port}"
+heartbeat_timeout_s = 1.5
+
+[state]
+dir = "{state}"
+
+[control]
+auto_start = true
+
+{sections}
+"#,
+            port = sim.port,
+            state = dir.join("state").display(),
+        );
+        std::fs::write(&config, text).unwrap();
+        Self { dir, config }
+    }
+
+    fn spawn(&self) -> Child {
+        Command::new(BIN)
+            .args([
+                "run",
+                "--config",
+                self.config.to_str().unwrap(),
+                "--exit-when-landed",
+            ])
+            .env("RUST_LOG", "info")
+            .stderr(Stdio::piped())
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("sarpilot run starts")
+    }
+
+    /// Runs to the end; returns the log.
+    fn run(&self, timeout: Duration) -> String {
+        let mut child = self.spawn();
+        let log = wait_with_timeout(&mut child, timeout);
+        assert!(
+            log.0,
+            "sarpilot run did not finish in {timeout:?}:\n{}",
+            log.1
+        );
+        log.1
+    }
+
+    fn record(&self) -> Option<serde_json::Value> {
+        let text = std::fs::read_to_string(self.dir.join("state/mission.json")).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// Waits for the child; kills it at the timeout. Returns (finished in time, stderr).
+fn wait_with_timeout(child: &mut Child, timeout: Duration) -> (bool, String) {
+    let deadline = Instant::now() + timeout;
+    let finished = loop {
+        if let Ok(Some(_)) = child.try_wait() {
+            break true;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            break false;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut log = String::new();
+    if let Some(mut err) = child.stderr.take() {
+        let _ = err.read_to_string(&mut log);
+    }
+    (finished, log)
+}
+
+const SMALL_AREA: &str = r#"
+[search]
+origin_m = [-90.0, -90.0]
+width_m = 180.0
+height_m = 180.0
+cell_m = 18.0
+altitude_m = 10.0
+acceptance_radius_m = 3.0
+found_hover_s = 1.0
+"#;
+
+fn assert_logged(log: &str, needles: &[&str]) {
+    for needle in needles {
+        assert!(log.contains(needle), "missing {needle:?} in:\n{log}");
+    }
+}
+
+#[test]
+fn a_report_leads_to_a_find_a_return_and_a_landing() {
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new(
+        "found",
+        &sim,
+        &format!(
+            "{SMALL_AREA}
+[virtual_survivor]
+start_m = [40.0, 35.0]
+heading_deg = 30.0
+speed_mps = 1.0
+observer_m = [40.0, 35.0]
+observer_radius_m = 10.0
+time_scale = 5.0
+"
+        ),
+    );
+    let log = daemon.run(Duration::from_secs(90));
+    assert_logged(
+        &log,
+        &[
+            "phase preflight -> taking-off",
+            "report accepted",
+            "-> dash",
+            "survivor found at",
+            "-> returning: survivor found",
+            "-> landed: on the ground and disarmed",
+            "mission ended in phase landed",
+        ],
+    );
+    assert!(
+        daemon.record().is_none(),
+        "a finished mission clears its record"
+    );
+}
+
+#[test]
+fn failsafe_battery() {
+    // 60 s of simulated endurance: the drain is measured and the return comes early.
+    let sim = VehicleSim::start("px4", &["--endurance-s", "60"]);
+    let daemon = Daemon::new("battery", &sim, SMALL_AREA);
+    let log = daemon.run(Duration::from_secs(90));
+    assert_logged(
+        &log,
+        &[
+            "failsafe battery",
+            "-> returning: failsafe battery",
+            "-> landed",
+        ],
+    );
+}
+
+#[test]
+fn failsafe_flight_time() {
+    let sim = VehicleSim::start("ardupilot", &[]);
+    let daemon = Daemon::new(
+        "flight-time",
+        &sim,
+        &format!("{SMALL_AREA}\n[failsafe]\nflight_time_limit_s = 4.0\n"),
+    );
+    let log = daemon.run(Duration::from_secs(90));
+    assert_logged(&log, &["failsafe flight-time", "-> landed"]);
+}
+
+#[test]
+fn failsafe_geofence() {
+    // Home lies 30 m outside an area whose margin is 10 m.
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new(
+        "geofence",
+        &sim,
+        r#"
+[search]
+origin_m = [40.0, 40.0]
+width_m = 100.0
+height_m = 100.0
+cell_m = 18.0
+altitude_m = 10.0
+
+[failsafe]
+geofence_margin_m = 10.0
+"#,
+    );
+    let log = daemon.run(Duration::from_secs(90));
+    assert_logged(&log, &["failsafe geofence", "-> returning", "-> landed"]);
+}
+
+#[test]
+fn failsafe_autopilot_link_loss() {
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new(
+        "link-loss",
+        &sim,
+        &format!("{SMALL_AREA}\n[failsafe]\nlink_regained_grace_s = 1.0\n"),
+    );
+    let mut child = daemon.spawn();
+    // Wait for the patrol, then freeze the autopilot process for 5 s.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while daemon
+        .record()
+        .and_then(|r| r["phase"].as_str().map(str::to_string))
+        != Some("patrol".into())
+    {
+        assert!(Instant::now() < deadline, "no patrol");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    sim.signal("-STOP");
+    std::thread::sleep(Duration::from_secs(5));
+    sim.signal("-CONT");
+    let (finished, log) = wait_with_timeout(&mut child, Duration::from_secs(90));
+    assert!(finished, "{log}");
+    assert_logged(
+        &log,
+        &[
+            "autopilot link lost: setpoints stopped",
+            "-> link-lost",
+            "-> returning: autopilot link was lost",
+            "-> landed",
+        ],
+    );
+}
+
+#[test]
+fn kill_9_mid_search_then_restart_resumes_without_reflying_cells() {
+    // ArduPilot GUIDED holds the last target while the daemon is dead.
+    let sim = VehicleSim::start("ardupilot", &[]);
+    let daemon = Daemon::new(
+        "restart",
+        &sim,
+        &format!(
+            "{SMALL_AREA}
+[state]
+resume = \"search\"
+
+[virtual_survivor]
+start_m = [20.0, 20.0]
+heading_deg = 90.0
+speed_mps = 0.0
+observer_m = [20.0, 20.0]
+visible = false
+"
+        )
+        .replace("[state]\nresume", "[state_extra]\nresume"),
+    );
+    // The base config already has [state]; put the policy there instead.
+    let text = std::fs::read_to_string(&daemon.config)
+        .unwrap()
+        .replace("[state_extra]\nresume = \"search\"\n", "")
+        .replace("[state]\n", "[state]\nresume = \"search\"\n");
+    std::fs::write(&daemon.config, text).unwrap();
+
+    let mut first = daemon.spawn();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let before = loop {
+        if let Some(r) = daemon.record()
+            && r["phase"] == "search"
+            && r["searched"].as_array().is_some_and(|s| s.len() >= 4)
+        {
+            break r;
+        }
+        assert!(Instant::now() < deadline, "no search in progress");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let _ = first.kill(); // SIGKILL
+    let _ = first.wait();
+    let cell = |v: &serde_json::Value| (v["col"].as_u64().unwrap(), v["row"].as_u64().unwrap());
+    let searched: std::collections::BTreeSet<_> = before["searched"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(cell)
+        .collect();
+
+    let mut second = daemon.spawn();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut seen_targets = Vec::new();
+    loop {
+        if let Some(r) = daemon.record()
+            && r["searched"]
+                .as_array()
+                .is_some_and(|s| s.len() >= searched.len() + 4)
+        {
+            let now: std::collections::BTreeSet<_> =
+                r["searched"].as_array().unwrap().iter().map(cell).collect();
+            assert!(
+                now.is_superset(&searched),
+                "the first life's cells are kept"
+            );
+            break;
+        }
+        if let Some(r) = daemon.record()
+            && let Some(t) = r["target"].as_object()
+        {
+            seen_targets.push((t["x"].as_f64().unwrap(), t["y"].as_f64().unwrap()));
+        }
+        if Instant::now() > deadline {
+            let _ = second.kill();
+            let (_, log) = wait_with_timeout(&mut second, Duration::from_secs(1));
+            panic!("the search did not resume: {:?}\n{log}", daemon.record());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // No target of the second life is a cell the first life searched (18 m cells from -90).
+    for (x, y) in seen_targets {
+        let c = (((x + 90.0) / 18.0) as u64, ((y + 90.0) / 18.0) as u64);
+        assert!(!searched.contains(&c), "re-flew {c:?}");
+    }
+    // Stop it: SIGTERM returns the vehicle home.
+    let _ = Command::new("kill")
+        .args(["-TERM", &second.id().to_string()])
+        .status();
+    let (finished, log) = wait_with_timeout(&mut second, Duration::from_secs(30));
+    assert!(finished, "{log}");
+    assert_logged(
+        &log,
+        &[
+            "found a mission record in phase search",
+            "resuming the search after a restart",
+            "-> returning: daemon shutting down",
+        ],
+    );
+}
