@@ -16,6 +16,13 @@ pub struct RunArgs {
 
 pub fn run(args: &RunArgs) -> Result<()> {
     let config = DaemonConfig::load(&args.config)?;
+    // A panic anywhere is logged where the operator looks; the supervisor in the daemon then
+    // commands the return before the process exits (and systemd restarts it).
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        log::error!("internal fault: {info}");
+        default_hook(info);
+    }));
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()

@@ -145,6 +145,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     }
     let hold_on_shutdown = config.control.on_shutdown == ShutdownAction::Hold;
     tasks.spawn(forward_signals(events.clone(), hold_on_shutdown));
+    let supervisor = tokio::spawn(supervise(tasks, events.clone()));
 
     // The mission loop runs as its own task: if it panics, the supervisor below still
     // commands the return before the process exits.
@@ -160,7 +161,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     };
     let mission_task = tokio::spawn(host.serve(inbox));
     let outcome = mission_task.await;
-    tasks.abort_all();
+    supervisor.abort();
     match outcome {
         Ok(summary) => summary,
         Err(join_error) => {
@@ -307,6 +308,23 @@ impl Host {
                     log::error!("could not write the mission record: {e}");
                 }
             }
+        }
+    }
+}
+
+/// Any input task that ends (a panic, a closed channel) is an internal fault: the mission
+/// returns home.
+async fn supervise(mut tasks: tokio::task::JoinSet<()>, events: mpsc::UnboundedSender<Event>) {
+    while let Some(ended) = tasks.join_next().await {
+        let reason = match ended {
+            Err(e) if e.is_panic() => format!("an input task panicked: {e}"),
+            Err(e) => format!("an input task was cancelled: {e}"),
+            // The signal task ends by design after forwarding a shutdown.
+            Ok(()) => continue,
+        };
+        log::error!("{reason}");
+        if events.send(Event::Fault(reason)).is_err() {
+            return;
         }
     }
 }
