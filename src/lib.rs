@@ -5,6 +5,7 @@
 pub mod daemon;
 pub mod geo;
 pub mod kinematics;
+pub mod logging;
 pub mod mission;
 pub mod planner;
 #[cfg(feature = "plot")]

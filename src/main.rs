@@ -24,6 +24,8 @@ enum Command {
     Plan(commands::plan::PlanArgs),
     /// Monte-Carlo comparison of search strategies on a scenario.
     Sim(commands::sim::SimArgs),
+    /// Validate the configuration and print the effective one (exit 78 if invalid).
+    CheckConfig(commands::check_config::CheckConfigArgs),
     /// The on-board daemon: flies the search on the vehicle.
     Run(commands::run::RunArgs),
     /// A simulated PX4 or ArduPilot autopilot speaking MAVLink, for the demo and tests.
@@ -45,13 +47,19 @@ fn main() -> ExitCode {
         Command::Plan(args) => commands::plan::run(&args),
         Command::Sim(args) => commands::sim::run(&args),
         Command::Run(args) => commands::run::run(&args),
+        Command::CheckConfig(args) => {
+            commands::check_config::run(&args).map_err(anyhow::Error::from)
+        }
         Command::VehicleSim(args) => commands::vehicle_sim::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");
-            ExitCode::FAILURE
+            match error.downcast_ref::<commands::Exit>() {
+                Some(exit) => ExitCode::from(exit.code),
+                None => ExitCode::FAILURE,
+            }
         }
     }
 }

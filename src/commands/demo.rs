@@ -118,6 +118,7 @@ fn plan(args: &DemoArgs, scenario: &Scenario, port: u16, state_dir: PathBuf) -> 
             time_scale: k,
             visible: true,
         }),
+        log: Default::default(),
     };
     config.validate()?;
     Ok(Plan {
@@ -171,6 +172,7 @@ async fn demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
         RunOptions {
             exit_when_landed: true,
             log_copy: Some(log_copy),
+            config_path: None,
         },
     ));
 

@@ -1,5 +1,6 @@
 //! One module a subcommand; each parses its arguments with clap and returns `anyhow::Result`.
 
+pub mod check_config;
 pub mod demo;
 pub mod plan;
 pub mod run;
@@ -7,6 +8,21 @@ pub mod sim;
 pub mod vehicle_sim;
 
 use sarpilot::geo::Vec2;
+
+/// A failure with its own exit code (anything else exits 1).
+#[derive(Debug)]
+pub struct Exit {
+    pub code: u8,
+    pub message: String,
+}
+
+impl std::fmt::Display for Exit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for Exit {}
 
 /// Parses `X,Y` (metres) for clap.
 pub fn parse_point(text: &str) -> Result<Vec2, String> {

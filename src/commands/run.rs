@@ -1,7 +1,7 @@
 //! `sarpilot run`: the daemon.
 
 use anyhow::{Context, Result};
-use sarpilot::daemon::{self, DaemonConfig, RunOptions};
+use sarpilot::daemon::{self, RunOptions};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -15,7 +15,12 @@ pub struct RunArgs {
 }
 
 pub fn run(args: &RunArgs) -> Result<()> {
-    let config = DaemonConfig::load(&args.config)?;
+    let config = super::check_config::load(&args.config)?;
+    let output = sarpilot::logging::init(&config.log);
+    log::info!(
+        "sarpilot {} starting, logging to {output}",
+        env!("CARGO_PKG_VERSION")
+    );
     // A panic anywhere is logged where the operator looks; the supervisor in the daemon then
     // commands the return before the process exits (and systemd restarts it).
     let default_hook = std::panic::take_hook();
@@ -33,6 +38,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         RunOptions {
             exit_when_landed: args.exit_when_landed,
             log_copy: None,
+            config_path: Some(args.config.clone()),
         },
     ))?;
     log::info!(

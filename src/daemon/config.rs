@@ -121,41 +121,108 @@ pub struct DaemonConfig {
     pub state: StateConfig,
     #[serde(default)]
     pub control: ControlConfig,
+    #[serde(default)]
+    pub log: LogConfig,
     pub virtual_survivor: Option<VirtualSurvivorConfig>,
+}
+
+fn key_error(error: config::ConfigError) -> ConfigError {
+    ConfigError::Layer(
+        error
+            .to_string()
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" "),
+    )
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
+    /// A wrong type or an unknown key, as the `config` crate names it.
+    #[error("{0}")]
+    Layer(String),
     #[error("{path}: {reason}")]
     File { path: String, reason: String },
     #[error("{key}: {reason}")]
     Invalid { key: &'static str, reason: String },
 }
 
+/// Where the log goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LogOutput {
+    /// journald when the process runs under it (systemd), stderr otherwise.
+    Auto,
+    Journal,
+    Stderr,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogConfig {
+    pub output: LogOutput,
+    /// error, warn, info, debug or trace; `RUST_LOG` overrides it.
+    pub level: String,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        Self {
+            output: LogOutput::Auto,
+            level: "info".into(),
+        }
+    }
+}
+
+/// The environment prefix: `SARPILOT__SECTION__KEY=value` overrides `[section] key`.
+pub const ENV_PREFIX: &str = "SARPILOT";
+
 impl DaemonConfig {
-    pub fn load(path: &std::path::Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::File {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
-        Self::parse(&text).map_err(|e| match e {
-            ConfigError::File { reason, .. } => ConfigError::File {
-                path: path.display().to_string(),
-                reason,
-            },
-            other => other,
-        })
+    /// Built-in defaults, then the file (if any), then `SARPILOT__SECTION__KEY` variables.
+    pub fn load(path: Option<&std::path::Path>) -> Result<Self, ConfigError> {
+        let text = match path {
+            Some(path) => Some(
+                std::fs::read_to_string(path).map_err(|e| ConfigError::File {
+                    path: path.display().to_string(),
+                    reason: e.to_string(),
+                })?,
+            ),
+            None => None,
+        };
+        Self::layered(text.as_deref(), std::env::vars())
     }
 
+    /// A config from TOML text alone (no environment).
     pub fn parse(text: &str) -> Result<Self, ConfigError> {
-        let config: DaemonConfig = toml::from_str(text).map_err(|e| ConfigError::File {
-            path: String::new(),
-            reason: e
-                .to_string()
-                .split_whitespace()
-                .collect::<Vec<_>>()
-                .join(" "),
-        })?;
+        Self::layered(Some(text), std::iter::empty())
+    }
+
+    /// The layering itself, with the environment given explicitly (for tests).
+    pub fn layered(
+        text: Option<&str>,
+        env: impl IntoIterator<Item = (String, String)>,
+    ) -> Result<Self, ConfigError> {
+        use config::{Config, Environment, File, FileFormat};
+        let defaults = Config::try_from(&DaemonConfig::default()).map_err(key_error)?;
+        let mut builder = Config::builder().add_source(defaults);
+        if let Some(text) = text {
+            builder = builder.add_source(File::from_str(text, FileFormat::Toml));
+        }
+        let env: config::Map<String, String> = env
+            .into_iter()
+            .filter(|(k, _)| k.starts_with(&format!("{ENV_PREFIX}__")))
+            .collect();
+        builder = builder.add_source(
+            Environment::with_prefix(ENV_PREFIX)
+                .prefix_separator("__")
+                .separator("__")
+                .try_parsing(true)
+                .source(Some(env)),
+        );
+        let config: DaemonConfig = builder
+            .build()
+            .and_then(|c| c.try_deserialize())
+            .map_err(key_error)?;
         config.validate()?;
         Ok(config)
     }
@@ -218,6 +285,30 @@ impl DaemonConfig {
             return Err(invalid(
                 "failsafe.battery_reserve_percent",
                 "must be in [0, 100)",
+            ));
+        }
+        if !matches!(
+            self.log.level.as_str(),
+            "error" | "warn" | "info" | "debug" | "trace"
+        ) {
+            return Err(invalid(
+                "log.level",
+                "must be error, warn, info, debug or trace",
+            ));
+        }
+        if !(f.link_regained_grace_s.is_finite() && f.link_regained_grace_s >= 0.0) {
+            return Err(invalid("failsafe.link_regained_grace_s", "must be >= 0"));
+        }
+        if !(f.ground_link_timeout_s.is_finite() && f.ground_link_timeout_s >= 0.0) {
+            return Err(invalid(
+                "failsafe.ground_link_timeout_s",
+                "must be >= 0 (0 disables it)",
+            ));
+        }
+        if !(f.battery_drain_percent_per_min.is_finite() && f.battery_drain_percent_per_min > 0.0) {
+            return Err(invalid(
+                "failsafe.battery_drain_percent_per_min",
+                "must be above 0",
             ));
         }
         if let Some(vs) = &self.virtual_survivor {

@@ -7,8 +7,8 @@ mod state_store;
 mod virtual_survivor;
 
 pub use config::{
-    ConfigError, ControlConfig, DaemonConfig, ShutdownAction, StateConfig, VehicleConfig,
-    VirtualSurvivorConfig,
+    ConfigError, ControlConfig, DaemonConfig, ENV_PREFIX, LogConfig, LogOutput, ShutdownAction,
+    StateConfig, VehicleConfig, VirtualSurvivorConfig,
 };
 pub use state_store::{Loaded, StateStore};
 
@@ -27,6 +27,8 @@ pub struct RunOptions {
     pub exit_when_landed: bool,
     /// A copy of every mission log record, with its mission time.
     pub log_copy: Option<mpsc::UnboundedSender<(f64, LogRecord)>>,
+    /// Reread on SIGHUP for what is safe to change in flight (failsafe limits, log level).
+    pub config_path: Option<std::path::PathBuf>,
 }
 
 /// How a run ended.
@@ -145,6 +147,9 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     }
     let hold_on_shutdown = config.control.on_shutdown == ShutdownAction::Hold;
     tasks.spawn(forward_signals(events.clone(), hold_on_shutdown));
+    if let Some(path) = options.config_path.clone() {
+        tasks.spawn(reload_on_hangup(path, events.clone()));
+    }
     let supervisor = tokio::spawn(supervise(tasks, events.clone()));
 
     // The mission loop runs as its own task: if it panics, the supervisor below still
@@ -191,8 +196,23 @@ struct Host {
 impl Host {
     async fn serve(mut self, mut inbox: mpsc::UnboundedReceiver<Event>) -> Result<RunSummary> {
         let mut shutting_down = false;
+        let watchdog = sd_notify::watchdog_enabled().is_some();
+        let mut ready = false;
+        let mut phase = self.mission.phase();
         while let Some(event) = inbox.recv().await {
             let now = self.started.elapsed().as_secs_f64();
+            // systemd: ready once the vehicle link is up; the watchdog is fed by the mission
+            // loop itself, so a stuck loop gets the service restarted.
+            match event {
+                Event::LinkUp if !ready => {
+                    ready = true;
+                    let _ = sd_notify::notify(&[sd_notify::NotifyState::Ready]);
+                }
+                Event::Tick if watchdog => {
+                    let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
+                }
+                _ => {}
+            }
             if let Event::Shutdown { .. } = event {
                 shutting_down = true;
             }
@@ -203,6 +223,11 @@ impl Host {
             }
             for action in self.mission.handle(event, now) {
                 self.execute(action, now).await;
+            }
+            if self.mission.phase() != phase {
+                phase = self.mission.phase();
+                let status = format!("phase {phase}");
+                let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&status)]);
             }
             let landed = self.mission.phase() == Phase::Landed;
             if shutting_down || (landed && self.options.exit_when_landed) {
@@ -325,6 +350,34 @@ async fn supervise(mut tasks: tokio::task::JoinSet<()>, events: mpsc::UnboundedS
         log::error!("{reason}");
         if events.send(Event::Fault(reason)).is_err() {
             return;
+        }
+    }
+}
+
+/// SIGHUP: reread the file; apply the failsafe limits and the log level, which are safe to
+/// change in flight. A bad file is rejected whole, with the reason logged.
+async fn reload_on_hangup(path: std::path::PathBuf, events: mpsc::UnboundedSender<Event>) {
+    use tokio::signal::unix::{SignalKind, signal};
+    let Ok(mut hangup) = signal(SignalKind::hangup()) else {
+        log::error!("cannot listen for SIGHUP");
+        return;
+    };
+    while hangup.recv().await.is_some() {
+        match DaemonConfig::load(Some(&path)) {
+            Ok(config) => {
+                crate::logging::set_level(&config.log);
+                log::info!(
+                    "SIGHUP: reloaded {} (failsafe limits, log level)",
+                    path.display()
+                );
+                if events.send(Event::FailsafeLimits(config.failsafe)).is_err() {
+                    return;
+                }
+            }
+            Err(e) => log::error!(
+                "SIGHUP: {} rejected, keeping the running configuration: {e}",
+                path.display()
+            ),
         }
     }
 }

@@ -115,6 +115,8 @@ pub enum Event {
     TookOff,
     CommandFailed(Operation, String),
     Fault(String),
+    /// New failsafe limits (a configuration reload).
+    FailsafeLimits(FailsafeConfig),
     /// The daemon is stopping: return home, or hold where it is.
     Shutdown {
         hold: bool,
@@ -318,6 +320,15 @@ impl Mission {
                 self.return_home(&format!("internal fault: {reason}"), now, &mut out)
             }
             Event::Shutdown { hold } => self.on_shutdown(hold, now, &mut out),
+            Event::FailsafeLimits(limits) => {
+                self.config.failsafe = limits;
+                self.log(
+                    &mut out,
+                    Level::Info,
+                    "failsafe limits reloaded".into(),
+                    vec![],
+                );
+            }
             Event::Tick => self.on_tick(now, &mut out),
         }
         out

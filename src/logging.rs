@@ -1,0 +1,51 @@
+//! Logging through the `log` facade: to journald (with structured fields) when the process
+//! runs under it, human-readable to stderr otherwise.
+
+use crate::daemon::{LogConfig, LogOutput};
+
+/// The level: `RUST_LOG` (a plain level) wins over the configuration.
+fn level(config: &LogConfig) -> log::LevelFilter {
+    std::env::var("RUST_LOG")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .or_else(|| config.level.parse().ok())
+        .unwrap_or(log::LevelFilter::Info)
+}
+
+/// Installs the logger; returns where the log goes.
+pub fn init(config: &LogConfig) -> &'static str {
+    let level = level(config);
+    let journal = match config.output {
+        LogOutput::Journal => true,
+        LogOutput::Stderr => false,
+        LogOutput::Auto => systemd_journal_logger::connected_to_journal(),
+    };
+    if journal {
+        let installed = systemd_journal_logger::JournalLog::new()
+            .map(|j| j.with_syslog_identifier("sarpilot".to_string()))
+            .map_err(|e| e.to_string())
+            .and_then(|j| j.install().map_err(|e| e.to_string()));
+        match installed {
+            Ok(()) => {
+                log::set_max_level(level);
+                return "journal";
+            }
+            Err(e) => eprintln!("journald unavailable ({e}); logging to stderr"),
+        }
+    }
+    init_stderr(level);
+    "stderr"
+}
+
+/// Human-readable lines on stderr, with the structured fields after the message.
+pub fn init_stderr(level: log::LevelFilter) {
+    let _ = env_logger::Builder::new()
+        .filter_level(level)
+        .parse_env("RUST_LOG")
+        .try_init();
+}
+
+/// Applies a new level (SIGHUP).
+pub fn set_level(config: &LogConfig) {
+    log::set_max_level(level(config));
+}

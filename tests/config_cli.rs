@@ -1,0 +1,125 @@
+//! `sarpilot check-config`: the shipped default passes; each bad config fails with exit 78
+//! (EX_CONFIG) and one line naming the key.
+
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_sarpilot");
+const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/deploy/sarpilot.toml");
+
+fn check(text: &str, env: &[(&str, &str)]) -> (i32, String, String) {
+    let dir = std::env::temp_dir().join(format!(
+        "sarpilot-config-{}-{}",
+        std::process::id(),
+        text.len()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!(
+        "{:x}.toml",
+        text.bytes()
+            .fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(u64::from(b)))
+    ));
+    std::fs::write(&path, text).unwrap();
+    let mut command = Command::new(BIN);
+    command.args(["check-config", "--config", path.to_str().unwrap()]);
+    for (k, v) in env {
+        command.env(k, v);
+    }
+    let out = command.output().unwrap();
+    let _ = std::fs::remove_file(&path);
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_shipped_default_config_is_valid_and_documents_every_key() {
+    let shipped = std::fs::read_to_string(SHIPPED).unwrap();
+    let (code, stdout, stderr) = check(&shipped, &[]);
+    assert_eq!(code, 0, "{stderr}");
+    // Every key of the effective configuration appears in the shipped, commented file.
+    for line in stdout.lines().filter(|l| l.contains(" = ")) {
+        let key = line.split(" = ").next().unwrap().trim();
+        assert!(
+            shipped.contains(&format!("{key} = ")),
+            "{key} is not documented in deploy/sarpilot.toml"
+        );
+    }
+}
+
+#[test]
+fn the_environment_overrides_the_file() {
+    let (code, stdout, stderr) = check(
+        "[search]\naltitude_m = 20.0\n",
+        &[("SARPILOT__SEARCH__ALTITUDE_M", "35.5")],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("altitude_m = 35.5"), "{stdout}");
+}
+
+/// A config file, environment overrides, and the key the error must name.
+type BadConfig<'a> = (&'a str, &'a [(&'a str, &'a str)], &'a str);
+
+#[test]
+fn bad_configs_fail_with_ex_config_and_name_the_key() {
+    let cases: &[BadConfig] = &[
+        ("[search]\ncolour = 3\n", &[], "colour"),
+        ("[serach]\nwidth_m = 3\n", &[], "serach"),
+        ("[search]\nwidth_m = \"wide\"\n", &[], "search.width_m"),
+        ("[search]\nwidth_m = -600.0\n", &[], "search.width_m"),
+        (
+            "[vehicle]\nsetpoint_rate_hz = 200.0\n",
+            &[],
+            "vehicle.setpoint_rate_hz",
+        ),
+        (
+            "[vehicle]\nsetpoint_rate_hz = 1.0\n",
+            &[],
+            "vehicle.setpoint_rate_hz",
+        ),
+        (
+            "[vehicle]\nurl = \"carrier-pigeon:1\"\n",
+            &[],
+            "vehicle.url",
+        ),
+        (
+            "[search]\ncruise_speed_mps = 0.0\n",
+            &[],
+            "search.cruise_speed_mps",
+        ),
+        (
+            "[failsafe]\ngeofence_margin_m = -5.0\n",
+            &[],
+            "failsafe.geofence_margin_m",
+        ),
+        (
+            "[failsafe]\nbattery_reserve_percent = 120.0\n",
+            &[],
+            "failsafe.battery_reserve_percent",
+        ),
+        ("[search]\nstrategy = \"zigzag\"\n", &[], "zigzag"),
+        ("[log]\nlevel = \"loud\"\n", &[], "log.level"),
+        ("[search\nwidth_m = 3\n", &[], "TOML"),
+        (
+            "",
+            &[("SARPILOT__FAILSAFE__FLIGHT_TIME_LIMIT_S", "-1")],
+            "failsafe.flight_time_limit_s",
+        ),
+    ];
+    for (text, env, key) in cases {
+        let (code, _, stderr) = check(text, env);
+        assert_eq!(code, 78, "{text:?}: {stderr}");
+        assert!(stderr.contains(key), "{text:?}: {stderr}");
+        assert_eq!(stderr.trim_end().lines().count(), 1, "{text:?}: {stderr}");
+    }
+}
+
+#[test]
+fn a_missing_file_is_a_config_error() {
+    let out = Command::new(BIN)
+        .args(["check-config", "--config", "/nonexistent/sarpilot.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(78));
+}
