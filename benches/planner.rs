@@ -2,7 +2,9 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use sarpilot::geo::Vec2;
-use sarpilot::planner::{Grid, lawn_mower_plan, weight_based_plan};
+use sarpilot::planner::{
+    Context, Grid, Sighting, StrategyKind, lawn_mower_plan, weight_based_plan,
+};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -28,5 +30,42 @@ fn planning(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, planning);
+/// One decision of each in-flight strategy on the Table 1.1 area (600 m, 18 m cells), the
+/// survivor reported 3 minutes ago: the cost of `next_target` and of one empty look.
+fn decisions(c: &mut Criterion) {
+    let mut group = c.benchmark_group("decision");
+    group.warm_up_time(Duration::from_millis(500));
+    group.measurement_time(Duration::from_secs(3));
+    let grid = Grid::new(Vec2::ZERO, 600.0, 600.0, 18.0).unwrap();
+    let sighting = Sighting {
+        position: Vec2::new(420.0, 250.0),
+        heading_deg: 130.0,
+        time_s: 0.0,
+        speed_mps: None,
+        position_sigma_m: None,
+        heading_sigma_deg: None,
+    };
+    let ctx = Context {
+        now_s: 180.0,
+        uav: Vec2::new(0.0, 600.0),
+        cruise_speed_mps: 12.0,
+    };
+    for kind in [
+        StrategyKind::WeightBased,
+        StrategyKind::ProbabilityBased,
+        StrategyKind::MovingTarget,
+    ] {
+        let mut strategy = kind.build(grid.clone());
+        strategy.on_sighting(&sighting, &ctx).unwrap();
+        group.bench_function(BenchmarkId::new("next-target", kind.name()), |b| {
+            b.iter(|| black_box(strategy.next_target(black_box(&ctx))))
+        });
+        group.bench_function(BenchmarkId::new("look", kind.name()), |b| {
+            b.iter(|| strategy.on_looked(black_box(Vec2::new(400.0, 260.0)), &ctx))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, planning, decisions);
 criterion_main!(benches);

@@ -34,14 +34,12 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    // The demo prints its own timeline; elsewhere the log is the interface.
-    let default_level = if matches!(cli.command, Command::Demo(_)) {
-        "warn"
-    } else {
-        "info"
-    };
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(default_level))
-        .init();
+    // The daemon logs where its configuration says; the demo prints its own timeline.
+    match cli.command {
+        Command::Run(_) => {}
+        Command::Demo(_) => sarpilot::logging::init_stderr(log::LevelFilter::Warn),
+        _ => sarpilot::logging::init_stderr(log::LevelFilter::Info),
+    }
     let result = match cli.command {
         Command::Demo(args) => commands::demo::run(&args),
         Command::Plan(args) => commands::plan::run(&args),

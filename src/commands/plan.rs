@@ -1,7 +1,7 @@
 //! `sarpilot plan`: the plan for one observer report, as JSON, CSV or a summary.
 
 use super::{parse_finite, parse_point};
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use sarpilot::geo::Vec2;
 use sarpilot::planner::{
     Grid, Plan, PlanError, StrategyKind, camera_footprint_m, lawn_mower_plan, weight_based_plan,
@@ -86,9 +86,9 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         StrategyKind::WeightedLawnMower => {
             weighted_lawn_mower_plan(&grid, args.start, args.survivor, args.heading)
         }
-        StrategyKind::ProbabilityBased => bail!(
-            "--strategy probability-based decides in flight from what it has seen; \
-             try it with `sarpilot sim`"
+        StrategyKind::ProbabilityBased | StrategyKind::MovingTarget => bail!(
+            "--strategy {} decides in flight from what it has seen; try it with `sarpilot sim`",
+            args.strategy.name()
         ),
     }
     .map_err(name_flag)?;
@@ -220,6 +220,7 @@ fn write_summary(
 
 #[cfg(feature = "plot")]
 fn plot(path: &std::path::Path, grid: &Grid, plan: &Plan) -> Result<()> {
+    use anyhow::Context;
     sarpilot::plot::plot_plan(path, grid, plan)
         .with_context(|| format!("--plot {}", path.display()))
 }

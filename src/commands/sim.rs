@@ -17,7 +17,7 @@ pub struct SimArgs {
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "lawn-mower,weight-based,weighted-lawn-mower,probability-based"
+        default_value = "lawn-mower,weight-based,weighted-lawn-mower,probability-based,moving-target"
     )]
     strategies: Vec<StrategyKind>,
     #[arg(long, default_value_t = 1000)]

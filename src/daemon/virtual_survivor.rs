@@ -52,6 +52,8 @@ pub async fn play(
                 heading_deg: survivor.heading_deg,
                 time_s: now,
                 speed_mps: None,
+                position_sigma_m: None,
+                heading_sigma_deg: None,
             };
             log::info!(
                 "virtual observer reports the survivor at ({:.1}, {:.1}) heading {:.0}",

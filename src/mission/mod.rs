@@ -185,6 +185,7 @@ pub struct Mission {
     vehicle: Option<VehicleView>,
     position_at: f64,
     vehicle_heard_at: f64,
+    last_look_at: f64,
     link_up: bool,
     target: Option<Vec2>,
     sightings: Vec<SightingRecord>,
@@ -218,6 +219,7 @@ impl Mission {
             vehicle: None,
             position_at: f64::NEG_INFINITY,
             vehicle_heard_at: f64::NEG_INFINITY,
+            last_look_at: f64::NEG_INFINITY,
             link_up: false,
             target: None,
             sightings: Vec::new(),
@@ -569,6 +571,14 @@ impl Mission {
     }
 
     fn progress(&mut self, now: f64, out: &mut Vec<Action>) {
+        // The camera looks all the time; the strategy hears of empty looks once a second.
+        if let Some(position) = self.position()
+            && now - self.last_look_at >= 1.0
+        {
+            self.last_look_at = now;
+            let ctx = self.context(now);
+            self.strategy.on_looked(position, &ctx);
+        }
         let (Some(target), Some(position)) = (self.target, self.position()) else {
             if self.target.is_none() && self.phase.is_searching() {
                 self.advance(now, out);

@@ -82,6 +82,8 @@ fn sighting(x: f64, y: f64, heading: f64, time_s: f64) -> Sighting {
         heading_deg: heading,
         time_s,
         speed_mps: None,
+        position_sigma_m: None,
+        heading_sigma_deg: None,
     }
 }
 

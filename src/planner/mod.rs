@@ -3,6 +3,7 @@
 
 mod grid;
 mod lawn_mower;
+mod moving_target;
 mod probability;
 mod strategy;
 mod weight_based;
@@ -12,6 +13,7 @@ pub use grid::{Cell, Grid, MAX_CELLS, camera_footprint_m};
 pub use lawn_mower::{
     CellRect, boustrophedon, lawn_mower_plan, quadrant_rect, weighted_lawn_mower_plan,
 };
+pub use moving_target::{Belief, BeliefParams};
 pub use strategy::{Context, Sighting, Strategy, StrategyKind};
 pub use weight_based::{WeightField, weight_based_plan};
 pub use weights::{Quadrant, QuadrantPriority, Weights};

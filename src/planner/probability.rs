@@ -88,6 +88,8 @@ mod tests {
             heading_deg: 90.0,
             time_s: 0.0,
             speed_mps: Some(0.5),
+            position_sigma_m: None,
+            heading_sigma_deg: None,
         };
         let ctx = Context {
             now_s: 0.0,

@@ -1,5 +1,6 @@
 //! The one interface every search strategy offers to the mission, the simulator and the tests.
 
+use super::moving_target::MovingTargetPlanner;
 use super::probability::ProbabilityPlanner;
 use super::{
     CellRect, Grid, PlanError, boustrophedon, weight_based_plan, weighted_lawn_mower_plan,
@@ -17,6 +18,12 @@ pub struct Sighting {
     pub time_s: f64,
     /// The survivor's speed if the observer estimated it.
     pub speed_mps: Option<f64>,
+    /// One standard deviation of the reported position, metres, if known.
+    #[serde(default)]
+    pub position_sigma_m: Option<f64>,
+    /// One standard deviation of the reported heading, degrees, if known.
+    #[serde(default)]
+    pub heading_sigma_deg: Option<f64>,
 }
 
 /// What a strategy may know when it decides.
@@ -55,14 +62,18 @@ pub enum StrategyKind {
     WeightedLawnMower,
     /// Greedy on a static probability map from the report, per distance flown.
     ProbabilityBased,
+    /// A particle belief of where the survivor is now, with negative information, searched
+    /// by detection probability per second at the predicted arrival time.
+    MovingTarget,
 }
 
 impl StrategyKind {
-    pub const ALL: [StrategyKind; 4] = [
+    pub const ALL: [StrategyKind; 5] = [
         StrategyKind::LawnMower,
         StrategyKind::WeightBased,
         StrategyKind::WeightedLawnMower,
         StrategyKind::ProbabilityBased,
+        StrategyKind::MovingTarget,
     ];
 
     pub fn name(self) -> &'static str {
@@ -71,6 +82,7 @@ impl StrategyKind {
             StrategyKind::WeightBased => "weight-based",
             StrategyKind::WeightedLawnMower => "weighted-lawn-mower",
             StrategyKind::ProbabilityBased => "probability-based",
+            StrategyKind::MovingTarget => "moving-target",
         }
     }
 
@@ -86,6 +98,7 @@ impl StrategyKind {
                 Box::new(RoutePlanner::new(weighted_lawn_mower_route))
             }
             StrategyKind::ProbabilityBased => Box::new(ProbabilityPlanner::default()),
+            StrategyKind::MovingTarget => Box::new(MovingTargetPlanner::new()),
         };
         Box::new(Patrolling::new(self, grid, Some(search)))
     }

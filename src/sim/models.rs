@@ -145,6 +145,11 @@ pub fn observe(
                 heading_deg,
                 time_s: now_s,
                 speed_mps: None,
+                // Observers know how good they are.
+                position_sigma_m: (config.position_error_m > 0.0)
+                    .then_some(config.position_error_m),
+                heading_sigma_deg: (config.heading_error_deg > 0.0)
+                    .then_some(config.heading_error_deg),
             },
         });
     }

@@ -235,11 +235,18 @@ pub fn run_once(
             }
         }
 
-        if let Some(r) = recording.as_deref_mut()
-            && step % sample_every == 0
-        {
-            r.uav_track.push(uav.position());
-            r.survivor_track.push(survivor.position);
+        if step % sample_every == 0 {
+            // The camera looks continuously; strategies that learn from empty looks hear of
+            // them once a second (as the mission tells them in flight).
+            if outcome.first_report_s.is_some() {
+                let began = Instant::now();
+                strategy.on_looked(uav.position(), &ctx);
+                outcome.decision_time_s += began.elapsed().as_secs_f64();
+            }
+            if let Some(r) = recording.as_deref_mut() {
+                r.uav_track.push(uav.position());
+                r.survivor_track.push(survivor.position);
+            }
         }
 
         if uav.sees(survivor.position)

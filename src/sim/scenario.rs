@@ -30,6 +30,22 @@ pub const BUILT_IN: &[(&str, &str)] = &[
         "paper-ros-20x20-v0.3",
         include_str!("../../scenarios/paper-ros-20x20-v0.3.toml"),
     ),
+    (
+        "noisy-reports-v2.0",
+        include_str!("../../scenarios/noisy-reports-v2.0.toml"),
+    ),
+    (
+        "wandering-v1.0",
+        include_str!("../../scenarios/wandering-v1.0.toml"),
+    ),
+    (
+        "far-start-a-v2.0",
+        include_str!("../../scenarios/far-start-a-v2.0.toml"),
+    ),
+    (
+        "far-start-b-v2.0",
+        include_str!("../../scenarios/far-start-b-v2.0.toml"),
+    ),
 ];
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
