@@ -287,6 +287,81 @@ fn failsafe_autopilot_link_loss() {
 }
 
 #[test]
+fn operator_abort_returns_home() {
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new("abort", &sim, SMALL_AREA);
+    let mut child = daemon.spawn();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while daemon
+        .record()
+        .and_then(|r| r["phase"].as_str().map(str::to_string))
+        != Some("patrol".into())
+    {
+        assert!(Instant::now() < deadline, "no patrol");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = Command::new("kill")
+        .args(["-USR1", &child.id().to_string()])
+        .status();
+    let (finished, log) = wait_with_timeout(&mut child, Duration::from_secs(90));
+    assert!(finished, "{log}");
+    assert_logged(
+        &log,
+        &[
+            "operator Abort",
+            "-> returning: operator abort",
+            "-> landed",
+        ],
+    );
+}
+
+#[test]
+fn sighup_reloads_the_failsafe_limits_in_flight() {
+    let sim = VehicleSim::start("ardupilot", &[]);
+    let daemon = Daemon::new("sighup", &sim, SMALL_AREA);
+    let mut child = daemon.spawn();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while daemon
+        .record()
+        .and_then(|r| r["phase"].as_str().map(str::to_string))
+        != Some("patrol".into())
+    {
+        assert!(Instant::now() < deadline, "no patrol");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // A bad edit is rejected whole; a good one tightens the flight-time limit at once.
+    let good = std::fs::read_to_string(&daemon.config).unwrap();
+    std::fs::write(
+        &daemon.config,
+        format!("{good}\n[failsafe]\nflight_time_limit_s = -1.0\n"),
+    )
+    .unwrap();
+    let _ = Command::new("kill")
+        .args(["-HUP", &child.id().to_string()])
+        .status();
+    std::thread::sleep(Duration::from_millis(500));
+    std::fs::write(
+        &daemon.config,
+        format!("{good}\n[failsafe]\nflight_time_limit_s = 1.0\n"),
+    )
+    .unwrap();
+    let _ = Command::new("kill")
+        .args(["-HUP", &child.id().to_string()])
+        .status();
+    let (finished, log) = wait_with_timeout(&mut child, Duration::from_secs(90));
+    assert!(finished, "{log}");
+    assert_logged(
+        &log,
+        &[
+            "rejected, keeping the running configuration",
+            "failsafe limits reloaded",
+            "failsafe flight-time",
+            "-> landed",
+        ],
+    );
+}
+
+#[test]
 fn kill_9_mid_search_then_restart_resumes_without_reflying_cells() {
     // ArduPilot GUIDED holds the last target while the daemon is dead.
     let sim = VehicleSim::start("ardupilot", &[]);

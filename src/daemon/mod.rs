@@ -147,6 +147,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     }
     let hold_on_shutdown = config.control.on_shutdown == ShutdownAction::Hold;
     tasks.spawn(forward_signals(events.clone(), hold_on_shutdown));
+    tasks.spawn(forward_operator_signals(events.clone()));
     if let Some(path) = options.config_path.clone() {
         tasks.spawn(reload_on_hangup(path, events.clone()));
     }
@@ -424,6 +425,31 @@ async fn tick(events: mpsc::UnboundedSender<Event>) {
     loop {
         tick.tick().await;
         if events.send(Event::Tick).is_err() {
+            return;
+        }
+    }
+}
+
+/// The on-board operator's signals: SIGUSR1 aborts the search (return home), SIGUSR2
+/// resumes after a link loss (`systemctl kill -s SIGUSR1 sarpilot`).
+async fn forward_operator_signals(events: mpsc::UnboundedSender<Event>) {
+    use crate::mission::OperatorCommand;
+    use tokio::signal::unix::{SignalKind, signal};
+    let (Ok(mut abort), Ok(mut resume)) = (
+        signal(SignalKind::user_defined1()),
+        signal(SignalKind::user_defined2()),
+    ) else {
+        log::error!("cannot listen for SIGUSR1/SIGUSR2");
+        return;
+    };
+    loop {
+        let command = tokio::select! {
+            Some(()) = abort.recv() => OperatorCommand::Abort,
+            Some(()) = resume.recv() => OperatorCommand::Resume,
+            else => return,
+        };
+        log::warn!("operator {command:?} (signal)");
+        if events.send(Event::Operator(command)).is_err() {
             return;
         }
     }
