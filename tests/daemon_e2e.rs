@@ -113,6 +113,20 @@ auto_start = true
         log.1
     }
 
+    /// Waits until the mission record shows `phase`.
+    fn wait_for_phase(&self, phase: &str) {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while self
+            .record()
+            .and_then(|r| r["phase"].as_str().map(str::to_string))
+            .as_deref()
+            != Some(phase)
+        {
+            assert!(Instant::now() < deadline, "never reached phase {phase}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
     fn record(&self) -> Option<serde_json::Value> {
         let text = std::fs::read_to_string(self.dir.join("state/mission.json")).ok()?;
         serde_json::from_str(&text).ok()
@@ -261,15 +275,7 @@ fn failsafe_autopilot_link_loss() {
     );
     let mut child = daemon.spawn();
     // Wait for the patrol, then freeze the autopilot process for 5 s.
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while daemon
-        .record()
-        .and_then(|r| r["phase"].as_str().map(str::to_string))
-        != Some("patrol".into())
-    {
-        assert!(Instant::now() < deadline, "no patrol");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    daemon.wait_for_phase("patrol");
     sim.signal("-STOP");
     std::thread::sleep(Duration::from_secs(5));
     sim.signal("-CONT");
@@ -291,15 +297,7 @@ fn operator_abort_returns_home() {
     let sim = VehicleSim::start("px4", &[]);
     let daemon = Daemon::new("abort", &sim, SMALL_AREA);
     let mut child = daemon.spawn();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while daemon
-        .record()
-        .and_then(|r| r["phase"].as_str().map(str::to_string))
-        != Some("patrol".into())
-    {
-        assert!(Instant::now() < deadline, "no patrol");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    daemon.wait_for_phase("patrol");
     let _ = Command::new("kill")
         .args(["-USR1", &child.id().to_string()])
         .status();
@@ -320,15 +318,7 @@ fn sighup_reloads_the_failsafe_limits_in_flight() {
     let sim = VehicleSim::start("ardupilot", &[]);
     let daemon = Daemon::new("sighup", &sim, SMALL_AREA);
     let mut child = daemon.spawn();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while daemon
-        .record()
-        .and_then(|r| r["phase"].as_str().map(str::to_string))
-        != Some("patrol".into())
-    {
-        assert!(Instant::now() < deadline, "no patrol");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    daemon.wait_for_phase("patrol");
     // A bad edit is rejected whole; a good one tightens the flight-time limit at once.
     let good = std::fs::read_to_string(&daemon.config).unwrap();
     std::fs::write(

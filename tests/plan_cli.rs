@@ -1,14 +1,10 @@
 //! Runs the real `sarpilot plan` binary.
 
 use serde_json::Value;
-use std::process::Command;
 
-fn sarpilot(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_sarpilot"))
-        .args(args)
-        .output()
-        .expect("the sarpilot binary runs")
-}
+mod common;
+
+use common::sarpilot;
 
 #[test]
 fn json_plan_of_a_20_by_20_area() {

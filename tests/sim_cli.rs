@@ -1,14 +1,10 @@
 //! Runs the real `sarpilot sim` binary.
 
 use serde_json::Value;
-use std::process::Command;
 
-fn sarpilot(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_sarpilot"))
-        .args(args)
-        .output()
-        .expect("the sarpilot binary runs")
-}
+mod common;
+
+use common::sarpilot;
 
 #[test]
 fn json_has_the_documented_fields() {
@@ -66,8 +62,9 @@ fn out_dir_gets_runs_and_plots() {
         String::from_utf8_lossy(&out.stderr)
     );
     let runs = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
-    // A header and one line per run and strategy.
-    assert_eq!(runs.lines().count(), 1 + 20 * 4);
+    // A header and one line per run and strategy (all of them by default).
+    let strategies = sarpilot::planner::StrategyKind::ALL.len();
+    assert_eq!(runs.lines().count(), 1 + 20 * strategies);
     #[cfg(feature = "plot")]
     for file in [
         "cdf-time-to-find.png",

@@ -421,8 +421,15 @@ impl Mission {
             self.position_at = now - view.position_age_s.max(0.0);
         }
         self.vehicle = Some(view);
-        if let Some((record, policy)) = self.restored.take() {
-            self.apply_restored(record, policy, view, now, out);
+        if self.restored.is_some() {
+            // Whether the vehicle is flying decides what a restored record means: wait until
+            // the autopilot has said (EXTENDED_SYS_STATE), and do nothing else meanwhile.
+            if !(view.in_air || view.on_ground) {
+                return;
+            }
+            if let Some((record, policy)) = self.restored.take() {
+                self.apply_restored(record, policy, view, now, out);
+            }
         }
         match self.phase {
             Phase::WaitingForVehicle => {

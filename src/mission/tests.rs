@@ -384,6 +384,14 @@ fn a_restart_mid_search_resumes_without_reflying_searched_cells() {
 
     let mut resumed = Mission::restore(config(), true, record, ResumePolicy::Search).unwrap();
     resumed.handle(Event::LinkUp, now + 5.0);
+    // Until the autopilot says whether it is flying, the record waits.
+    let unknown = VehicleView {
+        in_air: false,
+        on_ground: false,
+        ..view(0.0, 0.0)
+    };
+    resumed.handle(Event::Vehicle(unknown), now + 4.0);
+    assert_eq!(resumed.phase(), Phase::WaitingForVehicle);
     let here = next_before.unwrap();
     let a = resumed.handle(Event::Vehicle(view(here.x, here.y)), now + 5.0);
     assert_eq!(resumed.phase(), Phase::Search);

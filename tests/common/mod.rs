@@ -8,6 +8,14 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
 
+/// Runs the sarpilot binary with `args` to completion.
+pub fn sarpilot(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_sarpilot"))
+        .args(args)
+        .output()
+        .expect("the sarpilot binary runs")
+}
+
 pub fn free_udp_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0")
         .and_then(|s| s.local_addr())
