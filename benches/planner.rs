@@ -30,8 +30,9 @@ fn planning(c: &mut Criterion) {
     group.finish();
 }
 
-/// One decision of each in-flight strategy on the Table 1.1 area (600 m, 18 m cells), the
-/// survivor reported 3 minutes ago: the cost of `next_target` and of one empty look.
+/// One moving-target decision on the Table 1.1 area (600 m, 18 m cells), the survivor
+/// reported 3 minutes ago: the cost of `next_target` and of one empty look. (The route-based
+/// strategies decide by popping a precomputed plan; their cost is the plan benchmark above.)
 fn decisions(c: &mut Criterion) {
     let mut group = c.benchmark_group("decision");
     group.warm_up_time(Duration::from_millis(500));
