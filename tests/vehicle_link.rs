@@ -1,17 +1,13 @@
 //! The vehicle link against the simulated autopilot over real UDP sockets on 127.0.0.1.
 
+mod common;
+
+use common::free_udp_port;
 use sarpilot::sitl::{Sitl, SitlConfig};
 use sarpilot::vehicle::{
     Flavour, Flight, FlightMode, LinkConfig, LinkStatus, Setpoint, VehicleLink,
 };
 use std::time::Duration;
-
-pub fn free_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
 
 async fn sitl(flavour: Flavour, speedup: f64) -> (Sitl, u16) {
     let port = free_udp_port();
