@@ -4,11 +4,11 @@ use serde_json::Value;
 
 mod common;
 
-use common::sarpilot;
+use common::{sarpilot, sarpilot_ok};
 
 #[test]
 fn json_plan_of_a_20_by_20_area() {
-    let out = sarpilot(&[
+    let stdout = sarpilot_ok(&[
         "plan",
         "--width",
         "20",
@@ -23,12 +23,7 @@ fn json_plan_of_a_20_by_20_area() {
         "--format",
         "json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let plan: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let plan: Value = serde_json::from_slice(&stdout).unwrap();
     let n = plan["n"].as_u64().unwrap();
     assert_eq!(n, 10);
     let w = &plan["weights"];

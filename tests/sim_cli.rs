@@ -4,11 +4,11 @@ use serde_json::Value;
 
 mod common;
 
-use common::sarpilot;
+use common::{sarpilot, sarpilot_ok};
 
 #[test]
 fn json_has_the_documented_fields() {
-    let out = sarpilot(&[
+    let stdout = sarpilot_ok(&[
         "sim",
         "--scenario",
         "paper-ros-18x18-v0.3",
@@ -21,12 +21,7 @@ fn json_has_the_documented_fields() {
         "--format",
         "json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v: Value = serde_json::from_slice(&stdout).unwrap();
     assert_eq!(v["scenario"], "paper-ros-18x18-v0.3");
     assert_eq!(v["runs"], 30);
     for name in ["lawn-mower", "weight-based"] {

@@ -408,6 +408,14 @@ mod tests {
         v
     }
 
+    fn arm(v: &mut SimVehicle, wall: f64) -> MavResult {
+        v.command(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0., 0., 0., 0., 0., 0.],
+            wall,
+        )
+    }
+
     fn run(v: &mut SimVehicle, seconds: f64, wall: &mut f64, stream: Option<[f64; 3]>) {
         let steps = (seconds / 0.02) as usize;
         for i in 0..steps {
@@ -449,11 +457,7 @@ mod tests {
     fn px4_offboard_needs_a_prestream_and_falls_back_on_loss() {
         let mut v = ready(Flavour::Px4);
         let mut wall = 0.0;
-        v.command(
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0., 0., 0., 0., 0., 0.],
-            wall,
-        );
+        arm(&mut v, wall);
         assert_eq!(
             v.command(
                 MavCmd::MAV_CMD_NAV_TAKEOFF,
@@ -507,11 +511,7 @@ mod tests {
             ),
             MavResult::MAV_RESULT_ACCEPTED
         );
-        v.command(
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0., 0., 0., 0., 0., 0.],
-            wall,
-        );
+        arm(&mut v, wall);
         assert_eq!(
             v.command(
                 MavCmd::MAV_CMD_NAV_TAKEOFF,
@@ -546,11 +546,7 @@ mod tests {
             [1.0, p2, p3, 0., 0., 0., 0.],
             wall,
         );
-        v.command(
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0., 0., 0., 0., 0., 0.],
-            wall,
-        );
+        arm(&mut v, wall);
         v.command(
             MavCmd::MAV_CMD_NAV_TAKEOFF,
             [0., 0., 0., 0., 0., 0., 5.0],

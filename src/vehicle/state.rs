@@ -26,6 +26,18 @@ pub struct GlobalPosition {
     pub relative_alt_m: f64,
 }
 
+impl GlobalPosition {
+    /// From MAVLink's integers: degrees x 1e7, millimetres.
+    pub fn from_mavlink(lat_e7: i32, lon_e7: i32, alt_mm: i32, relative_alt_mm: i32) -> Self {
+        Self {
+            lat_deg: f64::from(lat_e7) * 1e-7,
+            lon_deg: f64::from(lon_e7) * 1e-7,
+            alt_m: f64::from(alt_mm) * 1e-3,
+            relative_alt_m: f64::from(relative_alt_mm) * 1e-3,
+        }
+    }
+}
+
 /// A value and when it arrived.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Stamped<T> {
@@ -123,26 +135,12 @@ impl VehicleState {
                 });
             }
             Message::GLOBAL_POSITION_INT(p) => {
-                self.global = stamp(
-                    now,
-                    GlobalPosition {
-                        lat_deg: f64::from(p.lat) * 1e-7,
-                        lon_deg: f64::from(p.lon) * 1e-7,
-                        alt_m: f64::from(p.alt) * 1e-3,
-                        relative_alt_m: f64::from(p.relative_alt) * 1e-3,
-                    },
-                );
+                let position = GlobalPosition::from_mavlink(p.lat, p.lon, p.alt, p.relative_alt);
+                self.global = stamp(now, position);
             }
             Message::HOME_POSITION(h) => {
-                self.home = stamp(
-                    now,
-                    GlobalPosition {
-                        lat_deg: f64::from(h.latitude) * 1e-7,
-                        lon_deg: f64::from(h.longitude) * 1e-7,
-                        alt_m: f64::from(h.altitude) * 1e-3,
-                        relative_alt_m: 0.0,
-                    },
-                );
+                let home = GlobalPosition::from_mavlink(h.latitude, h.longitude, h.altitude, 0);
+                self.home = stamp(now, home);
                 self.home_local = stamp(now, [h.x, h.y, h.z]);
             }
             Message::SYS_STATUS(s) => {

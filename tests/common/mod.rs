@@ -16,6 +16,17 @@ pub fn sarpilot(args: &[&str]) -> std::process::Output {
         .expect("the sarpilot binary runs")
 }
 
+/// Runs the sarpilot binary, asserts it succeeded, and returns its standard output.
+pub fn sarpilot_ok(args: &[&str]) -> Vec<u8> {
+    let out = sarpilot(args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
+}
+
 pub fn free_udp_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0")
         .and_then(|s| s.local_addr())
