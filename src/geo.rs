@@ -129,6 +129,32 @@ impl LocalFrame {
     }
 }
 
+/// The mission's frame: the autopilot's local frame as ENU metres, placed on WGS84 by home.
+/// The autopilot's frame is centred on its EKF origin, which need not be home, so home's
+/// position in it (`home_enu`) is carried along.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MissionFrame {
+    at_home: LocalFrame,
+    home_enu: Vec2,
+}
+
+impl MissionFrame {
+    pub fn new(home: LatLon, home_enu: Vec2) -> Self {
+        Self {
+            at_home: LocalFrame::new(home),
+            home_enu,
+        }
+    }
+
+    pub fn to_mission(&self, point: LatLon) -> Vec2 {
+        self.at_home.to_local(point) + self.home_enu
+    }
+
+    pub fn to_global(&self, position: Vec2) -> LatLon {
+        self.at_home.to_global(position - self.home_enu)
+    }
+}
+
 /// A bearing folded into [0, 360).
 pub fn normalize_bearing_deg(bearing_deg: f64) -> f64 {
     let folded = bearing_deg.rem_euclid(360.0);

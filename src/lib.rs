@@ -3,6 +3,7 @@
 //! The planners are pure and shared by the daemon, the simulator and the tests.
 
 pub mod daemon;
+pub mod dialect;
 pub mod geo;
 pub mod kinematics;
 pub mod logging;
@@ -10,6 +11,7 @@ pub mod mission;
 pub mod planner;
 #[cfg(feature = "plot")]
 pub mod plot;
+pub mod report;
 pub mod sim;
 pub mod sitl;
 pub mod vehicle;

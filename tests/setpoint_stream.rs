@@ -3,7 +3,7 @@
 mod common;
 
 use common::{RawPeer, encode, px4_heartbeat};
-use mavlink::dialects::common::*;
+use sarpilot::dialect::*;
 use sarpilot::vehicle::{LinkConfig, Message, Setpoint, SetpointStreamer, VehicleLink};
 use std::time::{Duration, Instant};
 

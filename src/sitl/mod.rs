@@ -6,10 +6,10 @@ mod vehicle;
 
 pub use vehicle::{SimVehicle, VehicleParams};
 
+use crate::dialect::*;
 use crate::geo::{LatLon, LocalFrame, Vec2};
 use crate::vehicle::{AUTOPILOT_COMPONENT_ID, Flavour, Message};
 use log::{debug, info};
-use mavlink::dialects::common::*;
 use mavlink::{AsyncMavConnection, MavHeader};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};

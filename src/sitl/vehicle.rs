@@ -1,10 +1,10 @@
 //! The simulated autopilot's vehicle and its rules, without I/O: arming checks, take-off,
 //! external control with PX4's pre-stream and offboard-loss rules, hold, return and land.
 
+use crate::dialect::{MavCmd, MavResult};
 use crate::geo::Vec2;
 use crate::kinematics::PointMass;
 use crate::vehicle::{Flavour, FlightMode};
-use mavlink::dialects::common::{MavCmd, MavResult};
 
 #[derive(Debug, Clone)]
 pub struct VehicleParams {

@@ -2,8 +2,8 @@
 //! control, return and landing, in each autopilot's own way.
 
 use super::{CommandError, Flavour, FlightMode, Setpoint, SetpointStreamer, VehicleLink};
+use crate::dialect::MavCmd;
 use log::info;
-use mavlink::dialects::common::MavCmd;
 use std::time::Duration;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

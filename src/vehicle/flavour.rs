@@ -1,6 +1,6 @@
 //! Autopilot flavours: how PX4 and ArduPilot copter encode flight modes in `custom_mode`.
 
-use mavlink::dialects::common::MavAutopilot;
+use crate::dialect::MavAutopilot;
 use serde::Serialize;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]

@@ -3,11 +3,11 @@
 
 use super::state::VehicleState;
 use super::{AUTOPILOT_COMPONENT_ID, Message, ONBOARD_COMPONENT_ID};
-use log::{info, warn};
-use mavlink::dialects::common::{
+use crate::dialect::{
     COMMAND_LONG_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavModeFlag, MavResult, MavState,
     MavType,
 };
+use log::{info, warn};
 use mavlink::{AsyncMavConnection, MavHeader};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
@@ -83,7 +83,7 @@ struct Inner {
     connection: RwLock<Option<Arc<Connection>>>,
     state: watch::Sender<VehicleState>,
     status: watch::Sender<LinkStatus>,
-    acks: broadcast::Sender<(u8, mavlink::dialects::common::COMMAND_ACK_DATA)>,
+    acks: broadcast::Sender<(u8, crate::dialect::COMMAND_ACK_DATA)>,
     messages: broadcast::Sender<(MavHeader, Message)>,
     command_lock: Mutex<()>,
     counters: LinkCounters,
@@ -179,8 +179,8 @@ impl VehicleLink {
         for (slot, byte) in bytes.iter_mut().zip(text.bytes()) {
             *slot = byte;
         }
-        let message = Message::STATUSTEXT(mavlink::dialects::common::STATUSTEXT_DATA {
-            severity: mavlink::dialects::common::MavSeverity::MAV_SEVERITY_INFO,
+        let message = Message::STATUSTEXT(crate::dialect::STATUSTEXT_DATA {
+            severity: crate::dialect::MavSeverity::MAV_SEVERITY_INFO,
             text: bytes.into(),
         });
         self.send(&message).await

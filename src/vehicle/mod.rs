@@ -12,8 +12,9 @@ pub use link::{CommandError, LinkConfig, LinkStatus, VehicleLink};
 pub use setpoint::{Setpoint, SetpointStreamer};
 pub use state::{GlobalPosition, LandedState, LocalNed, Stamped, VehicleState};
 
-/// The message set spoken on the vehicle link.
-pub type Message = mavlink::dialects::common::MavMessage;
+/// The message set spoken on the vehicle link: common.xml and the sarpilot messages, so
+/// ground messages the autopilot routes to us are understood.
+pub type Message = crate::dialect::MavMessage;
 
 /// MAV_COMP_ID_AUTOPILOT1: the component every autopilot answers as.
 pub const AUTOPILOT_COMPONENT_ID: u8 = 1;

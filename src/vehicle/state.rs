@@ -2,7 +2,7 @@
 
 use super::Message;
 use super::flavour::{Flavour, FlightMode};
-use mavlink::dialects::common::{GpsFixType, MavLandedState, MavModeFlag};
+use crate::dialect::{GpsFixType, MavLandedState, MavModeFlag};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -91,6 +91,21 @@ pub enum LandedState {
 }
 
 impl VehicleState {
+    /// The mission's frame on WGS84, once the autopilot has told us home.
+    pub fn mission_frame(&self) -> Option<crate::geo::MissionFrame> {
+        let home = self.home?.value;
+        let home_enu = self.home_local.map_or(crate::geo::Vec2::ZERO, |h| {
+            crate::geo::Vec2::new(f64::from(h.value[1]), f64::from(h.value[0]))
+        });
+        Some(crate::geo::MissionFrame::new(
+            crate::geo::LatLon {
+                lat_deg: home.lat_deg,
+                lon_deg: home.lon_deg,
+            },
+            home_enu,
+        ))
+    }
+
     /// Whether `(system, component)` is the autopilot this state follows. The first autopilot
     /// heartbeat (component 1) picks it; everything else is another system's business.
     pub fn is_autopilot(&self, system: u8, component: u8) -> bool {
@@ -200,7 +215,7 @@ impl VehicleState {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::dialects::common::*;
+    use crate::dialect::*;
 
     fn heartbeat(autopilot: MavAutopilot, armed: bool, custom_mode: u32) -> Message {
         Message::HEARTBEAT(HEARTBEAT_DATA {

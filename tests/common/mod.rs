@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use mavlink::MavHeader;
-use mavlink::dialects::common::*;
+use sarpilot::dialect::*;
 use sarpilot::vehicle::Message;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
