@@ -5,6 +5,8 @@
 pub mod daemon;
 pub mod dialect;
 pub mod geo;
+pub mod ground;
+pub mod ipc;
 pub mod kinematics;
 pub mod logging;
 pub mod mission;

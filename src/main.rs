@@ -26,6 +26,8 @@ enum Command {
     Sim(commands::sim::SimArgs),
     /// Validate the configuration and print the effective one (exit 78 if invalid).
     CheckConfig(commands::check_config::CheckConfigArgs),
+    /// Send an observer report to the daemon (iceoryx2 on board, MAVLink from the ground).
+    Report(commands::report::ReportArgs),
     /// The on-board daemon: flies the search on the vehicle.
     Run(commands::run::RunArgs),
     /// A simulated PX4 or ArduPilot autopilot speaking MAVLink, for the demo and tests.
@@ -45,6 +47,7 @@ fn main() -> ExitCode {
         Command::Plan(args) => commands::plan::run(&args),
         Command::Sim(args) => commands::sim::run(&args),
         Command::Run(args) => commands::run::run(&args),
+        Command::Report(args) => commands::report::run(&args),
         Command::CheckConfig(args) => {
             commands::check_config::run(&args).map_err(anyhow::Error::from)
         }

@@ -119,6 +119,14 @@ fn plan(args: &DemoArgs, scenario: &Scenario, port: u16, state_dir: PathBuf) -> 
             visible: true,
         }),
         log: Default::default(),
+        // The virtual observer reports; no other input is needed, and several demos may run
+        // side by side.
+        ipc: daemon::IpcConfig {
+            enabled: false,
+            ..Default::default()
+        },
+        ground: Default::default(),
+        reports: Default::default(),
     };
     config.validate()?;
     Ok(Plan {

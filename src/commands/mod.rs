@@ -3,6 +3,7 @@
 pub mod check_config;
 pub mod demo;
 pub mod plan;
+pub mod report;
 pub mod run;
 pub mod sim;
 pub mod vehicle_sim;

@@ -1,6 +1,7 @@
 //! The daemon's configuration file (TOML). Every key has a default; unknown keys are errors.
 
 use crate::mission::{FailsafeConfig, MissionConfig, ResumePolicy, SearchConfig};
+use crate::report::ValidationConfig;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -74,6 +75,58 @@ impl Default for ControlConfig {
     }
 }
 
+/// The ground radio: a MAVLink connection of its own, the autopilot's routing, or both.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GroundConfig {
+    /// MAVLink URL of the ground radio (`serial:/dev/ttyUSB0:57600` for a SiK radio,
+    /// `udpin:0.0.0.0:14560`); empty for none.
+    pub url: String,
+    /// Take reports and commands the autopilot routes to us (component 191) over the
+    /// vehicle link, for a radio on the autopilot's telemetry port.
+    pub via_vehicle_link: bool,
+    /// A 32-byte MAVLink 2 signing key (raw or 64 hex digits), mode 0600; empty for none.
+    pub signing_key_file: PathBuf,
+    /// Reject unsigned frames (needs a key). Wrongly signed and replayed frames are always
+    /// rejected when there is a key.
+    pub require_signing: bool,
+    /// The link id in our signatures.
+    pub signing_link_id: u8,
+    /// SEARCH_STATUS to the ground, per second.
+    pub status_rate_hz: f64,
+}
+
+impl Default for GroundConfig {
+    fn default() -> Self {
+        Self {
+            url: String::new(),
+            via_vehicle_link: true,
+            signing_key_file: PathBuf::new(),
+            require_signing: false,
+            signing_link_id: 1,
+            status_rate_hz: 1.0,
+        }
+    }
+}
+
+/// On-board inputs and outputs over iceoryx2.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IpcConfig {
+    pub enabled: bool,
+    /// Services are `<root>/observer-reports`, `<root>/detections` and `<root>/status`.
+    pub service_root: String,
+}
+
+impl Default for IpcConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            service_root: "sarpilot".into(),
+        }
+    }
+}
+
 /// A simulated survivor and observer for field tests and the demo, as in the paper's physical
 /// tests: seen by the camera when inside the footprint, reported by the observer when inside
 /// its circle.
@@ -123,6 +176,12 @@ pub struct DaemonConfig {
     pub control: ControlConfig,
     #[serde(default)]
     pub log: LogConfig,
+    #[serde(default)]
+    pub ground: GroundConfig,
+    #[serde(default)]
+    pub ipc: IpcConfig,
+    #[serde(default)]
+    pub reports: ValidationConfig,
     pub virtual_survivor: Option<VirtualSurvivorConfig>,
 }
 
@@ -310,6 +369,55 @@ impl DaemonConfig {
                 "failsafe.battery_drain_percent_per_min",
                 "must be above 0",
             ));
+        }
+        let g = &self.ground;
+        if !g.url.is_empty() && mavlink::ConnectionAddress::parse_address(&g.url).is_err() {
+            return Err(invalid(
+                "ground.url",
+                "not a MAVLink address (udpin:, udpout:, tcpout:, tcpin:, serial:PORT:BAUD)",
+            ));
+        }
+        if g.require_signing && g.signing_key_file.as_os_str().is_empty() {
+            return Err(invalid(
+                "ground.require_signing",
+                "needs ground.signing_key_file",
+            ));
+        }
+        if !(0.1..=10.0).contains(&g.status_rate_hz) {
+            return Err(invalid(
+                "ground.status_rate_hz",
+                "must be between 0.1 and 10",
+            ));
+        }
+        if self.ipc.enabled
+            && iceoryx2::prelude::ServiceName::new(&format!("{}/status", self.ipc.service_root))
+                .is_err()
+        {
+            return Err(invalid(
+                "ipc.service_root",
+                "not a valid iceoryx2 service name",
+            ));
+        }
+        let r = &self.reports;
+        positive("reports.max_age_s", r.max_age_s)?;
+        for (key, value) in [
+            ("reports.area_margin_m", r.area_margin_m),
+            ("reports.max_future_s", r.max_future_s),
+            ("reports.min_interval_s", r.min_interval_s),
+            ("reports.max_speed_mps", r.max_speed_mps),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(invalid(key, "must be a finite number >= 0"));
+            }
+        }
+        if !(0.0..=1.0).contains(&r.min_detection_confidence) {
+            return Err(invalid(
+                "reports.min_detection_confidence",
+                "must be in [0, 1]",
+            ));
+        }
+        if r.max_senders == 0 {
+            return Err(invalid("reports.max_senders", "must be at least 1"));
         }
         if let Some(vs) = &self.virtual_survivor {
             positive("virtual_survivor.time_scale", vs.time_scale)?;

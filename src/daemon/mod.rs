@@ -3,22 +3,28 @@
 //! MAVLink. The mission itself is `crate::mission`, the same code the tests drive by hand.
 
 mod config;
+mod inputs;
 mod state_store;
 mod virtual_survivor;
 
 pub use config::{
-    ConfigError, ControlConfig, DaemonConfig, ENV_PREFIX, LogConfig, LogOutput, ShutdownAction,
-    StateConfig, VehicleConfig, VirtualSurvivorConfig,
+    ConfigError, ControlConfig, DaemonConfig, ENV_PREFIX, GroundConfig, IpcConfig, LogConfig,
+    LogOutput, ShutdownAction, StateConfig, VehicleConfig, VirtualSurvivorConfig,
 };
+pub use inputs::{InputCounters, InputGate};
 pub use state_store::{Loaded, StateStore};
 
 use crate::geo::Vec2;
+use crate::ground::GroundHandler;
 use crate::mission::{Action, Event, Level, LogRecord, Mission, Operation, Phase, VehicleView};
-use crate::vehicle::{Flight, LinkConfig, LinkStatus, Setpoint, VehicleLink, VehicleState};
+use crate::report::{SearchStatus, Source, Validator};
+use crate::vehicle::{
+    Flight, LinkConfig, LinkStatus, Setpoint, Signing, VehicleLink, VehicleState,
+};
 use anyhow::Result;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use tokio::sync::mpsc;
+use tokio::sync::{mpsc, watch};
 
 /// Extras for hosts that embed the daemon (the demo, tests).
 #[derive(Default)]
@@ -133,6 +139,50 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     let (events, inbox) = mpsc::unbounded_channel::<Event>();
     let started = Instant::now();
     let mut tasks = tokio::task::JoinSet::new();
+    let validator = Validator::new(config.reports.clone(), config.search.grid()?);
+    let gate = Arc::new(InputGate::new(
+        validator,
+        link.clone(),
+        events.clone(),
+        started,
+    ));
+    let (status, status_updates) = watch::channel(SearchStatus::default());
+    let ground = start_ground(&config, &link, &gate, &mut tasks)?;
+    let mut status_links = ground.iter().cloned().collect::<Vec<_>>();
+    if config.ground.via_vehicle_link {
+        status_links.push(link.clone());
+    }
+    tasks.spawn(send_search_status(
+        status_links,
+        status_updates.clone(),
+        config.ground.status_rate_hz,
+    ));
+    // Held to the end of the run: dropping it stops the thread.
+    let _ipc = if config.ipc.enabled {
+        let sink = Arc::new(IpcSink {
+            gate: gate.clone(),
+            status: status_updates,
+        });
+        match crate::ipc::Bridge::start(&config.ipc.service_root, sink) {
+            Ok(bridge) => {
+                log::info!(
+                    "iceoryx2: listening on {root}/{}, {root}/{}; status on {root}/{}",
+                    crate::ipc::REPORTS,
+                    crate::ipc::DETECTIONS,
+                    crate::ipc::STATUS,
+                    root = config.ipc.service_root
+                );
+                Some(bridge)
+            }
+            // The flight goes on without on-board inputs; the ground link still works.
+            Err(e) => {
+                log::error!("iceoryx2 unavailable, running without on-board inputs: {e}");
+                None
+            }
+        }
+    } else {
+        None
+    };
     tasks.spawn(forward_vehicle_state(link.clone(), events.clone()));
     tasks.spawn(forward_link_status(link.clone(), events.clone()));
     tasks.spawn(tick(events.clone()));
@@ -158,6 +208,9 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     let host = Host {
         mission,
         flight: flight.clone(),
+        ground,
+        gate,
+        status,
         events,
         store,
         started,
@@ -185,6 +238,10 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
 struct Host {
     mission: Mission,
     flight: Arc<Flight>,
+    /// The ground radio's own link, if configured.
+    ground: Option<VehicleLink>,
+    gate: Arc<InputGate>,
+    status: watch::Sender<SearchStatus>,
     events: mpsc::UnboundedSender<Event>,
     store: StateStore,
     started: Instant,
@@ -217,6 +274,11 @@ impl Host {
             if let Event::Shutdown { .. } = event {
                 shutting_down = true;
             }
+            let event_kind = if matches!(event, Event::Tick) {
+                EventKind::Tick
+            } else {
+                EventKind::Other
+            };
             if let Event::Detection(at) = event
                 && self.mission.phase().is_searching()
             {
@@ -225,7 +287,11 @@ impl Host {
             for action in self.mission.handle(event, now) {
                 self.execute(action, now).await;
             }
-            if self.mission.phase() != phase {
+            let phase_changed = self.mission.phase() != phase;
+            if phase_changed || matches!(event_kind, EventKind::Tick) {
+                self.publish_status(now);
+            }
+            if phase_changed {
                 phase = self.mission.phase();
                 let status = format!("phase {phase}");
                 let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&status)]);
@@ -322,6 +388,9 @@ impl Host {
                 // The phase change itself is logged by the mission; this goes to the ground.
                 log::debug!("{text}");
                 let _ = flight.link.send_status_text(&text).await;
+                if let Some(ground) = &self.ground {
+                    let _ = ground.send_status_text(&text).await;
+                }
             }
             Action::Log(record) => {
                 emit(&record);
@@ -335,6 +404,136 @@ impl Host {
                 }
             }
         }
+    }
+}
+
+enum EventKind {
+    Tick,
+    Other,
+}
+
+impl Host {
+    /// The status snapshot for the ground and local tools.
+    fn publish_status(&self, now: f64) {
+        use crate::report::{UNKNOWN_E7, phase_code, to_e7};
+        let vehicle = self.flight.link.snapshot();
+        let frame = vehicle.mission_frame();
+        let view = view_of(&vehicle, Instant::now());
+        let global = |p: Option<Vec2>| {
+            p.zip(frame)
+                .map(|(p, f)| f.to_global(p))
+                .and_then(|g| to_e7(g.lat_deg).zip(to_e7(g.lon_deg)))
+                .unwrap_or((UNKNOWN_E7, UNKNOWN_E7))
+        };
+        let (lat_e7, lon_e7) = global(view.position);
+        let (search_lat_e7, search_lon_e7) = global(self.mission.latest_report());
+        let counters = self.gate.counters();
+        let load = |c: &std::sync::atomic::AtomicU32| c.load(std::sync::atomic::Ordering::Relaxed);
+        let status = SearchStatus {
+            time_boot_ms: (now * 1000.0) as u32,
+            phase: phase_code(self.mission.phase()),
+            lat_e7,
+            lon_e7,
+            relative_alt_m: view.altitude_m as f32,
+            search_lat_e7,
+            search_lon_e7,
+            cells_searched: u32::try_from(self.mission.searched_cells().len()).unwrap_or(u32::MAX),
+            reports_accepted: load(&counters.reports_accepted),
+            reports_rejected: load(&counters.rejected),
+            detections: load(&counters.detections),
+            flight_time_s: self.mission.flight_time_s(now) as f32,
+            ..SearchStatus::default()
+        };
+        self.status.send_replace(status);
+    }
+}
+
+/// The ground radio: signing, its own link if configured, and the autopilot's routing.
+fn start_ground(
+    config: &DaemonConfig,
+    link: &VehicleLink,
+    gate: &Arc<InputGate>,
+    tasks: &mut tokio::task::JoinSet<()>,
+) -> Result<Option<VehicleLink>> {
+    let g = &config.ground;
+    let signing = if g.signing_key_file.as_os_str().is_empty() {
+        Signing::none()
+    } else {
+        let key = crate::vehicle::load_key(&g.signing_key_file)?;
+        Signing::new(key, g.signing_link_id, g.require_signing)
+    };
+    log::info!(
+        "ground: signing {}",
+        match (g.signing_key_file.as_os_str().is_empty(), g.require_signing) {
+            (true, _) => "off",
+            (false, false) => "on, unsigned frames accepted",
+            (false, true) => "required",
+        }
+    );
+    let signing = Arc::new(signing);
+    let system_id = config.vehicle.system_id;
+    let handler = Arc::new(GroundHandler::new(gate.clone(), signing.clone(), system_id));
+    if g.via_vehicle_link {
+        tasks.spawn(crate::ground::serve(
+            link.clone(),
+            handler.clone(),
+            Source::VehicleLink,
+        ));
+    }
+    if g.url.is_empty() {
+        return Ok(None);
+    }
+    let mut ground_config = LinkConfig::new(g.url.clone());
+    ground_config.name = "ground";
+    ground_config.system_id = system_id;
+    ground_config.signing = Some(signing);
+    let ground = VehicleLink::start(ground_config);
+    tasks.spawn(crate::ground::serve(
+        ground.clone(),
+        handler,
+        Source::GroundLink,
+    ));
+    Ok(Some(ground))
+}
+
+/// SEARCH_STATUS to the ground at its rate, on every link that reaches the ground.
+async fn send_search_status(
+    links: Vec<VehicleLink>,
+    status: watch::Receiver<SearchStatus>,
+    rate_hz: f64,
+) {
+    if links.is_empty() {
+        return;
+    }
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / rate_hz));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    loop {
+        tick.tick().await;
+        let message = crate::vehicle::Message::SEARCH_STATUS(status.borrow().to_mavlink());
+        for link in &links {
+            // Not connected yet: the next one will go.
+            let _ = link.send(&message).await;
+        }
+    }
+}
+
+/// What the iceoryx2 thread hands in and reads out.
+struct IpcSink {
+    gate: Arc<InputGate>,
+    status: watch::Receiver<SearchStatus>,
+}
+
+impl crate::ipc::Sink for IpcSink {
+    fn report(&self, report: &crate::report::ObserverReport) {
+        let _ = self.gate.report(report, Source::Ipc);
+    }
+
+    fn detection(&self, detection: &crate::report::Detection) {
+        let _ = self.gate.detection(detection, Source::Ipc);
+    }
+
+    fn status(&self) -> SearchStatus {
+        *self.status.borrow()
     }
 }
 

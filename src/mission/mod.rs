@@ -270,6 +270,11 @@ impl Mission {
         self.target
     }
 
+    /// Where the latest accepted report put the survivor.
+    pub fn latest_report(&self) -> Option<Vec2> {
+        self.sightings.last().map(|s| s.sighting.position)
+    }
+
     pub fn searched_cells(&self) -> &BTreeSet<Cell> {
         &self.searched
     }

@@ -3,7 +3,10 @@
 //! them. The types are `#[repr(C)]` so other on-board processes, in Rust, C or C++, publish
 //! them over iceoryx2 without a copy.
 
+mod status;
 mod validate;
+
+pub use status::{SearchStatus, UNKNOWN_E7, phase_code};
 
 pub use validate::{Accepted, Rejection, ValidationConfig, Validator};
 

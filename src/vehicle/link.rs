@@ -2,14 +2,14 @@
 //! command protocol (COMMAND_LONG answered by COMMAND_ACK).
 
 use super::state::VehicleState;
-use super::{AUTOPILOT_COMPONENT_ID, Message, ONBOARD_COMPONENT_ID};
+use super::{AUTOPILOT_COMPONENT_ID, Frame, Message, ONBOARD_COMPONENT_ID, Signing};
 use crate::dialect::{
     COMMAND_LONG_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavModeFlag, MavResult, MavState,
     MavType,
 };
 use log::{info, warn};
 use mavlink::{AsyncMavConnection, MavHeader};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 use std::time::{Duration, Instant};
 use tokio::sync::{Mutex, broadcast, watch};
@@ -17,8 +17,10 @@ use tokio::task::JoinHandle;
 
 type Connection = mavlink::AsyncConnection<Message>;
 
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct LinkConfig {
+    /// What the link is for, in logs: "vehicle", "ground".
+    pub name: &'static str,
     /// A connection URL as the mavlink crate spells it: `udpin:0.0.0.0:14540`,
     /// `udpout:127.0.0.1:14540`, `tcpout:127.0.0.1:5760`, `serial:/dev/ttyAMA0:921600`.
     pub url: String,
@@ -32,17 +34,21 @@ pub struct LinkConfig {
     pub command_retries: u8,
     /// Wait between attempts to (re)open the connection.
     pub reconnect_delay: Duration,
+    /// Sign what we send (the ground link); received frames are checked by their consumer.
+    pub signing: Option<Arc<Signing>>,
 }
 
 impl LinkConfig {
     pub fn new(url: impl Into<String>) -> Self {
         Self {
+            name: "vehicle",
             url: url.into(),
             system_id: 1,
             heartbeat_timeout: Duration::from_secs(3),
             command_timeout: Duration::from_millis(1000),
             command_retries: 3,
             reconnect_delay: Duration::from_millis(500),
+            signing: None,
         }
     }
 }
@@ -84,9 +90,11 @@ struct Inner {
     state: watch::Sender<VehicleState>,
     status: watch::Sender<LinkStatus>,
     acks: broadcast::Sender<(u8, crate::dialect::COMMAND_ACK_DATA)>,
-    messages: broadcast::Sender<(MavHeader, Message)>,
+    frames: broadcast::Sender<Arc<Frame>>,
     command_lock: Mutex<()>,
     counters: LinkCounters,
+    /// Packet sequence of frames we serialise ourselves (signed ones).
+    raw_sequence: AtomicU8,
 }
 
 /// A running link. Cloning shares it; the tasks end when the last clone is dropped.
@@ -115,9 +123,10 @@ impl VehicleLink {
             state: watch::channel(VehicleState::default()).0,
             status: watch::channel(LinkStatus::Waiting).0,
             acks: broadcast::channel(32).0,
-            messages: broadcast::channel(256).0,
+            frames: broadcast::channel(256).0,
             command_lock: Mutex::new(()),
             counters: LinkCounters::default(),
+            raw_sequence: AtomicU8::new(0),
         });
         let tasks = vec![
             tokio::spawn(receive_loop(inner.clone())),
@@ -146,9 +155,27 @@ impl VehicleLink {
         self.inner.status.subscribe()
     }
 
-    /// Every message received, from any system (the autopilot's and others').
-    pub fn messages(&self) -> broadcast::Receiver<(MavHeader, Message)> {
-        self.inner.messages.subscribe()
+    /// Every frame received, from any system (the autopilot's, and ground stations' that
+    /// the autopilot routes to us).
+    pub fn frames(&self) -> broadcast::Receiver<Arc<Frame>> {
+        self.inner.frames.subscribe()
+    }
+
+    /// Sends a frame already serialised (and perhaps signed) by the caller.
+    pub async fn send_raw(
+        &self,
+        raw: &mavlink_core::MAVLinkMessageRaw,
+    ) -> Result<(), CommandError> {
+        let connection = self.inner.connection.read().ok().and_then(|c| c.clone());
+        let Some(connection) = connection else {
+            return Err(CommandError::Link("not connected".into()));
+        };
+        connection
+            .send_raw(raw)
+            .await
+            .map_err(|e| CommandError::Link(e.to_string()))?;
+        self.inner.counters.sent.fetch_add(1, Ordering::Relaxed);
+        Ok(())
     }
 
     pub fn counters(&self) -> &LinkCounters {
@@ -268,10 +295,18 @@ async fn send(inner: &Inner, message: &Message) -> Result<(), CommandError> {
         component_id: ONBOARD_COMPONENT_ID,
         sequence: 0,
     };
-    connection
-        .send(&header, message)
-        .await
-        .map_err(|e| CommandError::Link(e.to_string()))?;
+    let sent = match &inner.config.signing {
+        Some(signing) => {
+            let header = MavHeader {
+                sequence: inner.raw_sequence.fetch_add(1, Ordering::Relaxed),
+                ..header
+            };
+            let frame = signing.frame(header, message);
+            connection.send_raw(&frame).await.map(drop)
+        }
+        None => connection.send(&header, message).await.map(drop),
+    };
+    sent.map_err(|e| CommandError::Link(e.to_string()))?;
     inner.counters.sent.fetch_add(1, Ordering::Relaxed);
     Ok(())
 }
@@ -287,11 +322,14 @@ async fn connect(inner: &Inner) -> Arc<Connection> {
                 if let Ok(mut slot) = inner.connection.write() {
                     *slot = Some(connection.clone());
                 }
-                info!("vehicle link open on {}", inner.config.url);
+                info!("{} link open on {}", inner.config.name, inner.config.url);
                 return connection;
             }
             Err(error) => {
-                warn!("vehicle link {}: {error}; retrying", inner.config.url);
+                warn!(
+                    "{} link {}: {error}; retrying",
+                    inner.config.name, inner.config.url
+                );
                 tokio::time::sleep(inner.config.reconnect_delay).await;
             }
         }
@@ -302,10 +340,19 @@ async fn receive_loop(inner: Arc<Inner>) {
     loop {
         let connection = connect(&inner).await;
         loop {
-            match connection.recv().await {
-                Ok((header, message)) => {
+            match connection.recv_raw().await {
+                Ok(raw) => {
                     inner.counters.received.fetch_add(1, Ordering::Relaxed);
-                    handle(&inner, header, message);
+                    match Frame::decode(raw) {
+                        Ok(frame) => handle(&inner, frame),
+                        // A message id outside our dialect, a bad enum value: skip it.
+                        Err(_) => {
+                            inner
+                                .counters
+                                .receive_errors
+                                .fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
                 }
                 Err(error) => {
                     // A serial port unplugged, a socket error: reopen, keep the process.
@@ -313,7 +360,10 @@ async fn receive_loop(inner: Arc<Inner>) {
                         .counters
                         .receive_errors
                         .fetch_add(1, Ordering::Relaxed);
-                    warn!("vehicle link receive error: {error}; reconnecting");
+                    warn!(
+                        "{} link receive error: {error}; reconnecting",
+                        inner.config.name
+                    );
                     break;
                 }
             }
@@ -326,19 +376,20 @@ async fn receive_loop(inner: Arc<Inner>) {
     }
 }
 
-fn handle(inner: &Inner, header: MavHeader, message: Message) {
+fn handle(inner: &Inner, frame: Frame) {
+    let (header, message) = (frame.header, &frame.message);
     let system = u8::try_from(header.system_id).unwrap_or(0);
     let now = Instant::now();
     let mut from_autopilot = false;
     inner.state.send_if_modified(|state| {
-        from_autopilot = state.apply(system, header.component_id, &message, now);
+        from_autopilot = state.apply(system, header.component_id, message, now);
         from_autopilot
     });
     if from_autopilot && let Message::COMMAND_ACK(ack) = &message {
         let _ = inner.acks.send((system, ack.clone()));
     }
     // Nobody listening is fine.
-    let _ = inner.messages.send((header, message));
+    let _ = inner.frames.send(Arc::new(frame));
 }
 
 async fn heartbeat_loop(inner: Arc<Inner>) {

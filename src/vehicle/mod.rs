@@ -1,15 +1,20 @@
-//! The daemon's link to the flight controller: MAVLink 2 over UDP, TCP or serial, on tokio.
+//! MAVLink 2 links over UDP, TCP or serial, on tokio: to the flight controller, and to the
+//! ground radio (the same link type, with signing).
 
 mod control;
 mod flavour;
+mod frame;
 mod link;
 mod setpoint;
+mod signing;
 mod state;
 
 pub use control::{Flight, FlightError};
 pub use flavour::{Flavour, FlightMode};
+pub use frame::Frame;
 pub use link::{CommandError, LinkConfig, LinkStatus, VehicleLink};
 pub use setpoint::{Setpoint, SetpointStreamer};
+pub use signing::{KeyError, Signing, load_key};
 pub use state::{GlobalPosition, LandedState, LocalNed, Stamped, VehicleState};
 
 /// The message set spoken on the vehicle link: common.xml and the sarpilot messages, so

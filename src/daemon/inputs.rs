@@ -1,0 +1,167 @@
+//! The one door reports, detections and operator commands come through, from every input
+//! (iceoryx2, the ground link, the autopilot's routing): validated, counted, logged, then
+//! handed to the mission as events.
+
+use crate::mission::{Event, OperatorCommand};
+use crate::planner::Sighting;
+use crate::report::{Detection, ObserverReport, Rejection, Source, Validator, utc_now_us};
+use crate::vehicle::VehicleLink;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
+use std::time::Instant;
+use tokio::sync::mpsc;
+
+#[derive(Debug, Default)]
+pub struct InputCounters {
+    pub reports_accepted: AtomicU32,
+    pub rejected: AtomicU32,
+    pub detections: AtomicU32,
+}
+
+pub struct InputGate {
+    validator: Mutex<Validator>,
+    link: VehicleLink,
+    events: mpsc::UnboundedSender<Event>,
+    started: Instant,
+    counters: InputCounters,
+    /// When the ground was last passed on to the mission (microseconds since start).
+    ground_heard_us: AtomicU64,
+}
+
+impl InputGate {
+    pub fn new(
+        validator: Validator,
+        link: VehicleLink,
+        events: mpsc::UnboundedSender<Event>,
+        started: Instant,
+    ) -> Self {
+        Self {
+            validator: Mutex::new(validator),
+            link,
+            events,
+            started,
+            counters: InputCounters::default(),
+            ground_heard_us: AtomicU64::new(0),
+        }
+    }
+
+    pub fn counters(&self) -> &InputCounters {
+        &self.counters
+    }
+
+    /// Validates a report and, if it passes, gives it to the mission.
+    pub fn report(&self, report: &ObserverReport, source: Source) -> Result<(), Rejection> {
+        let frame = self.link.snapshot().mission_frame();
+        let now_us = utc_now_us();
+        let checked = self
+            .validator
+            .lock()
+            .map_err(|_| Rejection::NoHome)
+            .and_then(|mut v| v.check_report(report, frame.as_ref(), now_us));
+        let accepted = match checked {
+            Ok(accepted) => accepted,
+            Err(rejection) => {
+                self.rejected(&rejection, source, &describe(report));
+                return Err(rejection);
+            }
+        };
+        self.counters
+            .reports_accepted
+            .fetch_add(1, Ordering::Relaxed);
+        log::info!(
+            target: "sarpilot::reports",
+            REPORT_SOURCE = source.name(),
+            REPORT_OBSERVER = report.observer_id,
+            REPORT_SEQUENCE = report.sequence;
+            "{} via {} accepted ({:.1} s old)",
+            describe(report),
+            source.name(),
+            accepted.age_s
+        );
+        let sighting = Sighting {
+            position: accepted.position,
+            heading_deg: accepted.heading_deg,
+            time_s: self.started.elapsed().as_secs_f64() - accepted.age_s,
+            speed_mps: accepted.speed_mps,
+            position_sigma_m: accepted.position_sigma_m,
+            heading_sigma_deg: accepted.heading_sigma_deg,
+        };
+        let _ = self.events.send(Event::Sighting(sighting));
+        Ok(())
+    }
+
+    pub fn detection(&self, detection: &Detection, source: Source) -> Result<(), Rejection> {
+        let frame = self.link.snapshot().mission_frame();
+        let checked = self
+            .validator
+            .lock()
+            .map_err(|_| Rejection::NoHome)
+            .and_then(|mut v| v.check_detection(detection, frame.as_ref(), utc_now_us()));
+        let what = format!(
+            "detection {} of detector {}",
+            detection.sequence, detection.detector_id
+        );
+        match checked {
+            Ok(position) => {
+                self.counters.detections.fetch_add(1, Ordering::Relaxed);
+                log::info!(
+                    target: "sarpilot::reports",
+                    REPORT_SOURCE = source.name();
+                    "{what} via {} accepted (confidence {:.2})",
+                    source.name(),
+                    detection.confidence
+                );
+                let _ = self.events.send(Event::Detection(position));
+                Ok(())
+            }
+            Err(rejection) => {
+                self.rejected(&rejection, source, &what);
+                Err(rejection)
+            }
+        }
+    }
+
+    pub fn operator(&self, command: OperatorCommand, source: Source) {
+        log::warn!(
+            target: "sarpilot::reports",
+            REPORT_SOURCE = source.name();
+            "operator {command:?} via {}",
+            source.name()
+        );
+        let _ = self.events.send(Event::Operator(command));
+    }
+
+    /// Something valid arrived from the ground station: it is still there. Passed on at most
+    /// twice a second, however chatty the ground station.
+    pub fn ground_heard(&self) {
+        let now_us = u64::try_from(self.started.elapsed().as_micros()).unwrap_or(u64::MAX);
+        let last = self.ground_heard_us.load(Ordering::Relaxed);
+        if now_us.saturating_sub(last) >= 500_000
+            && self
+                .ground_heard_us
+                .compare_exchange(last, now_us, Ordering::Relaxed, Ordering::Relaxed)
+                .is_ok()
+        {
+            let _ = self.events.send(Event::GroundHeard);
+        }
+    }
+
+    /// Counts and logs a rejection found here or by an input (a bad signature).
+    pub fn rejected(&self, rejection: &Rejection, source: Source, what: &str) {
+        self.counters.rejected.fetch_add(1, Ordering::Relaxed);
+        log::warn!(
+            target: "sarpilot::reports",
+            REJECT_REASON = rejection.kind(),
+            REPORT_SOURCE = source.name();
+            "{what} via {} rejected: {rejection}",
+            source.name()
+        );
+    }
+}
+
+fn describe(report: &ObserverReport) -> String {
+    format!(
+        "report {} of observer {}",
+        report.sequence, report.observer_id
+    )
+}

@@ -1,0 +1,290 @@
+//! The ground radio: observer reports and operator commands from a ground station, search
+//! status back. Frames come over our own link to the radio, or over the vehicle link when the
+//! radio sits on the autopilot's telemetry port and the autopilot routes them to us.
+//!
+//! Reports arrive as the dialect's OBSERVER_REPORT, or, for ground stations without the
+//! dialect, as MAV_CMD_USER_1 (COMMAND_INT: x = lat 1e7, y = lon 1e7, param1 = heading,
+//! param2 = speed, param3 = observer id, param4 = sequence; COMMAND_LONG: param5/6 = lat/lon
+//! degrees). MAV_CMD_USER_2 carries operator commands (param1, SARPILOT_OPERATOR_COMMAND).
+
+use crate::daemon::InputGate;
+use crate::dialect::{COMMAND_ACK_DATA, MavCmd, MavResult, OBSERVER_REPORT_DATA};
+use crate::mission::OperatorCommand;
+use crate::report::{ObserverReport, Rejection, Source, to_e7, utc_now_us};
+use crate::vehicle::{Frame, Message, ONBOARD_COMPONENT_ID, Signing, VehicleLink};
+use mavlink::MavHeader;
+use std::sync::atomic::{AtomicU8, Ordering};
+use std::sync::{Arc, Mutex};
+use tokio::sync::broadcast;
+
+/// A command as sent, to answer a resend (lost ACK) with the same result instead of acting
+/// twice.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct CommandKey {
+    system: u32,
+    component: u8,
+    command: MavCmd,
+    params: [u32; 7],
+}
+
+/// The ground station's side of the daemon: checks frames, acts, and answers.
+pub struct GroundHandler {
+    gate: Arc<InputGate>,
+    signing: Arc<Signing>,
+    system_id: u8,
+    sequence: AtomicU8,
+    last_command: Mutex<Option<(CommandKey, MavResult)>>,
+    /// Sequence numbers for COMMAND forms that carry none.
+    next_sequence: Mutex<std::collections::HashMap<u32, u32>>,
+}
+
+impl GroundHandler {
+    pub fn new(gate: Arc<InputGate>, signing: Arc<Signing>, system_id: u8) -> Self {
+        Self {
+            gate,
+            signing,
+            system_id,
+            sequence: AtomicU8::new(0),
+            last_command: Mutex::new(None),
+            next_sequence: Mutex::new(Default::default()),
+        }
+    }
+
+    pub fn signing(&self) -> &Arc<Signing> {
+        &self.signing
+    }
+
+    /// One received frame; returns the reply to send back the way it came.
+    pub fn handle(&self, frame: &Frame, source: Source) -> Option<Message> {
+        // On the vehicle link, the autopilot and our own system's components are not the
+        // ground; they share our system id.
+        if source == Source::VehicleLink && frame.header.system_id == u32::from(self.system_id) {
+            return None;
+        }
+        let what = self.relevance(&frame.message)?;
+        if let Err(rejection) = self.signing.check(&frame.raw) {
+            // Unsigned heartbeats and the like are dropped quietly; reports and commands
+            // are counted, and not answered.
+            if let Some(what) = what {
+                self.gate.rejected(&rejection, source, what);
+            }
+            return None;
+        }
+        self.gate.ground_heard();
+        match &frame.message {
+            Message::OBSERVER_REPORT(r) => {
+                let _ = self.gate.report(&from_dialect(r), source);
+                None
+            }
+            Message::COMMAND_INT(c) => {
+                let params = [
+                    c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
+                ];
+                let result = self.command(frame.header, c.command, params, source, || (c.x, c.y));
+                Some(ack(c.command, result))
+            }
+            Message::COMMAND_LONG(c) => {
+                let params = [
+                    c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+                ];
+                let result = self.command(frame.header, c.command, params, source, || {
+                    (
+                        to_e7(f64::from(c.param5)).unwrap_or(i32::MAX),
+                        to_e7(f64::from(c.param6)).unwrap_or(i32::MAX),
+                    )
+                });
+                Some(ack(c.command, result))
+            }
+            _ => None,
+        }
+    }
+
+    /// `None`: not for us. `Some(None)`: ground traffic (heartbeats). `Some(Some(what))`: a
+    /// report or command for us.
+    fn relevance(&self, message: &Message) -> Option<Option<&'static str>> {
+        let ours = |system: u8, component: u8| {
+            (system == self.system_id || system == 0)
+                && (component == ONBOARD_COMPONENT_ID || component == 0)
+        };
+        let ours_command = |command: MavCmd, system, component| {
+            matches!(command, MavCmd::MAV_CMD_USER_1 | MavCmd::MAV_CMD_USER_2)
+                && ours(system, component)
+        };
+        match message {
+            Message::OBSERVER_REPORT(r) if ours(r.target_system, r.target_component) => {
+                Some(Some("OBSERVER_REPORT"))
+            }
+            Message::COMMAND_INT(c)
+                if ours_command(c.command, c.target_system, c.target_component) =>
+            {
+                Some(Some("COMMAND_INT"))
+            }
+            Message::COMMAND_LONG(c)
+                if ours_command(c.command, c.target_system, c.target_component) =>
+            {
+                Some(Some("COMMAND_LONG"))
+            }
+            Message::OBSERVER_REPORT(_) | Message::COMMAND_INT(_) | Message::COMMAND_LONG(_) => {
+                None
+            }
+            _ => Some(None),
+        }
+    }
+
+    fn command(
+        &self,
+        header: MavHeader,
+        command: MavCmd,
+        params: [f32; 7],
+        source: Source,
+        position: impl FnOnce() -> (i32, i32),
+    ) -> MavResult {
+        let key = CommandKey {
+            system: header.system_id,
+            component: header.component_id,
+            command,
+            params: params.map(f32::to_bits),
+        };
+        if let Ok(last) = self.last_command.lock()
+            && let Some((known, result)) = *last
+            && known == key
+        {
+            return result;
+        }
+        let outcome = match command {
+            MavCmd::MAV_CMD_USER_1 => {
+                let (lat_e7, lon_e7) = position();
+                self.command_report(params, lat_e7, lon_e7, source)
+            }
+            _ => self.operator_command(params[0], source),
+        };
+        let result = match outcome {
+            Ok(()) => MavResult::MAV_RESULT_ACCEPTED,
+            Err(r) if r.is_temporary() => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+            Err(_) => MavResult::MAV_RESULT_DENIED,
+        };
+        if let Ok(mut last) = self.last_command.lock() {
+            *last = Some((key, result));
+        }
+        result
+    }
+
+    fn command_report(
+        &self,
+        params: [f32; 7],
+        lat_e7: i32,
+        lon_e7: i32,
+        source: Source,
+    ) -> Result<(), Rejection> {
+        let observer = params[2];
+        if !(observer.is_finite() && observer >= 0.0 && observer <= u32::MAX as f32) {
+            let rejection = Rejection::NotFinite("observer id (param3)");
+            self.gate
+                .rejected(&rejection, source, "MAV_CMD_USER_1 report");
+            return Err(rejection);
+        }
+        let observer_id = observer as u32;
+        let sequence = if params[3].is_finite() && params[3] >= 0.0 {
+            params[3] as u32
+        } else {
+            // No sequence given: the next one for this observer. Replays are then caught by
+            // the signature timestamps (and repeats by the mission).
+            let mut next = self.next_sequence.lock().map_err(|_| Rejection::NoHome)?;
+            let slot = next.entry(observer_id).or_insert(0);
+            *slot = slot.saturating_add(1);
+            *slot
+        };
+        let report = ObserverReport {
+            time_usec: utc_now_us(),
+            observer_id,
+            sequence,
+            lat_e7,
+            lon_e7,
+            heading_deg: params[0],
+            speed_mps: params[1],
+            position_sigma_m: f32::NAN,
+            heading_sigma_deg: f32::NAN,
+        };
+        self.gate.report(&report, source)
+    }
+
+    fn operator_command(&self, code: f32, source: Source) -> Result<(), Rejection> {
+        let command = match code {
+            1.0 => OperatorCommand::Start,
+            2.0 => OperatorCommand::Abort,
+            3.0 => OperatorCommand::Resume,
+            other => {
+                let rejection = Rejection::UnknownCommand(other);
+                self.gate.rejected(&rejection, source, "MAV_CMD_USER_2");
+                return Err(rejection);
+            }
+        };
+        self.gate.operator(command, source);
+        Ok(())
+    }
+
+    /// Our frame for `message`, signed when we have a key.
+    pub fn encode(&self, message: &Message) -> mavlink_core::MAVLinkMessageRaw {
+        let header = MavHeader {
+            system_id: u32::from(self.system_id),
+            component_id: ONBOARD_COMPONENT_ID,
+            sequence: self.sequence.fetch_add(1, Ordering::Relaxed),
+        };
+        self.signing.frame(header, message)
+    }
+}
+
+fn ack(command: MavCmd, result: MavResult) -> Message {
+    Message::COMMAND_ACK(COMMAND_ACK_DATA { command, result })
+}
+
+pub fn from_dialect(r: &OBSERVER_REPORT_DATA) -> ObserverReport {
+    ObserverReport {
+        time_usec: r.time_usec,
+        observer_id: r.observer_id,
+        sequence: r.sequence,
+        lat_e7: r.lat,
+        lon_e7: r.lon,
+        heading_deg: r.heading,
+        speed_mps: r.speed,
+        position_sigma_m: r.position_sigma,
+        heading_sigma_deg: r.heading_sigma,
+    }
+}
+
+pub fn to_dialect(r: &ObserverReport, target_system: u8) -> OBSERVER_REPORT_DATA {
+    OBSERVER_REPORT_DATA {
+        time_usec: r.time_usec,
+        observer_id: r.observer_id,
+        sequence: r.sequence,
+        lat: r.lat_e7,
+        lon: r.lon_e7,
+        heading: r.heading_deg,
+        speed: r.speed_mps,
+        position_sigma: r.position_sigma_m,
+        heading_sigma: r.heading_sigma_deg,
+        target_system,
+        target_component: ONBOARD_COMPONENT_ID,
+    }
+}
+
+/// Serves one link: every frame through the handler, replies back on the same link.
+pub async fn serve(link: VehicleLink, handler: Arc<GroundHandler>, source: Source) {
+    let mut frames = link.frames();
+    loop {
+        let frame = match frames.recv().await {
+            Ok(frame) => frame,
+            Err(broadcast::error::RecvError::Lagged(missed)) => {
+                log::warn!("{}: {missed} frames missed (input backlog)", source.name());
+                continue;
+            }
+            Err(broadcast::error::RecvError::Closed) => return,
+        };
+        if let Some(reply) = handler.handle(&frame, source) {
+            let raw = handler.encode(&reply);
+            if let Err(e) = link.send_raw(&raw).await {
+                log::warn!("{}: reply not sent: {e}", source.name());
+            }
+        }
+    }
+}

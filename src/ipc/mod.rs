@@ -1,0 +1,322 @@
+//! On-board inputs and outputs over iceoryx2 (zero-copy shared memory):
+//!
+//! - `<root>/observer-reports`: [`ObserverReport`]s from other processes (a radio bridge, a
+//!   script, `sarpilot report --via ipc`);
+//! - `<root>/detections`: [`Detection`]s from the vision pipeline;
+//! - `<root>/status`: our [`SearchStatus`], once a second, for local tools.
+//!
+//! Each input is a publish-subscribe service plus an event service of the same name: a
+//! publisher sends, then notifies, and the daemon's bridge thread wakes at once (a WaitSet,
+//! no polling). iceoryx2 has no async API, so the bridge is a thread of its own that hands
+//! inputs to the daemon's gate.
+
+use crate::report::{Detection, ObserverReport, SearchStatus};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::time::Duration;
+
+pub const REPORTS: &str = "observer-reports";
+pub const DETECTIONS: &str = "detections";
+pub const STATUS: &str = "status";
+
+/// Publishers per input service: a radio bridge, a vision pipeline, scripts.
+const MAX_PUBLISHERS: usize = 16;
+/// Samples a subscriber holds before the oldest is dropped.
+const BUFFER: usize = 64;
+
+#[derive(Debug, thiserror::Error)]
+#[error("iceoryx2 {what}: {reason}")]
+pub struct IpcError {
+    what: String,
+    reason: String,
+}
+
+fn error(what: impl Into<String>) -> impl FnOnce(String) -> IpcError {
+    let what = what.into();
+    move |reason| IpcError { what, reason }
+}
+
+/// `<root>/<name>` as an iceoryx2 service name.
+pub fn service_name(root: &str, name: &str) -> Result<ServiceName, IpcError> {
+    let full = format!("{root}/{name}");
+    ServiceName::new(&full).map_err(|e| error(format!("service name {full:?}"))(e.to_string()))
+}
+
+/// A node that leaves signals (SIGTERM, SIGINT) to its host process.
+pub fn node() -> Result<Node<ipc::Service>, IpcError> {
+    // iceoryx2 prints its own log to the console; only its errors belong in ours.
+    set_log_level(LogLevel::Error);
+    NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| error("node")(e.to_string()))
+}
+
+/// One input: samples and the event that announces them.
+pub struct Input<T: std::fmt::Debug + ZeroCopySend + 'static> {
+    pub subscriber: Subscriber<ipc::Service, T, ()>,
+    pub listener: iceoryx2::port::listener::Listener<ipc::Service>,
+}
+
+/// A sender of one input type: publish, then notify.
+pub struct Sender<T: std::fmt::Debug + ZeroCopySend + 'static> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Sender<T> {
+    pub fn open(node: &Node<ipc::Service>, root: &str, name: &str) -> Result<Self, IpcError> {
+        let service = service_name(root, name)?;
+        let what = format!("{root}/{name}");
+        let pubsub = open_pubsub::<T>(node, &service, &what)?;
+        let publisher = pubsub
+            .publisher_builder()
+            .create()
+            .map_err(|e| error(format!("{what} publisher"))(e.to_string()))?;
+        let notifier = open_event(node, &service, &what)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| error(format!("{what} notifier"))(e.to_string()))?;
+        Ok(Self {
+            publisher,
+            notifier,
+        })
+    }
+
+    /// Sends one sample; returns how many subscribers got it.
+    pub fn send(&self, value: T) -> Result<usize, IpcError> {
+        let delivered = self
+            .publisher
+            .send_copy(value)
+            .map_err(|e| error("send")(e.to_string()))?;
+        self.notifier
+            .notify()
+            .map_err(|e| error("notify")(e.to_string()))?;
+        Ok(delivered)
+    }
+}
+
+impl<T: std::fmt::Debug + ZeroCopySend + 'static> Input<T> {
+    pub fn open(node: &Node<ipc::Service>, root: &str, name: &str) -> Result<Self, IpcError> {
+        let service = service_name(root, name)?;
+        let what = format!("{root}/{name}");
+        let subscriber = open_pubsub::<T>(node, &service, &what)?
+            .subscriber_builder()
+            .buffer_size(BUFFER)
+            .create()
+            .map_err(|e| error(format!("{what} subscriber"))(e.to_string()))?;
+        let listener = open_event(node, &service, &what)?
+            .listener_builder()
+            .create()
+            .map_err(|e| error(format!("{what} listener"))(e.to_string()))?;
+        Ok(Self {
+            subscriber,
+            listener,
+        })
+    }
+
+    /// Takes every waiting sample (and clears the wake-up).
+    pub fn drain(&self, mut each: impl FnMut(&T)) -> Result<(), IpcError> {
+        let _ = self.listener.try_wait(|_| {});
+        loop {
+            match self.subscriber.receive() {
+                Ok(Some(sample)) => each(sample.payload()),
+                Ok(None) => return Ok(()),
+                Err(e) => return Err(error("receive")(e.to_string())),
+            }
+        }
+    }
+}
+
+/// The status publisher: local tools subscribe to `<root>/status` and get the latest at once.
+pub fn status_publisher(
+    node: &Node<ipc::Service>,
+    root: &str,
+) -> Result<Publisher<ipc::Service, SearchStatus, ()>, IpcError> {
+    status_service(node, root)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| error(format!("{root}/{STATUS} publisher"))(e.to_string()))
+}
+
+/// A subscriber to `<root>/status`, for tools and tests.
+pub fn status_subscriber(
+    node: &Node<ipc::Service>,
+    root: &str,
+) -> Result<Subscriber<ipc::Service, SearchStatus, ()>, IpcError> {
+    status_service(node, root)?
+        .subscriber_builder()
+        .buffer_size(BUFFER)
+        .create()
+        .map_err(|e| error(format!("{root}/{STATUS} subscriber"))(e.to_string()))
+}
+
+fn status_service(node: &Node<ipc::Service>, root: &str) -> Result<PubSub<SearchStatus>, IpcError> {
+    node.service_builder(&service_name(root, STATUS)?)
+        .publish_subscribe::<SearchStatus>()
+        .history_size(1)
+        .subscriber_max_buffer_size(BUFFER)
+        .max_publishers(1)
+        .max_subscribers(16)
+        .open_or_create()
+        .map_err(|e| error(format!("{root}/{STATUS} service"))(e.to_string()))
+}
+
+type PubSub<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+
+fn open_pubsub<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<ipc::Service>,
+    service: &ServiceName,
+    what: &str,
+) -> Result<PubSub<T>, IpcError> {
+    node.service_builder(service)
+        .publish_subscribe::<T>()
+        .max_publishers(MAX_PUBLISHERS)
+        .subscriber_max_buffer_size(BUFFER)
+        .open_or_create()
+        .map_err(|e| error(format!("{what} service"))(e.to_string()))
+}
+
+fn open_event(
+    node: &Node<ipc::Service>,
+    service: &ServiceName,
+    what: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+    node.service_builder(service)
+        .event()
+        .max_notifiers(MAX_PUBLISHERS)
+        .open_or_create()
+        .map_err(|e| error(format!("{what} event"))(e.to_string()))
+}
+
+/// How often the bridge publishes status and looks at its stop flag.
+pub const STATUS_PERIOD: Duration = Duration::from_secs(1);
+
+/// The inputs the bridge serves, as callbacks.
+pub trait Sink: Send + Sync {
+    fn report(&self, report: &ObserverReport);
+    fn detection(&self, detection: &Detection);
+    fn status(&self) -> SearchStatus;
+}
+
+/// The daemon's iceoryx2 thread. Dropping it stops the thread (within [`STATUS_PERIOD`]).
+pub struct Bridge {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Bridge {
+    /// Opens the services and starts the thread; fails if the services cannot be opened.
+    pub fn start(root: &str, sink: std::sync::Arc<dyn Sink>) -> Result<Self, IpcError> {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let (opened, started) = std::sync::mpsc::channel();
+        let root = root.to_string();
+        let stopping = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name("sarpilot-ipc".into())
+            .spawn(move || {
+                let setup = (|| {
+                    let node = node()?;
+                    let reports = Input::<ObserverReport>::open(&node, &root, REPORTS)?;
+                    let detections = Input::<Detection>::open(&node, &root, DETECTIONS)?;
+                    let status = status_publisher(&node, &root)?;
+                    Ok::<_, IpcError>((node, reports, detections, status))
+                })();
+                let (_node, reports, detections, status) = match setup {
+                    Ok(parts) => {
+                        let _ = opened.send(Ok(()));
+                        parts
+                    }
+                    Err(e) => {
+                        let _ = opened.send(Err(e));
+                        return;
+                    }
+                };
+                let result = serve(&reports, &detections, &status, sink.as_ref(), || {
+                    stopping.load(Ordering::Relaxed)
+                });
+                if let Err(e) = result {
+                    log::error!("iceoryx2 bridge stopped: {e}");
+                }
+            })
+            .map_err(|e| error("thread")(e.to_string()))?;
+        match started.recv() {
+            Ok(Ok(())) => Ok(Self {
+                stop,
+                thread: Some(thread),
+            }),
+            Ok(Err(e)) => Err(e),
+            Err(_) => Err(error("thread")("ended during set-up".into())),
+        }
+    }
+}
+
+impl Drop for Bridge {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+fn serve(
+    reports: &Input<ObserverReport>,
+    detections: &Input<Detection>,
+    status: &Publisher<ipc::Service, SearchStatus, ()>,
+    sink: &dyn Sink,
+    stopped: impl Fn() -> bool,
+) -> Result<(), IpcError> {
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| error("waitset")(format!("{e:?}")))?;
+    let reports_guard = waitset
+        .attach_notification(&reports.listener)
+        .map_err(|e| error("waitset")(format!("{e:?}")))?;
+    let detections_guard = waitset
+        .attach_notification(&detections.listener)
+        .map_err(|e| error("waitset")(format!("{e:?}")))?;
+    let tick = waitset
+        .attach_interval(STATUS_PERIOD)
+        .map_err(|e| error("waitset")(format!("{e:?}")))?;
+    let mut failure = None;
+    let on_event = |id: WaitSetAttachmentId<ipc::Service>| {
+        let drained = if id.has_event_from(&reports_guard) {
+            reports.drain(|r| sink.report(r))
+        } else if id.has_event_from(&detections_guard) {
+            detections.drain(|d| sink.detection(d))
+        } else if id.has_event_from(&tick) {
+            if stopped() {
+                return CallbackProgression::Stop;
+            }
+            // A publisher that sends without notifying is still heard, once a second.
+            reports
+                .drain(|r| sink.report(r))
+                .and_then(|()| detections.drain(|d| sink.detection(d)))
+                .and_then(|()| {
+                    status
+                        .send_copy(sink.status())
+                        .map(drop)
+                        .map_err(|e| error("status")(e.to_string()))
+                })
+        } else {
+            Ok(())
+        };
+        match drained {
+            Ok(()) => CallbackProgression::Continue,
+            Err(e) => {
+                failure = Some(e);
+                CallbackProgression::Stop
+            }
+        }
+    };
+    waitset
+        .wait_and_process(on_event)
+        .map_err(|e| error("waitset")(format!("{e:?}")))?;
+    failure.map_or(Ok(()), Err)
+}

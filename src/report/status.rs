@@ -1,0 +1,94 @@
+//! What the daemon is doing, for local tools (iceoryx2 `sarpilot/status`) and the ground
+//! (MAVLink SEARCH_STATUS): one snapshot, two encodings.
+
+use crate::dialect::{SEARCH_STATUS_DATA, SarpilotPhase};
+use crate::mission::Phase;
+use iceoryx2::prelude::ZeroCopySend;
+
+/// MAVLink's "not known" for an integer coordinate.
+pub const UNKNOWN_E7: i32 = i32::MAX;
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("sarpilot::SearchStatus")]
+pub struct SearchStatus {
+    /// Milliseconds since the daemon started.
+    pub time_boot_ms: u32,
+    /// SARPILOT_PHASE of `mavlink/sarpilot.xml`.
+    pub phase: u8,
+    pub reserved: [u8; 3],
+    /// Vehicle position, degrees x 1e7; UNKNOWN_E7 if not known.
+    pub lat_e7: i32,
+    pub lon_e7: i32,
+    /// Altitude above home, metres.
+    pub relative_alt_m: f32,
+    /// The report being searched, degrees x 1e7; UNKNOWN_E7 if none.
+    pub search_lat_e7: i32,
+    pub search_lon_e7: i32,
+    pub cells_searched: u32,
+    pub reports_accepted: u32,
+    pub reports_rejected: u32,
+    pub detections: u32,
+    pub flight_time_s: f32,
+}
+
+impl Default for SearchStatus {
+    fn default() -> Self {
+        Self {
+            time_boot_ms: 0,
+            phase: phase_code(Phase::WaitingForVehicle),
+            reserved: [0; 3],
+            lat_e7: UNKNOWN_E7,
+            lon_e7: UNKNOWN_E7,
+            relative_alt_m: 0.0,
+            search_lat_e7: UNKNOWN_E7,
+            search_lon_e7: UNKNOWN_E7,
+            cells_searched: 0,
+            reports_accepted: 0,
+            reports_rejected: 0,
+            detections: 0,
+            flight_time_s: 0.0,
+        }
+    }
+}
+
+/// The dialect's SARPILOT_PHASE value of a phase.
+pub fn phase_code(phase: Phase) -> u8 {
+    use SarpilotPhase::*;
+    let code = match phase {
+        Phase::WaitingForVehicle => SARPILOT_PHASE_WAITING_FOR_VEHICLE,
+        Phase::Preflight => SARPILOT_PHASE_PREFLIGHT,
+        Phase::TakingOff => SARPILOT_PHASE_TAKING_OFF,
+        Phase::Patrol => SARPILOT_PHASE_PATROL,
+        Phase::Dash => SARPILOT_PHASE_DASH,
+        Phase::Search => SARPILOT_PHASE_SEARCH,
+        Phase::Found => SARPILOT_PHASE_FOUND,
+        Phase::LinkLost => SARPILOT_PHASE_LINK_LOST,
+        Phase::Returning => SARPILOT_PHASE_RETURNING,
+        Phase::ReturningBySetpoints => SARPILOT_PHASE_RETURNING_BY_SETPOINTS,
+        Phase::Landing => SARPILOT_PHASE_LANDING,
+        Phase::Landed => SARPILOT_PHASE_LANDED,
+    };
+    code as u8
+}
+
+impl SearchStatus {
+    pub fn to_mavlink(&self) -> SEARCH_STATUS_DATA {
+        let saturate = |n: u32| u16::try_from(n).unwrap_or(u16::MAX);
+        SEARCH_STATUS_DATA {
+            time_boot_ms: self.time_boot_ms,
+            phase: num_traits::FromPrimitive::from_u8(self.phase)
+                .unwrap_or(SarpilotPhase::SARPILOT_PHASE_WAITING_FOR_VEHICLE),
+            lat: self.lat_e7,
+            lon: self.lon_e7,
+            relative_alt: self.relative_alt_m,
+            search_lat: self.search_lat_e7,
+            search_lon: self.search_lon_e7,
+            cells_searched: self.cells_searched,
+            reports_accepted: saturate(self.reports_accepted),
+            reports_rejected: saturate(self.reports_rejected),
+            detections: saturate(self.detections),
+            flight_time: self.flight_time_s,
+        }
+    }
+}
