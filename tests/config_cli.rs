@@ -100,6 +100,29 @@ fn bad_configs_fail_with_ex_config_and_name_the_key() {
         ),
         ("[search]\nstrategy = \"zigzag\"\n", &[], "zigzag"),
         ("[log]\nlevel = \"loud\"\n", &[], "log.level"),
+        ("[ground]\nurl = \"pigeon:coop\"\n", &[], "ground.url"),
+        (
+            "[ground]\nrequire_signing = true\n",
+            &[],
+            "ground.require_signing",
+        ),
+        (
+            "[ground]\nstatus_rate_hz = 0\n",
+            &[],
+            "ground.status_rate_hz",
+        ),
+        ("[reports]\nmax_age_s = -5\n", &[], "reports.max_age_s"),
+        (
+            "[reports]\nmin_detection_confidence = 2.0\n",
+            &[],
+            "reports.min_detection_confidence",
+        ),
+        ("[reports]\nmax_senders = 0\n", &[], "reports.max_senders"),
+        (
+            "[ground]\nsigning_key_file = \"/nonexistent/key\"\n",
+            &[],
+            "ground.signing_key_file",
+        ),
         ("[search\nwidth_m = 3\n", &[], "TOML"),
         (
             "",
@@ -122,4 +145,27 @@ fn a_missing_file_is_a_config_error() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(78));
+}
+
+#[test]
+fn a_signing_key_others_can_read_is_refused() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = std::env::temp_dir().join(format!("sarpilot-key-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let key = dir.join("ground.key");
+    std::fs::write(&key, "ab".repeat(32)).unwrap();
+    let config = format!(
+        "[ground]\nsigning_key_file = \"{}\"\nrequire_signing = true\n",
+        key.display()
+    );
+    for (mode, expected) in [(0o644, 78), (0o640, 78), (0o600, 0)] {
+        std::fs::set_permissions(&key, std::fs::Permissions::from_mode(mode)).unwrap();
+        let (code, _, stderr) = check(&config, &[]);
+        assert_eq!(code, expected, "mode {mode:o}: {stderr}");
+        if expected == 78 {
+            assert!(stderr.contains("ground.signing_key_file"), "{stderr}");
+            assert!(stderr.contains("0600"), "{stderr}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -14,11 +14,15 @@ pub struct CheckConfigArgs {
 }
 
 /// Loads the layered configuration or fails with one line naming the key, exit code 78.
+/// The signing key file is read too: a key others can read is a configuration error.
 pub fn load(path: &std::path::Path) -> Result<DaemonConfig, super::Exit> {
-    DaemonConfig::load(Some(path)).map_err(|e| super::Exit {
+    let invalid = |e: sarpilot::daemon::ConfigError| super::Exit {
         code: EX_CONFIG,
         message: format!("invalid configuration: {e}"),
-    })
+    };
+    let config = DaemonConfig::load(Some(path)).map_err(invalid)?;
+    config.signing().map_err(invalid)?;
+    Ok(config)
 }
 
 pub fn run(args: &CheckConfigArgs) -> Result<(), super::Exit> {

@@ -286,6 +286,24 @@ impl DaemonConfig {
         Ok(config)
     }
 
+    /// The ground link's signing, from the key file if one is set (it must be mode 0600).
+    pub fn signing(&self) -> Result<crate::vehicle::Signing, ConfigError> {
+        let g = &self.ground;
+        if g.signing_key_file.as_os_str().is_empty() {
+            return Ok(crate::vehicle::Signing::none());
+        }
+        let key =
+            crate::vehicle::load_key(&g.signing_key_file).map_err(|e| ConfigError::Invalid {
+                key: "ground.signing_key_file",
+                reason: e.to_string(),
+            })?;
+        Ok(crate::vehicle::Signing::new(
+            key,
+            g.signing_link_id,
+            g.require_signing,
+        ))
+    }
+
     pub fn mission(&self) -> MissionConfig {
         MissionConfig {
             search: self.search.clone(),

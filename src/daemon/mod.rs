@@ -18,9 +18,7 @@ use crate::geo::Vec2;
 use crate::ground::GroundHandler;
 use crate::mission::{Action, Event, Level, LogRecord, Mission, Operation, Phase, VehicleView};
 use crate::report::{SearchStatus, Source, Validator};
-use crate::vehicle::{
-    Flight, LinkConfig, LinkStatus, Setpoint, Signing, VehicleLink, VehicleState,
-};
+use crate::vehicle::{Flight, LinkConfig, LinkStatus, Setpoint, VehicleLink, VehicleState};
 use anyhow::Result;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -456,12 +454,7 @@ fn start_ground(
     tasks: &mut tokio::task::JoinSet<()>,
 ) -> Result<Option<VehicleLink>> {
     let g = &config.ground;
-    let signing = if g.signing_key_file.as_os_str().is_empty() {
-        Signing::none()
-    } else {
-        let key = crate::vehicle::load_key(&g.signing_key_file)?;
-        Signing::new(key, g.signing_link_id, g.require_signing)
-    };
+    let signing = config.signing()?;
     log::info!(
         "ground: signing {}",
         match (g.signing_key_file.as_os_str().is_empty(), g.require_signing) {

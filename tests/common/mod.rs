@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests: free ports and a raw MAVLink UDP peer.
 #![allow(dead_code)]
 
+pub mod daemon;
+
 use mavlink::MavHeader;
 use sarpilot::dialect::*;
 use sarpilot::vehicle::Message;

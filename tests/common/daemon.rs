@@ -1,0 +1,179 @@
+//! `sarpilot run` and `sarpilot vehicle-sim` as processes, for the end-to-end tests.
+
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+pub const BIN: &str = env!("CARGO_BIN_EXE_sarpilot");
+
+pub struct VehicleSim {
+    pub child: Child,
+    pub port: u16,
+}
+
+impl VehicleSim {
+    pub fn start(flavour: &str, extra: &[&str]) -> Self {
+        let port = super::free_udp_port();
+        let listen = format!("udpin:127.0.0.1:{port}");
+        let mut args = vec![
+            "vehicle-sim",
+            "--listen",
+            &listen,
+            "--flavour",
+            flavour,
+            "--speedup",
+            "5",
+        ];
+        args.extend_from_slice(extra);
+        let child = Command::new(BIN)
+            .args(&args)
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("vehicle-sim starts");
+        Self { child, port }
+    }
+
+    pub fn signal(&self, signal: &str) {
+        let status = Command::new("kill")
+            .args([signal, &self.child.id().to_string()])
+            .status()
+            .expect("kill runs");
+        assert!(status.success());
+    }
+}
+
+impl Drop for VehicleSim {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+pub struct Daemon {
+    pub dir: PathBuf,
+    pub config: PathBuf,
+    pub ipc_root: String,
+}
+
+impl Daemon {
+    /// A state folder and config for one test; `sections` are appended to the base config.
+    pub fn new(name: &str, sim: &VehicleSim, sections: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("sarpilot-e2e-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let config = dir.join("sarpilot.toml");
+        // Each test its own iceoryx2 services: tests run side by side.
+        let ipc_root = format!("sarpilot-test-{name}-{}", std::process::id());
+        let text = format!(
+            r#"
+[vehicle]
+url = "udpout:127.0.0.1:{port}"
+heartbeat_timeout_s = 1.5
+
+[state]
+dir = "{state}"
+
+[control]
+auto_start = true
+
+[ipc]
+service_root = "{ipc_root}"
+
+{sections}
+"#,
+            port = sim.port,
+            state = dir.join("state").display(),
+        );
+        std::fs::write(&config, text).unwrap();
+        Self {
+            dir,
+            config,
+            ipc_root,
+        }
+    }
+
+    pub fn spawn(&self) -> Child {
+        Command::new(BIN)
+            .args([
+                "run",
+                "--config",
+                self.config.to_str().unwrap(),
+                "--exit-when-landed",
+            ])
+            .env("RUST_LOG", "info")
+            .stderr(Stdio::piped())
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("sarpilot run starts")
+    }
+
+    /// Runs to the end; returns the log.
+    pub fn run(&self, timeout: Duration) -> String {
+        let mut child = self.spawn();
+        let log = wait_with_timeout(&mut child, timeout);
+        assert!(
+            log.0,
+            "sarpilot run did not finish in {timeout:?}:\n{}",
+            log.1
+        );
+        log.1
+    }
+
+    /// Waits until the mission record shows `phase`.
+    pub fn wait_for_phase(&self, phase: &str) {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while self
+            .record()
+            .and_then(|r| r["phase"].as_str().map(str::to_string))
+            .as_deref()
+            != Some(phase)
+        {
+            assert!(Instant::now() < deadline, "never reached phase {phase}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    pub fn record(&self) -> Option<serde_json::Value> {
+        let text = std::fs::read_to_string(self.dir.join("state/mission.json")).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// Waits for the child; kills it at the timeout. Returns (finished in time, stderr).
+pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> (bool, String) {
+    let deadline = Instant::now() + timeout;
+    let finished = loop {
+        if let Ok(Some(_)) = child.try_wait() {
+            break true;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            break false;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut log = String::new();
+    if let Some(mut err) = child.stderr.take() {
+        let _ = err.read_to_string(&mut log);
+    }
+    (finished, log)
+}
+
+pub const SMALL_AREA: &str = r#"
+[search]
+origin_m = [-90.0, -90.0]
+width_m = 180.0
+height_m = 180.0
+cell_m = 18.0
+altitude_m = 10.0
+acceptance_radius_m = 3.0
+found_hover_s = 1.0
+"#;

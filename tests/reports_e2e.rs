@@ -1,0 +1,324 @@
+//! Observer reports reaching a running daemon: over iceoryx2 from another process, and over
+//! the ground link as OBSERVER_REPORT and as COMMAND_INT, with status and ACKs back. The
+//! daemon and `sarpilot vehicle-sim` run as processes; MAVLink goes over real UDP sockets.
+
+mod common;
+
+use common::daemon::{BIN, Daemon, SMALL_AREA, VehicleSim};
+use common::{decode, encode};
+use sarpilot::dialect::*;
+use sarpilot::geo::{LatLon, MissionFrame, Vec2};
+use sarpilot::vehicle::{Message, ONBOARD_COMPONENT_ID};
+use std::net::UdpSocket;
+use std::process::{Child, Command, Output};
+use std::time::{Duration, Instant};
+
+/// vehicle-sim's home.
+const HOME: LatLon = LatLon {
+    lat_deg: 47.397_742,
+    lon_deg: 8.545_594,
+};
+
+fn global(east: f64, north: f64) -> LatLon {
+    MissionFrame::new(HOME, Vec2::ZERO).to_global(Vec2::new(east, north))
+}
+
+/// Kills the daemon at the end of a test, whatever happens.
+struct Running(Child);
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn report(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .arg("report")
+        .args(args)
+        .output()
+        .expect("sarpilot report runs")
+}
+
+fn report_at(via: &str, extra: &[&str], east: f64, north: f64, heading: f64) -> Output {
+    let at = global(east, north);
+    let (lat, lon, heading) = (
+        at.lat_deg.to_string(),
+        at.lon_deg.to_string(),
+        heading.to_string(),
+    );
+    let mut args = vec![
+        "--via",
+        via,
+        "--lat",
+        &lat,
+        "--lon",
+        &lon,
+        "--heading",
+        &heading,
+    ];
+    args.extend_from_slice(extra);
+    report(&args)
+}
+
+fn sightings(daemon: &Daemon) -> usize {
+    daemon
+        .record()
+        .and_then(|r| r["sightings"].as_array().map(Vec::len))
+        .unwrap_or(0)
+}
+
+/// Waits until the mission record has `count` sightings and is searching for them.
+fn wait_for_sightings(daemon: &Daemon, count: usize) {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let record = daemon.record();
+        let phase = record
+            .as_ref()
+            .and_then(|r| r["phase"].as_str().map(str::to_string));
+        if sightings(daemon) == count && matches!(phase.as_deref(), Some("dash" | "search")) {
+            return;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no search for {count} reports: {record:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new("ipc", &sim, SMALL_AREA);
+    let _running = Running(daemon.spawn());
+    daemon.wait_for_phase("patrol");
+
+    let root = daemon.ipc_root.clone();
+    let out = report_at(
+        "ipc",
+        &["--ipc-root", &root, "--observer", "3"],
+        50.0,
+        40.0,
+        90.0,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    wait_for_sightings(&daemon, 1);
+    let record = daemon.record().expect("a record");
+    let reported = &record["sightings"][0]["sighting"];
+    let x = reported["position"]["x"].as_f64().expect("x");
+    let y = reported["position"]["y"].as_f64().expect("y");
+    assert!(
+        (x - 50.0).abs() < 0.5 && (y - 40.0).abs() < 0.5,
+        "{reported}"
+    );
+
+    // A report the validation refuses is answered as such and changes nothing.
+    let out = report_at(
+        "ipc",
+        &["--ipc-root", &root, "--observer", "4"],
+        5000.0,
+        0.0,
+        90.0,
+    );
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("rejected"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(sightings(&daemon), 1);
+
+    // The status service shows it, for local tools.
+    let node = sarpilot::ipc::node().expect("node");
+    let status = sarpilot::ipc::status_subscriber(&node, &root).expect("status subscriber");
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let seen = loop {
+        if let Ok(Some(sample)) = status.receive() {
+            let s = *sample.payload();
+            if s.reports_rejected >= 1 {
+                break s;
+            }
+        }
+        assert!(Instant::now() < deadline, "no status on {root}/status");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert_eq!(seen.reports_accepted, 1);
+    let searched = global(50.0, 40.0);
+    assert!((f64::from(seen.search_lat_e7) * 1e-7 - searched.lat_deg).abs() < 1e-5);
+    assert!(seen.lat_e7 != sarpilot::report::UNKNOWN_E7);
+
+    // The vision pipeline's detection ends the search.
+    let detections =
+        sarpilot::ipc::Sender::<sarpilot::report::Detection>::open(&node, &root, "detections")
+            .expect("detections publisher");
+    let at = global(50.0, 40.0);
+    let detection = sarpilot::report::Detection {
+        time_usec: sarpilot::report::utc_now_us(),
+        detector_id: 1,
+        sequence: 1,
+        lat_e7: sarpilot::report::to_e7(at.lat_deg).expect("lat"),
+        lon_e7: sarpilot::report::to_e7(at.lon_deg).expect("lon"),
+        confidence: 0.9,
+        reserved: 0,
+    };
+    assert_eq!(detections.send(detection).expect("sent"), 1);
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !matches!(
+        daemon
+            .record()
+            .and_then(|r| r["phase"].as_str().map(str::to_string))
+            .as_deref(),
+        Some("found" | "returning" | "landing" | "landed")
+    ) {
+        assert!(
+            Instant::now() < deadline,
+            "the detection did not end the search"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// A ground station on a UDP socket: sends to the daemon's ground port, reads what comes back.
+struct GroundStation {
+    socket: UdpSocket,
+}
+
+impl GroundStation {
+    fn connect(port: u16) -> Self {
+        let socket = UdpSocket::bind("127.0.0.1:0").expect("binds");
+        socket.connect(("127.0.0.1", port)).expect("connects");
+        socket
+            .set_read_timeout(Some(Duration::from_millis(200)))
+            .expect("timeout");
+        Self { socket }
+    }
+
+    fn send(&self, message: &Message) {
+        self.socket.send(&encode(255, 190, message)).expect("sends");
+    }
+
+    /// The first message from component 191 that `pick` accepts, within `timeout`.
+    fn expect<T>(&self, timeout: Duration, mut pick: impl FnMut(&Message) -> Option<T>) -> T {
+        let deadline = Instant::now() + timeout;
+        let mut buf = [0u8; 512];
+        while Instant::now() < deadline {
+            if let Ok(len) = self.socket.recv(&mut buf)
+                && let Some((header, message)) = decode(&buf[..len])
+                && header.component_id == ONBOARD_COMPONENT_ID
+                && let Some(found) = pick(&message)
+            {
+                return found;
+            }
+        }
+        panic!("nothing expected from the daemon within {timeout:?}");
+    }
+}
+
+fn user_2(code: f32) -> Message {
+    Message::COMMAND_INT(COMMAND_INT_DATA {
+        param1: code,
+        command: MavCmd::MAV_CMD_USER_2,
+        target_system: 1,
+        target_component: ONBOARD_COMPONENT_ID,
+        ..Default::default()
+    })
+}
+
+#[test]
+fn reports_over_the_ground_link_as_message_and_command_with_status_back() {
+    let sim = VehicleSim::start("ardupilot", &[]);
+    let ground_port = common::free_udp_port();
+    let daemon = Daemon::new(
+        "ground",
+        &sim,
+        &format!("{SMALL_AREA}\n[ground]\nurl = \"udpin:127.0.0.1:{ground_port}\"\n"),
+    );
+    let _running = Running(daemon.spawn());
+    daemon.wait_for_phase("patrol");
+    let via = format!("udpout:127.0.0.1:{ground_port}");
+
+    // The dialect's OBSERVER_REPORT.
+    let out = report_at(&via, &["--observer", "5"], -40.0, 30.0, 45.0);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    wait_for_sightings(&daemon, 1);
+
+    // COMMAND_INT MAV_CMD_USER_1, for ground stations without the dialect: ACKed.
+    let out = report_at(
+        &via,
+        &["--observer", "6", "--form", "command"],
+        20.0,
+        -30.0,
+        200.0,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("accepted"));
+    wait_for_sightings(&daemon, 2);
+
+    // A bad one is denied, counted, and leaves the search alone.
+    let out = report_at(
+        &via,
+        &["--observer", "7", "--form", "command"],
+        20.0,
+        -30.0,
+        400.0,
+    );
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("DENIED"));
+    assert_eq!(sightings(&daemon), 2);
+
+    // SEARCH_STATUS at 1 Hz to whoever talks to the ground port.
+    let station = GroundStation::connect(ground_port);
+    station.send(&Message::HEARTBEAT(HEARTBEAT_DATA {
+        mavtype: MavType::MAV_TYPE_GCS,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        ..Default::default()
+    }));
+    let status = station.expect(Duration::from_secs(3), |m| match m {
+        Message::SEARCH_STATUS(s) => Some(s.clone()),
+        _ => None,
+    });
+    assert_eq!(status.reports_accepted, 2);
+    assert!(status.reports_rejected >= 1);
+    assert!(matches!(
+        status.phase,
+        SarpilotPhase::SARPILOT_PHASE_DASH | SarpilotPhase::SARPILOT_PHASE_SEARCH
+    ));
+
+    // An unknown operator command is denied; abort is accepted and sends the drone home,
+    // with a STATUSTEXT for plain ground stations.
+    station.send(&user_2(9.0));
+    let result = station.expect(Duration::from_secs(2), |m| match m {
+        Message::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_USER_2 => Some(a.result),
+        _ => None,
+    });
+    assert_eq!(result, MavResult::MAV_RESULT_DENIED);
+    station.send(&user_2(2.0));
+    let result = station.expect(Duration::from_secs(2), |m| match m {
+        Message::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_USER_2 => Some(a.result),
+        _ => None,
+    });
+    assert_eq!(result, MavResult::MAV_RESULT_ACCEPTED);
+    let text = station.expect(Duration::from_secs(5), |m| match m {
+        Message::STATUSTEXT(t) => {
+            let text = String::from_utf8_lossy(&t.text.to_vec()).into_owned();
+            text.contains("return").then_some(text)
+        }
+        _ => None,
+    });
+    assert!(text.contains("return"), "{text}");
+    daemon.wait_for_phase("returning");
+}
