@@ -90,3 +90,78 @@ fn pymavlink_ground_station_arms_vehicle_sim_and_reads_telemetry() {
     assert!((telemetry["lat"].as_f64().unwrap() - 47.397742).abs() < 1e-4);
     assert_eq!(telemetry["battery_remaining"], 100);
 }
+
+/// pymavlink, with code mavgen generates from our dialect file, against a daemon that
+/// requires signing: the signed report is accepted, the unsigned, wrongly signed and replayed
+/// ones are rejected, and pymavlink accepts the daemon's signed SEARCH_STATUS.
+#[test]
+fn pymavlink_signed_reports_pass_and_unsigned_ones_are_rejected() {
+    use common::daemon::{Daemon, SMALL_AREA, VehicleSim};
+    use std::io::Read;
+    use std::os::unix::fs::PermissionsExt;
+    let sim = VehicleSim::start("px4", &[]);
+    let ground_port = common::free_udp_port();
+    let key_hex = "5a".repeat(16) + &"c3".repeat(16);
+    let probe = Daemon::new("signed", &sim, "");
+    let key_file = probe.dir.join("ground.key");
+    std::fs::write(&key_file, &key_hex).unwrap();
+    std::fs::set_permissions(&key_file, std::fs::Permissions::from_mode(0o600)).unwrap();
+    let config = std::fs::read_to_string(&probe.config).unwrap();
+    std::fs::write(
+        &probe.config,
+        format!(
+            "{config}\n{SMALL_AREA}\n[ground]\nurl = \"udpin:127.0.0.1:{ground_port}\"\n\
+             signing_key_file = \"{}\"\nrequire_signing = true\n",
+            key_file.display()
+        ),
+    )
+    .unwrap();
+    let daemon = probe;
+    let mut child = daemon.spawn();
+    daemon.wait_for_phase("patrol");
+
+    let outdir = daemon.dir.join("pymavlink");
+    std::fs::create_dir_all(&outdir).unwrap();
+    let at = sarpilot::geo::MissionFrame::new(
+        sarpilot::geo::LatLon {
+            lat_deg: 47.397_742,
+            lon_deg: 8.545_594,
+        },
+        sarpilot::geo::Vec2::ZERO,
+    )
+    .to_global(sarpilot::geo::Vec2::new(-30.0, 45.0));
+    let seen = run_python(&[
+        python_script("signed_ground_station.py"),
+        format!("{}/mavlink/sarpilot.xml", env!("CARGO_MANIFEST_DIR")),
+        outdir.display().to_string(),
+        ground_port.to_string(),
+        key_hex,
+        at.lat_deg.to_string(),
+        at.lon_deg.to_string(),
+    ]);
+    let _ = child.kill();
+    let _ = child.wait();
+    let mut log = String::new();
+    if let Some(mut err) = child.stderr.take() {
+        let _ = err.read_to_string(&mut log);
+    }
+
+    let status = &seen["status"];
+    assert!(status.is_object(), "no signed SEARCH_STATUS: {seen}\n{log}");
+    assert_eq!(status["signed"], true);
+    assert_eq!(status["reports_accepted"], 1, "{log}");
+    assert_eq!(status["reports_rejected"], 3, "{log}");
+    for reason in [
+        "REJECT_REASON=unsigned",
+        "REJECT_REASON=bad-signature",
+        "REJECT_REASON=stale-signature",
+    ] {
+        assert!(log.contains(reason), "{reason} missing from:\n{log}");
+    }
+    assert!(
+        log.contains("report 1 of observer 12 via ground-link accepted"),
+        "{log}"
+    );
+    let record = daemon.record().expect("a record");
+    assert_eq!(record["sightings"].as_array().map(Vec::len), Some(1));
+}
