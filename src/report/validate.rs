@@ -260,7 +260,7 @@ impl Validator {
         let position = frame.to_mission(point);
         let distance_m = distance_outside(&self.area, position);
         let margin_m = self.config.area_margin_m;
-        if !(distance_m <= margin_m) {
+        if distance_m.is_nan() || distance_m > margin_m {
             return Err(Rejection::OutsideArea {
                 distance_m,
                 margin_m,
