@@ -108,13 +108,14 @@ fn build(args: &ReportArgs) -> Result<ObserverReport> {
     })
 }
 
-/// Sends over iceoryx2 and waits for the daemon's status to count it: a publisher's samples
-/// go with it when it exits, so it stays until the daemon has taken the report.
+/// Sends over iceoryx2 as a one-shot publisher must (see `sarpilot::ipc`): once the daemon's
+/// status shows it has connected, and then until the status counts the report.
 fn send_ipc(root: &str, report: ObserverReport) -> Result<()> {
     use sarpilot::ipc;
     let node = ipc::node()?;
-    let status = ipc::status_subscriber(&node, root)?;
+    // The publisher first: any status after it means the daemon has connected to it.
     let sender = ipc::Sender::<ObserverReport>::open(&node, root, ipc::REPORTS)?;
+    let status = ipc::status_subscriber(&node, root)?;
     let handled = |s: &sarpilot::report::SearchStatus| s.reports_accepted + s.reports_rejected;
     let before = latest_status(&node, &status, Duration::from_secs(3), |_| true)
         .with_context(|| format!("no daemon publishes {root}/{}", ipc::STATUS))?;

@@ -176,36 +176,22 @@ impl GroundHandler {
         lon_e7: i32,
         source: Source,
     ) -> Result<(), Rejection> {
-        let observer = params[2];
-        if !(observer.is_finite() && observer >= 0.0 && observer <= u32::MAX as f32) {
-            let rejection = Rejection::NotFinite("observer id (param3)");
-            self.gate
-                .rejected(&rejection, source, "MAV_CMD_USER_1 report");
-            return Err(rejection);
-        }
-        let observer_id = observer as u32;
-        let sequence = if params[3].is_finite() && params[3] >= 0.0 {
-            params[3] as u32
-        } else {
+        let next = |observer_id: u32| {
             // No sequence given: the next one for this observer. Replays are then caught by
             // the signature timestamps (and repeats by the mission).
-            let mut next = self.next_sequence.lock().map_err(|_| Rejection::NoHome)?;
+            let mut next = self.next_sequence.lock().ok()?;
             let slot = next.entry(observer_id).or_insert(0);
             *slot = slot.saturating_add(1);
-            *slot
+            Some(*slot)
         };
-        let report = ObserverReport {
-            time_usec: utc_now_us(),
-            observer_id,
-            sequence,
-            lat_e7,
-            lon_e7,
-            heading_deg: params[0],
-            speed_mps: params[1],
-            position_sigma_m: f32::NAN,
-            heading_sigma_deg: f32::NAN,
-        };
-        self.gate.report(&report, source)
+        match report_from_command(params, lat_e7, lon_e7, utc_now_us(), next) {
+            Ok(report) => self.gate.report(&report, source),
+            Err(rejection) => {
+                self.gate
+                    .rejected(&rejection, source, "MAV_CMD_USER_1 report");
+                Err(rejection)
+            }
+        }
     }
 
     fn operator_command(&self, code: f32, source: Source) -> Result<(), Rejection> {
@@ -232,6 +218,74 @@ impl GroundHandler {
         };
         self.signing.frame(header, message)
     }
+}
+
+/// The report a MAV_CMD_USER_1 carries (param1 heading, param2 speed, param3 observer id,
+/// param4 sequence or NaN); `next_sequence` numbers reports that carry none.
+pub fn report_from_command(
+    params: [f32; 7],
+    lat_e7: i32,
+    lon_e7: i32,
+    now_us: u64,
+    next_sequence: impl FnOnce(u32) -> Option<u32>,
+) -> Result<ObserverReport, Rejection> {
+    let observer = params[2];
+    if !(observer.is_finite() && observer >= 0.0 && observer <= u32::MAX as f32) {
+        return Err(Rejection::NotFinite("observer id (param3)"));
+    }
+    let observer_id = observer as u32;
+    let sequence = if params[3].is_finite() && params[3] >= 0.0 {
+        params[3] as u32
+    } else {
+        next_sequence(observer_id).ok_or(Rejection::NotFinite("sequence (param4)"))?
+    };
+    Ok(ObserverReport {
+        time_usec: now_us,
+        observer_id,
+        sequence,
+        lat_e7,
+        lon_e7,
+        heading_deg: params[0],
+        speed_mps: params[1],
+        position_sigma_m: f32::NAN,
+        heading_sigma_deg: f32::NAN,
+    })
+}
+
+/// Everything untrusted bytes from the radio go through before the mission: framing,
+/// signature, decoding, the report forms, validation. For the fuzzer and property tests;
+/// returns how many reports passed.
+pub fn screen_bytes(
+    bytes: &[u8],
+    signing: &Signing,
+    validator: &mut crate::report::Validator,
+    frame: &crate::geo::MissionFrame,
+    now_us: u64,
+) -> usize {
+    let mut reader = mavlink_core::MavlinkReader::new(bytes);
+    let mut passed = 0;
+    while let Ok(raw) = reader.read_any_raw_message::<Message>() {
+        if signing.check(&raw).is_err() {
+            continue;
+        }
+        let Ok(decoded) = Frame::decode(raw) else {
+            continue;
+        };
+        let report = match &decoded.message {
+            Message::OBSERVER_REPORT(r) => Some(from_dialect(r)),
+            Message::COMMAND_INT(c) if c.command == MavCmd::MAV_CMD_USER_1 => {
+                let params = [c.param1, c.param2, c.param3, c.param4, 0.0, 0.0, c.z];
+                report_from_command(params, c.x, c.y, now_us, |_| Some(1)).ok()
+            }
+            _ => None,
+        };
+        if let Some(report) = report
+            && validator.check_report(&report, Some(frame), now_us).is_ok()
+        {
+            passed += 1;
+        }
+    }
+    passed
 }
 
 fn ack(command: MavCmd, result: MavResult) -> Message {

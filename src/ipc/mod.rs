@@ -9,6 +9,12 @@
 //! publisher sends, then notifies, and the daemon's bridge thread wakes at once (a WaitSet,
 //! no polling). iceoryx2 has no async API, so the bridge is a thread of its own that hands
 //! inputs to the daemon's gate.
+//!
+//! iceoryx2 delivers a publisher's samples only once the subscriber has connected to it,
+//! which the bridge does when it wakes and once a second, just before it publishes status.
+//! A long-lived publisher (a radio bridge) needs nothing more; a one-shot sender creates its
+//! publisher, waits for a status sample (so the daemon has connected), sends, and stays until
+//! the status counts the report, since a publisher's samples go when it exits.
 
 use crate::report::{Detection, ObserverReport, SearchStatus};
 use iceoryx2::port::notifier::Notifier;

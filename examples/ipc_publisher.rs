@@ -1,0 +1,106 @@
+//! An on-board process publishing to the daemon over iceoryx2, as a radio bridge or a vision
+//! pipeline would: plain iceoryx2 calls, no sarpilot code but the payload types (`#[repr(C)]`,
+//! so C and C++ processes can declare the same structs with the same iceoryx2 type names,
+//! "sarpilot::ObserverReport" and "sarpilot::Detection").
+//!
+//! `cargo run --example ipc_publisher -- LAT LON HEADING` sends one observer report to the
+//! daemon's `sarpilot/observer-reports`; `... -- LAT LON detect` sends a detection instead.
+
+use iceoryx2::prelude::*;
+use sarpilot::report::{Detection, ObserverReport, to_e7, utc_now_us};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [lat, lon, what] = args.as_slice() else {
+        return Err("usage: ipc_publisher LAT LON HEADING|detect".into());
+    };
+    let degrees_e7 = |text: &str| -> Result<i32, Box<dyn std::error::Error>> {
+        to_e7(text.parse()?).ok_or_else(|| format!("{text} is not a coordinate").into())
+    };
+    let (lat_e7, lon_e7) = (degrees_e7(lat)?, degrees_e7(lon)?);
+    set_log_level(LogLevel::Error);
+    let node = NodeBuilder::new().create::<ipc::Service>()?;
+    let now = utc_now_us();
+    // The daemon connects to new publishers once a second, just before it publishes its
+    // status: a one-shot publisher waits for a status sample before sending.
+    let status_name: ServiceName = "sarpilot/status".try_into()?;
+    let status = node
+        .service_builder(&status_name)
+        .publish_subscribe::<sarpilot::report::SearchStatus>()
+        .open()?
+        .subscriber_builder()
+        .create()?;
+    let wait_for_status = || -> Result<(), Box<dyn std::error::Error>> {
+        for _ in 0..150 {
+            if status.receive()?.is_some() {
+                return Ok(());
+            }
+            node.wait(std::time::Duration::from_millis(20))?;
+        }
+        Err("no status from the daemon on sarpilot/status".into())
+    };
+    // Publish the sample, then notify the event service of the same name: the daemon
+    // sleeps on it and wakes at once.
+    let delivered = if what == "detect" {
+        let name: ServiceName = "sarpilot/detections".try_into()?;
+        let publisher = node
+            .service_builder(&name)
+            .publish_subscribe::<Detection>()
+            .open()?
+            .publisher_builder()
+            .create()?;
+        let notifier = node
+            .service_builder(&name)
+            .event()
+            .open()?
+            .notifier_builder()
+            .create()?;
+        wait_for_status()?;
+        let sample = publisher.loan_uninit()?.write_payload(Detection {
+            time_usec: now,
+            detector_id: 1,
+            sequence: u32::try_from(now / 1_000_000)?,
+            lat_e7,
+            lon_e7,
+            confidence: 0.9,
+            reserved: 0,
+        });
+        let delivered = sample.send()?;
+        notifier.notify()?;
+        delivered
+    } else {
+        let name: ServiceName = "sarpilot/observer-reports".try_into()?;
+        let publisher = node
+            .service_builder(&name)
+            .publish_subscribe::<ObserverReport>()
+            .open()?
+            .publisher_builder()
+            .create()?;
+        let notifier = node
+            .service_builder(&name)
+            .event()
+            .open()?
+            .notifier_builder()
+            .create()?;
+        wait_for_status()?;
+        let sample = publisher.loan_uninit()?.write_payload(ObserverReport {
+            time_usec: now,
+            observer_id: 100,
+            sequence: u32::try_from(now / 1_000_000)?,
+            lat_e7,
+            lon_e7,
+            heading_deg: what.parse()?,
+            speed_mps: f32::NAN,
+            position_sigma_m: f32::NAN,
+            heading_sigma_deg: f32::NAN,
+        });
+        let delivered = sample.send()?;
+        notifier.notify()?;
+        delivered
+    };
+    println!("delivered to {delivered} subscriber(s)");
+    // A publisher's samples leave with it: stay until the next status, by which the daemon
+    // has taken them.
+    wait_for_status()?;
+    Ok(())
+}
