@@ -322,3 +322,37 @@ fn reports_over_the_ground_link_as_message_and_command_with_status_back() {
     assert!(text.contains("return"), "{text}");
     daemon.wait_for_phase("returning");
 }
+
+/// The ground radio on the autopilot's telemetry port: the autopilot routes the report to
+/// component 191 over the vehicle link, and the ACK back.
+#[test]
+fn a_report_routed_by_the_autopilot_reaches_the_daemon() {
+    let telemetry_port = common::free_udp_port();
+    let telemetry = format!("udpin:127.0.0.1:{telemetry_port}");
+    let sim = VehicleSim::start("ardupilot", &["--telemetry", &telemetry]);
+    let daemon = Daemon::new("routed", &sim, SMALL_AREA);
+    let _running = Running(daemon.spawn());
+    daemon.wait_for_phase("patrol");
+
+    let station = GroundStation::connect(telemetry_port);
+    let at = global(30.0, 30.0);
+    station.send(&Message::COMMAND_INT(COMMAND_INT_DATA {
+        param1: 270.0,
+        param2: f32::NAN,
+        param3: 9.0,
+        param4: f32::NAN,
+        x: sarpilot::report::to_e7(at.lat_deg).expect("lat"),
+        y: sarpilot::report::to_e7(at.lon_deg).expect("lon"),
+        command: MavCmd::MAV_CMD_USER_1,
+        target_system: 1,
+        target_component: ONBOARD_COMPONENT_ID,
+        frame: MavFrame::MAV_FRAME_GLOBAL,
+        ..Default::default()
+    }));
+    let result = station.expect(Duration::from_secs(3), |m| match m {
+        Message::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_USER_1 => Some(a.result),
+        _ => None,
+    });
+    assert_eq!(result, MavResult::MAV_RESULT_ACCEPTED);
+    wait_for_sightings(&daemon, 1);
+}

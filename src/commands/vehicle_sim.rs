@@ -22,6 +22,10 @@ pub struct VehicleSimArgs {
     /// Flight time on a full battery, simulated seconds.
     #[arg(long, default_value_t = 1500.0)]
     endurance_s: f64,
+    /// A telemetry port for a ground station (e.g. `udpin:127.0.0.1:14550`), routed to and
+    /// from the companion computer.
+    #[arg(long)]
+    telemetry: Option<String>,
     /// MAVLink system id of the simulated autopilot.
     #[arg(long, default_value_t = 1)]
     system_id: u8,
@@ -54,6 +58,7 @@ pub fn run(args: &VehicleSimArgs) -> Result<()> {
     );
     config.params.endurance_s = args.endurance_s;
     config.system_id = args.system_id;
+    config.telemetry = args.telemetry.clone();
     let runtime = tokio::runtime::Runtime::new()?;
     runtime.block_on(async {
         let sitl = Sitl::start(config)

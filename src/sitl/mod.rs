@@ -27,6 +27,9 @@ pub struct SitlConfig {
     pub speedup: f64,
     pub system_id: u8,
     pub params: VehicleParams,
+    /// A telemetry port for a ground station (`udpin:...`), routed to and from the companion
+    /// computer as ArduPilot routes, and PX4 with MAV_x_FORWARD.
+    pub telemetry: Option<String>,
 }
 
 impl SitlConfig {
@@ -45,6 +48,7 @@ impl SitlConfig {
                 home_alt_m: 488.0,
                 ..VehicleParams::new(flavour)
             },
+            telemetry: None,
         }
     }
 }
@@ -115,9 +119,27 @@ impl Sitl {
             "vehicle-sim ({:?}) listening on {}, speed-up {}",
             config.flavour, config.listen, config.speedup
         );
-        let tasks = vec![
+        let telemetry = match &config.telemetry {
+            Some(url) => {
+                let mut port = mavlink::connect_async::<Message>(url).await?;
+                port.set_protocol_version(mavlink::MavlinkVersion::V2);
+                port.set_allow_recv_any_version(true);
+                info!("vehicle-sim telemetry port on {url}, routed to the companion");
+                Some(Arc::new(port))
+            }
+            None => None,
+        };
+        let mut tasks = Vec::new();
+        if let Some(port) = &telemetry {
+            tasks.push(tokio::spawn(route_from_ground(
+                port.clone(),
+                connection.clone(),
+            )));
+        }
+        tasks.extend([
             tokio::spawn(receive_loop(
                 connection.clone(),
+                telemetry,
                 shared.clone(),
                 silent.clone(),
                 config.clone(),
@@ -130,7 +152,7 @@ impl Sitl {
                 config,
                 started,
             )),
-        ];
+        ]);
         Ok(Self {
             shared,
             silent,
@@ -168,19 +190,50 @@ fn header(config: &SitlConfig) -> MavHeader {
     }
 }
 
+/// Frames from the ground station go to the companion computer unchanged (signatures too).
+async fn route_from_ground(
+    ground: Arc<mavlink::AsyncConnection<Message>>,
+    companion: Arc<mavlink::AsyncConnection<Message>>,
+) {
+    loop {
+        match ground.recv_raw().await {
+            Ok(raw) => {
+                let _ = companion.send_raw(&raw).await;
+            }
+            Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
+        }
+    }
+}
+
 async fn receive_loop(
     connection: Arc<mavlink::AsyncConnection<Message>>,
+    telemetry: Option<Arc<mavlink::AsyncConnection<Message>>>,
     shared: Arc<Mutex<Shared>>,
     silent: Arc<AtomicBool>,
     config: Arc<SitlConfig>,
     started: Instant,
 ) {
     loop {
-        let Ok((from, message)) = connection.recv().await else {
+        let Ok(raw) = connection.recv_raw().await else {
             // A socket error on a listening UDP socket: keep serving.
             tokio::time::sleep(Duration::from_millis(50)).await;
             continue;
         };
+        let Ok(frame) = crate::vehicle::Frame::decode(raw) else {
+            continue;
+        };
+        // What the companion sends for others (status, ACKs to the ground) goes out of the
+        // telemetry port as it came; what it sends us (setpoints, commands) does not.
+        if let Some(port) = &telemetry
+            && mavlink::Message::target_component_id(&frame.message) != Some(AUTOPILOT_COMPONENT_ID)
+        {
+            let _ = port.send_raw(&frame.raw).await;
+        }
+        let crate::vehicle::Frame {
+            header: from,
+            message,
+            ..
+        } = frame;
         if silent.load(Ordering::Relaxed) {
             continue;
         }
