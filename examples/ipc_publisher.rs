@@ -39,68 +39,62 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         Err("no status from the daemon on sarpilot/status".into())
     };
-    // Publish the sample, then notify the event service of the same name: the daemon
-    // sleeps on it and wakes at once.
+    let sequence = u32::try_from(now / 1_000_000)?;
     let delivered = if what == "detect" {
-        let name: ServiceName = "sarpilot/detections".try_into()?;
-        let publisher = node
-            .service_builder(&name)
-            .publish_subscribe::<Detection>()
-            .open()?
-            .publisher_builder()
-            .create()?;
-        let notifier = node
-            .service_builder(&name)
-            .event()
-            .open()?
-            .notifier_builder()
-            .create()?;
-        wait_for_status()?;
-        let sample = publisher.loan_uninit()?.write_payload(Detection {
+        let detection = Detection {
             time_usec: now,
             detector_id: 1,
-            sequence: u32::try_from(now / 1_000_000)?,
+            sequence,
             lat_e7,
             lon_e7,
             confidence: 0.9,
             reserved: 0,
-        });
-        let delivered = sample.send()?;
-        notifier.notify()?;
-        delivered
+        };
+        publish(&node, "sarpilot/detections", detection, wait_for_status)?
     } else {
-        let name: ServiceName = "sarpilot/observer-reports".try_into()?;
-        let publisher = node
-            .service_builder(&name)
-            .publish_subscribe::<ObserverReport>()
-            .open()?
-            .publisher_builder()
-            .create()?;
-        let notifier = node
-            .service_builder(&name)
-            .event()
-            .open()?
-            .notifier_builder()
-            .create()?;
-        wait_for_status()?;
-        let sample = publisher.loan_uninit()?.write_payload(ObserverReport {
+        let report = ObserverReport {
             time_usec: now,
             observer_id: 100,
-            sequence: u32::try_from(now / 1_000_000)?,
+            sequence,
             lat_e7,
             lon_e7,
             heading_deg: what.parse()?,
             speed_mps: f32::NAN,
             position_sigma_m: f32::NAN,
             heading_sigma_deg: f32::NAN,
-        });
-        let delivered = sample.send()?;
-        notifier.notify()?;
-        delivered
+        };
+        publish(&node, "sarpilot/observer-reports", report, wait_for_status)?
     };
     println!("delivered to {delivered} subscriber(s)");
     // A publisher's samples leave with it: stay until the next status, by which the daemon
     // has taken them.
     wait_for_status()?;
     Ok(())
+}
+
+/// Publishes one sample, then notifies the event service of the same name: the daemon sleeps
+/// on it and wakes at once. Returns how many subscribers got it.
+fn publish<T: std::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<ipc::Service>,
+    service: &str,
+    value: T,
+    wait_for_status: impl Fn() -> Result<(), Box<dyn std::error::Error>>,
+) -> Result<usize, Box<dyn std::error::Error>> {
+    let name: ServiceName = service.try_into()?;
+    let publisher = node
+        .service_builder(&name)
+        .publish_subscribe::<T>()
+        .open()?
+        .publisher_builder()
+        .create()?;
+    let notifier = node
+        .service_builder(&name)
+        .event()
+        .open()?
+        .notifier_builder()
+        .create()?;
+    wait_for_status()?;
+    let delivered = publisher.loan_uninit()?.write_payload(value).send()?;
+    notifier.notify()?;
+    Ok(delivered)
 }

@@ -203,6 +203,14 @@ impl GroundStation {
         self.socket.send(&encode(255, 190, message)).expect("sends");
     }
 
+    /// The result of the next COMMAND_ACK for `command`.
+    fn ack(&self, command: MavCmd) -> MavResult {
+        self.expect(Duration::from_secs(3), |m| match m {
+            Message::COMMAND_ACK(a) if a.command == command => Some(a.result),
+            _ => None,
+        })
+    }
+
     /// The first message from component 191 that `pick` accepts, within `timeout`.
     fn expect<T>(&self, timeout: Duration, mut pick: impl FnMut(&Message) -> Option<T>) -> T {
         let deadline = Instant::now() + timeout;
@@ -301,17 +309,15 @@ fn reports_over_the_ground_link_as_message_and_command_with_status_back() {
     // An unknown operator command is denied; abort is accepted and sends the drone home,
     // with a STATUSTEXT for plain ground stations.
     station.send(&user_2(9.0));
-    let result = station.expect(Duration::from_secs(2), |m| match m {
-        Message::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_USER_2 => Some(a.result),
-        _ => None,
-    });
-    assert_eq!(result, MavResult::MAV_RESULT_DENIED);
+    assert_eq!(
+        station.ack(MavCmd::MAV_CMD_USER_2),
+        MavResult::MAV_RESULT_DENIED
+    );
     station.send(&user_2(2.0));
-    let result = station.expect(Duration::from_secs(2), |m| match m {
-        Message::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_USER_2 => Some(a.result),
-        _ => None,
-    });
-    assert_eq!(result, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        station.ack(MavCmd::MAV_CMD_USER_2),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
     let text = station.expect(Duration::from_secs(5), |m| match m {
         Message::STATUSTEXT(t) => {
             let text = String::from_utf8_lossy(&t.text.to_vec()).into_owned();
@@ -349,10 +355,9 @@ fn a_report_routed_by_the_autopilot_reaches_the_daemon() {
         frame: MavFrame::MAV_FRAME_GLOBAL,
         ..Default::default()
     }));
-    let result = station.expect(Duration::from_secs(3), |m| match m {
-        Message::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_USER_1 => Some(a.result),
-        _ => None,
-    });
-    assert_eq!(result, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        station.ack(MavCmd::MAV_CMD_USER_1),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
     wait_for_sightings(&daemon, 1);
 }

@@ -45,6 +45,14 @@ impl InputGate {
         }
     }
 
+    /// The validator; its state stays consistent even if a holder panicked (each check
+    /// updates it last, in one step).
+    fn validator(&self) -> std::sync::MutexGuard<'_, Validator> {
+        self.validator
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
     pub fn counters(&self) -> &InputCounters {
         &self.counters
     }
@@ -54,10 +62,8 @@ impl InputGate {
         let frame = self.link.snapshot().mission_frame();
         let now_us = utc_now_us();
         let checked = self
-            .validator
-            .lock()
-            .map_err(|_| Rejection::NoHome)
-            .and_then(|mut v| v.check_report(report, frame.as_ref(), now_us));
+            .validator()
+            .check_report(report, frame.as_ref(), now_us);
         let accepted = match checked {
             Ok(accepted) => accepted,
             Err(rejection) => {
@@ -93,10 +99,8 @@ impl InputGate {
     pub fn detection(&self, detection: &Detection, source: Source) -> Result<(), Rejection> {
         let frame = self.link.snapshot().mission_frame();
         let checked = self
-            .validator
-            .lock()
-            .map_err(|_| Rejection::NoHome)
-            .and_then(|mut v| v.check_detection(detection, frame.as_ref(), utc_now_us()));
+            .validator()
+            .check_detection(detection, frame.as_ref(), utc_now_us());
         let what = format!(
             "detection {} of detector {}",
             detection.sequence, detection.detector_id
