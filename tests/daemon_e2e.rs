@@ -115,7 +115,8 @@ fn failsafe_autopilot_link_loss() {
     sim.signal("-STOP");
     std::thread::sleep(Duration::from_secs(5));
     sim.signal("-CONT");
-    let (finished, log) = wait_with_timeout(&mut child, Duration::from_secs(90));
+    let finished = wait_with_timeout(&mut child, Duration::from_secs(90));
+    let log = daemon.log();
     assert!(finished, "{log}");
     assert_logged(
         &log,
@@ -137,7 +138,8 @@ fn operator_abort_returns_home() {
     let _ = Command::new("kill")
         .args(["-USR1", &child.id().to_string()])
         .status();
-    let (finished, log) = wait_with_timeout(&mut child, Duration::from_secs(90));
+    let finished = wait_with_timeout(&mut child, Duration::from_secs(90));
+    let log = daemon.log();
     assert!(finished, "{log}");
     assert_logged(
         &log,
@@ -174,7 +176,8 @@ fn sighup_reloads_the_failsafe_limits_in_flight() {
     let _ = Command::new("kill")
         .args(["-HUP", &child.id().to_string()])
         .status();
-    let (finished, log) = wait_with_timeout(&mut child, Duration::from_secs(90));
+    let finished = wait_with_timeout(&mut child, Duration::from_secs(90));
+    let log = daemon.log();
     assert!(finished, "{log}");
     assert_logged(
         &log,
@@ -262,7 +265,8 @@ visible = false
         }
         if Instant::now() > deadline {
             let _ = second.kill();
-            let (_, log) = wait_with_timeout(&mut second, Duration::from_secs(1));
+            wait_with_timeout(&mut second, Duration::from_secs(1));
+            let log = daemon.log();
             panic!("the search did not resume: {:?}\n{log}", daemon.record());
         }
         std::thread::sleep(Duration::from_millis(20));
@@ -276,7 +280,8 @@ visible = false
     let _ = Command::new("kill")
         .args(["-TERM", &second.id().to_string()])
         .status();
-    let (finished, log) = wait_with_timeout(&mut second, Duration::from_secs(30));
+    let finished = wait_with_timeout(&mut second, Duration::from_secs(30));
+    let log = daemon.log();
     assert!(finished, "{log}");
     assert_logged(
         &log,

@@ -97,7 +97,6 @@ fn pymavlink_ground_station_arms_vehicle_sim_and_reads_telemetry() {
 #[test]
 fn pymavlink_signed_reports_pass_and_unsigned_ones_are_rejected() {
     use common::daemon::{Daemon, SMALL_AREA, VehicleSim};
-    use std::io::Read;
     use std::os::unix::fs::PermissionsExt;
     let sim = VehicleSim::start("px4", &[]);
     let ground_port = common::free_udp_port();
@@ -141,10 +140,7 @@ fn pymavlink_signed_reports_pass_and_unsigned_ones_are_rejected() {
     ]);
     let _ = child.kill();
     let _ = child.wait();
-    let mut log = String::new();
-    if let Some(mut err) = child.stderr.take() {
-        let _ = err.read_to_string(&mut log);
-    }
+    let log = daemon.log();
 
     let status = &seen["status"];
     assert!(status.is_object(), "no signed SEARCH_STATUS: {seen}\n{log}");

@@ -428,8 +428,9 @@ impl Mission {
         self.vehicle = Some(view);
         if self.restored.is_some() {
             // Whether the vehicle is flying decides what a restored record means: wait until
-            // the autopilot has said (EXTENDED_SYS_STATE), and do nothing else meanwhile.
-            if !(view.in_air || view.on_ground) {
+            // the autopilot has said (EXTENDED_SYS_STATE), and, in the air, until there is a
+            // position to go on from; do nothing else meanwhile.
+            if !(view.in_air || view.on_ground) || (view.in_air && view.position.is_none()) {
                 return;
             }
             if let Some((record, policy)) = self.restored.take() {

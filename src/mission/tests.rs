@@ -392,6 +392,15 @@ fn a_restart_mid_search_resumes_without_reflying_searched_cells() {
     };
     resumed.handle(Event::Vehicle(unknown), now + 4.0);
     assert_eq!(resumed.phase(), Phase::WaitingForVehicle);
+    // In the air but no position estimate yet: still waiting, and no stale-position failsafe.
+    let no_position = VehicleView {
+        position: None,
+        position_age_s: f64::INFINITY,
+        ..view(0.0, 0.0)
+    };
+    let a = resumed.handle(Event::Vehicle(no_position), now + 4.5);
+    assert_eq!(resumed.phase(), Phase::WaitingForVehicle);
+    assert!(!has(&a, &Action::ReturnToLaunch));
     let here = next_before.unwrap();
     let a = resumed.handle(Event::Vehicle(view(here.x, here.y)), now + 5.0);
     assert_eq!(resumed.phase(), Phase::Search);

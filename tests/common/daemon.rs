@@ -1,6 +1,5 @@
 //! `sarpilot run` and `sarpilot vehicle-sim` as processes, for the end-to-end tests.
 
-use std::io::Read;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -93,7 +92,14 @@ service_root = "{ipc_root}"
         }
     }
 
+    /// Starts `sarpilot run`; its log goes to a file (appended across restarts), which never
+    /// fills up and blocks the daemon as an unread pipe would.
     pub fn spawn(&self) -> Child {
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(self.log_path())
+            .expect("log file");
         Command::new(BIN)
             .args([
                 "run",
@@ -102,22 +108,31 @@ service_root = "{ipc_root}"
                 "--exit-when-landed",
             ])
             .env("RUST_LOG", "info")
-            .stderr(Stdio::piped())
+            .stderr(Stdio::from(log))
             .stdout(Stdio::null())
             .spawn()
             .expect("sarpilot run starts")
     }
 
+    fn log_path(&self) -> PathBuf {
+        self.dir.join("daemon.log")
+    }
+
+    /// Everything the daemon (every life of it) logged so far.
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(self.log_path()).unwrap_or_default()
+    }
+
     /// Runs to the end; returns the log.
     pub fn run(&self, timeout: Duration) -> String {
         let mut child = self.spawn();
-        let log = wait_with_timeout(&mut child, timeout);
+        let finished = wait_with_timeout(&mut child, timeout);
+        let log = self.log();
         assert!(
-            log.0,
-            "sarpilot run did not finish in {timeout:?}:\n{}",
-            log.1
+            finished,
+            "sarpilot run did not finish in {timeout:?}:\n{log}"
         );
-        log.1
+        log
     }
 
     /// Waits until the mission record shows `phase`.
@@ -129,7 +144,11 @@ service_root = "{ipc_root}"
             .as_deref()
             != Some(phase)
         {
-            assert!(Instant::now() < deadline, "never reached phase {phase}");
+            assert!(
+                Instant::now() < deadline,
+                "never reached phase {phase}; log:\n{}",
+                self.log()
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
     }
@@ -146,8 +165,8 @@ impl Drop for Daemon {
     }
 }
 
-/// Waits for the child; kills it at the timeout. Returns (finished in time, stderr).
-pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> (bool, String) {
+/// Waits for the child; kills it at the timeout. Returns whether it finished in time.
+pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> bool {
     let deadline = Instant::now() + timeout;
     let finished = loop {
         if let Ok(Some(_)) = child.try_wait() {
@@ -160,11 +179,7 @@ pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> (bool, String)
         }
         std::thread::sleep(Duration::from_millis(50));
     };
-    let mut log = String::new();
-    if let Some(mut err) = child.stderr.take() {
-        let _ = err.read_to_string(&mut log);
-    }
-    (finished, log)
+    finished
 }
 
 pub const SMALL_AREA: &str = r#"
