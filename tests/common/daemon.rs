@@ -168,18 +168,17 @@ impl Drop for Daemon {
 /// Waits for the child; kills it at the timeout. Returns whether it finished in time.
 pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> bool {
     let deadline = Instant::now() + timeout;
-    let finished = loop {
+    loop {
         if let Ok(Some(_)) = child.try_wait() {
-            break true;
+            return true;
         }
         if Instant::now() > deadline {
             let _ = child.kill();
             let _ = child.wait();
-            break false;
+            return false;
         }
         std::thread::sleep(Duration::from_millis(50));
-    };
-    finished
+    }
 }
 
 pub const SMALL_AREA: &str = r#"
