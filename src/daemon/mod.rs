@@ -272,11 +272,7 @@ impl Host {
             if let Event::Shutdown { .. } = event {
                 shutting_down = true;
             }
-            let event_kind = if matches!(event, Event::Tick) {
-                EventKind::Tick
-            } else {
-                EventKind::Other
-            };
+            let is_tick = matches!(event, Event::Tick);
             if let Event::Detection(at) = event
                 && self.mission.phase().is_searching()
             {
@@ -286,7 +282,7 @@ impl Host {
                 self.execute(action, now).await;
             }
             let phase_changed = self.mission.phase() != phase;
-            if phase_changed || matches!(event_kind, EventKind::Tick) {
+            if phase_changed || is_tick {
                 self.publish_status(now);
             }
             if phase_changed {
@@ -403,11 +399,6 @@ impl Host {
             }
         }
     }
-}
-
-enum EventKind {
-    Tick,
-    Other,
 }
 
 impl Host {

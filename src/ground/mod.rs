@@ -13,7 +13,7 @@ use crate::mission::OperatorCommand;
 use crate::report::{ObserverReport, Rejection, Source, to_e7, utc_now_us};
 use crate::vehicle::{Frame, Message, ONBOARD_COMPONENT_ID, Signing, VehicleLink};
 use mavlink::MavHeader;
-use std::sync::atomic::{AtomicU8, Ordering};
+use std::sync::atomic::{AtomicU8, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
 use tokio::sync::broadcast;
 
@@ -34,8 +34,9 @@ pub struct GroundHandler {
     system_id: u8,
     sequence: AtomicU8,
     last_command: Mutex<Option<(CommandKey, MavResult)>>,
-    /// Sequence numbers for COMMAND forms that carry none.
-    next_sequence: Mutex<std::collections::HashMap<u32, u32>>,
+    /// Sequence numbers for COMMAND forms that carry none: one counter for all observers
+    /// still increases for each of them, and stays bounded whatever ids arrive.
+    next_sequence: AtomicU32,
 }
 
 impl GroundHandler {
@@ -46,7 +47,7 @@ impl GroundHandler {
             system_id,
             sequence: AtomicU8::new(0),
             last_command: Mutex::new(None),
-            next_sequence: Mutex::new(Default::default()),
+            next_sequence: AtomicU32::new(0),
         }
     }
 
@@ -176,14 +177,9 @@ impl GroundHandler {
         lon_e7: i32,
         source: Source,
     ) -> Result<(), Rejection> {
-        let next = |observer_id: u32| {
-            // No sequence given: the next one for this observer. Replays are then caught by
-            // the signature timestamps (and repeats by the mission).
-            let mut next = self.next_sequence.lock().ok()?;
-            let slot = next.entry(observer_id).or_insert(0);
-            *slot = slot.saturating_add(1);
-            Some(*slot)
-        };
+        // No sequence given: replays are then caught by the signature timestamps (and
+        // repeats by the mission).
+        let next = || self.next_sequence.fetch_add(1, Ordering::Relaxed) + 1;
         match report_from_command(params, lat_e7, lon_e7, utc_now_us(), next) {
             Ok(report) => self.gate.report(&report, source),
             Err(rejection) => {
@@ -227,7 +223,7 @@ pub fn report_from_command(
     lat_e7: i32,
     lon_e7: i32,
     now_us: u64,
-    next_sequence: impl FnOnce(u32) -> Option<u32>,
+    next_sequence: impl FnOnce() -> u32,
 ) -> Result<ObserverReport, Rejection> {
     let observer = params[2];
     if !(observer.is_finite() && observer >= 0.0 && observer <= u32::MAX as f32) {
@@ -237,7 +233,7 @@ pub fn report_from_command(
     let sequence = if params[3].is_finite() && params[3] >= 0.0 {
         params[3] as u32
     } else {
-        next_sequence(observer_id).ok_or(Rejection::NotFinite("sequence (param4)"))?
+        next_sequence()
     };
     Ok(ObserverReport {
         time_usec: now_us,
@@ -275,7 +271,7 @@ pub fn screen_bytes(
             Message::OBSERVER_REPORT(r) => Some(from_dialect(r)),
             Message::COMMAND_INT(c) if c.command == MavCmd::MAV_CMD_USER_1 => {
                 let params = [c.param1, c.param2, c.param3, c.param4, 0.0, 0.0, c.z];
-                report_from_command(params, c.x, c.y, now_us, |_| Some(1)).ok()
+                report_from_command(params, c.x, c.y, now_us, || 1).ok()
             }
             _ => None,
         };

@@ -60,7 +60,6 @@ sent = {
 }
 for name in ("unsigned", "wrong_key", "signed"):
     sock.send(sent[name])
-    time.sleep(0.2)
 sock.send(sent["signed"])  # the replay
 
 listener = station(key)
