@@ -21,12 +21,13 @@
       <entry value="9" name="SARPILOT_PHASE_RETURNING_BY_SETPOINTS"><description>Return to launch refused: flying home by setpoints.</description></entry>
       <entry value="10" name="SARPILOT_PHASE_LANDING"><description>Landing.</description></entry>
       <entry value="11" name="SARPILOT_PHASE_LANDED"><description>Landed after a mission.</description></entry>
+      <entry value="12" name="SARPILOT_PHASE_TAKEN_OVER"><description>The pilot or the autopilot's own failsafe took the vehicle out of offboard/guided: sarpilot commands nothing until control is given back or the operator resumes.</description></entry>
     </enum>
     <enum name="SARPILOT_OPERATOR_COMMAND">
       <description>param1 of MAV_CMD_USER_2 sent to sarpilot (component 191).</description>
       <entry value="1" name="SARPILOT_OPERATOR_START"><description>Start the mission (take off and patrol).</description></entry>
       <entry value="2" name="SARPILOT_OPERATOR_ABORT"><description>Abort the search and return home.</description></entry>
-      <entry value="3" name="SARPILOT_OPERATOR_RESUME"><description>Resume the search after the autopilot link came back.</description></entry>
+      <entry value="3" name="SARPILOT_OPERATOR_RESUME"><description>Resume the search after the autopilot link came back, or after a takeover.</description></entry>
     </enum>
   </enums>
   <messages>

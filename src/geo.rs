@@ -129,29 +129,55 @@ impl LocalFrame {
     }
 }
 
-/// The mission's frame: the autopilot's local frame as ENU metres, placed on WGS84 by home.
-/// The autopilot's frame is centred on its EKF origin, which need not be home, so home's
-/// position in it (`home_enu`) is carried along.
+/// The three frames a position crosses, and the one place that converts between them:
+/// - the autopilot's local NED frame (x north, y east, z down, metres from the EKF origin,
+///   which PX4 and ArduPilot set at the first GPS fix);
+/// - the mission's frame (x east, y north, metres from home; altitude above home), in which
+///   the search area, the geofence, distance home and fly-home are defined;
+/// - WGS84, in which observers report.
+///
+/// Home is where the vehicle was armed (HOME_POSITION gives it on WGS84 and in the local
+/// frame), so the mission's frame is the local one shifted by home's local position.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MissionFrame {
     at_home: LocalFrame,
-    home_enu: Vec2,
+    /// Home in the autopilot's local frame: north, east, down.
+    home_ned: [f64; 3],
 }
 
 impl MissionFrame {
+    /// `home_enu` is home's place in the local frame, east and north of the EKF origin.
     pub fn new(home: LatLon, home_enu: Vec2) -> Self {
+        Self::from_home_position(home, [home_enu.y, home_enu.x, 0.0])
+    }
+
+    /// From HOME_POSITION: home on WGS84 and in the local frame (north, east, down).
+    pub fn from_home_position(home: LatLon, home_ned: [f64; 3]) -> Self {
         Self {
             at_home: LocalFrame::new(home),
-            home_enu,
+            home_ned,
         }
     }
 
+    /// A WGS84 point in the mission's frame.
     pub fn to_mission(&self, point: LatLon) -> Vec2 {
-        self.at_home.to_local(point) + self.home_enu
+        self.at_home.to_local(point)
     }
 
     pub fn to_global(&self, position: Vec2) -> LatLon {
-        self.at_home.to_global(position - self.home_enu)
+        self.at_home.to_global(position)
+    }
+
+    /// A local NED position as mission position and altitude above home.
+    pub fn local_to_mission(&self, north: f64, east: f64, down: f64) -> (Vec2, f64) {
+        let [hn, he, hd] = self.home_ned;
+        (Vec2::new(east - he, north - hn), hd - down)
+    }
+
+    /// A mission position and altitude above home as local NED.
+    pub fn mission_to_local(&self, position: Vec2, altitude_m: f64) -> [f64; 3] {
+        let [hn, he, hd] = self.home_ned;
+        [position.y + hn, position.x + he, hd - altitude_m]
     }
 }
 

@@ -3,15 +3,22 @@
 mod common;
 
 use common::free_udp_port;
-use sarpilot::sitl::{Sitl, SitlConfig};
+use sarpilot::sitl::{Autopilot, Sitl, SitlConfig};
 use sarpilot::vehicle::{
     Flavour, Flight, FlightMode, LinkConfig, LinkStatus, Setpoint, VehicleLink,
 };
 use std::time::Duration;
 
+fn autopilot(flavour: Flavour) -> Autopilot {
+    match flavour {
+        Flavour::Px4 => Autopilot::Px4,
+        Flavour::ArduPilot => Autopilot::ArduCopter,
+    }
+}
+
 async fn sitl(flavour: Flavour, speedup: f64) -> (Sitl, u16) {
     let port = free_udp_port();
-    let mut config = SitlConfig::new(format!("udpin:127.0.0.1:{port}"), flavour);
+    let mut config = SitlConfig::new(format!("udpin:127.0.0.1:{port}"), autopilot(flavour));
     config.speedup = speedup;
     (Sitl::start(config).await.expect("vehicle-sim starts"), port)
 }
@@ -28,7 +35,8 @@ async fn full_flight(flavour: Flavour) {
     let (sim, port) = sitl(flavour, 4.0).await;
     let flight = Flight::new(link(port), 20.0);
     assert_eq!(flight.wait_for_autopilot(WAIT).await.unwrap(), flavour);
-    flight.request_telemetry().await.unwrap();
+    // Nothing asked by hand: the flight's telemetry keeper asks ArduPilot, whose stream
+    // rates are 0, and asks again until the EKF has an origin and home comes.
     flight
         .link
         .wait_for(WAIT, |s| s.has_3d_fix() && s.home.is_some())
@@ -70,7 +78,11 @@ async fn full_flight(flavour: Flavour) {
         .unwrap();
     let v = sim.vehicle().unwrap();
     let [n, e, _] = v.position_ned();
-    assert!(n.hypot(e) < 1.5, "landed at home, not ({n}, {e})");
+    let [hn, he, _] = v.home_ned();
+    assert!(
+        (n - hn).hypot(e - he) < 1.5,
+        "landed at home ({hn}, {he}), not ({n}, {e})"
+    );
     assert!(sim.setpoints_received() > 20);
 }
 
@@ -82,6 +94,24 @@ async fn px4_full_flight() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn ardupilot_full_flight() {
     full_flight(Flavour::ArduPilot).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ardupilot_sends_only_its_heartbeat_until_asked() {
+    let (_sim, port) = sitl(Flavour::ArduPilot, 4.0).await;
+    let unasked = link(port);
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let state = unasked.snapshot();
+    assert!(state.last_heartbeat.is_some());
+    assert!(state.global.is_none() && state.battery_percent.is_none());
+    assert_eq!(state.seen.keys().copied().collect::<Vec<_>>(), vec![0]);
+    // Asked (by the flight's telemetry keeper), it streams.
+    let flight = Flight::new(unasked, 20.0);
+    flight
+        .link
+        .wait_for(WAIT, |s| s.global.is_some() && s.seen.contains_key(&245))
+        .await
+        .expect("GLOBAL_POSITION_INT and EXTENDED_SYS_STATE once asked");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

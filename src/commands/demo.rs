@@ -10,8 +10,7 @@ use sarpilot::geo::Vec2;
 use sarpilot::mission::{FailsafeConfig, LogRecord, ResumePolicy, SearchConfig};
 use sarpilot::planner::StrategyKind;
 use sarpilot::sim::{self, Scenario};
-use sarpilot::sitl::{Sitl, SitlConfig};
-use sarpilot::vehicle::Flavour;
+use sarpilot::sitl::{Autopilot, Sitl, SitlConfig};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -23,7 +22,7 @@ pub struct DemoArgs {
     #[arg(long, value_enum, default_value = "weight-based")]
     strategy: StrategyKind,
     #[arg(long, value_enum, default_value = "px4")]
-    flavour: Flavour,
+    flavour: Autopilot,
     /// Which random survivor of the scenario (as `sim --seed --run`).
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -218,8 +217,10 @@ async fn demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
                     survivor_track.push(survivor.position);
                 }
                 if let Some(v) = sitl.vehicle() {
+                    // The simulator speaks its EKF frame; the plan is drawn from home.
                     let [n, e, _] = v.position_ned();
-                    let drone = plan.home + Vec2::new(e, n);
+                    let [hn, he, _] = v.home_ned();
+                    let drone = plan.home + Vec2::new(e - he, n - hn);
                     if let Some(last) = last_drone {
                         flown += last.distance(drone);
                     }

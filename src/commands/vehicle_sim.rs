@@ -2,8 +2,7 @@
 
 use anyhow::{Context, Result};
 use sarpilot::geo::LatLon;
-use sarpilot::sitl::{Sitl, SitlConfig};
-use sarpilot::vehicle::Flavour;
+use sarpilot::sitl::{Autopilot, Happening, Sitl, SitlConfig};
 
 #[derive(clap::Args)]
 #[command(allow_negative_numbers = true)]
@@ -12,7 +11,7 @@ pub struct VehicleSimArgs {
     #[arg(long, default_value = "udpin:127.0.0.1:14540")]
     listen: String,
     #[arg(long, value_enum, default_value = "px4")]
-    flavour: Flavour,
+    flavour: Autopilot,
     /// Home position LAT,LON in degrees.
     #[arg(long, value_parser = parse_lat_lon, allow_hyphen_values = true)]
     home: Option<LatLon>,
@@ -29,6 +28,25 @@ pub struct VehicleSimArgs {
     /// MAVLink system id of the simulated autopilot.
     #[arg(long, default_value_t = 1)]
     system_id: u8,
+    /// Where home is in the EKF frame, NORTH,EAST metres from the EKF origin (the first GPS
+    /// fix); real vehicles are moved between the two.
+    #[arg(long, value_parser = super::parse_point, allow_hyphen_values = true)]
+    home_offset: Option<sarpilot::geo::Vec2>,
+    /// A vertical geofence: the vehicle climbs no higher than this, metres above home.
+    #[arg(long)]
+    max_altitude_m: Option<f64>,
+    /// The pilot switches to a stick-flown mode this many simulated seconds after start.
+    #[arg(long)]
+    pilot_takeover_at: Option<f64>,
+    /// ... and back to OFFBOARD / GUIDED this many simulated seconds later.
+    #[arg(long, requires = "pilot_takeover_at")]
+    pilot_gives_back_after: Option<f64>,
+    /// The autopilot reboots this many simulated seconds after start.
+    #[arg(long)]
+    reboot_at: Option<f64>,
+    /// Firmware without EXTENDED_SYS_STATE (no landed state, even when asked).
+    #[arg(long)]
+    no_extended_sys_state: bool,
 }
 
 fn parse_lat_lon(text: &str) -> Result<LatLon, String> {
@@ -59,6 +77,22 @@ pub fn run(args: &VehicleSimArgs) -> Result<()> {
     config.params.endurance_s = args.endurance_s;
     config.system_id = args.system_id;
     config.telemetry = args.telemetry.clone();
+    if let Some(offset) = args.home_offset {
+        config.params.home_ned = [offset.x, offset.y];
+    }
+    config.params.max_altitude_m = args.max_altitude_m;
+    if let Some(at) = args.pilot_takeover_at {
+        config.script.push((at, Happening::PilotTakesOver));
+        if let Some(after) = args.pilot_gives_back_after {
+            config.script.push((at + after, Happening::PilotGivesBack));
+        }
+    }
+    if let Some(at) = args.reboot_at {
+        config.script.push((at, Happening::Reboot));
+    }
+    if args.no_extended_sys_state {
+        config.unsupported_messages.push(245);
+    }
     let runtime = tokio::runtime::Runtime::new()?;
     runtime.block_on(async {
         let sitl = Sitl::start(config)

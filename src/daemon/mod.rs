@@ -14,7 +14,7 @@ pub use config::{
 pub use inputs::{InputCounters, InputGate};
 pub use state_store::{Loaded, StateStore};
 
-use crate::geo::Vec2;
+use crate::geo::{MissionFrame, Vec2};
 use crate::ground::GroundHandler;
 use crate::mission::{Action, Event, Level, LogRecord, Mission, Operation, Phase, VehicleView};
 use crate::report::{SearchStatus, Source, Validator};
@@ -44,32 +44,40 @@ pub struct RunSummary {
     pub flight_time_s: f64,
 }
 
-/// Setpoint for a local ENU position at an altitude above home (the autopilot's NED frame).
-pub fn setpoint(position: Vec2, altitude_m: f64) -> Setpoint {
+/// Setpoint for a mission position (metres east/north of home) at an altitude above home,
+/// in the autopilot's local NED frame.
+pub fn setpoint(frame: &MissionFrame, position: Vec2, altitude_m: f64) -> Setpoint {
+    let [north, east, down] = frame.mission_to_local(position, altitude_m);
     Setpoint {
-        north: position.y as f32,
-        east: position.x as f32,
-        down: -altitude_m as f32,
+        north: north as f32,
+        east: east as f32,
+        down: down as f32,
         yaw_rad: None,
     }
 }
 
-/// The vehicle state in the mission's frame.
+/// The vehicle state in the mission's frame. No position until home is known: the
+/// mission's frame is placed by it.
 pub fn view_of(state: &VehicleState, now: Instant) -> VehicleView {
-    let local = state.local;
+    let placed = state.mission_position();
     VehicleView {
-        position: local.map(|l| Vec2::new(f64::from(l.value.y), f64::from(l.value.x))),
-        altitude_m: local.map_or(0.0, |l| -f64::from(l.value.z)),
-        position_age_s: local.map_or(f64::INFINITY, |l| l.age_s(now)),
+        position: placed.map(|(p, _)| p),
+        altitude_m: placed
+            .map(|(_, alt)| alt)
+            .or_else(|| state.height_above_home_m())
+            .unwrap_or(0.0),
+        position_age_s: match (placed, state.local) {
+            (Some(_), Some(l)) => l.age_s(now),
+            _ => f64::INFINITY,
+        },
         armed: state.armed,
-        in_air: state.in_air(),
-        on_ground: matches!(
-            state.landed.map(|l| l.value),
-            Some(crate::vehicle::LandedState::OnGround)
-        ),
+        in_air: state.in_air_at(now),
+        on_ground: state.on_ground_at(now),
         gps_ok: state.has_3d_fix(),
-        home_set: state.home.is_some(),
+        home_set: state.home.is_some() && state.home_local.is_some(),
         battery_percent: state.battery_percent.map(|b| f64::from(b.value)),
+        mode: state.mode,
+        reboots: state.reboots,
     }
 }
 
@@ -100,7 +108,7 @@ pub fn emit(record: &LogRecord) {
 pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary> {
     let store = StateStore::new(&config.state.dir);
     let mission_config = config.mission();
-    let mission = match store.load() {
+    let mut mission = match store.load() {
         Loaded::Nothing => Mission::new(mission_config, config.control.auto_start)?,
         Loaded::Record(record) => {
             log::warn!(
@@ -124,6 +132,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
             Mission::new(mission_config, config.control.auto_start)?
         }
     };
+    mission.set_resume_policy(config.state.resume);
 
     let v = &config.vehicle;
     let mut link_config = LinkConfig::new(v.url.clone());
@@ -215,6 +224,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         options,
         found: None,
         operations: tokio::task::JoinSet::new(),
+        take_off: None,
     };
     let mission_task = tokio::spawn(host.serve(inbox));
     let outcome = mission_task.await;
@@ -247,6 +257,9 @@ struct Host {
     found: Option<(f64, Vec2)>,
     /// Commands in flight (take-off, return, land), each reporting back by an event.
     operations: tokio::task::JoinSet<()>,
+    /// The take-off, stopped if the mission returns, lands or holds meanwhile (it would hand
+    /// control to our setpoints at its end).
+    take_off: Option<tokio::task::AbortHandle>,
 }
 
 impl Host {
@@ -301,6 +314,7 @@ impl Host {
         })
         .await;
         if self.mission.phase() == Phase::Landed
+            && !self.mission.keep_record()
             && let Err(e) = self.store.clear()
         {
             log::warn!("could not clear the mission record: {e}");
@@ -320,32 +334,51 @@ impl Host {
         let events = self.events.clone();
         match action {
             Action::TakeOff { altitude_m } => {
-                self.operations.spawn(async move {
+                let handle = self.operations.spawn(async move {
                     let result = async {
-                        flight
+                        let climb = flight
                             .arm_and_take_off(altitude_m as f32, Duration::from_secs(120))
                             .await?;
+                        if climb.stalled {
+                            log::warn!(
+                                "climb stalled at {:.1} m of {altitude_m:.1} m: taking control there",
+                                climb.altitude_m
+                            );
+                        }
+                        // Hold where the climb ended, in the autopilot's own frame.
                         let here = flight.link.snapshot().local.map(|l| l.value);
-                        let (n, e) = here.map_or((0.0, 0.0), |l| (l.x, l.y));
-                        let hold = Setpoint {
-                            north: n,
-                            east: e,
-                            down: -altitude_m as f32,
-                            yaw_rad: None,
-                        };
-                        flight.start_external_control(hold).await
+                        let hold = here.map_or(
+                            Setpoint {
+                                north: 0.0,
+                                east: 0.0,
+                                down: -altitude_m as f32,
+                                yaw_rad: None,
+                            },
+                            |l| Setpoint {
+                                north: l.x,
+                                east: l.y,
+                                down: l.z,
+                                yaw_rad: None,
+                            },
+                        );
+                        flight.start_external_control(hold).await?;
+                        Ok::<_, crate::vehicle::FlightError>(climb.altitude_m)
                     }
                     .await;
                     let _ = events.send(match result {
-                        Ok(()) => Event::TookOff,
+                        Ok(reached) => Event::TookOff {
+                            altitude_m: f64::from(reached),
+                        },
                         Err(e) => Event::CommandFailed(Operation::TakeOff, e.to_string()),
                     });
                 });
+                self.take_off = Some(handle);
             }
             Action::TakeControl { at, altitude_m } => {
+                let Some(frame) = self.frame() else { return };
                 self.operations.spawn(async move {
                     if let Err(e) = flight
-                        .start_external_control(setpoint(at, altitude_m))
+                        .start_external_control(setpoint(&frame, at, altitude_m))
                         .await
                     {
                         let _ = events
@@ -356,9 +389,14 @@ impl Host {
             Action::Goto {
                 position,
                 altitude_m,
-            } => flight.go_to(setpoint(position, altitude_m)),
+            } => {
+                if let Some(frame) = self.frame() {
+                    flight.go_to(setpoint(&frame, position, altitude_m));
+                }
+            }
             Action::StopSetpoints => flight.setpoints.set(None),
             Action::ReturnToLaunch => {
+                self.stop_take_off();
                 self.operations.spawn(async move {
                     if let Err(e) = flight.return_to_launch().await {
                         let _ = events.send(Event::CommandFailed(
@@ -369,6 +407,7 @@ impl Host {
                 });
             }
             Action::Land => {
+                self.stop_take_off();
                 self.operations.spawn(async move {
                     if let Err(e) = flight.land().await {
                         let _ = events.send(Event::CommandFailed(Operation::Land, e.to_string()));
@@ -376,6 +415,7 @@ impl Host {
                 });
             }
             Action::Hold => {
+                self.stop_take_off();
                 let _ = flight.set_mode(crate::vehicle::FlightMode::Hold).await;
             }
             Action::Status(text) => {
@@ -402,6 +442,22 @@ impl Host {
 }
 
 impl Host {
+    /// The mission's frame; without home nothing can be placed, which the mission's
+    /// preflight already waits for.
+    fn frame(&self) -> Option<MissionFrame> {
+        let frame = self.flight.link.snapshot().mission_frame();
+        if frame.is_none() {
+            log::error!("no home position from the autopilot: setpoint not sent");
+        }
+        frame
+    }
+
+    fn stop_take_off(&mut self) {
+        if let Some(take_off) = self.take_off.take() {
+            take_off.abort();
+        }
+    }
+
     /// The status snapshot for the ground and local tools.
     fn publish_status(&self, now: f64) {
         use crate::report::{UNKNOWN_E7, phase_code, to_e7};

@@ -65,11 +65,11 @@ pub async fn play(
                 return;
             }
         }
-        let state = link.snapshot();
-        let Some(local) = state.local else { continue };
-        let uav = Vec2::new(f64::from(local.value.y), f64::from(local.value.x));
+        let Some((uav, altitude_m)) = link.snapshot().mission_position() else {
+            continue;
+        };
         let d = survivor.position - uav;
-        let airborne = -local.value.z > 1.0;
+        let airborne = altitude_m > 1.0;
         if config.visible && !seen && airborne && d.x.abs() <= half && d.y.abs() <= half {
             seen = true;
             if events.send(Event::Detection(survivor.position)).is_err() {

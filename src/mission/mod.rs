@@ -10,6 +10,7 @@ pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
 
 use crate::geo::Vec2;
 use crate::planner::{Cell, Context, Grid, PlanError, Sighting, Strategy};
+use crate::vehicle::FlightMode;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 use std::fmt;
@@ -25,6 +26,9 @@ pub enum Phase {
     Dash,
     Search,
     Found,
+    /// The pilot or the autopilot's own logic took the vehicle out of our mode: nothing is
+    /// commanded that would fight it; the search resumes when control is given back.
+    TakenOver,
     /// The autopilot link is down: setpoints stopped, the autopilot's own failsafe acts.
     LinkLost,
     Returning,
@@ -44,6 +48,7 @@ impl Phase {
             Phase::Dash => "dash",
             Phase::Search => "search",
             Phase::Found => "found",
+            Phase::TakenOver => "taken-over",
             Phase::LinkLost => "link-lost",
             Phase::Returning => "returning",
             Phase::ReturningBySetpoints => "returning-by-setpoints",
@@ -81,6 +86,37 @@ pub struct VehicleView {
     pub gps_ok: bool,
     pub home_set: bool,
     pub battery_percent: Option<f64>,
+    /// The autopilot's flight mode, from its heartbeat.
+    pub mode: Option<FlightMode>,
+    /// Reboots of the autopilot seen so far.
+    pub reboots: u32,
+}
+
+/// Who took the vehicle from us, and why we think so.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TakeoverCause {
+    /// A mode flown from the remote: the pilot flipped the switch.
+    Pilot,
+    /// The autopilot went to hold, return or land by itself (its own failsafe).
+    AutopilotFailsafe,
+    /// A mode sarpilot does not know.
+    ModeChange,
+    /// The autopilot disarmed.
+    Disarmed,
+    /// The autopilot rebooted.
+    Reboot,
+}
+
+impl TakeoverCause {
+    pub fn name(self) -> &'static str {
+        match self {
+            TakeoverCause::Pilot => "pilot",
+            TakeoverCause::AutopilotFailsafe => "autopilot-failsafe",
+            TakeoverCause::ModeChange => "mode-change",
+            TakeoverCause::Disarmed => "disarmed",
+            TakeoverCause::Reboot => "reboot",
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -111,8 +147,11 @@ pub enum Event {
     Operator(OperatorCommand),
     /// Anything from the ground station.
     GroundHeard,
-    /// Take-off finished and our setpoints are in control.
-    TookOff,
+    /// Take-off finished and our setpoints are in control, at this height above home (below
+    /// the search altitude if the climb stalled).
+    TookOff {
+        altitude_m: f64,
+    },
     CommandFailed(Operation, String),
     Fault(String),
     /// New failsafe limits (a configuration reload).
@@ -203,12 +242,28 @@ pub struct Mission {
     /// A restored in-flight record waiting for the first vehicle view.
     restored: Option<(MissionRecord, ResumePolicy)>,
     return_reason: Option<String>,
+    /// The altitude flown: the search altitude, or lower after a stalled climb.
+    flight_altitude_m: f64,
+    /// Our mode seen since we last asked for control: leaving it now is a takeover.
+    control_seen: bool,
+    /// Armed seen in this flight.
+    armed_seen: bool,
+    reboots_seen: Option<u32>,
+    /// Why the vehicle was taken over, and the phase to go back to.
+    takeover: Option<(TakeoverCause, Phase)>,
+    /// The last position streamed while taken over (so a switch back holds there).
+    shadowed: Option<Vec2>,
+    /// What a daemon that finds the vehicle flying does.
+    resume_policy: ResumePolicy,
+    /// The flight ended with the vehicle taken over: the record stays for the operator.
+    keep_record: bool,
 }
 
 impl Mission {
     pub fn new(config: MissionConfig, auto_start: bool) -> Result<Self, PlanError> {
         let grid = config.search.grid()?;
         let strategy = config.search.strategy.build(grid.clone());
+        let flight_altitude_m = config.search.altitude_m;
         Ok(Self {
             config,
             grid,
@@ -234,7 +289,30 @@ impl Mission {
             retry_takeoff_at: None,
             restored: None,
             return_reason: None,
+            flight_altitude_m,
+            control_seen: false,
+            armed_seen: false,
+            reboots_seen: None,
+            takeover: None,
+            shadowed: None,
+            resume_policy: ResumePolicy::Return,
+            keep_record: false,
         })
+    }
+
+    /// What to do with a vehicle found flying at start without a usable record: `Return`
+    /// (the default) or `Search` from where it is.
+    pub fn set_resume_policy(&mut self, policy: ResumePolicy) {
+        self.resume_policy = policy;
+    }
+
+    /// Whether the record should outlive a landing (the flight ended under a takeover).
+    pub fn keep_record(&self) -> bool {
+        self.keep_record
+    }
+
+    pub fn takeover(&self) -> Option<TakeoverCause> {
+        self.takeover.map(|(cause, _)| cause)
     }
 
     /// A mission continuing from a record a previous run left. The record is applied when
@@ -246,6 +324,7 @@ impl Mission {
         policy: ResumePolicy,
     ) -> Result<Self, PlanError> {
         let mut mission = Self::new(config, auto_start)?;
+        mission.resume_policy = policy;
         let ctx = mission.context(0.0);
         for s in &record.sightings {
             let at = Context {
@@ -319,7 +398,7 @@ impl Mission {
             Event::Detection(at) => self.on_detection(at, now, &mut out),
             Event::Operator(command) => self.on_operator(command, now, &mut out),
             Event::GroundHeard => self.last_ground_heard = now,
-            Event::TookOff => self.on_took_off(now, &mut out),
+            Event::TookOff { altitude_m } => self.on_took_off(altitude_m, now, &mut out),
             Event::CommandFailed(operation, reason) => {
                 self.on_command_failed(operation, &reason, now, &mut out)
             }
@@ -377,7 +456,17 @@ impl Mission {
     }
 
     fn altitude(&self) -> f64 {
-        self.config.search.altitude_m
+        self.flight_altitude_m
+    }
+
+    /// Take control in flight, holding `at`; our mode must be seen again before leaving it
+    /// counts as a takeover.
+    fn take_control(&mut self, at: Vec2, out: &mut Vec<Action>) {
+        self.control_seen = false;
+        out.push(Action::TakeControl {
+            at,
+            altitude_m: self.altitude(),
+        });
     }
 
     fn position(&self) -> Option<Vec2> {
@@ -437,12 +526,21 @@ impl Mission {
                 self.apply_restored(record, policy, view, now, out);
             }
         }
+        if self.taken_over(view, now, out) {
+            return;
+        }
         match self.phase {
-            Phase::WaitingForVehicle => {
-                self.set_phase(Phase::Preflight, "autopilot heard", now, out);
-                self.preflight(now, out);
-            }
+            Phase::WaitingForVehicle => self.first_view(view, now, out),
             Phase::Preflight => self.preflight(now, out),
+            Phase::TakingOff => {
+                self.failsafes(now, out);
+            }
+            Phase::TakenOver => self.while_taken_over(view, now, out),
+            Phase::LinkLost => {
+                if view.on_ground && !view.armed {
+                    self.landed(now, out);
+                }
+            }
             Phase::Patrol | Phase::Dash | Phase::Search => {
                 if self.failsafes(now, out) {
                     return;
@@ -465,7 +563,161 @@ impl Mission {
                     self.landed(now, out);
                 }
             }
-            Phase::TakingOff | Phase::LinkLost | Phase::Landed => {}
+            Phase::Landed => {}
+        }
+    }
+
+    /// The first view at start: a vehicle on the ground goes to preflight; one already flying
+    /// (a restart with no usable record) is taken in hand where it is, never armed again.
+    fn first_view(&mut self, view: VehicleView, now: f64, out: &mut Vec<Action>) {
+        if view.in_air {
+            let Some(here) = view.position else { return };
+            self.airborne_since = Some(now);
+            self.last_ground_heard = now;
+            self.armed_seen = view.armed;
+            self.flight_altitude_m = view.altitude_m.max(1.0).min(self.config.search.altitude_m);
+            self.log(
+                out,
+                Level::Warn,
+                format!(
+                    "vehicle found flying at ({:.0}, {:.0}) m, {:.0} m up, with no mission record",
+                    here.x, here.y, view.altitude_m
+                ),
+                vec![],
+            );
+            match self.resume_policy {
+                ResumePolicy::Search => {
+                    self.take_control(here, out);
+                    self.set_phase(Phase::Patrol, "found flying: patrolling from here", now, out);
+                    self.advance(now, out);
+                }
+                ResumePolicy::Return => {
+                    self.phase = Phase::Patrol;
+                    self.return_home("found flying at start", now, out);
+                }
+            }
+            return;
+        }
+        // Armed, and not known to be on the ground nor in the air: wait until it is known.
+        if view.armed && !view.on_ground {
+            return;
+        }
+        self.set_phase(Phase::Preflight, "autopilot heard", now, out);
+        self.preflight(now, out);
+    }
+
+    /// Whether the vehicle has just been taken from us: the autopilot left our mode without
+    /// our asking, disarmed, or rebooted, in a phase where we fly it.
+    fn taken_over(&mut self, view: VehicleView, now: f64, out: &mut Vec<Action>) -> bool {
+        let ours = matches!(
+            self.phase,
+            Phase::TakingOff
+                | Phase::Patrol
+                | Phase::Dash
+                | Phase::Search
+                | Phase::Found
+                | Phase::ReturningBySetpoints
+        );
+        let rebooted = self.reboots_seen.is_some_and(|r| view.reboots > r);
+        self.reboots_seen = Some(view.reboots);
+        if !ours {
+            return false;
+        }
+        if view.mode == Some(FlightMode::External) && (view.armed || self.armed_seen) {
+            self.control_seen = true;
+        }
+        if view.armed {
+            self.armed_seen = true;
+        }
+        let cause = if rebooted {
+            Some(TakeoverCause::Reboot)
+        } else if self.armed_seen && !view.armed {
+            Some(TakeoverCause::Disarmed)
+        } else {
+            // PX4 takes off in its own mode and holds after it: not a takeover while we
+            // have not had control yet.
+            let climbing_on_its_own = self.phase == Phase::TakingOff
+                && !self.control_seen
+                && matches!(view.mode, Some(FlightMode::Takeoff | FlightMode::Hold));
+            let watching = self.control_seen || (self.phase == Phase::TakingOff && self.armed_seen);
+            match view.mode {
+                Some(FlightMode::External) | None => None,
+                Some(_) if climbing_on_its_own || !watching => None,
+                Some(FlightMode::Manual) => Some(TakeoverCause::Pilot),
+                Some(FlightMode::Other(_)) => Some(TakeoverCause::ModeChange),
+                Some(FlightMode::Takeoff | FlightMode::Hold | FlightMode::Return | FlightMode::Land) => {
+                    Some(TakeoverCause::AutopilotFailsafe)
+                }
+            }
+        };
+        let Some(cause) = cause else { return false };
+        let resume = match self.phase {
+            Phase::TakingOff if self.sightings.is_empty() => Phase::Patrol,
+            Phase::TakingOff => Phase::Dash,
+            Phase::Found => Phase::Search,
+            phase => phase,
+        };
+        self.takeover = Some((cause, resume));
+        self.control_seen = false;
+        self.shadowed = None;
+        let reason = match cause {
+            TakeoverCause::Pilot => "the pilot took control (mode switch on the remote)".to_string(),
+            TakeoverCause::AutopilotFailsafe => format!(
+                "the autopilot switched to {:?} on its own",
+                view.mode.unwrap_or(FlightMode::Other(0))
+            ),
+            TakeoverCause::ModeChange => format!("mode changed to {:?}, not by sarpilot", view.mode),
+            TakeoverCause::Disarmed => "the autopilot disarmed".to_string(),
+            TakeoverCause::Reboot => "the autopilot rebooted".to_string(),
+        };
+        self.log(
+            out,
+            Level::Warn,
+            format!("takeover: {reason}; sarpilot stands by"),
+            vec![
+                ("FAILSAFE", "takeover".into()),
+                ("TAKEOVER", cause.name().into()),
+            ],
+        );
+        self.set_phase(Phase::TakenOver, &reason, now, out);
+        self.while_taken_over(view, now, out);
+        true
+    }
+
+    /// Taken over: follow what the autopilot does. Our setpoints shadow the vehicle (the
+    /// autopilot ignores them outside our mode, and a switch back then holds where it is);
+    /// our mode again means control is given back.
+    fn while_taken_over(&mut self, view: VehicleView, now: f64, out: &mut Vec<Action>) {
+        if view.on_ground && !view.armed {
+            self.keep_record = true;
+            self.landed(now, out);
+            return;
+        }
+        if view.mode == Some(FlightMode::External) && view.armed && view.in_air {
+            self.control_seen = true;
+            self.resume_after_takeover("control given back", now, out);
+            return;
+        }
+        if let Some(here) = view.position
+            && self.shadowed.is_none_or(|s| s.distance(here) > 1.0)
+        {
+            self.shadowed = Some(here);
+            out.push(Action::Goto {
+                position: here,
+                altitude_m: view.altitude_m,
+            });
+        }
+    }
+
+    fn resume_after_takeover(&mut self, reason: &str, now: f64, out: &mut Vec<Action>) {
+        let Some((_, phase)) = self.takeover.take() else {
+            return;
+        };
+        self.set_phase(phase, reason, now, out);
+        match (phase, self.target) {
+            (Phase::ReturningBySetpoints, _) => self.goto(Vec2::ZERO, out),
+            (_, Some(t)) => self.goto(t, out),
+            (_, None) => self.advance(now, out),
         }
     }
 
@@ -505,17 +757,27 @@ impl Mission {
         self.return_reason = record.return_reason.clone();
         let flying_search = record.phase.is_searching() || record.phase == Phase::LinkLost;
         let here = view.position.unwrap_or(Vec2::ZERO);
+        let search_phase = if self.sightings.is_empty() {
+            Phase::Patrol
+        } else {
+            Phase::Search
+        };
+        if record.phase == Phase::TakenOver {
+            // The pilot or the autopilot had it: still theirs until given back.
+            self.phase = Phase::TakenOver;
+            self.takeover = Some((TakeoverCause::ModeChange, search_phase));
+            self.log(
+                out,
+                Level::Warn,
+                "restarted while the vehicle was taken over: standing by".into(),
+                vec![],
+            );
+            return;
+        }
         match (flying_search, policy) {
             (true, ResumePolicy::Search) => {
-                self.phase = if self.sightings.is_empty() {
-                    Phase::Patrol
-                } else {
-                    Phase::Search
-                };
-                out.push(Action::TakeControl {
-                    at: here,
-                    altitude_m: self.altitude(),
-                });
+                self.phase = search_phase;
+                self.take_control(here, out);
                 self.log(
                     out,
                     Level::Warn,
@@ -551,8 +813,18 @@ impl Mission {
         let battery_ok = v
             .battery_percent
             .is_some_and(|b| b > self.config.failsafe.battery_reserve_percent + 10.0);
+        // Arm and take off only from the ground.
+        if v.in_air {
+            return;
+        }
         if v.gps_ok && v.home_set && battery_ok && v.position.is_some() && self.link_up {
             self.retry_takeoff_at = None;
+            self.flight_altitude_m = self.config.search.altitude_m;
+            self.control_seen = false;
+            self.armed_seen = false;
+            // Airborne, for the failsafes and the flight time, from arming.
+            self.airborne_since = Some(now);
+            self.last_ground_heard = now;
             out.push(Action::TakeOff {
                 altitude_m: self.altitude(),
             });
@@ -560,12 +832,23 @@ impl Mission {
         }
     }
 
-    fn on_took_off(&mut self, now: f64, out: &mut Vec<Action>) {
+    fn on_took_off(&mut self, altitude_m: f64, now: f64, out: &mut Vec<Action>) {
         if self.phase != Phase::TakingOff {
             return;
         }
-        self.airborne_since = Some(now);
-        self.last_ground_heard = now;
+        if altitude_m < 0.9 * self.config.search.altitude_m {
+            // A vertical geofence or a capped climb: search from the height reached.
+            self.flight_altitude_m = altitude_m;
+            self.log(
+                out,
+                Level::Warn,
+                format!(
+                    "climb stopped at {altitude_m:.1} m, below the search altitude {:.1} m: searching at {altitude_m:.1} m",
+                    self.config.search.altitude_m
+                ),
+                vec![("CLIMB_STALLED_M", format!("{altitude_m:.1}"))],
+            );
+        }
         self.battery_at_takeoff = self
             .vehicle
             .and_then(|v| v.battery_percent)
@@ -715,13 +998,19 @@ impl Mission {
             }
             OperatorCommand::Abort => self.return_home("operator abort", now, out),
             OperatorCommand::Resume => {
+                if self.phase == Phase::TakenOver
+                    && self.link_up
+                    && self.vehicle.is_some_and(|v| v.armed && v.in_air)
+                {
+                    let at = self.position().unwrap_or(Vec2::ZERO);
+                    self.take_control(at, out);
+                    self.resume_after_takeover("operator resumed after a takeover", now, out);
+                    return;
+                }
                 if self.phase == Phase::LinkLost && self.link_up {
                     let phase = self.resume_phase.take().unwrap_or(Phase::Patrol);
                     let at = self.position().unwrap_or(Vec2::ZERO);
-                    out.push(Action::TakeControl {
-                        at,
-                        altitude_m: self.altitude(),
-                    });
+                    self.take_control(at, out);
                     self.link_regained_at = None;
                     self.set_phase(phase, "operator resumed after link loss", now, out);
                     match self.target {
@@ -776,8 +1065,14 @@ impl Mission {
             vec![],
         );
         match operation {
+            Operation::TakeOff if self.phase != Phase::TakingOff => {}
+            Operation::TakeOff if self.vehicle.is_some_and(|v| v.in_air) => {
+                // Never arm and take off again in the air.
+                self.return_home("take-off failed in the air", now, out);
+            }
             Operation::TakeOff => {
-                // Try again in a while from preflight; the checks run again first.
+                // On the ground: try again in a while from preflight, the checks first.
+                self.airborne_since = None;
                 self.retry_takeoff_at = Some(now + 5.0);
                 self.set_phase(Phase::Preflight, "take-off failed", now, out);
             }
@@ -804,6 +1099,15 @@ impl Mission {
         if !airborne {
             return;
         }
+        if self.phase == Phase::TakenOver {
+            self.log(
+                out,
+                Level::Warn,
+                "shutting down while the vehicle is taken over: nothing commanded".into(),
+                vec![],
+            );
+            return;
+        }
         if hold {
             out.push(Action::Hold);
             self.log(
@@ -820,7 +1124,7 @@ impl Mission {
     fn on_tick(&mut self, now: f64, out: &mut Vec<Action>) {
         match self.phase {
             Phase::Preflight => self.preflight(now, out),
-            Phase::Patrol | Phase::Dash | Phase::Search => {
+            Phase::TakingOff | Phase::Patrol | Phase::Dash | Phase::Search => {
                 self.failsafes(now, out);
             }
             Phase::Found => {
@@ -955,6 +1259,8 @@ impl Mission {
             return;
         }
         self.return_reason = Some(reason.to_string());
+        self.control_seen = false;
+        self.takeover = None;
         out.push(Action::ReturnToLaunch);
         self.target = None;
         self.set_phase(Phase::Returning, reason, now, out);

@@ -29,6 +29,8 @@ fn view(x: f64, y: f64) -> VehicleView {
         gps_ok: true,
         home_set: true,
         battery_percent: Some(90.0),
+        mode: Some(FlightMode::External),
+        reboots: 0,
     }
 }
 
@@ -38,6 +40,7 @@ fn on_ground() -> VehicleView {
         armed: false,
         in_air: false,
         on_ground: true,
+        mode: Some(FlightMode::Hold),
         ..view(0.0, 0.0)
     }
 }
@@ -60,7 +63,7 @@ fn patrolling() -> (Mission, f64) {
     let a = m.handle(Event::Vehicle(on_ground()), 0.1);
     assert_eq!(m.phase(), Phase::TakingOff);
     assert!(has(&a, &Action::TakeOff { altitude_m: 15.0 }));
-    let a = m.handle(Event::TookOff, 10.0);
+    let a = m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
     assert_eq!(m.phase(), Phase::Patrol);
     assert!(goto(&a).is_some(), "patrol starts at once: {a:?}");
     (m, 10.0)
@@ -289,7 +292,7 @@ fn failsafe_ground_link_silence() {
     let mut m = Mission::new(c, true).unwrap();
     m.handle(Event::LinkUp, 0.0);
     m.handle(Event::Vehicle(on_ground()), 0.1);
-    m.handle(Event::TookOff, 10.0);
+    m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
     m.handle(Event::Vehicle(view(0.0, 0.0)), 30.0);
     m.handle(Event::GroundHeard, 30.0);
     m.handle(Event::Vehicle(view(0.0, 0.0)), 45.0);

@@ -68,6 +68,7 @@ pub fn phase_code(phase: Phase) -> u8 {
         Phase::ReturningBySetpoints => SARPILOT_PHASE_RETURNING_BY_SETPOINTS,
         Phase::Landing => SARPILOT_PHASE_LANDING,
         Phase::Landed => SARPILOT_PHASE_LANDED,
+        Phase::TakenOver => SARPILOT_PHASE_TAKEN_OVER,
     };
     code as u8
 }

@@ -2,13 +2,15 @@
 //! like PX4 or ArduPilot copter, for the demo and the tests. It stands in for the Pixhawk and
 //! nothing else: the daemon talks to it exactly as to a real one.
 
+mod modes;
 mod vehicle;
 
+pub use modes::{Autopilot, ModeBehaviour, copter, px4};
 pub use vehicle::{SimVehicle, VehicleParams};
 
 use crate::dialect::*;
 use crate::geo::{LatLon, LocalFrame, Vec2};
-use crate::vehicle::{AUTOPILOT_COMPONENT_ID, Flavour, Message};
+use crate::vehicle::{AUTOPILOT_COMPONENT_ID, Message};
 use log::{debug, info};
 use mavlink::{AsyncMavConnection, MavHeader};
 use std::collections::HashMap;
@@ -21,7 +23,8 @@ use tokio::task::JoinHandle;
 pub struct SitlConfig {
     /// Where to listen, e.g. `udpin:127.0.0.1:14540` (PX4's offboard port).
     pub listen: String,
-    pub flavour: Flavour,
+    pub autopilot: Autopilot,
+    /// Home on WGS84. The EKF origin is `params.home_ned` away from it.
     pub home: LatLon,
     /// Simulated seconds per wall-clock second.
     pub speedup: f64,
@@ -30,13 +33,29 @@ pub struct SitlConfig {
     /// A telemetry port for a ground station (`udpin:...`), routed to and from the companion
     /// computer as ArduPilot routes, and PX4 with MAV_x_FORWARD.
     pub telemetry: Option<String>,
+    /// Message ids this firmware does not stream even when asked (an older build).
+    pub unsupported_messages: Vec<u32>,
+    /// Things that happen to the vehicle at set simulated times since start.
+    pub script: Vec<(f64, Happening)>,
+}
+
+/// What can happen to a vehicle in flight, besides the companion's commands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Happening {
+    /// The pilot flips the mode switch to a stick-flown mode (sticks centred).
+    PilotTakesOver,
+    /// The pilot flips it back to OFFBOARD / GUIDED.
+    PilotGivesBack,
+    /// The autopilot reboots: silent for a moment, then on the ground, disarmed, boot mode,
+    /// stream rates back to their defaults.
+    Reboot,
 }
 
 impl SitlConfig {
-    pub fn new(listen: impl Into<String>, flavour: Flavour) -> Self {
+    pub fn new(listen: impl Into<String>, autopilot: Autopilot) -> Self {
         Self {
             listen: listen.into(),
-            flavour,
+            autopilot,
             // A field near Zurich, PX4 SITL's default home.
             home: LatLon {
                 lat_deg: 47.397_742,
@@ -46,9 +65,11 @@ impl SitlConfig {
             system_id: 1,
             params: VehicleParams {
                 home_alt_m: 488.0,
-                ..VehicleParams::new(flavour)
+                ..VehicleParams::new(autopilot)
             },
             telemetry: None,
+            unsupported_messages: Vec::new(),
+            script: Vec::new(),
         }
     }
 }
@@ -56,17 +77,54 @@ impl SitlConfig {
 /// Physics step in simulated seconds.
 const PHYSICS_DT_S: f64 = 0.02;
 
-/// Default telemetry periods in simulated seconds, by message id; SET_MESSAGE_INTERVAL
-/// changes them.
-const DEFAULT_PERIODS_S: [(u32, f64); 7] = [
-    (0, 1.0),         // HEARTBEAT
-    (32, 1.0 / 30.0), // LOCAL_POSITION_NED
-    (33, 1.0 / 10.0), // GLOBAL_POSITION_INT
-    (1, 1.0),         // SYS_STATUS
-    (242, 2.0),       // HOME_POSITION
-    (245, 1.0),       // EXTENDED_SYS_STATE
-    (24, 1.0),        // GPS_RAW_INT
+/// Message ids the simulated autopilot can send.
+mod id {
+    pub const HEARTBEAT: u32 = 0;
+    pub const SYS_STATUS: u32 = 1;
+    pub const GPS_RAW_INT: u32 = 24;
+    pub const LOCAL_POSITION_NED: u32 = 32;
+    pub const GLOBAL_POSITION_INT: u32 = 33;
+    pub const BATTERY_STATUS: u32 = 147;
+    pub const AUTOPILOT_VERSION: u32 = 148;
+    pub const HOME_POSITION: u32 = 242;
+    pub const EXTENDED_SYS_STATE: u32 = 245;
+}
+
+/// Telemetry a freshly booted autopilot sends unasked, periods in simulated seconds. PX4's
+/// onboard link streams a set; ArduPilot's stream rates (SRn_* / MAVn_*) default to 0, so
+/// it sends its heartbeat and nothing else until asked.
+fn boot_periods(autopilot: Autopilot) -> HashMap<u32, Option<f64>> {
+    let px4: &[(u32, f64)] = &[
+        (id::HEARTBEAT, 1.0),
+        (id::LOCAL_POSITION_NED, 1.0 / 30.0),
+        (id::GLOBAL_POSITION_INT, 1.0 / 10.0),
+        (id::SYS_STATUS, 1.0),
+        (id::HOME_POSITION, 2.0),
+        (id::EXTENDED_SYS_STATE, 1.0),
+        (id::GPS_RAW_INT, 1.0),
+    ];
+    let ardupilot: &[(u32, f64)] = &[(id::HEARTBEAT, 1.0)];
+    let set = match autopilot {
+        Autopilot::Px4 => px4,
+        Autopilot::ArduCopter => ardupilot,
+    };
+    set.iter().map(|&(id, p)| (id, Some(p))).collect()
+}
+
+/// What SET_MESSAGE_INTERVAL can turn on.
+const STREAMABLE: [u32; 8] = [
+    id::HEARTBEAT,
+    id::SYS_STATUS,
+    id::GPS_RAW_INT,
+    id::LOCAL_POSITION_NED,
+    id::GLOBAL_POSITION_INT,
+    id::BATTERY_STATUS,
+    id::HOME_POSITION,
+    id::EXTENDED_SYS_STATE,
 ];
+
+/// Wall seconds a rebooting autopilot is silent.
+const REBOOT_SILENCE_S: f64 = 1.5;
 
 struct Shared {
     vehicle: SimVehicle,
@@ -77,6 +135,32 @@ struct Shared {
     requested: Vec<u32>,
     /// Counts for tests.
     setpoints_received: u64,
+    /// Simulated seconds since start, across reboots.
+    clock_s: f64,
+    script: Vec<(f64, Happening)>,
+    /// Rebooting: silent until this wall time.
+    silent_until: f64,
+    /// Wall time, for the knobs that act from outside the loops.
+    wall_s: f64,
+}
+
+impl Shared {
+    fn happen(&mut self, happening: Happening, wall_s: f64, autopilot: Autopilot) {
+        info!("vehicle-sim: {happening:?}");
+        match happening {
+            Happening::PilotTakesOver => self.vehicle.pilot_takes_over(),
+            Happening::PilotGivesBack => {
+                self.vehicle.pilot_gives_back(wall_s);
+            }
+            Happening::Reboot => {
+                self.vehicle = self.vehicle.rebooted();
+                self.periods = boot_periods(autopilot);
+                self.next_due.clear();
+                self.requested.clear();
+                self.silent_until = wall_s + REBOOT_SILENCE_S;
+            }
+        }
+    }
 }
 
 /// A running simulated autopilot.
@@ -101,23 +185,25 @@ impl Sitl {
         connection.set_protocol_version(mavlink::MavlinkVersion::V2);
         connection.set_allow_recv_any_version(true);
         let connection = Arc::new(connection);
-        let periods = DEFAULT_PERIODS_S
-            .iter()
-            .map(|&(id, period)| (id, Some(period)))
-            .collect();
+        let mut script = config.script.clone();
+        script.sort_by(|a, b| b.0.total_cmp(&a.0));
         let shared = Arc::new(Mutex::new(Shared {
             vehicle: SimVehicle::new(config.params.clone()),
-            periods,
+            periods: boot_periods(config.autopilot),
             next_due: HashMap::new(),
             requested: Vec::new(),
             setpoints_received: 0,
+            clock_s: 0.0,
+            script,
+            silent_until: 0.0,
+            wall_s: 0.0,
         }));
         let silent = Arc::new(AtomicBool::new(false));
         let started = Instant::now();
         let config = Arc::new(config);
         info!(
             "vehicle-sim ({:?}) listening on {}, speed-up {}",
-            config.flavour, config.listen, config.speedup
+            config.autopilot, config.listen, config.speedup
         );
         let telemetry = match &config.telemetry {
             Some(url) => {
@@ -134,6 +220,7 @@ impl Sitl {
             tasks.push(tokio::spawn(route_from_ground(
                 port.clone(),
                 connection.clone(),
+                config.autopilot,
             )));
         }
         tasks.extend([
@@ -170,6 +257,15 @@ impl Sitl {
         self.shared.lock().ok().map(|s| s.vehicle.clone())
     }
 
+    /// Something happens to the vehicle now (see `SitlConfig::script` for later).
+    pub fn happen(&self, happening: Happening) {
+        if let Ok(mut s) = self.shared.lock() {
+            let wall_s = s.wall_s;
+            let autopilot = s.vehicle.params.autopilot;
+            s.happen(happening, wall_s, autopilot);
+        }
+    }
+
     pub fn setpoints_received(&self) -> u64 {
         self.shared.lock().map_or(0, |s| s.setpoints_received)
     }
@@ -190,15 +286,19 @@ fn header(config: &SitlConfig) -> MavHeader {
     }
 }
 
-/// Frames from the ground station go to the companion computer unchanged (signatures too).
+/// Frames from the ground station go to the companion computer unchanged (signatures too),
+/// if the autopilot knows their message id: it needs the CRC extra to accept a frame.
 async fn route_from_ground(
     ground: Arc<mavlink::AsyncConnection<Message>>,
     companion: Arc<mavlink::AsyncConnection<Message>>,
+    autopilot: Autopilot,
 ) {
     loop {
         match ground.recv_raw().await {
             Ok(raw) => {
-                let _ = companion.send_raw(&raw).await;
+                if autopilot.knows_message(raw.message_id()) {
+                    let _ = companion.send_raw(&raw).await;
+                }
             }
             Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
         }
@@ -226,6 +326,7 @@ async fn receive_loop(
         // telemetry port as it came; what it sends us (setpoints, commands) does not.
         if let Some(port) = &telemetry
             && mavlink::Message::target_component_id(&frame.message) != Some(AUTOPILOT_COMPONENT_ID)
+            && config.autopilot.knows_message(frame.raw.message_id())
         {
             let _ = port.send_raw(&frame.raw).await;
         }
@@ -234,10 +335,11 @@ async fn receive_loop(
             message,
             ..
         } = frame;
-        if silent.load(Ordering::Relaxed) {
+        let wall_s = started.elapsed().as_secs_f64();
+        let rebooting = shared.lock().map_or(true, |s| wall_s < s.silent_until);
+        if silent.load(Ordering::Relaxed) || rebooting {
             continue;
         }
-        let wall_s = started.elapsed().as_secs_f64();
         let ours = |target: u8| target == 0 || target == config.system_id;
         let mut replies = Vec::new();
         match message {
@@ -247,10 +349,15 @@ async fn receive_loop(
                 ];
                 let Ok(mut s) = shared.lock() else { return };
                 let result = match c.command {
-                    MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => set_interval(&mut s, params),
+                    MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => set_interval(&mut s, params, &config),
                     MavCmd::MAV_CMD_REQUEST_MESSAGE => {
-                        s.requested.push(params[0] as u32);
-                        MavResult::MAV_RESULT_ACCEPTED
+                        let id = params[0] as u32;
+                        if id == id::AUTOPILOT_VERSION || STREAMABLE.contains(&id) {
+                            s.requested.push(id);
+                            MavResult::MAV_RESULT_ACCEPTED
+                        } else {
+                            MavResult::MAV_RESULT_UNSUPPORTED
+                        }
                     }
                     command => s.vehicle.command(command, params, wall_s),
                 };
@@ -281,22 +388,19 @@ async fn receive_loop(
     }
 }
 
-fn set_interval(s: &mut Shared, params: [f32; 7]) -> MavResult {
+fn set_interval(s: &mut Shared, params: [f32; 7], config: &SitlConfig) -> MavResult {
     let id = params[0] as u32;
+    if !STREAMABLE.contains(&id) || config.unsupported_messages.contains(&id) {
+        return MavResult::MAV_RESULT_UNSUPPORTED;
+    }
     let interval_us = params[1];
     let period = if interval_us < 0.0 {
         None
     } else if interval_us == 0.0 {
-        DEFAULT_PERIODS_S
-            .iter()
-            .find(|(i, _)| *i == id)
-            .map(|(_, p)| *p)
+        boot_periods(config.autopilot).get(&id).copied().flatten()
     } else {
         Some(f64::from(interval_us) / 1e6)
     };
-    if !DEFAULT_PERIODS_S.iter().any(|(i, _)| *i == id) {
-        return MavResult::MAV_RESULT_UNSUPPORTED;
-    }
     s.periods.insert(id, period);
     s.next_due.remove(&id);
     MavResult::MAV_RESULT_ACCEPTED
@@ -312,13 +416,29 @@ async fn physics_loop(
     let speedup = config.speedup.clamp(0.01, 1000.0);
     let mut tick = tokio::time::interval(Duration::from_secs_f64(PHYSICS_DT_S / speedup));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    let frame = LocalFrame::new(config.home);
+    // The EKF origin on WGS84: home less home's offset in the EKF frame.
+    let [home_n, home_e] = config.params.home_ned;
+    let origin = LocalFrame::new(config.home).to_global(Vec2::new(-home_e, -home_n));
+    let frame = LocalFrame::new(origin);
     loop {
         tick.tick().await;
         let wall_s = started.elapsed().as_secs_f64();
         let mut outgoing = Vec::new();
+        let rebooting;
         {
             let Ok(mut s) = shared.lock() else { return };
+            s.wall_s = wall_s;
+            s.clock_s += PHYSICS_DT_S;
+            while s.script.last().is_some_and(|(at, _)| *at <= s.clock_s) {
+                if let Some((_, happening)) = s.script.pop() {
+                    s.happen(happening, wall_s, config.autopilot);
+                }
+            }
+            rebooting = wall_s < s.silent_until;
+            if rebooting {
+                // Powered off: no time passes for it, nothing is sent.
+                continue;
+            }
             s.vehicle.step(PHYSICS_DT_S, wall_s);
             let now = s.vehicle.time_s;
             let mut due = std::mem::take(&mut s.requested);
@@ -344,7 +464,7 @@ async fn physics_loop(
             }
             outgoing.extend(s.vehicle.notices.drain(..).map(statustext));
         }
-        if silent.load(Ordering::Relaxed) {
+        if silent.load(Ordering::Relaxed) || rebooting {
             continue;
         }
         for message in outgoing {
@@ -360,21 +480,21 @@ fn statustext(text: String) -> Message {
     })
 }
 
-fn telemetry(id: u32, v: &SimVehicle, config: &SitlConfig, frame: &LocalFrame) -> Option<Message> {
+fn telemetry(message_id: u32, v: &SimVehicle, config: &SitlConfig, frame: &LocalFrame) -> Option<Message> {
     let time_boot_ms = (v.time_s * 1000.0) as u32;
     let [n, e, d] = v.position_ned();
     let [vn, ve, vd] = v.velocity_ned();
-    let flavour = config.flavour;
-    Some(match id {
-        0 => {
+    let [hn, he, hd] = v.home_ned();
+    Some(match message_id {
+        id::HEARTBEAT => {
             let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
             if v.armed {
                 base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
             }
             Message::HEARTBEAT(HEARTBEAT_DATA {
-                custom_mode: flavour.custom_mode(v.mode),
+                custom_mode: v.custom_mode,
                 mavtype: MavType::MAV_TYPE_QUADROTOR,
-                autopilot: flavour.autopilot(),
+                autopilot: config.autopilot.mav_autopilot(),
                 base_mode,
                 system_status: if v.armed {
                     MavState::MAV_STATE_ACTIVE
@@ -384,7 +504,8 @@ fn telemetry(id: u32, v: &SimVehicle, config: &SitlConfig, frame: &LocalFrame) -
                 mavlink_version: 3,
             })
         }
-        32 => Message::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        // Both need the EKF origin.
+        id::LOCAL_POSITION_NED if v.ready() => Message::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
             time_boot_ms,
             x: n as f32,
             y: e as f32,
@@ -393,21 +514,21 @@ fn telemetry(id: u32, v: &SimVehicle, config: &SitlConfig, frame: &LocalFrame) -
             vy: ve as f32,
             vz: vd as f32,
         }),
-        33 => {
+        id::GLOBAL_POSITION_INT => {
             let here = frame.to_global(Vec2::new(e, n));
             Message::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
                 time_boot_ms,
                 lat: (here.lat_deg * 1e7).round() as i32,
                 lon: (here.lon_deg * 1e7).round() as i32,
                 alt: ((config.params.home_alt_m - d) * 1000.0) as i32,
-                relative_alt: (-d * 1000.0) as i32,
+                relative_alt: ((hd - d) * 1000.0) as i32,
                 vx: (vn * 100.0) as i16,
                 vy: (ve * 100.0) as i16,
                 vz: (vd * 100.0) as i16,
                 hdg: u16::MAX,
             })
         }
-        1 => {
+        id::SYS_STATUS => {
             let charge = v.battery_fraction();
             Message::SYS_STATUS(SYS_STATUS_DATA {
                 voltage_battery: ((14.0 + 2.8 * charge) * 1000.0) as u16,
@@ -416,14 +537,35 @@ fn telemetry(id: u32, v: &SimVehicle, config: &SitlConfig, frame: &LocalFrame) -
                 ..Default::default()
             })
         }
-        242 if v.ready() => Message::HOME_POSITION(HOME_POSITION_DATA {
-            latitude: (config.home.lat_deg * 1e7).round() as i32,
-            longitude: (config.home.lon_deg * 1e7).round() as i32,
-            altitude: (config.params.home_alt_m * 1000.0) as i32,
-            q: [1.0, 0.0, 0.0, 0.0],
+        id::BATTERY_STATUS => Message::BATTERY_STATUS(BATTERY_STATUS_DATA {
+            battery_remaining: (v.battery_fraction() * 100.0).round() as i8,
+            current_consumed: -1,
+            energy_consumed: -1,
+            temperature: i16::MAX,
+            voltages: [u16::MAX; 10],
+            current_battery: -1,
             ..Default::default()
         }),
-        245 => Message::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+        id::AUTOPILOT_VERSION => Message::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+            capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
+            ..Default::default()
+        }),
+        id::HOME_POSITION if v.ready() => {
+            let home = frame.to_global(Vec2::new(he, hn));
+            Message::HOME_POSITION(HOME_POSITION_DATA {
+                latitude: (home.lat_deg * 1e7).round() as i32,
+                longitude: (home.lon_deg * 1e7).round() as i32,
+                altitude: (config.params.home_alt_m * 1000.0) as i32,
+                x: hn as f32,
+                y: he as f32,
+                z: hd as f32,
+                q: [1.0, 0.0, 0.0, 0.0],
+                ..Default::default()
+            })
+        }
+        id::EXTENDED_SYS_STATE if !config.unsupported_messages.contains(&message_id) => Message::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
             vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
             landed_state: if v.on_ground() {
                 MavLandedState::MAV_LANDED_STATE_ON_GROUND
@@ -435,7 +577,7 @@ fn telemetry(id: u32, v: &SimVehicle, config: &SitlConfig, frame: &LocalFrame) -
                 MavLandedState::MAV_LANDED_STATE_IN_AIR
             },
         }),
-        24 => {
+        id::GPS_RAW_INT => {
             let here = frame.to_global(Vec2::new(e, n));
             Message::GPS_RAW_INT(GPS_RAW_INT_DATA {
                 time_usec: (v.time_s * 1e6) as u64,

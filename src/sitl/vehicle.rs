@@ -1,19 +1,22 @@
 //! The simulated autopilot's vehicle and its rules, without I/O: arming checks, take-off,
-//! external control with PX4's pre-stream and offboard-loss rules, hold, return and land.
+//! external control with PX4's pre-stream and offboard-loss rules, autonomous and stick-flown
+//! holds, return and land, an EKF origin away from home, a pilot on the remote, a capped
+//! climb and a reboot.
 
+use super::modes::{Autopilot, ModeBehaviour};
 use crate::dialect::{MavCmd, MavResult};
 use crate::geo::Vec2;
 use crate::kinematics::PointMass;
-use crate::vehicle::{Flavour, FlightMode};
 
 #[derive(Debug, Clone)]
 pub struct VehicleParams {
-    pub flavour: Flavour,
+    pub autopilot: Autopilot,
     pub max_speed_mps: f64,
     pub max_accel_mps2: f64,
     pub climb_rate_mps: f64,
     pub land_rate_mps: f64,
-    /// Sim seconds until GPS and EKF are ready and arming is allowed.
+    /// Sim seconds from boot until GPS has a fix and the EKF an origin: arming is refused,
+    /// and there is no local position nor home, before.
     pub startup_s: f64,
     /// Flight time on a full battery, sim seconds.
     pub endurance_s: f64,
@@ -21,35 +24,54 @@ pub struct VehicleParams {
     pub offboard_loss_s: f64,
     /// PX4 refuses OFFBOARD until setpoints have streamed this long.
     pub offboard_prestream_s: f64,
-    /// After offboard loss PX4 holds this long, then returns.
+    /// After offboard loss PX4 holds this long, then returns (COM_OBL_RC_ACT).
     pub failsafe_hold_s: f64,
+    /// RTL_ALT / RTL_RETURN_ALT, metres above home.
     pub return_altitude_m: f64,
+    /// PX4 MIS_TAKEOFF_ALT, taken when NAV_TAKEOFF's altitude is NaN.
     pub default_takeoff_altitude_m: f64,
     /// Home altitude above mean sea level (PX4's take-off altitude is AMSL).
     pub home_alt_m: f64,
+    /// Where the vehicle stands in the EKF frame (north, east metres from the EKF origin,
+    /// the first GPS fix): home is set there at arming, so home is not the origin.
+    pub home_ned: [f64; 2],
+    /// A vertical geofence (GF_MAX_VER_DIST, FENCE_ALT_MAX): no climb above this, metres
+    /// above home.
+    pub max_altitude_m: Option<f64>,
+    /// A stick-flown mode with no transmitter reads a low throttle: the descent rate
+    /// (ArduCopter PILOT_SPEED_DN, 2.5 m/s by default).
+    pub no_rc_descent_mps: f64,
 }
 
 impl VehicleParams {
-    pub fn new(flavour: Flavour) -> Self {
+    pub fn new(autopilot: Autopilot) -> Self {
         Self {
-            flavour,
+            autopilot,
             max_speed_mps: 12.0,
             max_accel_mps2: 3.0,
             climb_rate_mps: 3.0,
             land_rate_mps: 1.0,
-            startup_s: 2.0,
+            startup_s: match autopilot {
+                Autopilot::Px4 => 2.0,
+                // SITL takes about 40 s to an EKF origin; a shorter wait keeps tests quick
+                // while still making "ask again" necessary.
+                Autopilot::ArduCopter => 8.0,
+            },
             endurance_s: 25.0 * 60.0,
             offboard_loss_s: 1.0,
             offboard_prestream_s: 1.0,
             failsafe_hold_s: 3.0,
             return_altitude_m: 15.0,
-            default_takeoff_altitude_m: 10.0,
+            default_takeoff_altitude_m: 2.5,
             home_alt_m: 0.0,
+            home_ned: [14.0, -9.0],
+            max_altitude_m: None,
+            no_rc_descent_mps: 2.5,
         }
     }
 }
 
-/// What the autopilot is doing.
+/// What the vehicle is doing.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Activity {
     OnGround,
@@ -59,17 +81,23 @@ enum Activity {
     /// Following position targets (OFFBOARD / GUIDED).
     External,
     Holding,
+    /// In a stick-flown mode.
+    PilotFlying,
     Returning,
     Landing,
 }
 
-/// The simulated vehicle. Positions are local NED metres from home.
+/// The simulated vehicle. Positions are local NED metres from the EKF origin.
 #[derive(Debug, Clone)]
 pub struct SimVehicle {
     pub params: VehicleParams,
+    /// Sim seconds since boot.
     pub time_s: f64,
     pub armed: bool,
-    pub mode: FlightMode,
+    /// The autopilot's own mode number, as HEARTBEAT carries it.
+    pub custom_mode: u32,
+    /// A transmitter is on and the pilot has the sticks (centred: the vehicle holds).
+    pub rc_present: bool,
     horizontal: PointMass,
     pub down_m: f64,
     pub vertical_mps: f64,
@@ -87,16 +115,18 @@ pub struct SimVehicle {
 
 impl SimVehicle {
     pub fn new(params: VehicleParams) -> Self {
-        let horizontal = PointMass::new(Vec2::ZERO, params.max_speed_mps, params.max_accel_mps2);
-        let mode = match params.flavour {
-            Flavour::Px4 => FlightMode::Hold,
-            Flavour::ArduPilot => FlightMode::Other(0),
-        };
+        let [n, e] = params.home_ned;
+        let horizontal = PointMass::new(
+            Vec2::new(n, e),
+            params.max_speed_mps,
+            params.max_accel_mps2,
+        );
         Self {
+            custom_mode: params.autopilot.boot_mode(),
             params,
             time_s: 0.0,
             armed: false,
-            mode,
+            rc_present: false,
             horizontal,
             down_m: 0.0,
             vertical_mps: 0.0,
@@ -111,18 +141,40 @@ impl SimVehicle {
         }
     }
 
+    /// The same airframe after a power cycle: on the ground where it was, disarmed, in the
+    /// boot mode, the EKF starting again. Battery use is kept.
+    pub fn rebooted(&self) -> Self {
+        let mut params = self.params.clone();
+        let [n, e, _] = self.position_ned();
+        params.home_ned = [n, e];
+        let mut fresh = Self::new(params);
+        fresh.flight_time_s = self.flight_time_s;
+        fresh
+    }
+
+    /// GPS has a fix and the EKF an origin.
     pub fn ready(&self) -> bool {
         self.time_s >= self.params.startup_s
     }
 
-    /// North, east, down.
+    fn behaviour(&self) -> Option<ModeBehaviour> {
+        self.params.autopilot.behaviour(self.custom_mode)
+    }
+
+    /// North, east, down from the EKF origin.
     pub fn position_ned(&self) -> [f64; 3] {
-        // Local frame Vec2 here is (x north, y east) to keep NED in one place.
+        // The point mass's Vec2 here is (x north, y east), to keep NED in one place.
         [
             self.horizontal.position.x,
             self.horizontal.position.y,
             self.down_m,
         ]
+    }
+
+    /// Home in the EKF frame: north, east, down.
+    pub fn home_ned(&self) -> [f64; 3] {
+        let [n, e] = self.params.home_ned;
+        [n, e, 0.0]
     }
 
     pub fn velocity_ned(&self) -> [f64; 3] {
@@ -131,6 +183,10 @@ impl SimVehicle {
             self.horizontal.velocity.y,
             self.vertical_mps,
         ]
+    }
+
+    pub fn altitude_m(&self) -> f64 {
+        -self.down_m
     }
 
     pub fn battery_fraction(&self) -> f64 {
@@ -153,15 +209,42 @@ impl SimVehicle {
         self.notices.push(text.into());
     }
 
-    fn enter(&mut self, mode: FlightMode, activity: Activity) {
-        if self.mode != mode {
-            self.notice(format!("mode {mode:?}"));
+    fn enter(&mut self, behaviour: ModeBehaviour, activity: Activity) {
+        self.enter_mode(self.params.autopilot.mode_for(behaviour), activity);
+    }
+
+    fn enter_mode(&mut self, custom_mode: u32, activity: Activity) {
+        if self.custom_mode != custom_mode {
+            self.notice(format!("mode {custom_mode}"));
         }
-        self.mode = mode;
+        self.custom_mode = custom_mode;
         self.activity = activity;
-        if activity == Activity::Holding {
+        if matches!(activity, Activity::Holding | Activity::PilotFlying) {
             self.hold_point = self.position_ned();
         }
+    }
+
+    /// The pilot flips the mode switch on the remote: a stick-flown mode, sticks centred.
+    pub fn pilot_takes_over(&mut self) {
+        self.rc_present = true;
+        let mode = self.params.autopilot.mode_for(ModeBehaviour::Pilot);
+        let activity = if self.on_ground() {
+            Activity::OnGround
+        } else {
+            Activity::PilotFlying
+        };
+        self.notice("RC: pilot took control");
+        self.enter_mode(mode, activity);
+    }
+
+    /// The pilot flips the switch back to OFFBOARD / GUIDED. PX4 refuses without a setpoint
+    /// stream, as it would a companion's request.
+    pub fn pilot_gives_back(&mut self, wall_s: f64) -> MavResult {
+        let mode = self
+            .params
+            .autopilot
+            .mode_for(ModeBehaviour::FollowTargets);
+        self.set_mode(mode, wall_s)
     }
 
     /// A SET_POSITION_TARGET_LOCAL_NED, at wall-clock time `wall_s`.
@@ -176,6 +259,8 @@ impl SimVehicle {
             self.stream_started = Some(wall_s);
         }
         self.last_setpoint = Some(wall_s);
+        // Outside OFFBOARD / GUIDED a target is not flown; GUIDED takes the latest when
+        // entered, PX4 only what streams after.
         self.target = Some(ned);
     }
 
@@ -186,15 +271,20 @@ impl SimVehicle {
             MAV_CMD_COMPONENT_ARM_DISARM => self.arm_disarm(params[0] >= 0.5),
             MAV_CMD_NAV_TAKEOFF => self.take_off(params[6]),
             MAV_CMD_DO_SET_MODE => {
-                let custom = self
+                let mode = self
                     .params
-                    .flavour
-                    .custom_mode_from_params(params[1], params[2]);
-                let mode = self.params.flavour.mode_of(custom);
+                    .autopilot
+                    .mode_from_set_mode(params[1], params[2]);
                 self.set_mode(mode, wall_s)
             }
-            MAV_CMD_NAV_RETURN_TO_LAUNCH => self.set_mode(FlightMode::Return, wall_s),
-            MAV_CMD_NAV_LAND => self.set_mode(FlightMode::Land, wall_s),
+            MAV_CMD_NAV_RETURN_TO_LAUNCH => {
+                let mode = self.params.autopilot.mode_for(ModeBehaviour::Return);
+                self.set_mode(mode, wall_s)
+            }
+            MAV_CMD_NAV_LAND => {
+                let mode = self.params.autopilot.mode_for(ModeBehaviour::Land);
+                self.set_mode(mode, wall_s)
+            }
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
         }
     }
@@ -206,16 +296,20 @@ impl SimVehicle {
 
     fn arm_disarm(&mut self, arm: bool) -> MavResult {
         if arm {
+            if self.armed {
+                return MavResult::MAV_RESULT_ACCEPTED;
+            }
             if !self.ready() {
                 return self.refuse("Arming denied: GPS and EKF not ready");
             }
             if self.battery_fraction() <= 0.05 {
                 return self.refuse("Arming denied: battery low");
             }
-            if !self.armed {
-                self.armed = true;
-                self.notice("Armed");
-            }
+            // Home is where the vehicle is armed.
+            let [n, e, _] = self.position_ned();
+            self.params.home_ned = [n, e];
+            self.armed = true;
+            self.notice("Armed");
             MavResult::MAV_RESULT_ACCEPTED
         } else {
             if !self.on_ground() {
@@ -226,37 +320,54 @@ impl SimVehicle {
         }
     }
 
+    fn capped(&self, altitude_m: f64) -> f64 {
+        self.params
+            .max_altitude_m
+            .map_or(altitude_m, |cap| altitude_m.min(cap))
+    }
+
     fn take_off(&mut self, param7: f32) -> MavResult {
         if !self.armed {
             return self.refuse("Takeoff denied: not armed");
         }
-        if self.params.flavour == Flavour::ArduPilot && self.mode != FlightMode::External {
+        if !self.on_ground() {
+            return self.refuse("Takeoff denied: already flying");
+        }
+        let autopilot = self.params.autopilot;
+        if autopilot == Autopilot::ArduCopter
+            && self.behaviour() != Some(ModeBehaviour::FollowTargets)
+        {
             return self.refuse("Takeoff denied: not in GUIDED");
         }
         // ArduPilot: altitude above home. PX4: above mean sea level, NaN for the default.
-        let requested = match self.params.flavour {
-            Flavour::ArduPilot => f64::from(param7),
-            Flavour::Px4 => f64::from(param7) - self.params.home_alt_m,
+        let requested = match autopilot {
+            Autopilot::ArduCopter => f64::from(param7),
+            Autopilot::Px4 => f64::from(param7) - self.params.home_alt_m,
         };
         let altitude_m = if requested.is_finite() && requested > 0.0 {
             requested
         } else {
             self.params.default_takeoff_altitude_m
         };
-        let mode = match self.params.flavour {
-            Flavour::Px4 => FlightMode::Takeoff,
-            Flavour::ArduPilot => FlightMode::External,
+        let behaviour = match autopilot {
+            Autopilot::Px4 => ModeBehaviour::TakeOff,
+            Autopilot::ArduCopter => ModeBehaviour::FollowTargets,
         };
         let [n, e, _] = self.position_ned();
+        let altitude_m = self.capped(altitude_m);
         self.target = Some([n, e, -altitude_m]);
-        self.enter(mode, Activity::TakingOff { altitude_m });
+        self.enter(behaviour, Activity::TakingOff { altitude_m });
         MavResult::MAV_RESULT_ACCEPTED
     }
 
-    fn set_mode(&mut self, mode: FlightMode, wall_s: f64) -> MavResult {
-        match mode {
-            FlightMode::External => {
-                if self.params.flavour == Flavour::Px4 {
+    fn set_mode(&mut self, custom_mode: u32, wall_s: f64) -> MavResult {
+        let Some(behaviour) = self.params.autopilot.behaviour(custom_mode) else {
+            return self.refuse("Mode change denied: unsupported mode");
+        };
+        let on_ground = self.on_ground();
+        let activity = match behaviour {
+            ModeBehaviour::FollowTargets => {
+                if self.params.autopilot == Autopilot::Px4 {
                     let streaming = match (self.stream_started, self.last_setpoint) {
                         (Some(start), Some(last)) => {
                             wall_s - last <= self.params.offboard_loss_s
@@ -267,39 +378,38 @@ impl SimVehicle {
                     if !streaming {
                         return self.refuse("Offboard denied: no setpoint stream");
                     }
+                } else {
+                    // GUIDED starts by holding where it is.
+                    self.target = None;
                 }
-                let activity = if self.on_ground() {
+                self.failsafe_since = None;
+                if on_ground {
                     Activity::OnGround
                 } else {
                     Activity::External
-                };
-                self.failsafe_since = None;
-                self.enter(FlightMode::External, activity);
+                }
             }
-            FlightMode::Hold => {
-                let activity = if self.on_ground() {
+            ModeBehaviour::TakeOff => return MavResult::MAV_RESULT_UNSUPPORTED,
+            ModeBehaviour::Hold if on_ground => Activity::OnGround,
+            ModeBehaviour::Hold => Activity::Holding,
+            ModeBehaviour::Pilot => {
+                if self.params.autopilot == Autopilot::Px4 && !self.rc_present {
+                    return self.refuse("Mode change denied: no manual control input");
+                }
+                if on_ground {
                     Activity::OnGround
                 } else {
-                    Activity::Holding
-                };
-                self.enter(FlightMode::Hold, activity);
-            }
-            FlightMode::Return => {
-                if self.on_ground() {
-                    return self.refuse("Return denied: on the ground");
+                    Activity::PilotFlying
                 }
-                self.enter(FlightMode::Return, Activity::Returning);
             }
-            FlightMode::Land => {
-                if self.on_ground() {
-                    return self.refuse("Land denied: on the ground");
-                }
-                self.enter(FlightMode::Land, Activity::Landing);
+            ModeBehaviour::Return if on_ground => {
+                return self.refuse("Return denied: on the ground");
             }
-            FlightMode::Takeoff | FlightMode::Other(_) => {
-                return MavResult::MAV_RESULT_UNSUPPORTED;
-            }
-        }
+            ModeBehaviour::Return => Activity::Returning,
+            ModeBehaviour::Land if on_ground => return self.refuse("Land denied: on the ground"),
+            ModeBehaviour::Land => Activity::Landing,
+        };
+        self.enter_mode(custom_mode, activity);
         MavResult::MAV_RESULT_ACCEPTED
     }
 
@@ -311,78 +421,98 @@ impl SimVehicle {
         }
         self.offboard_loss_rule(wall_s);
         let [n, e, d] = self.position_ned();
+        let here = Vec2::new(n, e);
+        let mut descent_rate = self.params.land_rate_mps;
         let (horizontal_target, down_target) = match self.activity {
             Activity::OnGround => (None, 0.0),
             Activity::TakingOff { altitude_m } => {
                 if -d >= altitude_m - 0.1 {
-                    match self.params.flavour {
-                        Flavour::Px4 => self.enter(FlightMode::Hold, Activity::Holding),
-                        Flavour::ArduPilot => self.enter(FlightMode::External, Activity::External),
+                    match self.params.autopilot {
+                        Autopilot::Px4 => self.enter(ModeBehaviour::Hold, Activity::Holding),
+                        Autopilot::ArduCopter => {
+                            self.target = None;
+                            self.enter(ModeBehaviour::FollowTargets, Activity::External);
+                        }
                     }
                 }
-                (Some(Vec2::new(n, e)), -altitude_m)
+                (Some(here), -altitude_m)
             }
             Activity::External => match self.target {
-                Some([tn, te, td]) => (Some(Vec2::new(tn, te)), td),
-                None => (Some(Vec2::new(n, e)), d),
+                Some([tn, te, td]) => (Some(Vec2::new(tn, te)), -self.capped(-td)),
+                None => (Some(here), d),
             },
             Activity::Holding => {
                 let [hn, he, hd] = self.hold_point;
                 (Some(Vec2::new(hn, he)), hd)
             }
+            Activity::PilotFlying if self.rc_present => {
+                let [hn, he, hd] = self.hold_point;
+                (Some(Vec2::new(hn, he)), hd)
+            }
+            Activity::PilotFlying => {
+                // Throttle stick absent: the climb-rate demand is the full descent rate.
+                descent_rate = self.params.no_rc_descent_mps;
+                let [hn, he, _] = self.hold_point;
+                (Some(Vec2::new(hn, he)), 0.0)
+            }
             Activity::Returning => {
-                let altitude = (-d).max(self.params.return_altitude_m);
+                let [hn, he, _] = self.home_ned();
+                let home = Vec2::new(hn, he);
+                let altitude = (-d).max(self.capped(self.params.return_altitude_m));
                 if -d < altitude - 0.5 {
-                    (Some(Vec2::new(n, e)), -altitude)
-                } else if Vec2::new(n, e).length() > 0.5 {
-                    (Some(Vec2::ZERO), -altitude)
+                    (Some(here), -altitude)
+                } else if here.distance(home) > 0.5 {
+                    (Some(home), -altitude)
                 } else {
-                    self.enter(FlightMode::Land, Activity::Landing);
-                    (Some(Vec2::ZERO), d)
+                    self.activity = Activity::Landing;
+                    (Some(home), d)
                 }
             }
-            Activity::Landing => (Some(Vec2::new(n, e)), 0.0),
+            Activity::Landing => (Some(here), 0.0),
         };
         self.horizontal.step(horizontal_target, dt);
-        let rate = if self.activity == Activity::Landing {
-            self.params.land_rate_mps
+        let rate = if down_target > self.down_m {
+            descent_rate
         } else {
             self.params.climb_rate_mps
         };
         let climb = (down_target - self.down_m).clamp(-rate * dt, rate * dt);
         self.vertical_mps = climb / dt;
         self.down_m = (self.down_m + climb).min(0.0);
-        if self.armed
-            && !self.on_ground()
-            && self.down_m >= -0.05
-            && self.activity == Activity::Landing
-        {
+        let descending = matches!(self.activity, Activity::Landing | Activity::PilotFlying);
+        if self.armed && !self.on_ground() && descending && self.down_m >= -0.05 {
+            let hard = self.vertical_mps > 1.5;
             self.down_m = 0.0;
             self.horizontal.velocity = Vec2::ZERO;
             self.vertical_mps = 0.0;
             self.activity = Activity::OnGround;
+            // The land detector disarms.
             self.armed = false;
-            self.notice("Landed, disarmed");
+            self.notice(if hard {
+                "Crashed: hit the ground, disarmed"
+            } else {
+                "Landed, disarmed"
+            });
         }
         if self.armed && self.battery_fraction() <= 0.0 && !self.is_landing() && !self.on_ground() {
             self.notice("Battery empty: landing");
-            self.enter(FlightMode::Land, Activity::Landing);
+            self.enter(ModeBehaviour::Land, Activity::Landing);
         }
     }
 
     /// PX4: setpoints silent for COM_OF_LOSS_T in OFFBOARD means hold, then return.
     fn offboard_loss_rule(&mut self, wall_s: f64) {
-        if self.params.flavour != Flavour::Px4 {
+        if self.params.autopilot != Autopilot::Px4 {
             return;
         }
-        if self.mode == FlightMode::External && self.activity == Activity::External {
+        if self.activity == Activity::External {
             let silent = self
                 .last_setpoint
                 .is_none_or(|last| wall_s - last > self.params.offboard_loss_s);
             if silent {
                 self.notice("Failsafe: offboard lost, holding");
                 self.failsafe_since = Some(self.time_s);
-                self.enter(FlightMode::Hold, Activity::Holding);
+                self.enter(ModeBehaviour::Hold, Activity::Holding);
             }
         }
         if let Some(since) = self.failsafe_since
@@ -391,18 +521,22 @@ impl SimVehicle {
         {
             self.failsafe_since = None;
             self.notice("Failsafe: returning");
-            self.enter(FlightMode::Return, Activity::Returning);
+            self.enter(ModeBehaviour::Return, Activity::Returning);
         }
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::modes::{copter, px4};
     use super::*;
 
-    fn ready(flavour: Flavour) -> SimVehicle {
-        let mut v = SimVehicle::new(VehicleParams::new(flavour));
-        for _ in 0..150 {
+    const PX4_OFFBOARD: [f32; 7] = [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    const COPTER_GUIDED: [f32; 7] = [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+    fn ready(autopilot: Autopilot) -> SimVehicle {
+        let mut v = SimVehicle::new(VehicleParams::new(autopilot));
+        while !v.ready() {
             v.step(0.02, 0.0);
         }
         v
@@ -429,33 +563,34 @@ mod tests {
         }
     }
 
-    #[test]
-    fn arming_waits_for_gps() {
-        let mut v = SimVehicle::new(VehicleParams::new(Flavour::Px4));
+    /// An ArduCopter in GUIDED, armed and at `altitude` m.
+    fn copter_flying(altitude: f32, wall: &mut f64) -> SimVehicle {
+        let mut v = ready(Autopilot::ArduCopter);
+        v.command(MavCmd::MAV_CMD_DO_SET_MODE, COPTER_GUIDED, *wall);
+        arm(&mut v, *wall);
+        let takeoff = [0., 0., 0., 0., 0., 0., altitude];
         assert_eq!(
-            v.command(
-                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                [1.0, 0., 0., 0., 0., 0., 0.],
-                0.0
-            ),
-            MavResult::MAV_RESULT_DENIED
-        );
-        assert!(v.notices.iter().any(|n| n.contains("GPS")));
-        let mut v = ready(Flavour::Px4);
-        assert_eq!(
-            v.command(
-                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                [1.0, 0., 0., 0., 0., 0., 0.],
-                0.0
-            ),
+            v.command(MavCmd::MAV_CMD_NAV_TAKEOFF, takeoff, *wall),
             MavResult::MAV_RESULT_ACCEPTED
         );
+        run(&mut v, f64::from(altitude) / 2.0 + 2.0, wall, None);
+        v
+    }
+
+    #[test]
+    fn arming_waits_for_gps() {
+        let mut v = SimVehicle::new(VehicleParams::new(Autopilot::Px4));
+        assert_eq!(arm(&mut v, 0.0), MavResult::MAV_RESULT_DENIED);
+        assert!(v.notices.iter().any(|n| n.contains("GPS")));
+        let mut v = ready(Autopilot::Px4);
+        assert_eq!(arm(&mut v, 0.0), MavResult::MAV_RESULT_ACCEPTED);
         assert!(v.armed);
     }
 
     #[test]
     fn px4_offboard_needs_a_prestream_and_falls_back_on_loss() {
-        let mut v = ready(Flavour::Px4);
+        let mut v = ready(Autopilot::Px4);
+        let home = v.home_ned();
         let mut wall = 0.0;
         arm(&mut v, wall);
         assert_eq!(
@@ -468,21 +603,22 @@ mod tests {
         );
         run(&mut v, 6.0, &mut wall, None);
         assert!((v.down_m + 10.0).abs() < 0.2, "{}", v.down_m);
-        assert_eq!(v.mode, FlightMode::Hold);
-        let (main, sub) = Flavour::Px4.set_mode_params(FlightMode::External);
-        let offboard = [1.0, main, sub, 0., 0., 0., 0.];
         assert_eq!(
-            v.command(MavCmd::MAV_CMD_DO_SET_MODE, offboard, wall),
+            v.custom_mode,
+            px4::custom_mode(px4::MAIN_AUTO, px4::AUTO_LOITER)
+        );
+        assert_eq!(
+            v.command(MavCmd::MAV_CMD_DO_SET_MODE, PX4_OFFBOARD, wall),
             MavResult::MAV_RESULT_DENIED
         );
         run(&mut v, 0.5, &mut wall, Some([0.0, 0.0, -10.0]));
         assert_eq!(
-            v.command(MavCmd::MAV_CMD_DO_SET_MODE, offboard, wall),
+            v.command(MavCmd::MAV_CMD_DO_SET_MODE, PX4_OFFBOARD, wall),
             MavResult::MAV_RESULT_DENIED
         );
         run(&mut v, 0.7, &mut wall, Some([0.0, 0.0, -10.0]));
         assert_eq!(
-            v.command(MavCmd::MAV_CMD_DO_SET_MODE, offboard, wall),
+            v.command(MavCmd::MAV_CMD_DO_SET_MODE, PX4_OFFBOARD, wall),
             MavResult::MAV_RESULT_ACCEPTED
         );
         run(&mut v, 10.0, &mut wall, Some([50.0, 20.0, -10.0]));
@@ -490,62 +626,121 @@ mod tests {
         assert!((n - 50.0).abs() < 1.0 && (e - 20.0).abs() < 1.0, "{n} {e}");
         // Stop streaming: hold after 1 s, return after 3 s more, land at home, disarm.
         run(&mut v, 1.5, &mut wall, None);
-        assert_eq!(v.mode, FlightMode::Hold);
+        assert_eq!(v.behaviour(), Some(ModeBehaviour::Hold));
         run(&mut v, 3.0, &mut wall, None);
-        assert!(matches!(v.mode, FlightMode::Return | FlightMode::Land));
+        assert_eq!(v.behaviour(), Some(ModeBehaviour::Return));
         run(&mut v, 60.0, &mut wall, None);
         assert!(v.on_ground() && !v.armed);
-        assert!(Vec2::new(v.position_ned()[0], v.position_ned()[1]).length() < 1.0);
+        let [n, e, _] = v.position_ned();
+        assert!(Vec2::new(n - home[0], e - home[1]).length() < 1.0);
+    }
+
+    #[test]
+    fn home_is_away_from_the_ekf_origin_and_return_goes_home() {
+        let mut wall = 0.0;
+        let mut v = copter_flying(10.0, &mut wall);
+        let home = v.home_ned();
+        assert!(Vec2::new(home[0], home[1]).length() > 5.0, "{home:?}");
+        v.setpoint([-30.0, 10.0, -10.0], wall);
+        run(&mut v, 12.0, &mut wall, None);
+        v.command(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7], wall);
+        run(&mut v, 60.0, &mut wall, None);
+        let [n, e, _] = v.position_ned();
+        assert!(v.on_ground() && !v.armed);
+        assert!((n - home[0]).abs() < 1.0 && (e - home[1]).abs() < 1.0);
     }
 
     #[test]
     fn ardupilot_takes_off_in_guided_and_follows_targets() {
-        let mut v = ready(Flavour::ArduPilot);
         let mut wall = 0.0;
-        let (p2, p3) = Flavour::ArduPilot.set_mode_params(FlightMode::External);
-        assert_eq!(
-            v.command(
-                MavCmd::MAV_CMD_DO_SET_MODE,
-                [1.0, p2, p3, 0., 0., 0., 0.],
-                wall
-            ),
-            MavResult::MAV_RESULT_ACCEPTED
-        );
-        arm(&mut v, wall);
-        assert_eq!(
-            v.command(
-                MavCmd::MAV_CMD_NAV_TAKEOFF,
-                [0., 0., 0., 0., 0., 0., 8.0],
-                wall
-            ),
-            MavResult::MAV_RESULT_ACCEPTED
-        );
-        run(&mut v, 4.0, &mut wall, None);
+        let mut v = copter_flying(8.0, &mut wall);
         assert!((v.down_m + 8.0).abs() < 0.2);
         // GUIDED keeps the last target with no stream (no offboard-loss rule).
         v.setpoint([-30.0, 10.0, -8.0], wall);
         run(&mut v, 12.0, &mut wall, None);
         let [n, e, _] = v.position_ned();
         assert!((n + 30.0).abs() < 1.0 && (e - 10.0).abs() < 1.0);
+    }
+
+    #[test]
+    fn ardupilot_loiter_with_no_transmitter_descends_and_brake_holds() {
+        let mut wall = 0.0;
+        let mut v = copter_flying(20.0, &mut wall);
+        let loiter = [1.0, copter::LOITER as f32, 0.0, 0.0, 0.0, 0.0, 0.0];
         assert_eq!(
-            v.command(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7], wall),
+            v.command(MavCmd::MAV_CMD_DO_SET_MODE, loiter, wall),
             MavResult::MAV_RESULT_ACCEPTED
         );
-        run(&mut v, 60.0, &mut wall, None);
-        assert!(v.on_ground() && !v.armed);
+        run(&mut v, 2.0, &mut wall, None);
+        assert!(v.altitude_m() < 16.0, "{}", v.altitude_m());
+        run(&mut v, 10.0, &mut wall, None);
+        assert!(v.on_ground());
+        assert!(v.notices.iter().any(|n| n.contains("Crashed")));
+
+        let mut v = copter_flying(20.0, &mut wall);
+        let brake = [1.0, copter::BRAKE as f32, 0.0, 0.0, 0.0, 0.0, 0.0];
+        v.command(MavCmd::MAV_CMD_DO_SET_MODE, brake, wall);
+        run(&mut v, 10.0, &mut wall, None);
+        assert!((v.altitude_m() - 20.0).abs() < 0.2);
+    }
+
+    #[test]
+    fn a_pilot_takeover_holds_on_the_sticks_and_px4_wants_a_stream_to_give_back() {
+        let mut v = ready(Autopilot::Px4);
+        let mut wall = 0.0;
+        arm(&mut v, wall);
+        v.command(
+            MavCmd::MAV_CMD_NAV_TAKEOFF,
+            [0., 0., 0., f32::NAN, f32::NAN, f32::NAN, 10.0],
+            wall,
+        );
+        run(&mut v, 6.0, &mut wall, Some([0.0, 0.0, -10.0]));
+        v.command(MavCmd::MAV_CMD_DO_SET_MODE, PX4_OFFBOARD, wall);
+        v.pilot_takes_over();
+        assert_eq!(v.behaviour(), Some(ModeBehaviour::Pilot));
+        run(&mut v, 5.0, &mut wall, None);
+        assert!((v.altitude_m() - 10.0).abs() < 0.3, "sticks centred hold");
+        assert_eq!(v.pilot_gives_back(wall), MavResult::MAV_RESULT_DENIED);
+        run(&mut v, 1.5, &mut wall, Some([0.0, 0.0, -10.0]));
+        assert_eq!(v.pilot_gives_back(wall), MavResult::MAV_RESULT_ACCEPTED);
+        assert_eq!(v.behaviour(), Some(ModeBehaviour::FollowTargets));
+    }
+
+    #[test]
+    fn a_vertical_geofence_caps_the_climb() {
+        let mut params = VehicleParams::new(Autopilot::Px4);
+        params.max_altitude_m = Some(12.0);
+        let mut v = SimVehicle::new(params);
+        while !v.ready() {
+            v.step(0.02, 0.0);
+        }
+        let mut wall = 0.0;
+        arm(&mut v, wall);
+        v.command(
+            MavCmd::MAV_CMD_NAV_TAKEOFF,
+            [0., 0., 0., f32::NAN, f32::NAN, f32::NAN, 20.0],
+            wall,
+        );
+        run(&mut v, 15.0, &mut wall, None);
+        assert!((v.altitude_m() - 12.0).abs() < 0.2, "{}", v.altitude_m());
+        assert_eq!(v.behaviour(), Some(ModeBehaviour::Hold));
+    }
+
+    #[test]
+    fn a_reboot_forgets_everything_but_where_it_stands() {
+        let mut wall = 0.0;
+        let v = copter_flying(10.0, &mut wall);
+        let rebooted = v.rebooted();
+        assert!(!rebooted.armed && rebooted.on_ground() && !rebooted.ready());
+        assert_eq!(rebooted.custom_mode, copter::STABILIZE);
     }
 
     #[test]
     fn battery_drains_with_flight_time() {
-        let mut v = ready(Flavour::ArduPilot);
         let mut wall = 0.0;
+        let mut v = ready(Autopilot::ArduCopter);
         v.params.endurance_s = 100.0;
-        let (p2, p3) = Flavour::ArduPilot.set_mode_params(FlightMode::External);
-        v.command(
-            MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, p2, p3, 0., 0., 0., 0.],
-            wall,
-        );
+        v.command(MavCmd::MAV_CMD_DO_SET_MODE, COPTER_GUIDED, wall);
         arm(&mut v, wall);
         v.command(
             MavCmd::MAV_CMD_NAV_TAKEOFF,

@@ -14,17 +14,25 @@ pub enum FlightError {
     Timeout(&'static str),
     #[error("autopilot not identified yet")]
     NoAutopilot,
+    #[error("the climb stalled at {0:.1} m, still near the ground")]
+    ClimbStalled(f32),
 }
 
-/// Message ids and rates the mission needs (MAV_CMD_SET_MESSAGE_INTERVAL).
-pub const TELEMETRY_RATES_HZ: [(u32, f32); 6] = [
-    (32, 20.0), // LOCAL_POSITION_NED
-    (33, 10.0), // GLOBAL_POSITION_INT
-    (1, 1.0),   // SYS_STATUS
-    (242, 1.0), // HOME_POSITION
-    (245, 2.0), // EXTENDED_SYS_STATE
-    (24, 1.0),  // GPS_RAW_INT
-];
+/// How a take-off ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Climb {
+    /// Height above home reached.
+    pub altitude_m: f32,
+    /// The climb stopped below the altitude asked for.
+    pub stalled: bool,
+}
+
+/// A climb that gains less than this in `CLIMB_STALL_WINDOW` has stalled (a vertical
+/// geofence, a capped take-off altitude).
+const CLIMB_STALL_GAIN_M: f32 = 0.3;
+const CLIMB_STALL_WINDOW: Duration = Duration::from_secs(8);
+/// Below this height a stalled climb never got off the ground.
+const MIN_FLYING_HEIGHT_M: f32 = 1.5;
 
 /// PX4 refuses OFFBOARD unless setpoints have streamed for longer than this.
 const PX4_OFFBOARD_PRESTREAM: Duration = Duration::from_millis(1200);
@@ -33,12 +41,20 @@ const PX4_OFFBOARD_PRESTREAM: Duration = Duration::from_millis(1200);
 pub struct Flight {
     pub link: VehicleLink,
     pub setpoints: SetpointStreamer,
+    _telemetry: super::link::TaskGuard,
 }
 
 impl Flight {
+    /// Starts the setpoint streamer and the telemetry keeper (which asks the autopilot for
+    /// what the mission reads, and again after reconnects and reboots).
     pub fn new(link: VehicleLink, setpoint_rate_hz: f64) -> Self {
         let setpoints = SetpointStreamer::start(link.clone(), setpoint_rate_hz);
-        Self { link, setpoints }
+        let keeper = tokio::spawn(super::telemetry::keep(link.clone()));
+        Self {
+            link,
+            setpoints,
+            _telemetry: super::link::TaskGuard::one(keeper),
+        }
     }
 
     fn flavour(&self) -> Result<Flavour, FlightError> {
@@ -52,14 +68,6 @@ impl Flight {
             .await
             .and_then(|s| s.flavour)
             .ok_or(FlightError::Timeout("the autopilot's heartbeat"))
-    }
-
-    /// Asks for the telemetry the mission uses, at the rates it needs.
-    pub async fn request_telemetry(&self) -> Result<(), FlightError> {
-        for (id, rate) in TELEMETRY_RATES_HZ {
-            self.link.set_message_rate(id, rate).await?;
-        }
-        Ok(())
     }
 
     pub async fn set_mode(&self, mode: FlightMode) -> Result<(), FlightError> {
@@ -96,12 +104,14 @@ impl Flight {
     }
 
     /// Arms and climbs to `altitude_m` above home: ArduPilot in GUIDED with NAV_TAKEOFF
-    /// (relative altitude), PX4 with NAV_TAKEOFF (altitude above mean sea level).
+    /// (relative altitude), PX4 with NAV_TAKEOFF (altitude above mean sea level). A climb
+    /// that stops below it (a vertical geofence, a capped take-off altitude) ends as
+    /// `stalled` at the height reached; it is never started again.
     pub async fn arm_and_take_off(
         &self,
         altitude_m: f32,
         timeout: Duration,
-    ) -> Result<(), FlightError> {
+    ) -> Result<Climb, FlightError> {
         let flavour = self.flavour()?;
         let param7 = match flavour {
             Flavour::ArduPilot => {
@@ -121,13 +131,39 @@ impl Flight {
             )
             .await?;
         info!("taking off to {altitude_m} m");
-        self.link
-            .wait_for(timeout, |s| {
-                s.local.is_some_and(|l| -l.value.z >= 0.9 * altitude_m)
-            })
-            .await
-            .map(|_| ())
-            .ok_or(FlightError::Timeout("take-off altitude"))
+        self.watch_climb(altitude_m, timeout).await
+    }
+
+    async fn watch_climb(&self, altitude_m: f32, timeout: Duration) -> Result<Climb, FlightError> {
+        let height = |link: &VehicleLink| link.snapshot().height_above_home_m().map(|h| h as f32);
+        let deadline = tokio::time::Instant::now() + timeout;
+        let mut best = height(&self.link).unwrap_or(0.0);
+        let mut best_at = tokio::time::Instant::now();
+        let mut tick = tokio::time::interval(Duration::from_millis(100));
+        loop {
+            tick.tick().await;
+            let now = tokio::time::Instant::now();
+            let h = height(&self.link).unwrap_or(0.0);
+            if h >= 0.9 * altitude_m {
+                return Ok(Climb {
+                    altitude_m: h,
+                    stalled: false,
+                });
+            }
+            if h > best + CLIMB_STALL_GAIN_M {
+                best = h;
+                best_at = now;
+            }
+            if now - best_at >= CLIMB_STALL_WINDOW || now >= deadline {
+                if h < MIN_FLYING_HEIGHT_M {
+                    return Err(FlightError::ClimbStalled(h));
+                }
+                return Ok(Climb {
+                    altitude_m: h,
+                    stalled: true,
+                });
+            }
+        }
     }
 
     /// Hands control to our setpoints: PX4 OFFBOARD after a pre-stream, ArduPilot GUIDED. The
@@ -169,7 +205,7 @@ impl Flight {
     /// Waits until the vehicle reports being on the ground and disarmed.
     pub async fn wait_landed_and_disarmed(&self, timeout: Duration) -> Result<(), FlightError> {
         self.link
-            .wait_for(timeout, |s| !s.armed && !s.in_air() && s.landed.is_some())
+            .wait_for(timeout, |s| !s.armed && s.on_ground_at(std::time::Instant::now()))
             .await
             .map(|_| ())
             .ok_or(FlightError::Timeout("landing and disarm"))

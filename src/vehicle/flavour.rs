@@ -18,8 +18,12 @@ pub enum FlightMode {
     External,
     /// PX4 AUTO.TAKEOFF (ArduPilot takes off in GUIDED).
     Takeoff,
-    /// PX4 AUTO.LOITER, ArduPilot LOITER / BRAKE.
+    /// An autonomous hold: PX4 AUTO.LOITER, ArduPilot BRAKE. (ArduPilot's LOITER takes its
+    /// altitude from the throttle stick: with no transmitter it descends, so it is `Manual`.)
     Hold,
+    /// A mode flown from the remote: PX4 MANUAL/ALTCTL/POSCTL/ACRO/STABILIZED, ArduPilot
+    /// STABILIZE/ACRO/ALT_HOLD/LOITER/POSHOLD and the like. Seen, never commanded.
+    Manual,
     /// PX4 AUTO.RTL, ArduPilot RTL.
     Return,
     /// PX4 AUTO.LAND, ArduPilot LAND.
@@ -30,7 +34,13 @@ pub enum FlightMode {
 
 /// PX4 main modes (custom_mode bits 16-23) and AUTO sub-modes (bits 24-31).
 mod px4 {
+    pub const MAIN_MANUAL: u32 = 1;
+    pub const MAIN_ALTCTL: u32 = 2;
+    pub const MAIN_POSCTL: u32 = 3;
     pub const MAIN_AUTO: u32 = 4;
+    pub const MAIN_ACRO: u32 = 5;
+    pub const MAIN_STABILIZED: u32 = 7;
+    pub const MAIN_RATTITUDE: u32 = 8;
     pub const MAIN_OFFBOARD: u32 = 6;
     pub const AUTO_TAKEOFF: u32 = 2;
     pub const AUTO_LOITER: u32 = 3;
@@ -40,11 +50,19 @@ mod px4 {
 
 /// ArduCopter mode numbers (custom_mode).
 mod copter {
+    pub const STABILIZE: u32 = 0;
+    pub const ACRO: u32 = 1;
+    pub const ALT_HOLD: u32 = 2;
     pub const GUIDED: u32 = 4;
     pub const LOITER: u32 = 5;
     pub const RTL: u32 = 6;
     pub const LAND: u32 = 9;
+    pub const DRIFT: u32 = 11;
+    pub const SPORT: u32 = 13;
+    pub const POSHOLD: u32 = 16;
     pub const BRAKE: u32 = 17;
+    pub const SMART_RTL: u32 = 21;
+    pub const FLOWHOLD: u32 = 22;
 }
 
 impl Flavour {
@@ -72,8 +90,10 @@ impl Flavour {
             (Flavour::Px4, FlightMode::Hold) => px4(px4::MAIN_AUTO, px4::AUTO_LOITER),
             (Flavour::Px4, FlightMode::Return) => px4(px4::MAIN_AUTO, px4::AUTO_RTL),
             (Flavour::Px4, FlightMode::Land) => px4(px4::MAIN_AUTO, px4::AUTO_LAND),
+            (Flavour::Px4, FlightMode::Manual) => px4(px4::MAIN_POSCTL, 0),
             (Flavour::ArduPilot, FlightMode::External | FlightMode::Takeoff) => copter::GUIDED,
-            (Flavour::ArduPilot, FlightMode::Hold) => copter::LOITER,
+            (Flavour::ArduPilot, FlightMode::Hold) => copter::BRAKE,
+            (Flavour::ArduPilot, FlightMode::Manual) => copter::LOITER,
             (Flavour::ArduPilot, FlightMode::Return) => copter::RTL,
             (Flavour::ArduPilot, FlightMode::Land) => copter::LAND,
         }
@@ -90,13 +110,30 @@ impl Flavour {
                     (px4::MAIN_AUTO, px4::AUTO_LOITER) => FlightMode::Hold,
                     (px4::MAIN_AUTO, px4::AUTO_RTL) => FlightMode::Return,
                     (px4::MAIN_AUTO, px4::AUTO_LAND) => FlightMode::Land,
+                    (
+                        px4::MAIN_MANUAL
+                        | px4::MAIN_ALTCTL
+                        | px4::MAIN_POSCTL
+                        | px4::MAIN_ACRO
+                        | px4::MAIN_STABILIZED
+                        | px4::MAIN_RATTITUDE,
+                        _,
+                    ) => FlightMode::Manual,
                     _ => FlightMode::Other(custom_mode),
                 }
             }
             Flavour::ArduPilot => match custom_mode {
                 copter::GUIDED => FlightMode::External,
-                copter::LOITER | copter::BRAKE => FlightMode::Hold,
-                copter::RTL => FlightMode::Return,
+                copter::BRAKE => FlightMode::Hold,
+                copter::STABILIZE
+                | copter::ACRO
+                | copter::ALT_HOLD
+                | copter::LOITER
+                | copter::DRIFT
+                | copter::SPORT
+                | copter::POSHOLD
+                | copter::FLOWHOLD => FlightMode::Manual,
+                copter::RTL | copter::SMART_RTL => FlightMode::Return,
                 copter::LAND => FlightMode::Land,
                 other => FlightMode::Other(other),
             },
@@ -143,6 +180,19 @@ mod tests {
         assert_eq!(Flavour::ArduPilot.custom_mode(FlightMode::External), 4);
         assert_eq!(Flavour::ArduPilot.custom_mode(FlightMode::Return), 6);
         assert_eq!(Flavour::ArduPilot.mode_of(17), FlightMode::Hold);
+    }
+
+    #[test]
+    fn the_hold_we_command_is_autonomous_and_stick_modes_are_manual() {
+        // ArduPilot LOITER hands altitude to the throttle stick: our hold is BRAKE.
+        assert_eq!(Flavour::ArduPilot.custom_mode(FlightMode::Hold), 17);
+        assert_eq!(Flavour::ArduPilot.mode_of(5), FlightMode::Manual);
+        assert_eq!(Flavour::ArduPilot.mode_of(0), FlightMode::Manual);
+        assert_eq!(Flavour::Px4.mode_of(3 << 16), FlightMode::Manual);
+        assert_eq!(
+            Flavour::Px4.custom_mode(FlightMode::Hold),
+            (4 << 16) | (3 << 24)
+        );
     }
 
     #[test]

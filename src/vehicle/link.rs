@@ -104,7 +104,14 @@ pub struct VehicleLink {
     _tasks: Arc<TaskGuard>,
 }
 
-struct TaskGuard(Vec<JoinHandle<()>>);
+/// Aborts its tasks when dropped.
+pub(super) struct TaskGuard(Vec<JoinHandle<()>>);
+
+impl TaskGuard {
+    pub(super) fn one(task: JoinHandle<()>) -> Self {
+        Self(vec![task])
+    }
+}
 
 impl Drop for TaskGuard {
     fn drop(&mut self) {

@@ -8,8 +8,9 @@ mod link;
 mod setpoint;
 mod signing;
 mod state;
+pub mod telemetry;
 
-pub use control::{Flight, FlightError};
+pub use control::{Climb, Flight, FlightError};
 pub use flavour::{Flavour, FlightMode};
 pub use frame::Frame;
 pub use link::{CommandError, LinkConfig, LinkStatus, VehicleLink};

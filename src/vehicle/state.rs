@@ -4,7 +4,13 @@ use super::Message;
 use super::flavour::{Flavour, FlightMode};
 use crate::dialect::{GpsFixType, MavLandedState, MavModeFlag};
 use serde::Serialize;
-use std::time::Instant;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// EXTENDED_SYS_STATE older than this no longer says whether the vehicle flies.
+const LANDED_STATE_FRESH: Duration = Duration::from_secs(3);
+/// Above this height over home an armed vehicle is taken to be flying.
+const AIRBORNE_HEIGHT_M: f64 = 1.0;
 
 /// Position and velocity in the autopilot's local NED frame (x north, y east, z down).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
@@ -79,6 +85,13 @@ pub struct VehicleState {
     pub landed: Option<Stamped<LandedState>>,
     pub gps_fix: Option<Stamped<u8>>,
     pub status_text: Option<Stamped<String>>,
+    /// When each message id last came from the autopilot.
+    #[serde(skip)]
+    pub seen: BTreeMap<u32, Instant>,
+    /// The autopilot's latest `time_boot_ms`.
+    pub boot_ms: Option<u32>,
+    /// Reboots seen on this link (`time_boot_ms` went back).
+    pub reboots: u32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -91,19 +104,25 @@ pub enum LandedState {
 }
 
 impl VehicleState {
-    /// The mission's frame on WGS84, once the autopilot has told us home.
+    /// The mission's frame, once the autopilot has told us home (on WGS84 and in its local
+    /// frame).
     pub fn mission_frame(&self) -> Option<crate::geo::MissionFrame> {
         let home = self.home?.value;
-        let home_enu = self.home_local.map_or(crate::geo::Vec2::ZERO, |h| {
-            crate::geo::Vec2::new(f64::from(h.value[1]), f64::from(h.value[0]))
-        });
-        Some(crate::geo::MissionFrame::new(
+        let [n, e, d] = self.home_local?.value;
+        Some(crate::geo::MissionFrame::from_home_position(
             crate::geo::LatLon {
                 lat_deg: home.lat_deg,
                 lon_deg: home.lon_deg,
             },
-            home_enu,
+            [f64::from(n), f64::from(e), f64::from(d)],
         ))
+    }
+
+    /// Where the vehicle is in the mission's frame, and its altitude above home.
+    pub fn mission_position(&self) -> Option<(crate::geo::Vec2, f64)> {
+        let frame = self.mission_frame()?;
+        let l = self.local?.value;
+        Some(frame.local_to_mission(f64::from(l.x), f64::from(l.y), f64::from(l.z)))
     }
 
     /// Whether `(system, component)` is the autopilot this state follows. The first autopilot
@@ -127,6 +146,14 @@ impl VehicleState {
             return false;
         }
         self.last_heard = stamp(now, ());
+        self.seen.insert(mavlink::Message::message_id(message), now);
+        if let Some(boot_ms) = boot_time_ms(message) {
+            // A clock that goes back by more than a reordered datagram could explain.
+            if self.boot_ms.is_some_and(|last| boot_ms.saturating_add(2_000) < last) {
+                self.reboots += 1;
+            }
+            self.boot_ms = Some(boot_ms);
+        }
         match message {
             Message::HEARTBEAT(hb) => {
                 self.last_heartbeat = stamp(now, ());
@@ -204,11 +231,55 @@ impl VehicleState {
             .is_some_and(|f| f.value >= GpsFixType::GPS_FIX_TYPE_3D_FIX as u8)
     }
 
-    pub fn in_air(&self) -> bool {
+    /// Whether the vehicle flies: EXTENDED_SYS_STATE while it comes, otherwise inferred
+    /// (ArduPilot sends it only when asked, older firmware never): disarmed is on the ground,
+    /// armed and more than a metre above home is in the air, anything else is unknown.
+    pub fn landed_state(&self, now: Instant) -> LandedState {
+        if let Some(landed) = self.landed
+            && now.saturating_duration_since(landed.at) <= LANDED_STATE_FRESH
+        {
+            return landed.value;
+        }
+        if self.last_heartbeat.is_none() {
+            return LandedState::Unknown;
+        }
+        if !self.armed {
+            return LandedState::OnGround;
+        }
+        match self.height_above_home_m() {
+            Some(h) if h > AIRBORNE_HEIGHT_M => LandedState::InAir,
+            _ => LandedState::Unknown,
+        }
+    }
+
+    /// Height above home: from the local frame and home's place in it, else
+    /// GLOBAL_POSITION_INT's relative altitude.
+    pub fn height_above_home_m(&self) -> Option<f64> {
+        match (self.local, self.home_local) {
+            (Some(l), Some(h)) => Some(f64::from(h.value[2]) - f64::from(l.value.z)),
+            _ => self.global.map(|g| g.value.relative_alt_m),
+        }
+    }
+
+    pub fn in_air_at(&self, now: Instant) -> bool {
         matches!(
-            self.landed.map(|l| l.value),
-            Some(LandedState::InAir | LandedState::TakingOff | LandedState::Landing)
+            self.landed_state(now),
+            LandedState::InAir | LandedState::TakingOff | LandedState::Landing
         )
+    }
+
+    pub fn on_ground_at(&self, now: Instant) -> bool {
+        self.landed_state(now) == LandedState::OnGround
+    }
+}
+
+/// The autopilot's boot clock, from the messages that carry it.
+fn boot_time_ms(message: &Message) -> Option<u32> {
+    match message {
+        Message::LOCAL_POSITION_NED(m) => Some(m.time_boot_ms),
+        Message::GLOBAL_POSITION_INT(m) => Some(m.time_boot_ms),
+        Message::ATTITUDE(m) => Some(m.time_boot_ms),
+        _ => None,
     }
 }
 
