@@ -468,3 +468,242 @@ fn a_repeated_report_keeps_the_plan() {
             .any(|a| matches!(a, Action::Log(r) if r.message.contains("repeats")))
     );
 }
+
+/// The log records among `actions`.
+fn logs(actions: &[Action]) -> Vec<&LogRecord> {
+    actions
+        .iter()
+        .filter_map(|a| match a {
+            Action::Log(r) => Some(r),
+            _ => None,
+        })
+        .collect()
+}
+
+fn commands_the_autopilot(actions: &[Action]) -> bool {
+    actions.iter().any(|a| {
+        matches!(
+            a,
+            Action::TakeOff { .. }
+                | Action::TakeControl { .. }
+                | Action::ReturnToLaunch
+                | Action::Land
+                | Action::Hold
+        )
+    })
+}
+
+fn in_mode(x: f64, y: f64, mode: FlightMode) -> VehicleView {
+    VehicleView {
+        mode: Some(mode),
+        ..view(x, y)
+    }
+}
+
+#[test]
+fn a_pilot_takeover_is_noticed_commands_nothing_and_resumes_when_given_back() {
+    let (mut m, now) = patrolling();
+    let now = fly(&mut m, now, 3);
+    let target = m.target().unwrap();
+    let a = m.handle(Event::Vehicle(in_mode(5.0, 5.0, FlightMode::Manual)), now + 0.1);
+    assert_eq!(m.phase(), Phase::TakenOver);
+    assert_eq!(m.takeover(), Some(TakeoverCause::Pilot));
+    assert!(!commands_the_autopilot(&a), "{a:?}");
+    let record = logs(&a)
+        .into_iter()
+        .find(|r| r.fields.contains(&("FAILSAFE", "takeover".to_string())))
+        .expect("a FAILSAFE record");
+    assert!(record.fields.contains(&("TAKEOVER", "pilot".to_string())));
+    assert!(a.iter().any(|x| matches!(x, Action::Status(t) if t.contains("taken-over"))));
+    // Setpoints shadow the vehicle where the pilot flies it.
+    assert_eq!(goto(&a), Some(Vec2::new(5.0, 5.0)));
+    // Failsafes, ticks and even the flight-time limit command nothing while taken over.
+    let mut later = now;
+    for _ in 0..50 {
+        later += 1.0;
+        let a = m.handle(Event::Tick, later);
+        assert!(!commands_the_autopilot(&a), "{a:?}");
+        let a = m.handle(Event::Vehicle(in_mode(40.0, 5.0, FlightMode::Manual)), later);
+        assert!(!commands_the_autopilot(&a), "{a:?}");
+    }
+    // The pilot flips back to OFFBOARD/GUIDED: the search goes on to the same target.
+    let a = m.handle(Event::Vehicle(in_mode(40.0, 5.0, FlightMode::External)), later + 0.1);
+    assert_eq!(m.phase(), Phase::Patrol);
+    assert_eq!(goto(&a), Some(target));
+}
+
+#[test]
+fn an_autopilot_failsafe_is_followed_to_the_ground_and_the_record_kept() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Vehicle(view(0.0, 0.0)), now);
+    let a = m.handle(Event::Vehicle(in_mode(0.0, 0.0, FlightMode::Return)), now + 1.0);
+    assert_eq!(m.phase(), Phase::TakenOver);
+    assert_eq!(m.takeover(), Some(TakeoverCause::AutopilotFailsafe));
+    assert!(!commands_the_autopilot(&a));
+    let landed = VehicleView {
+        mode: Some(FlightMode::Return),
+        ..on_ground()
+    };
+    m.handle(Event::Vehicle(landed), now + 60.0);
+    assert_eq!(m.phase(), Phase::Landed);
+    assert!(m.keep_record());
+}
+
+#[test]
+fn a_disarm_or_a_reboot_in_flight_is_a_takeover() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Vehicle(view(0.0, 0.0)), now);
+    let disarmed = VehicleView {
+        armed: false,
+        ..view(0.0, 0.0)
+    };
+    m.handle(Event::Vehicle(disarmed), now + 1.0);
+    assert_eq!(m.takeover(), Some(TakeoverCause::Disarmed));
+
+    let (mut m, now) = patrolling();
+    m.handle(Event::Vehicle(view(0.0, 0.0)), now);
+    let rebooted = VehicleView {
+        reboots: 1,
+        ..on_ground()
+    };
+    m.handle(Event::Vehicle(rebooted), now + 1.0);
+    assert_eq!(m.takeover(), Some(TakeoverCause::Reboot));
+    m.handle(Event::Vehicle(rebooted), now + 2.0);
+    assert_eq!(m.phase(), Phase::Landed);
+}
+
+#[test]
+fn the_operator_can_resume_after_a_takeover() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Vehicle(view(5.0, 5.0)), now);
+    m.handle(Event::Vehicle(in_mode(5.0, 5.0, FlightMode::Hold)), now + 1.0);
+    assert_eq!(m.phase(), Phase::TakenOver);
+    let a = m.handle(Event::Operator(OperatorCommand::Resume), now + 2.0);
+    assert!(a.iter().any(|x| matches!(x, Action::TakeControl { .. })));
+    assert_eq!(m.phase(), Phase::Patrol);
+    // Our mode is not back yet (PX4 pre-streams first): still holding is no new takeover.
+    m.handle(Event::Vehicle(in_mode(5.0, 5.0, FlightMode::Hold)), now + 2.5);
+    assert_eq!(m.phase(), Phase::Patrol);
+}
+
+#[test]
+fn px4_climbing_in_its_own_takeoff_mode_is_not_a_takeover_but_a_pilot_switch_is() {
+    let mut m = Mission::new(config(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    assert_eq!(m.phase(), Phase::TakingOff);
+    let climbing = VehicleView {
+        altitude_m: 5.0,
+        ..in_mode(0.0, 0.0, FlightMode::Takeoff)
+    };
+    m.handle(Event::Vehicle(climbing), 2.0);
+    m.handle(Event::Vehicle(in_mode(0.0, 0.0, FlightMode::Hold)), 6.0);
+    assert_eq!(m.phase(), Phase::TakingOff);
+    m.handle(Event::Vehicle(in_mode(0.0, 0.0, FlightMode::Manual)), 7.0);
+    assert_eq!(m.takeover(), Some(TakeoverCause::Pilot));
+}
+
+#[test]
+fn a_stalled_climb_searches_at_the_height_reached_and_never_rearms() {
+    let mut m = Mission::new(config(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    let a = m.handle(Event::TookOff { altitude_m: 11.0 }, 30.0);
+    assert_eq!(m.phase(), Phase::Patrol);
+    assert!(
+        a.iter()
+            .any(|x| matches!(x, Action::Goto { altitude_m, .. } if *altitude_m == 11.0)),
+        "{a:?}"
+    );
+    assert!(logs(&a).iter().any(|r| r.message.contains("climb stopped at 11.0 m")));
+    for t in 0..300 {
+        let a = m.handle(Event::Tick, 30.0 + f64::from(t));
+        assert!(!a.iter().any(|x| matches!(x, Action::TakeOff { .. })));
+    }
+}
+
+#[test]
+fn a_take_off_that_fails_in_the_air_returns_instead_of_arming_again() {
+    let mut m = Mission::new(config(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    let up = VehicleView {
+        altitude_m: 6.0,
+        ..in_mode(0.0, 0.0, FlightMode::External)
+    };
+    m.handle(Event::Vehicle(up), 5.0);
+    let a = m.handle(
+        Event::CommandFailed(Operation::TakeOff, "OFFBOARD refused".into()),
+        6.0,
+    );
+    assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
+    assert_eq!(m.phase(), Phase::Returning);
+    for t in 0..200 {
+        let a = m.handle(Event::Tick, 7.0 + f64::from(t));
+        assert!(!a.iter().any(|x| matches!(x, Action::TakeOff { .. })));
+    }
+}
+
+#[test]
+fn a_vehicle_found_flying_at_start_is_never_armed_again() {
+    let flying = view(30.0, -20.0);
+    // Default policy: take it home.
+    let mut m = Mission::new(config(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    let a = m.handle(Event::Vehicle(flying), 0.5);
+    assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
+    assert!(!a.iter().any(|x| matches!(x, Action::TakeOff { .. })));
+    // Search policy: take control in place and patrol from there.
+    let mut m = Mission::new(config(), true).unwrap();
+    m.set_resume_policy(ResumePolicy::Search);
+    m.handle(Event::LinkUp, 0.0);
+    let a = m.handle(Event::Vehicle(flying), 0.5);
+    assert!(a.iter().any(
+        |x| matches!(x, Action::TakeControl { at, .. } if *at == Vec2::new(30.0, -20.0))
+    ));
+    assert_eq!(m.phase(), Phase::Patrol);
+    // Armed but not yet known to fly: wait, do not arm.
+    let mut m = Mission::new(config(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    let unknown = VehicleView {
+        in_air: false,
+        on_ground: false,
+        ..flying
+    };
+    let a = m.handle(Event::Vehicle(unknown), 0.5);
+    assert!(!commands_the_autopilot(&a));
+    assert_eq!(m.phase(), Phase::WaitingForVehicle);
+}
+
+#[test]
+fn flight_counts_from_arming_and_failsafes_run_during_the_climb() {
+    let mut cfg = config();
+    cfg.failsafe.flight_time_limit_s = 60.0;
+    let mut m = Mission::new(cfg, true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    assert_eq!(m.phase(), Phase::TakingOff);
+    assert!((m.flight_time_s(30.1) - 30.0).abs() < 1e-9);
+    let climbing = VehicleView {
+        altitude_m: 5.0,
+        ..in_mode(0.0, 0.0, FlightMode::Takeoff)
+    };
+    m.handle(Event::Vehicle(climbing), 59.0);
+    let a = m.handle(Event::Tick, 60.2);
+    assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
+}
+
+#[test]
+fn shutdown_during_the_climb_returns_home() {
+    let mut m = Mission::new(config(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    let a = m.handle(Event::Shutdown { hold: false }, 4.0);
+    assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
+    // Held instead, on request.
+    let mut m = Mission::new(config(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    let a = m.handle(Event::Shutdown { hold: true }, 4.0);
+    assert!(has(&a, &Action::Hold), "{a:?}");
+}

@@ -253,11 +253,15 @@ impl VehicleState {
     }
 
     /// Height above home: from the local frame and home's place in it, else
-    /// GLOBAL_POSITION_INT's relative altitude.
+    /// GLOBAL_POSITION_INT's relative altitude, else height over the EKF origin (set where
+    /// the vehicle booted).
     pub fn height_above_home_m(&self) -> Option<f64> {
         match (self.local, self.home_local) {
             (Some(l), Some(h)) => Some(f64::from(h.value[2]) - f64::from(l.value.z)),
-            _ => self.global.map(|g| g.value.relative_alt_m),
+            _ => self
+                .global
+                .map(|g| g.value.relative_alt_m)
+                .or_else(|| self.local.map(|l| -f64::from(l.value.z))),
         }
     }
 
@@ -383,5 +387,72 @@ mod tests {
             now,
         );
         assert_eq!(state.battery_percent.unwrap().value, 73.0);
+    }
+
+    fn local(x: f32, y: f32, z: f32, time_boot_ms: u32) -> Message {
+        Message::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            time_boot_ms,
+            x,
+            y,
+            z,
+            ..Default::default()
+        })
+    }
+
+    #[test]
+    fn without_extended_sys_state_landing_is_inferred_from_disarm_and_height() {
+        let now = Instant::now();
+        let mut state = VehicleState::default();
+        let ardupilot = MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA;
+        state.apply(1, 1, &heartbeat(ardupilot, false, 4), now);
+        assert_eq!(state.landed_state(now), LandedState::OnGround);
+        state.apply(1, 1, &heartbeat(ardupilot, true, 4), now);
+        state.apply(1, 1, &local(0.0, 0.0, -0.3, 1000), now);
+        assert_eq!(state.landed_state(now), LandedState::Unknown);
+        state.apply(1, 1, &local(0.0, 0.0, -8.0, 2000), now);
+        assert_eq!(state.landed_state(now), LandedState::InAir);
+        // A landed state that stopped coming is not believed for ever.
+        state.landed = stamp(now, LandedState::OnGround);
+        assert_eq!(state.landed_state(now), LandedState::OnGround);
+        let later = now + Duration::from_secs(10);
+        assert_eq!(state.landed_state(later), LandedState::InAir);
+    }
+
+    #[test]
+    fn the_mission_position_is_from_home_not_from_the_ekf_origin() {
+        let now = Instant::now();
+        let mut state = VehicleState::default();
+        let px4 = MavAutopilot::MAV_AUTOPILOT_PX4;
+        state.apply(1, 1, &heartbeat(px4, true, 6 << 16), now);
+        let home = Message::HOME_POSITION(HOME_POSITION_DATA {
+            latitude: 473_977_420,
+            longitude: 85_455_940,
+            altitude: 488_000,
+            x: 14.0,
+            y: -9.0,
+            z: -0.5,
+            ..Default::default()
+        });
+        state.apply(1, 1, &home, now);
+        state.apply(1, 1, &local(24.0, 1.0, -20.5, 1000), now);
+        let (at, altitude) = state.mission_position().unwrap();
+        assert!((at.x - 10.0).abs() < 1e-6 && (at.y - 10.0).abs() < 1e-6, "{at:?}");
+        assert!((altitude - 20.0).abs() < 1e-6);
+        let frame = state.mission_frame().unwrap();
+        let [n, e, d] = frame.mission_to_local(crate::geo::Vec2::ZERO, 20.0);
+        assert!((n - 14.0).abs() < 1e-6 && (e + 9.0).abs() < 1e-6 && (d + 20.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_boot_clock_that_goes_back_is_a_reboot() {
+        let now = Instant::now();
+        let mut state = VehicleState::default();
+        let px4 = MavAutopilot::MAV_AUTOPILOT_PX4;
+        state.apply(1, 1, &heartbeat(px4, true, 6 << 16), now);
+        state.apply(1, 1, &local(0.0, 0.0, -8.0, 60_000), now);
+        state.apply(1, 1, &local(0.0, 0.0, -8.0, 59_900), now);
+        assert_eq!(state.reboots, 0, "a reordered datagram is not a reboot");
+        state.apply(1, 1, &local(0.0, 0.0, 0.0, 1_200), now);
+        assert_eq!(state.reboots, 1);
     }
 }

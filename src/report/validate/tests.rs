@@ -49,13 +49,16 @@ fn a_valid_report_is_placed_in_the_mission_frame() {
 }
 
 #[test]
-fn home_offset_in_the_autopilot_frame_moves_reports_with_it() {
+fn reports_are_placed_from_home_whatever_the_ekf_origin() {
+    // The mission's frame is home's: an EKF origin elsewhere moves setpoints, not reports.
     let mut v = validator();
     let shifted = MissionFrame::new(HOME, Vec2::new(10.0, -5.0));
     let accepted = v
         .check_report(&report_at(50.0, 50.0), Some(&shifted), NOW_US)
         .expect("valid report");
-    assert!(accepted.position.distance(Vec2::new(60.0, 45.0)) < 0.05);
+    assert!(accepted.position.distance(Vec2::new(50.0, 50.0)) < 0.05);
+    let [north, east, _] = shifted.mission_to_local(accepted.position, 20.0);
+    assert!((north - 45.0).abs() < 0.05 && (east - 60.0).abs() < 0.05);
 }
 
 #[test]
