@@ -643,6 +643,8 @@ async fn forward_vehicle_state(link: VehicleLink, events: mpsc::UnboundedSender<
 
 async fn forward_link_status(link: VehicleLink, events: mpsc::UnboundedSender<Event>) {
     let mut status = link.status();
+    // The link may be up before this task first runs: start from the current status.
+    status.mark_changed();
     loop {
         if status.changed().await.is_err() {
             return;
