@@ -161,3 +161,66 @@ fn pymavlink_signed_reports_pass_and_unsigned_ones_are_rejected() {
     let record = daemon.record().expect("a record");
     assert_eq!(record["sightings"].as_array().map(Vec::len), Some(1));
 }
+
+/// ArduPilot sends only its heartbeat until asked (stream rates 0). The daemon must ask for
+/// every message the mission reads, by SET_MESSAGE_INTERVAL, ask HOME_POSITION and
+/// AUTOPILOT_VERSION once by REQUEST_MESSAGE, and ask again for what never comes.
+#[test]
+fn the_daemon_asks_a_silent_ardupilot_for_its_telemetry_and_asks_again() {
+    const SET_MESSAGE_INTERVAL: f64 = 511.0;
+    const REQUEST_MESSAGE: f64 = 512.0;
+    let port = common::free_udp_port();
+    let script = python_script("silent_ardupilot.py");
+    let peer = std::thread::spawn(move || run_python(&[script, port.to_string(), "13".into()]));
+    std::thread::sleep(Duration::from_millis(700));
+    let dir = std::env::temp_dir().join(format!("sarpilot-silent-ap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("sarpilot.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[vehicle]\nurl = \"udpout:127.0.0.1:{port}\"\n[ipc]\nenabled = false\n[state]\ndir = \"{}\"\n",
+            dir.join("state").display()
+        ),
+    )
+    .unwrap();
+    let mut daemon = Command::new(env!("CARGO_BIN_EXE_sarpilot"))
+        .args(["run", "--config", config.to_str().unwrap()])
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("sarpilot run starts");
+    let report = peer.join().unwrap();
+    let _ = daemon.kill();
+    let _ = daemon.wait();
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let commands = report["commands"].as_array().unwrap();
+    let asked = |command: f64, id: f64| -> Vec<f64> {
+        commands
+            .iter()
+            .filter(|c| c["command"].as_f64() == Some(command) && c["param1"].as_f64() == Some(id))
+            .map(|c| c["t"].as_f64().unwrap())
+            .collect()
+    };
+    for (id, name) in [
+        (32.0, "LOCAL_POSITION_NED"),
+        (33.0, "GLOBAL_POSITION_INT"),
+        (1.0, "SYS_STATUS"),
+        (242.0, "HOME_POSITION"),
+        (245.0, "EXTENDED_SYS_STATE"),
+        (24.0, "GPS_RAW_INT"),
+    ] {
+        let times = asked(SET_MESSAGE_INTERVAL, id);
+        assert!(!times.is_empty(), "never asked for {name}: {commands:?}");
+        assert!(times[0] < 4.0, "{name} first asked at {:.1} s", times[0]);
+        assert!(times.len() >= 2, "{name} never asked again: {times:?}");
+    }
+    let interval = commands
+        .iter()
+        .find(|c| c["command"].as_f64() == Some(SET_MESSAGE_INTERVAL) && c["param1"] == 32.0)
+        .unwrap();
+    assert_eq!(interval["param2"].as_f64(), Some(50_000.0), "20 Hz");
+    assert_eq!(interval["source_component"], 191);
+    assert!(!asked(REQUEST_MESSAGE, 242.0).is_empty(), "HOME_POSITION");
+    assert!(!asked(REQUEST_MESSAGE, 148.0).is_empty(), "AUTOPILOT_VERSION");
+}
