@@ -9,8 +9,8 @@ use sarpilot::geo::{LatLon, MissionFrame, Vec2};
 use sarpilot::ground::to_dialect;
 use sarpilot::report::{ObserverReport, SearchStatus, phase_code, to_e7, utc_now_us};
 use sarpilot::sim::stats::quantile;
-use sarpilot::sitl::{Sitl, SitlConfig};
-use sarpilot::vehicle::{Flavour, Message, Signing};
+use sarpilot::sitl::{Autopilot, Sitl, SitlConfig};
+use sarpilot::vehicle::{Message, Signing};
 use std::net::UdpSocket;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -100,7 +100,7 @@ max_senders = 1024
             .build()
             .expect("runtime");
         runtime.block_on(async move {
-            let mut sitl = SitlConfig::new(format!("udpin:127.0.0.1:{sim_port}"), Flavour::Px4);
+            let mut sitl = SitlConfig::new(format!("udpin:127.0.0.1:{sim_port}"), Autopilot::Px4);
             sitl.speedup = 10.0;
             let _sitl = Sitl::start(sitl).await.expect("simulated autopilot");
             let _ = daemon::run(config, RunOptions::default()).await;

@@ -292,3 +292,38 @@ visible = false
         ],
     );
 }
+
+/// A daemon restarted over a flying vehicle with its record gone (a wiped or corrupt state
+/// folder) must not arm and take off again: it takes control where the vehicle is and, with
+/// the default `resume = "search"`, patrols from there; SIGTERM then brings it home.
+#[test]
+fn restarted_in_the_air_without_a_record_it_never_takes_off_again() {
+    let sim = VehicleSim::start("ardupilot", &[]);
+    let daemon = Daemon::new("air-restart", &sim, SMALL_AREA);
+    let mut first = daemon.spawn();
+    daemon.wait_for_phase("patrol");
+    let _ = first.kill(); // SIGKILL: GUIDED holds the last target.
+    let _ = first.wait();
+    std::fs::remove_dir_all(daemon.dir.join("state")).unwrap();
+
+    let mut second = daemon.spawn();
+    daemon.wait_for_phase("patrol");
+    std::thread::sleep(Duration::from_secs(2));
+    let _ = Command::new("kill")
+        .args(["-TERM", &second.id().to_string()])
+        .status();
+    let finished = wait_with_timeout(&mut second, Duration::from_secs(30));
+    let log = daemon.log();
+    assert!(finished, "{log}");
+    let second_life = &log[log.rfind("starting, logging").unwrap()..];
+    assert_logged(
+        second_life,
+        &[
+            "vehicle found flying",
+            "-> patrol: found flying: patrolling from here",
+            "-> returning: daemon shutting down",
+        ],
+    );
+    assert!(!second_life.contains("-> taking-off"), "{second_life}");
+    assert!(!second_life.contains("-> preflight"), "{second_life}");
+}

@@ -222,5 +222,8 @@ fn the_daemon_asks_a_silent_ardupilot_for_its_telemetry_and_asks_again() {
     assert_eq!(interval["param2"].as_f64(), Some(50_000.0), "20 Hz");
     assert_eq!(interval["source_component"], 191);
     assert!(!asked(REQUEST_MESSAGE, 242.0).is_empty(), "HOME_POSITION");
-    assert!(!asked(REQUEST_MESSAGE, 148.0).is_empty(), "AUTOPILOT_VERSION");
+    assert!(
+        !asked(REQUEST_MESSAGE, 148.0).is_empty(),
+        "AUTOPILOT_VERSION"
+    );
 }

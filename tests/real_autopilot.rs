@@ -117,7 +117,10 @@ impl Flight {
                         return Instant::now();
                     }
                 }
-                _ => panic!("no {needle:?} within {timeout:?}; logged:\n{}", self.seen.join("\n")),
+                _ => panic!(
+                    "no {needle:?} within {timeout:?}; logged:\n{}",
+                    self.seen.join("\n")
+                ),
             }
         }
     }
@@ -201,14 +204,15 @@ async fn pilot_takeover(name: &str, autopilot: Autopilot) {
         "[failsafe]\nflight_time_limit_s = 25.0\n",
     )
     .await;
-    flight
-        .wait_for("-> patrol", Duration::from_secs(40))
-        .await;
+    flight.wait_for("-> patrol", Duration::from_secs(40)).await;
     tokio::time::sleep(Duration::from_secs(1)).await;
     let switched = Instant::now();
     flight.sitl.happen(Happening::PilotTakesOver);
     let noticed = flight
-        .wait_for("-> taken-over: the pilot took control", Duration::from_secs(5))
+        .wait_for(
+            "-> taken-over: the pilot took control",
+            Duration::from_secs(5),
+        )
         .await;
     let delay = noticed - switched;
     assert!(delay < Duration::from_secs(2), "noticed after {delay:?}");

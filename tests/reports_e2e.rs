@@ -360,4 +360,37 @@ fn a_report_routed_by_the_autopilot_reaches_the_daemon() {
         MavResult::MAV_RESULT_ACCEPTED
     );
     wait_for_sightings(&daemon, 1);
+
+    // The status comes through as NAMED_VALUE_INT (the dialect's SEARCH_STATUS would not).
+    let phase = station.expect(Duration::from_secs(3), |m| match m {
+        Message::NAMED_VALUE_INT(v) if v.name.to_str().ok() == Some("SAR_PHASE") => Some(v.value),
+        _ => None,
+    });
+    assert!(
+        phase == SarpilotPhase::SARPILOT_PHASE_DASH as i32
+            || phase == SarpilotPhase::SARPILOT_PHASE_SEARCH as i32,
+        "{phase}"
+    );
+    let accepted = station.expect(Duration::from_secs(3), |m| match m {
+        Message::NAMED_VALUE_INT(v) if v.name.to_str().ok() == Some("SAR_RPT_OK") => Some(v.value),
+        _ => None,
+    });
+    assert_eq!(accepted, 1);
+
+    // An OBSERVER_REPORT through the same port is dropped by the autopilot: it does not know
+    // the dialect's CRC extra. Only the command form crosses it.
+    let out = report_at(
+        &format!("udpout:127.0.0.1:{telemetry_port}"),
+        &["--observer", "12"],
+        -40.0,
+        30.0,
+        45.0,
+    );
+    assert!(out.status.success());
+    std::thread::sleep(Duration::from_secs(2));
+    assert_eq!(
+        sightings(&daemon),
+        1,
+        "a dialect message crossed the autopilot"
+    );
 }

@@ -155,12 +155,9 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     ));
     let (status, status_updates) = watch::channel(SearchStatus::default());
     let ground = start_ground(&config, &link, &gate, &mut tasks)?;
-    let mut status_links = ground.iter().cloned().collect::<Vec<_>>();
-    if config.ground.via_vehicle_link {
-        status_links.push(link.clone());
-    }
     tasks.spawn(send_search_status(
-        status_links,
+        ground.clone(),
+        config.ground.via_vehicle_link.then(|| link.clone()),
         status_updates.clone(),
         config.ground.status_rate_hz,
     ));
@@ -536,23 +533,33 @@ fn start_ground(
     Ok(Some(ground))
 }
 
-/// SEARCH_STATUS to the ground at its rate, on every link that reaches the ground.
+/// The status to the ground at its rate: SEARCH_STATUS on the ground radio's own link;
+/// through the autopilot, which routes only messages whose CRC extra it knows (so not our
+/// dialect's), as NAMED_VALUE_INT values that every ground station shows.
 async fn send_search_status(
-    links: Vec<VehicleLink>,
+    direct: Option<VehicleLink>,
+    routed: Option<VehicleLink>,
     status: watch::Receiver<SearchStatus>,
     rate_hz: f64,
 ) {
-    if links.is_empty() {
+    if direct.is_none() && routed.is_none() {
         return;
     }
     let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / rate_hz));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     loop {
         tick.tick().await;
-        let message = crate::vehicle::Message::SEARCH_STATUS(status.borrow().to_mavlink());
-        for link in &links {
-            // Not connected yet: the next one will go.
-            let _ = link.send(&message).await;
+        let now = *status.borrow();
+        // Not connected yet: the next one will go.
+        if let Some(link) = &direct {
+            let _ = link
+                .send(&crate::vehicle::Message::SEARCH_STATUS(now.to_mavlink()))
+                .await;
+        }
+        if let Some(link) = &routed {
+            for value in now.named_values() {
+                let _ = link.send(&value).await;
+            }
         }
     }
 }

@@ -588,7 +588,12 @@ impl Mission {
             match self.resume_policy {
                 ResumePolicy::Search => {
                     self.take_control(here, out);
-                    self.set_phase(Phase::Patrol, "found flying: patrolling from here", now, out);
+                    self.set_phase(
+                        Phase::Patrol,
+                        "found flying: patrolling from here",
+                        now,
+                        out,
+                    );
                     self.advance(now, out);
                 }
                 ResumePolicy::Return => {
@@ -645,9 +650,9 @@ impl Mission {
                 Some(_) if climbing_on_its_own || !watching => None,
                 Some(FlightMode::Manual) => Some(TakeoverCause::Pilot),
                 Some(FlightMode::Other(_)) => Some(TakeoverCause::ModeChange),
-                Some(FlightMode::Takeoff | FlightMode::Hold | FlightMode::Return | FlightMode::Land) => {
-                    Some(TakeoverCause::AutopilotFailsafe)
-                }
+                Some(
+                    FlightMode::Takeoff | FlightMode::Hold | FlightMode::Return | FlightMode::Land,
+                ) => Some(TakeoverCause::AutopilotFailsafe),
             }
         };
         let Some(cause) = cause else { return false };
@@ -661,12 +666,16 @@ impl Mission {
         self.control_seen = false;
         self.shadowed = None;
         let reason = match cause {
-            TakeoverCause::Pilot => "the pilot took control (mode switch on the remote)".to_string(),
+            TakeoverCause::Pilot => {
+                "the pilot took control (mode switch on the remote)".to_string()
+            }
             TakeoverCause::AutopilotFailsafe => format!(
                 "the autopilot switched to {:?} on its own",
                 view.mode.unwrap_or(FlightMode::Other(0))
             ),
-            TakeoverCause::ModeChange => format!("mode changed to {:?}, not by sarpilot", view.mode),
+            TakeoverCause::ModeChange => {
+                format!("mode changed to {:?}, not by sarpilot", view.mode)
+            }
             TakeoverCause::Disarmed => "the autopilot disarmed".to_string(),
             TakeoverCause::Reboot => "the autopilot rebooted".to_string(),
         };

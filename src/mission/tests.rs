@@ -505,7 +505,10 @@ fn a_pilot_takeover_is_noticed_commands_nothing_and_resumes_when_given_back() {
     let (mut m, now) = patrolling();
     let now = fly(&mut m, now, 3);
     let target = m.target().unwrap();
-    let a = m.handle(Event::Vehicle(in_mode(5.0, 5.0, FlightMode::Manual)), now + 0.1);
+    let a = m.handle(
+        Event::Vehicle(in_mode(5.0, 5.0, FlightMode::Manual)),
+        now + 0.1,
+    );
     assert_eq!(m.phase(), Phase::TakenOver);
     assert_eq!(m.takeover(), Some(TakeoverCause::Pilot));
     assert!(!commands_the_autopilot(&a), "{a:?}");
@@ -514,7 +517,10 @@ fn a_pilot_takeover_is_noticed_commands_nothing_and_resumes_when_given_back() {
         .find(|r| r.fields.contains(&("FAILSAFE", "takeover".to_string())))
         .expect("a FAILSAFE record");
     assert!(record.fields.contains(&("TAKEOVER", "pilot".to_string())));
-    assert!(a.iter().any(|x| matches!(x, Action::Status(t) if t.contains("taken-over"))));
+    assert!(
+        a.iter()
+            .any(|x| matches!(x, Action::Status(t) if t.contains("taken-over")))
+    );
     // Setpoints shadow the vehicle where the pilot flies it.
     assert_eq!(goto(&a), Some(Vec2::new(5.0, 5.0)));
     // Failsafes, ticks and even the flight-time limit command nothing while taken over.
@@ -523,11 +529,17 @@ fn a_pilot_takeover_is_noticed_commands_nothing_and_resumes_when_given_back() {
         later += 1.0;
         let a = m.handle(Event::Tick, later);
         assert!(!commands_the_autopilot(&a), "{a:?}");
-        let a = m.handle(Event::Vehicle(in_mode(40.0, 5.0, FlightMode::Manual)), later);
+        let a = m.handle(
+            Event::Vehicle(in_mode(40.0, 5.0, FlightMode::Manual)),
+            later,
+        );
         assert!(!commands_the_autopilot(&a), "{a:?}");
     }
     // The pilot flips back to OFFBOARD/GUIDED: the search goes on to the same target.
-    let a = m.handle(Event::Vehicle(in_mode(40.0, 5.0, FlightMode::External)), later + 0.1);
+    let a = m.handle(
+        Event::Vehicle(in_mode(40.0, 5.0, FlightMode::External)),
+        later + 0.1,
+    );
     assert_eq!(m.phase(), Phase::Patrol);
     assert_eq!(goto(&a), Some(target));
 }
@@ -536,7 +548,10 @@ fn a_pilot_takeover_is_noticed_commands_nothing_and_resumes_when_given_back() {
 fn an_autopilot_failsafe_is_followed_to_the_ground_and_the_record_kept() {
     let (mut m, now) = patrolling();
     m.handle(Event::Vehicle(view(0.0, 0.0)), now);
-    let a = m.handle(Event::Vehicle(in_mode(0.0, 0.0, FlightMode::Return)), now + 1.0);
+    let a = m.handle(
+        Event::Vehicle(in_mode(0.0, 0.0, FlightMode::Return)),
+        now + 1.0,
+    );
     assert_eq!(m.phase(), Phase::TakenOver);
     assert_eq!(m.takeover(), Some(TakeoverCause::AutopilotFailsafe));
     assert!(!commands_the_autopilot(&a));
@@ -576,13 +591,19 @@ fn a_disarm_or_a_reboot_in_flight_is_a_takeover() {
 fn the_operator_can_resume_after_a_takeover() {
     let (mut m, now) = patrolling();
     m.handle(Event::Vehicle(view(5.0, 5.0)), now);
-    m.handle(Event::Vehicle(in_mode(5.0, 5.0, FlightMode::Hold)), now + 1.0);
+    m.handle(
+        Event::Vehicle(in_mode(5.0, 5.0, FlightMode::Hold)),
+        now + 1.0,
+    );
     assert_eq!(m.phase(), Phase::TakenOver);
     let a = m.handle(Event::Operator(OperatorCommand::Resume), now + 2.0);
     assert!(a.iter().any(|x| matches!(x, Action::TakeControl { .. })));
     assert_eq!(m.phase(), Phase::Patrol);
     // Our mode is not back yet (PX4 pre-streams first): still holding is no new takeover.
-    m.handle(Event::Vehicle(in_mode(5.0, 5.0, FlightMode::Hold)), now + 2.5);
+    m.handle(
+        Event::Vehicle(in_mode(5.0, 5.0, FlightMode::Hold)),
+        now + 2.5,
+    );
     assert_eq!(m.phase(), Phase::Patrol);
 }
 
@@ -615,7 +636,11 @@ fn a_stalled_climb_searches_at_the_height_reached_and_never_rearms() {
             .any(|x| matches!(x, Action::Goto { altitude_m, .. } if *altitude_m == 11.0)),
         "{a:?}"
     );
-    assert!(logs(&a).iter().any(|r| r.message.contains("climb stopped at 11.0 m")));
+    assert!(
+        logs(&a)
+            .iter()
+            .any(|r| r.message.contains("climb stopped at 11.0 m"))
+    );
     for t in 0..300 {
         let a = m.handle(Event::Tick, 30.0 + f64::from(t));
         assert!(!a.iter().any(|x| matches!(x, Action::TakeOff { .. })));
@@ -658,9 +683,10 @@ fn a_vehicle_found_flying_at_start_is_never_armed_again() {
     m.set_resume_policy(ResumePolicy::Search);
     m.handle(Event::LinkUp, 0.0);
     let a = m.handle(Event::Vehicle(flying), 0.5);
-    assert!(a.iter().any(
-        |x| matches!(x, Action::TakeControl { at, .. } if *at == Vec2::new(30.0, -20.0))
-    ));
+    assert!(
+        a.iter()
+            .any(|x| matches!(x, Action::TakeControl { at, .. } if *at == Vec2::new(30.0, -20.0)))
+    );
     assert_eq!(m.phase(), Phase::Patrol);
     // Armed but not yet known to fly: wait, do not arm.
     let mut m = Mission::new(config(), true).unwrap();

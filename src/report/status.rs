@@ -73,7 +73,31 @@ pub fn phase_code(phase: Phase) -> u8 {
     code as u8
 }
 
+/// The NAMED_VALUE_INT names of the status, for links through an autopilot.
+pub const NAMED_PHASE: &str = "SAR_PHASE";
+pub const NAMED_CELLS: &str = "SAR_CELLS";
+pub const NAMED_ACCEPTED: &str = "SAR_RPT_OK";
+pub const NAMED_REJECTED: &str = "SAR_RPT_NO";
+
 impl SearchStatus {
+    /// The status as common.xml NAMED_VALUE_INT messages (phase code, cells searched,
+    /// reports accepted and rejected), which autopilots route to the ground.
+    pub fn named_values(&self) -> [crate::dialect::MavMessage; 4] {
+        let value = |name: &str, value: u32| {
+            crate::dialect::MavMessage::NAMED_VALUE_INT(crate::dialect::NAMED_VALUE_INT_DATA {
+                time_boot_ms: self.time_boot_ms,
+                value: i32::try_from(value).unwrap_or(i32::MAX),
+                name: name.into(),
+            })
+        };
+        [
+            value(NAMED_PHASE, u32::from(self.phase)),
+            value(NAMED_CELLS, self.cells_searched),
+            value(NAMED_ACCEPTED, self.reports_accepted),
+            value(NAMED_REJECTED, self.reports_rejected),
+        ]
+    }
+
     pub fn to_mavlink(&self) -> SEARCH_STATUS_DATA {
         let saturate = |n: u32| u16::try_from(n).unwrap_or(u16::MAX);
         SEARCH_STATUS_DATA {

@@ -480,7 +480,12 @@ fn statustext(text: String) -> Message {
     })
 }
 
-fn telemetry(message_id: u32, v: &SimVehicle, config: &SitlConfig, frame: &LocalFrame) -> Option<Message> {
+fn telemetry(
+    message_id: u32,
+    v: &SimVehicle,
+    config: &SitlConfig,
+    frame: &LocalFrame,
+) -> Option<Message> {
     let time_boot_ms = (v.time_s * 1000.0) as u32;
     let [n, e, d] = v.position_ned();
     let [vn, ve, vd] = v.velocity_ned();
@@ -505,15 +510,17 @@ fn telemetry(message_id: u32, v: &SimVehicle, config: &SitlConfig, frame: &Local
             })
         }
         // Both need the EKF origin.
-        id::LOCAL_POSITION_NED if v.ready() => Message::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-            time_boot_ms,
-            x: n as f32,
-            y: e as f32,
-            z: d as f32,
-            vx: vn as f32,
-            vy: ve as f32,
-            vz: vd as f32,
-        }),
+        id::LOCAL_POSITION_NED if v.ready() => {
+            Message::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms,
+                x: n as f32,
+                y: e as f32,
+                z: d as f32,
+                vx: vn as f32,
+                vy: ve as f32,
+                vz: vd as f32,
+            })
+        }
         id::GLOBAL_POSITION_INT => {
             let here = frame.to_global(Vec2::new(e, n));
             Message::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
@@ -565,18 +572,20 @@ fn telemetry(message_id: u32, v: &SimVehicle, config: &SitlConfig, frame: &Local
                 ..Default::default()
             })
         }
-        id::EXTENDED_SYS_STATE if !config.unsupported_messages.contains(&message_id) => Message::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
-            vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
-            landed_state: if v.on_ground() {
-                MavLandedState::MAV_LANDED_STATE_ON_GROUND
-            } else if v.is_taking_off() {
-                MavLandedState::MAV_LANDED_STATE_TAKEOFF
-            } else if v.is_landing() {
-                MavLandedState::MAV_LANDED_STATE_LANDING
-            } else {
-                MavLandedState::MAV_LANDED_STATE_IN_AIR
-            },
-        }),
+        id::EXTENDED_SYS_STATE if !config.unsupported_messages.contains(&message_id) => {
+            Message::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                landed_state: if v.on_ground() {
+                    MavLandedState::MAV_LANDED_STATE_ON_GROUND
+                } else if v.is_taking_off() {
+                    MavLandedState::MAV_LANDED_STATE_TAKEOFF
+                } else if v.is_landing() {
+                    MavLandedState::MAV_LANDED_STATE_LANDING
+                } else {
+                    MavLandedState::MAV_LANDED_STATE_IN_AIR
+                },
+            })
+        }
         id::GPS_RAW_INT => {
             let here = frame.to_global(Vec2::new(e, n));
             Message::GPS_RAW_INT(GPS_RAW_INT_DATA {

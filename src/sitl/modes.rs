@@ -152,7 +152,9 @@ impl Autopilot {
     pub fn knows_message(self, id: u32) -> bool {
         use mavlink::Message;
         match self {
-            Autopilot::Px4 => mavlink::dialects::common::MavMessage::default_message_from_id(id).is_some(),
+            Autopilot::Px4 => {
+                mavlink::dialects::common::MavMessage::default_message_from_id(id).is_some()
+            }
             Autopilot::ArduCopter => {
                 mavlink::dialects::ardupilotmega::MavMessage::default_message_from_id(id).is_some()
             }

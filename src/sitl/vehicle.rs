@@ -116,11 +116,8 @@ pub struct SimVehicle {
 impl SimVehicle {
     pub fn new(params: VehicleParams) -> Self {
         let [n, e] = params.home_ned;
-        let horizontal = PointMass::new(
-            Vec2::new(n, e),
-            params.max_speed_mps,
-            params.max_accel_mps2,
-        );
+        let horizontal =
+            PointMass::new(Vec2::new(n, e), params.max_speed_mps, params.max_accel_mps2);
         Self {
             custom_mode: params.autopilot.boot_mode(),
             params,
@@ -240,10 +237,7 @@ impl SimVehicle {
     /// The pilot flips the switch back to OFFBOARD / GUIDED. PX4 refuses without a setpoint
     /// stream, as it would a companion's request.
     pub fn pilot_gives_back(&mut self, wall_s: f64) -> MavResult {
-        let mode = self
-            .params
-            .autopilot
-            .mode_for(ModeBehaviour::FollowTargets);
+        let mode = self.params.autopilot.mode_for(ModeBehaviour::FollowTargets);
         self.set_mode(mode, wall_s)
     }
 

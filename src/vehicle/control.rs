@@ -205,7 +205,9 @@ impl Flight {
     /// Waits until the vehicle reports being on the ground and disarmed.
     pub async fn wait_landed_and_disarmed(&self, timeout: Duration) -> Result<(), FlightError> {
         self.link
-            .wait_for(timeout, |s| !s.armed && s.on_ground_at(std::time::Instant::now()))
+            .wait_for(timeout, |s| {
+                !s.armed && s.on_ground_at(std::time::Instant::now())
+            })
             .await
             .map(|_| ())
             .ok_or(FlightError::Timeout("landing and disarm"))

@@ -149,7 +149,10 @@ impl VehicleState {
         self.seen.insert(mavlink::Message::message_id(message), now);
         if let Some(boot_ms) = boot_time_ms(message) {
             // A clock that goes back by more than a reordered datagram could explain.
-            if self.boot_ms.is_some_and(|last| boot_ms.saturating_add(2_000) < last) {
+            if self
+                .boot_ms
+                .is_some_and(|last| boot_ms.saturating_add(2_000) < last)
+            {
                 self.reboots += 1;
             }
             self.boot_ms = Some(boot_ms);
@@ -436,7 +439,10 @@ mod tests {
         state.apply(1, 1, &home, now);
         state.apply(1, 1, &local(24.0, 1.0, -20.5, 1000), now);
         let (at, altitude) = state.mission_position().unwrap();
-        assert!((at.x - 10.0).abs() < 1e-6 && (at.y - 10.0).abs() < 1e-6, "{at:?}");
+        assert!(
+            (at.x - 10.0).abs() < 1e-6 && (at.y - 10.0).abs() < 1e-6,
+            "{at:?}"
+        );
         assert!((altitude - 20.0).abs() < 1e-6);
         let frame = state.mission_frame().unwrap();
         let [n, e, d] = frame.mission_to_local(crate::geo::Vec2::ZERO, 20.0);

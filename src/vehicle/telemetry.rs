@@ -245,7 +245,11 @@ mod tests {
             watch.look(&seen, later + Duration::from_millis(20)),
             vec![Finding::Arriving { wanted: 4 }]
         );
-        assert!(watch.look(&seen, later + Duration::from_millis(30)).is_empty());
+        assert!(
+            watch
+                .look(&seen, later + Duration::from_millis(30))
+                .is_empty()
+        );
     }
 
     #[test]
