@@ -46,6 +46,10 @@ fn the_shipped_default_config_is_valid_and_documents_every_key() {
             "{key} is not documented in deploy/sarpilot.toml"
         );
     }
+    // And what to set on the autopilot itself, for both.
+    for parameter in ["COM_OBL_RC_ACT", "MAV_n_FORWARD", "SRn_*", "FLTMODEn"] {
+        assert!(stdout.contains(parameter), "{parameter} missing:\n{stdout}");
+    }
 }
 
 #[test]

@@ -1,5 +1,6 @@
 //! `sarpilot check-config`: validate the configuration and print the effective one.
 
+use sarpilot::vehicle::Flavour;
 use anyhow::Result;
 use sarpilot::daemon::DaemonConfig;
 use std::path::PathBuf;
@@ -37,5 +38,12 @@ pub fn run(args: &CheckConfigArgs) -> Result<(), super::Exit> {
         sarpilot::daemon::ENV_PREFIX
     );
     print!("{text}");
+    // What sarpilot cannot set itself: the autopilot's side.
+    for flavour in [Flavour::Px4, Flavour::ArduPilot] {
+        println!("\n# autopilot parameters to set on {flavour:?}:");
+        for p in sarpilot::vehicle::parameters::required(flavour) {
+            println!("#   {}: {} ({})", p.name, p.value, p.why);
+        }
+    }
     Ok(())
 }

@@ -5,6 +5,7 @@ mod control;
 mod flavour;
 mod frame;
 mod link;
+pub mod parameters;
 mod setpoint;
 mod signing;
 mod state;
