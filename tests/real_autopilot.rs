@@ -5,6 +5,7 @@
 
 mod common;
 
+use common::daemon::SMALL_AREA;
 use common::free_udp_port;
 use sarpilot::daemon::{self, DaemonConfig, RunOptions, RunSummary};
 use sarpilot::mission::{LogRecord, Phase};
@@ -45,33 +46,9 @@ async fn fly(
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("sarpilot.toml");
-    std::fs::write(
-        &path,
-        format!(
-            r#"
-[vehicle]
-url = "udpout:127.0.0.1:{port}"
-heartbeat_timeout_s = 1.5
-[state]
-dir = "{state}"
-[control]
-auto_start = true
-[ipc]
-enabled = false
-[search]
-origin_m = [-90.0, -90.0]
-width_m = 180.0
-height_m = 180.0
-cell_m = 18.0
-altitude_m = 10.0
-acceptance_radius_m = 3.0
-found_hover_s = 1.0
-{sections}
-"#,
-            state = dir.join("state").display()
-        ),
-    )
-    .unwrap();
+    let sections = format!("{SMALL_AREA}\n{sections}");
+    let text = common::daemon::base_config(port, &dir.join("state"), "enabled = false", &sections);
+    std::fs::write(&path, text).unwrap();
     let config = DaemonConfig::load(Some(&path)).expect("valid config");
     let (log_copy, logs) = mpsc::unbounded_channel();
     let run = tokio::spawn(daemon::run(

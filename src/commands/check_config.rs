@@ -1,8 +1,8 @@
 //! `sarpilot check-config`: validate the configuration and print the effective one.
 
-use sarpilot::vehicle::Flavour;
 use anyhow::Result;
 use sarpilot::daemon::DaemonConfig;
+use sarpilot::vehicle::Flavour;
 use std::path::PathBuf;
 
 /// sysexits.h EX_CONFIG: what systemd's ExecStartPre and scripts see for a bad config.

@@ -64,25 +64,11 @@ impl Daemon {
         let config = dir.join("sarpilot.toml");
         // Each test its own iceoryx2 services: tests run side by side.
         let ipc_root = format!("sarpilot-test-{name}-{}", std::process::id());
-        let text = format!(
-            r#"
-[vehicle]
-url = "udpout:127.0.0.1:{port}"
-heartbeat_timeout_s = 1.5
-
-[state]
-dir = "{state}"
-
-[control]
-auto_start = true
-
-[ipc]
-service_root = "{ipc_root}"
-
-{sections}
-"#,
-            port = sim.port,
-            state = dir.join("state").display(),
+        let text = base_config(
+            sim.port,
+            &dir.join("state"),
+            &format!("service_root = \"{ipc_root}\""),
+            sections,
         );
         std::fs::write(&config, text).unwrap();
         Self {
@@ -179,6 +165,30 @@ pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> bool {
         }
         std::thread::sleep(Duration::from_millis(50));
     }
+}
+
+/// The daemon configuration every end-to-end test starts from: the vehicle on `port`, state
+/// in `state`, auto start, then the `[ipc]` keys and the test's own `sections`.
+pub fn base_config(port: u16, state: &std::path::Path, ipc: &str, sections: &str) -> String {
+    format!(
+        r#"
+[vehicle]
+url = "udpout:127.0.0.1:{port}"
+heartbeat_timeout_s = 1.5
+
+[state]
+dir = "{state}"
+
+[control]
+auto_start = true
+
+[ipc]
+{ipc}
+
+{sections}
+"#,
+        state = state.display(),
+    )
 }
 
 pub const SMALL_AREA: &str = r#"
