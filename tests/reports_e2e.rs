@@ -355,10 +355,14 @@ fn a_report_routed_by_the_autopilot_reaches_the_daemon() {
         frame: MavFrame::MAV_FRAME_GLOBAL,
         ..Default::default()
     }));
-    assert_eq!(
-        station.ack(MavCmd::MAV_CMD_USER_1),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
+    // Accepted, and addressed to the ground station: an autopilot routes an ACK to 0/0 to
+    // every port.
+    let ack = station.expect(Duration::from_secs(3), |m| match m {
+        Message::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_USER_1 => Some(a.clone()),
+        _ => None,
+    });
+    assert_eq!(ack.result, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!((ack.target_system, ack.target_component), (255, 190));
     wait_for_sightings(&daemon, 1);
 
     // The status comes through as NAMED_VALUE_INT (the dialect's SEARCH_STATUS would not).

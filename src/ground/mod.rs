@@ -27,13 +27,18 @@ struct CommandKey {
     params: [u32; 7],
 }
 
+/// A ground station resends an unanswered command within about this long (QGroundControl and
+/// MAVProxy: a few tries a second or so apart).
+const RESEND_WINDOW: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// The ground station's side of the daemon: checks frames, acts, and answers.
 pub struct GroundHandler {
     gate: Arc<InputGate>,
     signing: Arc<Signing>,
     system_id: u8,
     sequence: AtomicU8,
-    last_command: Mutex<Option<(CommandKey, MavResult)>>,
+    /// The last command answered, its verdict and when.
+    last_command: Mutex<Option<(CommandKey, MavResult, std::time::Instant)>>,
     /// Sequence numbers for COMMAND forms that carry none: one counter for all observers
     /// still increases for each of them, and stays bounded whatever ids arrive.
     next_sequence: AtomicU32,
@@ -82,7 +87,7 @@ impl GroundHandler {
                     c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
                 ];
                 let result = self.command(frame.header, c.command, params, source, || (c.x, c.y));
-                Some(ack(c.command, result))
+                Some(ack(c.command, result, frame.header))
             }
             Message::COMMAND_LONG(c) => {
                 let params = [
@@ -94,7 +99,7 @@ impl GroundHandler {
                         to_e7(f64::from(c.param6)).unwrap_or(i32::MAX),
                     )
                 });
-                Some(ack(c.command, result))
+                Some(ack(c.command, result, frame.header))
             }
             _ => None,
         }
@@ -146,9 +151,14 @@ impl GroundHandler {
             command,
             params: params.map(f32::to_bits),
         };
+        // A resend after a lost ACK (same sender, command and parameters, within the
+        // ground station's retry window) gets the first verdict and is not acted on twice. A
+        // later identical command is a new one, and a temporary refusal is decided afresh.
         if let Ok(last) = self.last_command.lock()
-            && let Some((known, result)) = *last
+            && let Some((known, result, at)) = *last
             && known == key
+            && at.elapsed() < RESEND_WINDOW
+            && result != MavResult::MAV_RESULT_TEMPORARILY_REJECTED
         {
             return result;
         }
@@ -165,7 +175,7 @@ impl GroundHandler {
             Err(_) => MavResult::MAV_RESULT_DENIED,
         };
         if let Ok(mut last) = self.last_command.lock() {
-            *last = Some((key, result));
+            *last = Some((key, result, std::time::Instant::now()));
         }
         result
     }
@@ -284,8 +294,16 @@ pub fn screen_bytes(
     passed
 }
 
-fn ack(command: MavCmd, result: MavResult) -> Message {
-    Message::COMMAND_ACK(COMMAND_ACK_DATA { command, result })
+/// COMMAND_ACK addressed to the sender, so an autopilot that routes it sends it to that
+/// port only (target 0/0 is broadcast to every port).
+fn ack(command: MavCmd, result: MavResult, to: MavHeader) -> Message {
+    Message::COMMAND_ACK(COMMAND_ACK_DATA {
+        command,
+        result,
+        target_system: u8::try_from(to.system_id).unwrap_or(0),
+        target_component: to.component_id,
+        ..Default::default()
+    })
 }
 
 pub fn from_dialect(r: &OBSERVER_REPORT_DATA) -> ObserverReport {

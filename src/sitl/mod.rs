@@ -365,9 +365,13 @@ async fn receive_loop(
                     "command {:?} from {} -> {result:?}",
                     c.command, from.system_id
                 );
+                // Addressed to the sender, as PX4 and ArduPilot do.
                 replies.push(Message::COMMAND_ACK(COMMAND_ACK_DATA {
                     command: c.command,
                     result,
+                    target_system: u8::try_from(from.system_id).unwrap_or(0),
+                    target_component: from.component_id,
+                    ..Default::default()
                 }));
                 replies.extend(s.vehicle.notices.drain(..).map(statustext));
             }
@@ -477,6 +481,7 @@ fn statustext(text: String) -> Message {
     Message::STATUSTEXT(STATUSTEXT_DATA {
         severity: MavSeverity::MAV_SEVERITY_INFO,
         text: text.as_str().into(),
+        ..Default::default()
     })
 }
 
@@ -603,6 +608,7 @@ fn telemetry(
                     GpsFixType::GPS_FIX_TYPE_NO_FIX
                 },
                 satellites_visible: if v.ready() { 12 } else { 0 },
+                ..Default::default()
             })
         }
         _ => return None,

@@ -216,6 +216,7 @@ impl VehicleLink {
         let message = Message::STATUSTEXT(crate::dialect::STATUSTEXT_DATA {
             severity: crate::dialect::MavSeverity::MAV_SEVERITY_INFO,
             text: bytes.into(),
+            ..Default::default()
         });
         self.send(&message).await
     }
