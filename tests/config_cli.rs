@@ -128,6 +128,39 @@ fn bad_configs_fail_with_ex_config_and_name_the_key() {
             "ground.signing_key_file",
         ),
         ("[search\nwidth_m = 3\n", &[], "TOML"),
+        // Values a timer or the map cannot hold (they passed, then panicked or flew to -inf).
+        (
+            "[vehicle]\nheartbeat_timeout_s = 1e300\n",
+            &[],
+            "vehicle.heartbeat_timeout_s",
+        ),
+        (
+            "[vehicle]\ncommand_timeout_s = 1e20\n",
+            &[],
+            "vehicle.command_timeout_s",
+        ),
+        ("[vehicle]\nsystem_id = 0\n", &[], "vehicle.system_id"),
+        (
+            "[search]\nwidth_m = 1e300\nheight_m = 1e300\ncell_m = 1e299\n",
+            &[],
+            "search.width_m",
+        ),
+        (
+            "[search]\nfound_hover_s = nan\n",
+            &[],
+            "search.found_hover_s",
+        ),
+        (
+            "[search]\nfound_hover_s = -5.0\n",
+            &[],
+            "search.found_hover_s",
+        ),
+        (
+            "[search]\naltitude_m = 100000.0\n",
+            &[],
+            "search.altitude_m",
+        ),
+        ("[search]\norigin_m = [1e9, 0.0]\n", &[], "search.origin_m"),
         (
             "",
             &[("SARPILOT__FAILSAFE__FLIGHT_TIME_LIMIT_S", "-1")],

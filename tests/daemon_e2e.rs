@@ -327,3 +327,68 @@ fn restarted_in_the_air_without_a_record_it_never_takes_off_again() {
     assert!(!second_life.contains("-> taking-off"), "{second_life}");
     assert!(!second_life.contains("-> preflight"), "{second_life}");
 }
+
+/// A record that no longer fits the configuration (its report lies outside a shrunk area)
+/// must not make every start fail, a restart loop with the drone in the air: it is set
+/// aside and the flying vehicle taken in hand as with no record.
+#[test]
+fn a_record_that_no_longer_fits_is_set_aside_not_a_crash_loop() {
+    let sim = VehicleSim::start("ardupilot", &[]);
+    let daemon = Daemon::new(
+        "no-fit",
+        &sim,
+        &format!(
+            "{SMALL_AREA}
+[virtual_survivor]
+start_m = [20.0, 20.0]
+heading_deg = 90.0
+speed_mps = 0.0
+observer_m = [20.0, 20.0]
+visible = false
+"
+        ),
+    );
+    let mut first = daemon.spawn();
+    daemon.wait_for_phase("search");
+    let _ = first.kill();
+    let _ = first.wait();
+    // The area shrinks to its south-west corner: the report at (20, 20) is outside it.
+    let text = std::fs::read_to_string(&daemon.config)
+        .unwrap()
+        .replace("width_m = 180.0", "width_m = 60.0")
+        .replace("height_m = 180.0", "height_m = 60.0")
+        .replace("[virtual_survivor]", "[virtual_survivor_gone]")
+        .replace("start_m = [20.0, 20.0]\nheading_deg = 90.0\nspeed_mps = 0.0\nobserver_m = [20.0, 20.0]\nvisible = false\n", "");
+    let text = text.replace("[virtual_survivor_gone]\n", "");
+    std::fs::write(&daemon.config, text).unwrap();
+
+    let mut second = daemon.spawn();
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(
+        second.try_wait().unwrap().is_none(),
+        "the daemon exited: {}",
+        daemon.log()
+    );
+    let _ = Command::new("kill")
+        .args(["-TERM", &second.id().to_string()])
+        .status();
+    let finished = wait_with_timeout(&mut second, Duration::from_secs(30));
+    let log = daemon.log();
+    assert!(finished, "{log}");
+    let second_life = &log[log.rfind("starting, logging").unwrap()..];
+    assert_logged(
+        second_life,
+        &["does not fit the configuration", "vehicle found flying"],
+    );
+    assert!(!second_life.contains("-> taking-off"), "{second_life}");
+    assert!(
+        std::fs::read_dir(daemon.dir.join("state"))
+            .unwrap()
+            .any(|e| e
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .contains("rejected")),
+        "the record is kept aside"
+    );
+}

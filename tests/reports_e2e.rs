@@ -306,6 +306,19 @@ fn reports_over_the_ground_link_as_message_and_command_with_status_back() {
         SarpilotPhase::SARPILOT_PHASE_DASH | SarpilotPhase::SARPILOT_PHASE_SEARCH
     ));
 
+    // A command sarpilot does not handle, sent to it, is answered UNSUPPORTED.
+    station.send(&Message::COMMAND_LONG(COMMAND_LONG_DATA {
+        command: MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        param1: 148.0,
+        target_system: 1,
+        target_component: ONBOARD_COMPONENT_ID,
+        ..Default::default()
+    }));
+    assert_eq!(
+        station.ack(MavCmd::MAV_CMD_REQUEST_MESSAGE),
+        MavResult::MAV_RESULT_UNSUPPORTED
+    );
+
     // An unknown operator command is denied; abort is accepted and sends the drone home,
     // with a STATUSTEXT for plain ground stations.
     station.send(&user_2(9.0));

@@ -323,7 +323,32 @@ impl DaemonConfig {
                 Err(invalid(key, "must be a finite number above 0"))
             }
         };
+        // A plausible physical range for each quantity: past it a value is a typo or an
+        // attack on the configuration, and would overflow a timer or fly off the map.
+        let within = |key, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid {
+                    key,
+                    reason: format!("must be between {lo} and {hi}"),
+                })
+            }
+        };
         let v = &self.vehicle;
+        within(
+            "vehicle.heartbeat_timeout_s",
+            v.heartbeat_timeout_s,
+            0.5,
+            60.0,
+        )?;
+        within("vehicle.command_timeout_s", v.command_timeout_s, 0.05, 30.0)?;
+        if v.system_id == 0 {
+            return Err(invalid(
+                "vehicle.system_id",
+                "must be 1 to 255 (0 is broadcast)",
+            ));
+        }
         if !(5.0..=50.0).contains(&v.setpoint_rate_hz) {
             return Err(invalid(
                 "vehicle.setpoint_rate_hz",
@@ -345,15 +370,46 @@ impl DaemonConfig {
         positive("search.altitude_m", s.altitude_m)?;
         positive("search.cruise_speed_mps", s.cruise_speed_mps)?;
         positive("search.acceptance_radius_m", s.acceptance_radius_m)?;
-        if !s.origin_m.iter().all(|v| v.is_finite()) {
-            return Err(invalid("search.origin_m", "must be finite"));
+        if !s
+            .origin_m
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= 100_000.0)
+        {
+            return Err(invalid(
+                "search.origin_m",
+                "must be within 100 km of home, east and north",
+            ));
         }
+        within("search.width_m", s.width_m, 1.0, 100_000.0)?;
+        within("search.height_m", s.height_m, 1.0, 100_000.0)?;
+        within("search.cell_m", s.cell_m, 0.5, 1_000.0)?;
+        within("search.altitude_m", s.altitude_m, 1.0, 500.0)?;
+        within("search.cruise_speed_mps", s.cruise_speed_mps, 0.5, 40.0)?;
+        within(
+            "search.acceptance_radius_m",
+            s.acceptance_radius_m,
+            0.1,
+            50.0,
+        )?;
+        within("search.found_hover_s", s.found_hover_s, 0.0, 3_600.0)?;
         s.grid().map_err(|e| ConfigError::Invalid {
             key: "search",
             reason: e.to_string(),
         })?;
         let f = &self.failsafe;
         positive("failsafe.flight_time_limit_s", f.flight_time_limit_s)?;
+        within(
+            "failsafe.flight_time_limit_s",
+            f.flight_time_limit_s,
+            1.0,
+            86_400.0,
+        )?;
+        within(
+            "failsafe.position_timeout_s",
+            f.position_timeout_s,
+            0.1,
+            60.0,
+        )?;
         positive("failsafe.position_timeout_s", f.position_timeout_s)?;
         if !(f.geofence_margin_m.is_finite() && f.geofence_margin_m >= 0.0) {
             return Err(invalid("failsafe.geofence_margin_m", "must be >= 0"));

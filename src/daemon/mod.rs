@@ -117,18 +117,26 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
                 record.searched.len(),
                 config.state.resume
             );
-            Mission::restore(
-                mission_config,
+            let restored = Mission::restore(
+                mission_config.clone(),
                 config.control.auto_start,
                 record,
                 config.state.resume,
-            )?
-        }
-        Loaded::Rejected { reason, moved_to } => {
-            log::error!(
-                "mission record rejected ({reason}); moved to {}",
-                moved_to.display()
             );
+            match restored {
+                Ok(mission) => mission,
+                // A record that does not fit this configuration (a report outside a shrunk
+                // area) must not stop the daemon: set it aside and start as with no record,
+                // which takes a flying vehicle in hand.
+                Err(e) => {
+                    let reason = format!("it does not fit the configuration: {e}");
+                    log_rejected_record(store.set_aside(reason));
+                    Mission::new(mission_config, config.control.auto_start)?
+                }
+            }
+        }
+        rejected @ Loaded::Rejected { .. } => {
+            log_rejected_record(rejected);
             Mission::new(mission_config, config.control.auto_start)?
         }
     };
@@ -237,6 +245,15 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
             }
             anyhow::bail!("internal fault: {join_error}")
         }
+    }
+}
+
+fn log_rejected_record(rejected: Loaded) {
+    if let Loaded::Rejected { reason, moved_to } = rejected {
+        log::error!(
+            "mission record rejected ({reason}); moved to {}",
+            moved_to.display()
+        );
     }
 }
 

@@ -82,6 +82,12 @@ impl StateStore {
         }
     }
 
+    /// Moves a record that loaded but cannot be used (it does not fit the configuration) out
+    /// of the way, as a corrupt one is.
+    pub fn set_aside(&self, reason: String) -> Loaded {
+        self.reject(&self.path(), reason)
+    }
+
     fn reject(&self, path: &Path, reason: String) -> Loaded {
         let stamp = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)

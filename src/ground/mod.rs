@@ -112,9 +112,13 @@ impl GroundHandler {
             (system == self.system_id || system == 0)
                 && (component == ONBOARD_COMPONENT_ID || component == 0)
         };
-        let ours_command = |command: MavCmd, system, component| {
-            matches!(command, MavCmd::MAV_CMD_USER_1 | MavCmd::MAV_CMD_USER_2)
-                && ours(system, component)
+        // Ours: a report or operator command to us or to everyone; any other command
+        // addressed to component 191 itself, which is answered UNSUPPORTED rather than left
+        // to time out.
+        let ours_command = |command: MavCmd, system: u8, component: u8| {
+            let handled = matches!(command, MavCmd::MAV_CMD_USER_1 | MavCmd::MAV_CMD_USER_2);
+            (handled && ours(system, component))
+                || (system == self.system_id && component == ONBOARD_COMPONENT_ID)
         };
         match message {
             Message::OBSERVER_REPORT(r) if ours(r.target_system, r.target_component) => {
@@ -167,7 +171,8 @@ impl GroundHandler {
                 let (lat_e7, lon_e7) = position();
                 self.command_report(params, lat_e7, lon_e7, source)
             }
-            _ => self.operator_command(params[0], source),
+            MavCmd::MAV_CMD_USER_2 => self.operator_command(params[0], source),
+            _ => return MavResult::MAV_RESULT_UNSUPPORTED,
         };
         let result = match outcome {
             Ok(()) => MavResult::MAV_RESULT_ACCEPTED,

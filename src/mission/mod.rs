@@ -571,36 +571,7 @@ impl Mission {
     /// (a restart with no usable record) is taken in hand where it is, never armed again.
     fn first_view(&mut self, view: VehicleView, now: f64, out: &mut Vec<Action>) {
         if view.in_air {
-            let Some(here) = view.position else { return };
-            self.airborne_since = Some(now);
-            self.last_ground_heard = now;
-            self.armed_seen = view.armed;
-            self.flight_altitude_m = view.altitude_m.max(1.0).min(self.config.search.altitude_m);
-            self.log(
-                out,
-                Level::Warn,
-                format!(
-                    "vehicle found flying at ({:.0}, {:.0}) m, {:.0} m up, with no mission record",
-                    here.x, here.y, view.altitude_m
-                ),
-                vec![],
-            );
-            match self.resume_policy {
-                ResumePolicy::Search => {
-                    self.take_control(here, out);
-                    self.set_phase(
-                        Phase::Patrol,
-                        "found flying: patrolling from here",
-                        now,
-                        out,
-                    );
-                    self.advance(now, out);
-                }
-                ResumePolicy::Return => {
-                    self.phase = Phase::Patrol;
-                    self.return_home("found flying at start", now, out);
-                }
-            }
+            self.adopt_flying(view, now, out);
             return;
         }
         // Armed, and not known to be on the ground nor in the air: wait until it is known.
@@ -609,6 +580,40 @@ impl Mission {
         }
         self.set_phase(Phase::Preflight, "autopilot heard", now, out);
         self.preflight(now, out);
+    }
+
+    /// A vehicle flying when there is no flight to continue: take it in hand where it is.
+    fn adopt_flying(&mut self, view: VehicleView, now: f64, out: &mut Vec<Action>) {
+        let Some(here) = view.position else { return };
+        self.airborne_since = Some(now);
+        self.last_ground_heard = now;
+        self.armed_seen = view.armed;
+        self.flight_altitude_m = view.altitude_m.max(1.0).min(self.config.search.altitude_m);
+        self.log(
+            out,
+            Level::Warn,
+            format!(
+                "vehicle found flying at ({:.0}, {:.0}) m, {:.0} m up, with no mission record",
+                here.x, here.y, view.altitude_m
+            ),
+            vec![],
+        );
+        match self.resume_policy {
+            ResumePolicy::Search => {
+                self.take_control(here, out);
+                self.set_phase(
+                    Phase::Patrol,
+                    "found flying: patrolling from here",
+                    now,
+                    out,
+                );
+                self.advance(now, out);
+            }
+            ResumePolicy::Return => {
+                self.phase = Phase::Patrol;
+                self.return_home("found flying at start", now, out);
+            }
+        }
     }
 
     /// Whether the vehicle has just been taken from us: the autopilot left our mode without
@@ -758,6 +763,30 @@ impl Mission {
                 "previous mission ended on the ground; starting afresh".into(),
                 vec![],
             );
+            return;
+        }
+        // A record of a flight that had not started or had ended cannot describe a vehicle in
+        // the air: trust the vehicle.
+        let flew = !matches!(
+            record.phase,
+            Phase::WaitingForVehicle | Phase::Preflight | Phase::Landed
+        );
+        let believable = flew && record.flight_time_s.is_finite() && record.flight_time_s >= 0.0;
+        if !believable {
+            self.log(
+                out,
+                Level::Warn,
+                format!(
+                    "the record (phase {}, {:.0} s flown) does not match a vehicle in the air; ignored",
+                    record.phase, record.flight_time_s
+                ),
+                vec![],
+            );
+            self.strategy = self.config.search.strategy.build(self.grid.clone());
+            self.sightings.clear();
+            self.searched.clear();
+            self.phase = Phase::WaitingForVehicle;
+            self.adopt_flying(view, now, out);
             return;
         }
         self.flight_time_before_s = record.flight_time_s;

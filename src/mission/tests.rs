@@ -733,3 +733,23 @@ fn shutdown_during_the_climb_returns_home() {
     let a = m.handle(Event::Shutdown { hold: true }, 4.0);
     assert!(has(&a, &Action::Hold), "{a:?}");
 }
+
+#[test]
+fn a_record_of_a_landed_or_unstarted_flight_is_not_trusted_over_a_flying_vehicle() {
+    let (m, now) = patrolling();
+    let mut record = m.record(now);
+    record.phase = Phase::Landed;
+    let mut restored =
+        Mission::restore(config(), true, record.clone(), ResumePolicy::Return).unwrap();
+    restored.handle(Event::LinkUp, 0.0);
+    let a = restored.handle(Event::Vehicle(view(10.0, 10.0)), 0.5);
+    assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
+    assert!(!a.iter().any(|x| matches!(x, Action::TakeOff { .. })));
+    // A negative flight time is not believed either.
+    record.phase = Phase::Search;
+    record.flight_time_s = -500.0;
+    let mut restored = Mission::restore(config(), true, record, ResumePolicy::Return).unwrap();
+    restored.handle(Event::LinkUp, 0.0);
+    restored.handle(Event::Vehicle(view(10.0, 10.0)), 0.5);
+    assert!(restored.flight_time_s(10.0) >= 0.0);
+}
