@@ -90,6 +90,8 @@ pub enum Rejection {
     BadSignature,
     #[error("signature timestamp replayed or too old")]
     StaleSignature,
+    #[error("signature timestamp ahead of our clock (a sender's clock set wrong)")]
+    FutureSignature,
     #[error("unknown operator command {0}")]
     UnknownCommand(f32),
 }
@@ -115,6 +117,7 @@ impl Rejection {
             Rejection::Unsigned => "unsigned",
             Rejection::BadSignature => "bad-signature",
             Rejection::StaleSignature => "stale-signature",
+            Rejection::FutureSignature => "future-signature",
             Rejection::UnknownCommand(_) => "unknown-command",
         }
     }

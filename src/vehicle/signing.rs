@@ -9,6 +9,19 @@ use std::path::{Path, PathBuf};
 
 /// IFLAG_SIGNED of the MAVLink 2 incompatibility flags.
 const SIGNED: u8 = 0x01;
+/// A signed frame's timestamp may run this far ahead of our clock (10 µs units: 60 s). The
+/// crate moves a link's timestamp up to the newest one accepted, so a single frame from a
+/// laptop whose clock is a year ahead would otherwise lock every correct stream out.
+const MAX_AHEAD: u64 = 60 * 100_000;
+
+/// Now as a MAVLink signing timestamp: 10 µs units since 2015-01-01 UTC.
+fn signing_now() -> u64 {
+    const EPOCH_2015_S: u64 = 1_420_070_400;
+    let now_us = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_micros()).unwrap_or(u64::MAX));
+    now_us.saturating_sub(EPOCH_2015_S * 1_000_000) / 10
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum KeyError {
@@ -99,6 +112,8 @@ impl Signing {
                 v2.calculate_signature(key, &mut expected);
                 if expected != v2.signature_value() {
                     Err(Rejection::BadSignature)
+                } else if v2.signature_timestamp() > signing_now().saturating_add(MAX_AHEAD) {
+                    Err(Rejection::FutureSignature)
                 } else if !data.verify_signature(v2) {
                     // The signature is right, so the crate refused its timestamp.
                     Err(Rejection::StaleSignature)
@@ -212,6 +227,29 @@ mod tests {
         let lenient = Signing::new([1u8; 32], 0, false);
         assert_eq!(lenient.check(&unsigned), Ok(()));
         assert_eq!(Signing::none().check(&unsigned), Ok(()));
+    }
+
+    #[test]
+    fn a_frame_from_a_clock_a_year_ahead_is_refused_and_locks_nobody_out() {
+        let key = [1u8; 32];
+        let sender = Signing::new(key, 0, true);
+        let receiver = Signing::new(key, 0, true);
+        let MAVLinkMessageRaw::V2(mut raw) = sender.frame(header(), &heartbeat()) else {
+            panic!("MAVLink 2 frame expected");
+        };
+        let year_ahead = signing_now() + 365 * 24 * 3600 * 100_000;
+        raw.signature_timestamp_bytes_mut()
+            .copy_from_slice(&year_ahead.to_le_bytes()[..6]);
+        let mut signature = [0u8; 6];
+        raw.calculate_signature(&key, &mut signature);
+        raw.signature_value_mut().copy_from_slice(&signature);
+        assert_eq!(
+            receiver.check(&MAVLinkMessageRaw::V2(raw)),
+            Err(Rejection::FutureSignature)
+        );
+        // The real ground station, with a right clock, still gets through.
+        let honest = sender.frame(header(), &heartbeat());
+        assert_eq!(receiver.check(&honest), Ok(()));
     }
 
     #[test]
