@@ -305,7 +305,10 @@ fn optional(value: f32, field: &'static str, max: f64) -> Result<Option<f64>, Re
     Ok(Some(f64::from(value)))
 }
 
-/// Sequence and rate checks for one sender; records the sender when it passes.
+/// Sequence and rate checks for one sender; records the sender when it passes. A sender
+/// silent for longer than a report may be old is forgotten (its sequence too): nothing it sent
+/// can pass the age check again, so that opens no replay, and neither a sequence of u32::MAX
+/// nor a flood of ids that stopped locks anyone out for the rest of the flight.
 fn admit(
     senders: &mut HashMap<u32, SenderState>,
     config: &ValidationConfig,
@@ -313,8 +316,10 @@ fn admit(
     sequence: u32,
     now_us: u64,
 ) -> Result<(), Rejection> {
+    let forget_before_us =
+        now_us.saturating_sub(((config.max_age_s + config.max_future_s) * 1e6) as u64);
     match senders.get(&sender) {
-        Some(known) => {
+        Some(known) if known.last_accepted_us >= forget_before_us => {
             if sequence <= known.last_sequence {
                 return Err(Rejection::Replayed {
                     sender,
@@ -331,8 +336,20 @@ fn admit(
                 });
             }
         }
+        Some(_) => {}
         None if senders.len() >= config.max_senders => {
-            return Err(Rejection::TooManySenders(config.max_senders));
+            // Full: make room by forgetting the sender silent the longest, if it is stale; a
+            // flood of fresh ids still finds the table full.
+            let stalest = senders
+                .iter()
+                .min_by_key(|(_, s)| s.last_accepted_us)
+                .map(|(id, s)| (*id, s.last_accepted_us));
+            match stalest {
+                Some((id, at)) if at < forget_before_us => {
+                    senders.remove(&id);
+                }
+                _ => return Err(Rejection::TooManySenders(config.max_senders)),
+            }
         }
         None => {}
     }

@@ -232,6 +232,31 @@ fn a_flood_of_observer_ids_is_bounded() {
     report.observer_id = u32::MAX;
     let rejection = v.check_report(&report, Some(&frame()), NOW_US);
     assert_eq!(rejection.map_err(|r| r.kind()), Err("too-many-senders"));
+
+    // Once the flood is older than a report may be, a new observer gets in: the table does
+    // not stay full for the rest of the flight.
+    let later = NOW_US + ((v.config().max_age_s + v.config().max_future_s + 1.0) * 1e6) as u64;
+    let mut late = report_at(0.0, 0.0);
+    late.observer_id = u32::MAX;
+    late.time_usec = later - 1_000_000;
+    assert!(v.check_report(&late, Some(&frame()), later).is_ok());
+}
+
+#[test]
+fn an_observer_that_sent_sequence_u32_max_is_not_locked_out_for_good() {
+    let mut v = validator();
+    let mut report = report_at(0.0, 0.0);
+    report.sequence = u32::MAX;
+    assert!(v.check_report(&report, Some(&frame()), NOW_US).is_ok());
+    report.sequence = 1;
+    report.time_usec = NOW_US + 9_000_000;
+    let locked = v.check_report(&report, Some(&frame()), NOW_US + 10_000_000);
+    assert_eq!(locked.map_err(|r| r.kind()), Err("sequence-replayed"));
+    // Silent past the age window: forgotten, and its next report counts again.
+    let later = NOW_US + ((v.config().max_age_s + v.config().max_future_s + 1.0) * 1e6) as u64;
+    report.time_usec = later - 1_000_000;
+    let again = v.check_report(&report, Some(&frame()), later);
+    assert!(again.is_ok(), "{again:?}");
 }
 
 #[test]
