@@ -164,6 +164,11 @@ impl Validator {
         }
     }
 
+    /// The search area reports are placed in.
+    pub fn area(&self) -> &Grid {
+        &self.area
+    }
+
     pub fn config(&self) -> &ValidationConfig {
         &self.config
     }
@@ -185,7 +190,10 @@ impl Validator {
         let speed = optional(report.speed_mps, "speed", self.config.max_speed_mps)?;
         let position_sigma = optional(report.position_sigma_m, "position sigma", 10_000.0)?;
         let heading_sigma = optional(report.heading_sigma_deg, "heading sigma", 180.0)?;
-        let position = self.place(report.lat_e7, report.lon_e7, frame)?;
+        // Within the margin, a report is taken to the nearest point of the area: the search
+        // cannot leave the area, and the planner would otherwise drop what the ground was
+        // told was accepted.
+        let position = clamp_into(&self.area, self.place(report.lat_e7, report.lon_e7, frame)?);
         let age_s = self.age(report.time_usec, now_us)?;
         let config = &self.config;
         admit(
@@ -361,6 +369,15 @@ fn admit(
         },
     );
     Ok(())
+}
+
+/// The point of the grid's rectangle nearest `point`.
+fn clamp_into(area: &Grid, point: Vec2) -> Vec2 {
+    let origin = area.origin();
+    Vec2::new(
+        point.x.clamp(origin.x, origin.x + area.width_m()),
+        point.y.clamp(origin.y, origin.y + area.height_m()),
+    )
 }
 
 /// How far `point` lies outside the grid's rectangle; 0 inside, NaN for a NaN point.

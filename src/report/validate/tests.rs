@@ -160,14 +160,36 @@ fn bad_reports_are_rejected_with_their_reason() {
 fn a_report_just_inside_the_margin_passes_and_just_outside_fails() {
     let margin = ValidationConfig::default().area_margin_m;
     let mut v = validator();
-    assert!(
-        v.check_report(
+    let near = v
+        .check_report(
             &report_at(300.0 + margin - 1.0, 0.0),
             Some(&frame()),
-            NOW_US
+            NOW_US,
         )
-        .is_ok()
+        .expect("inside the margin");
+    // Taken to the area's edge, where the planner accepts it: what the ground is told was
+    // accepted is searched.
+    assert!(
+        (near.position.x - 300.0).abs() < 1e-9,
+        "{:?}",
+        near.position
     );
+    let grid = v.area().clone();
+    let mut planner = crate::planner::StrategyKind::WeightBased.build(grid);
+    let sighting = crate::planner::Sighting {
+        position: near.position,
+        heading_deg: 90.0,
+        time_s: 0.0,
+        speed_mps: None,
+        position_sigma_m: None,
+        heading_sigma_deg: None,
+    };
+    let ctx = crate::planner::Context {
+        now_s: 0.0,
+        uav: Vec2::ZERO,
+        cruise_speed_mps: 12.0,
+    };
+    assert!(planner.on_sighting(&sighting, &ctx).is_ok());
     let mut v = validator();
     let far = v.check_report(
         &report_at(300.0 + margin + 1.0, 0.0),
