@@ -222,13 +222,12 @@ async fn a_pilot_takeover_on_ardupilot_is_noticed_not_fought_and_given_back() {
     pilot_takeover("takeover-ardupilot", Autopilot::ArduCopter).await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_climb_capped_by_a_geofence_searches_below_and_never_rearms() {
+async fn capped_climb(name: &str, autopilot: Autopilot) {
     let flight = fly(
-        "capped",
-        Autopilot::Px4,
+        name,
+        autopilot,
         |c| c.params.max_altitude_m = Some(6.0),
-        "[failsafe]\nflight_time_limit_s = 30.0\n",
+        "[failsafe]\nflight_time_limit_s = 20.0\n",
     )
     .await;
     let (summary, log, sitl) = flight.finish(Duration::from_secs(120)).await;
@@ -241,6 +240,66 @@ async fn a_climb_capped_by_a_geofence_searches_below_and_never_rearms() {
     let take_offs = log.iter().filter(|l| l.contains("-> taking-off")).count();
     assert_eq!(take_offs, 1, "{}", log.join("\n"));
     landed_at_home(&sitl);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_climb_capped_by_a_geofence_on_px4_searches_below_and_never_rearms() {
+    capped_climb("capped-px4", Autopilot::Px4).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_climb_capped_by_a_geofence_on_ardupilot_searches_below_and_never_rearms() {
+    capped_climb("capped-ardupilot", Autopilot::ArduCopter).await;
+}
+
+/// The search area is placed from home, not from the EKF origin: with the two 50 m apart,
+/// the patrol's first waypoint is a corner cell of the area around home.
+async fn area_around_home(name: &str, autopilot: Autopilot) {
+    let mut flight = fly(
+        name,
+        autopilot,
+        |c| c.params.home_ned = [30.0, -40.0],
+        "[failsafe]\nflight_time_limit_s = 25.0\n",
+    )
+    .await;
+    flight.wait_for("-> patrol", Duration::from_secs(40)).await;
+    let corners = [(-81.0, -81.0), (81.0, -81.0), (-81.0, 81.0), (81.0, 81.0)];
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let v = flight.sitl.vehicle().unwrap();
+        let [n, e, _] = v.position_ned();
+        let [hn, he, _] = v.home_ned();
+        let (east, north) = (e - he, n - hn);
+        if corners
+            .iter()
+            .any(|(x, y)| (east - x).hypot(north - y) < 3.0)
+        {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "never at a corner of the area around home; at ({east:.0}, {north:.0}) from home"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let (summary, log, sitl) = flight.finish(Duration::from_secs(90)).await;
+    assert_eq!(summary.phase, Phase::Landed, "{}", log.join("\n"));
+    assert!(
+        !log.iter().any(|l| l.contains("geofence")),
+        "{}",
+        log.join("\n")
+    );
+    landed_at_home(&sitl);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn px4_flies_the_area_around_home_not_around_the_ekf_origin() {
+    area_around_home("frame-px4", Autopilot::Px4).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ardupilot_flies_the_area_around_home_not_around_the_ekf_origin() {
+    area_around_home("frame-ardupilot", Autopilot::ArduCopter).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
