@@ -7,6 +7,16 @@ use common::daemon::{Daemon, SMALL_AREA, VehicleSim, wait_with_timeout};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+/// A survivor standing at (20, 20), reported there at once, never seen by the camera: a
+/// search that goes on until stopped.
+const STANDING_SURVIVOR: &str = "[virtual_survivor]
+start_m = [20.0, 20.0]
+heading_deg = 90.0
+speed_mps = 0.0
+observer_m = [20.0, 20.0]
+visible = false
+";
+
 fn assert_logged(log: &str, needles: &[&str]) {
     for needle in needles {
         assert!(log.contains(needle), "missing {needle:?} in:\n{log}");
@@ -202,13 +212,7 @@ fn kill_9_mid_search_then_restart_resumes_without_reflying_cells() {
 [state]
 resume = \"search\"
 
-[virtual_survivor]
-start_m = [20.0, 20.0]
-heading_deg = 90.0
-speed_mps = 0.0
-observer_m = [20.0, 20.0]
-visible = false
-"
+{STANDING_SURVIVOR}"
         )
         .replace("[state]\nresume", "[state_extra]\nresume"),
     );
@@ -339,13 +343,7 @@ fn a_record_that_no_longer_fits_is_set_aside_not_a_crash_loop() {
         &sim,
         &format!(
             "{SMALL_AREA}
-[virtual_survivor]
-start_m = [20.0, 20.0]
-heading_deg = 90.0
-speed_mps = 0.0
-observer_m = [20.0, 20.0]
-visible = false
-"
+{STANDING_SURVIVOR}"
         ),
     );
     let mut first = daemon.spawn();
@@ -357,9 +355,7 @@ visible = false
         .unwrap()
         .replace("width_m = 180.0", "width_m = 60.0")
         .replace("height_m = 180.0", "height_m = 60.0")
-        .replace("[virtual_survivor]", "[virtual_survivor_gone]")
-        .replace("start_m = [20.0, 20.0]\nheading_deg = 90.0\nspeed_mps = 0.0\nobserver_m = [20.0, 20.0]\nvisible = false\n", "");
-    let text = text.replace("[virtual_survivor_gone]\n", "");
+        .replace(STANDING_SURVIVOR, "");
     std::fs::write(&daemon.config, text).unwrap();
 
     let mut second = daemon.spawn();
