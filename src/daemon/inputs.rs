@@ -26,6 +26,57 @@ pub struct InputGate {
     counters: InputCounters,
     /// When the ground was last passed on to the mission (microseconds since start).
     ground_heard_us: AtomicU64,
+    /// How many rejections may be logged one by one.
+    rejection_log: Mutex<LogBudget>,
+}
+
+/// Lines a flood may write: at most `LINES` a window, the rest counted and summed up in one
+/// line when the next window opens. A flood of rejections (100k lines in 10 s were seen)
+/// would otherwise push the mission's own lines past journald's rate limit.
+#[derive(Debug)]
+pub struct LogBudget {
+    window_start: Instant,
+    logged: u32,
+    suppressed: u64,
+}
+
+/// What to do with one more line.
+#[derive(Debug, PartialEq, Eq)]
+pub enum Budgeted {
+    /// Log it; first say how many the last window dropped, if any.
+    Log {
+        suppressed_before: u64,
+    },
+    Drop,
+}
+
+impl LogBudget {
+    pub const LINES: u32 = 20;
+    pub const WINDOW: std::time::Duration = std::time::Duration::from_secs(10);
+
+    pub fn new(now: Instant) -> Self {
+        Self {
+            window_start: now,
+            logged: 0,
+            suppressed: 0,
+        }
+    }
+
+    pub fn take(&mut self, now: Instant) -> Budgeted {
+        let mut suppressed_before = 0;
+        if now.saturating_duration_since(self.window_start) >= Self::WINDOW {
+            suppressed_before = std::mem::take(&mut self.suppressed);
+            self.window_start = now;
+            self.logged = 0;
+        }
+        if self.logged < Self::LINES {
+            self.logged += 1;
+            Budgeted::Log { suppressed_before }
+        } else {
+            self.suppressed += 1;
+            Budgeted::Drop
+        }
+    }
 }
 
 impl InputGate {
@@ -42,6 +93,7 @@ impl InputGate {
             started,
             counters: InputCounters::default(),
             ground_heard_us: AtomicU64::new(0),
+            rejection_log: Mutex::new(LogBudget::new(started)),
         }
     }
 
@@ -153,6 +205,21 @@ impl InputGate {
     /// Counts and logs a rejection found here or by an input (a bad signature).
     pub fn rejected(&self, rejection: &Rejection, source: Source, what: &str) {
         self.counters.rejected.fetch_add(1, Ordering::Relaxed);
+        // Every rejection is counted (SEARCH_STATUS); a flood is not logged line by line.
+        let budget = self
+            .rejection_log
+            .lock()
+            .map_or(Budgeted::Drop, |mut b| b.take(Instant::now()));
+        let Budgeted::Log { suppressed_before } = budget else {
+            return;
+        };
+        if suppressed_before > 0 {
+            log::warn!(
+                target: "sarpilot::reports",
+                "{suppressed_before} more rejections in the last {} s not logged one by one",
+                LogBudget::WINDOW.as_secs()
+            );
+        }
         log::warn!(
             target: "sarpilot::reports",
             REJECT_REASON = rejection.kind(),
@@ -168,4 +235,39 @@ fn describe(report: &ObserverReport) -> String {
         "report {} of observer {}",
         report.sequence, report.observer_id
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn a_flood_is_logged_up_to_the_budget_then_summed_up() {
+        let t0 = Instant::now();
+        let mut budget = LogBudget::new(t0);
+        for _ in 0..LogBudget::LINES {
+            assert_eq!(
+                budget.take(t0),
+                Budgeted::Log {
+                    suppressed_before: 0
+                }
+            );
+        }
+        for _ in 0..1000 {
+            assert_eq!(budget.take(t0 + Duration::from_secs(1)), Budgeted::Drop);
+        }
+        assert_eq!(
+            budget.take(t0 + LogBudget::WINDOW),
+            Budgeted::Log {
+                suppressed_before: 1000
+            }
+        );
+        assert_eq!(
+            budget.take(t0 + LogBudget::WINDOW),
+            Budgeted::Log {
+                suppressed_before: 0
+            }
+        );
+    }
 }
