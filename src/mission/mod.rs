@@ -257,7 +257,12 @@ pub struct Mission {
     resume_policy: ResumePolicy,
     /// The flight ended with the vehicle taken over: the record stays for the operator.
     keep_record: bool,
+    /// When the record was last written.
+    persisted_at: f64,
 }
+
+/// The record is written at least this often in flight, for its flight time.
+const PERSIST_EVERY_S: f64 = 5.0;
 
 impl Mission {
     pub fn new(config: MissionConfig, auto_start: bool) -> Result<Self, PlanError> {
@@ -297,6 +302,7 @@ impl Mission {
             shadowed: None,
             resume_policy: ResumePolicy::Return,
             keep_record: false,
+            persisted_at: f64::NEG_INFINITY,
         })
     }
 
@@ -436,6 +442,12 @@ impl Mission {
         }));
     }
 
+    /// Every record written goes through here, so `persisted_at` knows the last one.
+    fn persist(&mut self, now: f64, out: &mut Vec<Action>) {
+        self.persisted_at = now;
+        out.push(Action::Persist(self.record(now)));
+    }
+
     fn set_phase(&mut self, phase: Phase, reason: &str, now: f64, out: &mut Vec<Action>) {
         if self.phase == phase {
             return;
@@ -452,7 +464,7 @@ impl Mission {
             ],
         );
         out.push(Action::Status(format!("sarpilot: {phase} ({reason})")));
-        out.push(Action::Persist(self.record(now)));
+        self.persist(now, out);
     }
 
     fn altitude(&self) -> f64 {
@@ -812,6 +824,26 @@ impl Mission {
             );
             return;
         }
+        if record.phase == Phase::Found
+            && let Some(at) = record.target
+        {
+            // The survivor was found: hover over them again, then go home.
+            self.phase = Phase::Found;
+            self.found_at = Some(now);
+            self.take_control(here, out);
+            self.goto(at, out);
+            self.log(
+                out,
+                Level::Warn,
+                format!(
+                    "restarted over a found survivor at ({:.1}, {:.1})",
+                    at.x, at.y
+                ),
+                vec![],
+            );
+            self.persist(now, out);
+            return;
+        }
         match (flying_search, policy) {
             (true, ResumePolicy::Search) => {
                 self.phase = search_phase;
@@ -827,7 +859,7 @@ impl Mission {
                     vec![],
                 );
                 self.advance(now, out);
-                out.push(Action::Persist(self.record(now)));
+                self.persist(now, out);
             }
             _ => {
                 self.phase = record.phase;
@@ -932,7 +964,7 @@ impl Mission {
         }
         self.advance(now, out);
         if matches!(self.phase, Phase::Search) {
-            out.push(Action::Persist(self.record(now)));
+            self.persist(now, out);
         }
     }
 
@@ -1003,9 +1035,9 @@ impl Mission {
         if self.phase.is_searching() {
             self.set_phase(Phase::Dash, "observer report", now, out);
             self.advance(now, out);
-        } else {
-            out.push(Action::Persist(self.record(now)));
         }
+        // Written whatever the phase: a second report during a dash changes no phase.
+        self.persist(now, out);
     }
 
     fn on_detection(&mut self, at: Vec2, now: f64, out: &mut Vec<Action>) {
@@ -1160,6 +1192,11 @@ impl Mission {
     }
 
     fn on_tick(&mut self, now: f64, out: &mut Vec<Action>) {
+        // The flight time in the record stays within a few seconds of the truth, however
+        // long a phase lasts.
+        if self.airborne_since.is_some() && now - self.persisted_at >= PERSIST_EVERY_S {
+            self.persist(now, out);
+        }
         match self.phase {
             Phase::Preflight => self.preflight(now, out),
             Phase::TakingOff | Phase::Patrol | Phase::Dash | Phase::Search => {

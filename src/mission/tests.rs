@@ -753,3 +753,50 @@ fn a_record_of_a_landed_or_unstarted_flight_is_not_trusted_over_a_flying_vehicle
     restored.handle(Event::Vehicle(view(10.0, 10.0)), 0.5);
     assert!(restored.flight_time_s(10.0) >= 0.0);
 }
+
+fn persisted(actions: &[Action]) -> Option<&MissionRecord> {
+    actions.iter().rev().find_map(|a| match a {
+        Action::Persist(r) => Some(r),
+        _ => None,
+    })
+}
+
+#[test]
+fn a_second_report_during_the_dash_is_written_and_flight_time_every_few_seconds() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Sighting(sighting(50.0, 50.0, 45.0, now)), now);
+    assert_eq!(m.phase(), Phase::Dash);
+    let a = m.handle(
+        Event::Sighting(sighting(-50.0, 20.0, 180.0, now + 1.0)),
+        now + 1.0,
+    );
+    assert_eq!(m.phase(), Phase::Dash);
+    let record = persisted(&a).expect("the second report is written");
+    assert_eq!(record.sightings.len(), 2);
+    // A long patrol with no phase change still writes its flight time.
+    let (mut m, now) = patrolling();
+    let mut last = None;
+    for t in 1..=100 {
+        let a = m.handle(Event::Tick, now + f64::from(t) * 0.1);
+        if let Some(r) = persisted(&a) {
+            last = Some(r.flight_time_s);
+        }
+    }
+    let written = last.expect("written during the patrol");
+    assert!(written >= 14.0, "{written}");
+}
+
+#[test]
+fn a_restart_over_a_found_survivor_hovers_there_and_goes_home() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Detection(Vec2::new(30.0, 40.0)), now + 1.0);
+    assert_eq!(m.phase(), Phase::Found);
+    let record = m.record(now + 2.0);
+    let mut restored = Mission::restore(config(), true, record, ResumePolicy::Search).unwrap();
+    restored.handle(Event::LinkUp, 0.0);
+    let a = restored.handle(Event::Vehicle(view(30.0, 38.0)), 0.5);
+    assert_eq!(restored.phase(), Phase::Found);
+    assert_eq!(goto(&a), Some(Vec2::new(30.0, 40.0)));
+    let a = restored.handle(Event::Tick, 6.0);
+    assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
+}
