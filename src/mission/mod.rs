@@ -263,6 +263,8 @@ pub struct Mission {
 
 /// The record is written at least this often in flight, for its flight time.
 const PERSIST_EVERY_S: f64 = 5.0;
+/// Sightings kept (and written) at most.
+pub const MAX_SIGHTINGS: usize = 32;
 
 impl Mission {
     pub fn new(config: MissionConfig, auto_start: bool) -> Result<Self, PlanError> {
@@ -1025,6 +1027,12 @@ impl Mission {
             sighting,
             uav_at: ctx.uav,
         });
+        // Bounded, so a flood of valid reports cannot grow the record without end; the
+        // newest say the most about where the survivor is.
+        if self.sightings.len() > MAX_SIGHTINGS {
+            let excess = self.sightings.len() - MAX_SIGHTINGS;
+            self.sightings.drain(..excess);
+        }
         self.searched.clear();
         self.log(
             out,

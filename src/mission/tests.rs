@@ -800,3 +800,18 @@ fn a_restart_over_a_found_survivor_hovers_there_and_goes_home() {
     let a = restored.handle(Event::Tick, 6.0);
     assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
 }
+
+#[test]
+fn the_sightings_kept_are_bounded() {
+    let (mut m, now) = patrolling();
+    for i in 0..200 {
+        let t = now + f64::from(i);
+        let x = -90.0 + f64::from(i % 180);
+        m.handle(Event::Sighting(sighting(x, 10.0, 45.0, t)), t);
+    }
+    let record = m.record(now + 200.0);
+    assert_eq!(record.sightings.len(), MAX_SIGHTINGS);
+    // The newest are the ones kept.
+    let newest = record.sightings.last().unwrap().sighting.position;
+    assert_eq!(newest, Vec2::new(-90.0 + f64::from(199 % 180), 10.0));
+}
