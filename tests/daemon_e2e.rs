@@ -17,6 +17,22 @@ observer_m = [20.0, 20.0]
 visible = false
 ";
 
+/// SIGTERM, then the daemon's whole log once it has exited.
+fn stop_and_read(daemon: &Daemon, child: &mut std::process::Child) -> String {
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let finished = wait_with_timeout(child, Duration::from_secs(30));
+    let log = daemon.log();
+    assert!(finished, "{log}");
+    log
+}
+
+/// What the latest start of the daemon logged.
+fn last_life(log: &str) -> &str {
+    &log[log.rfind("starting, logging").unwrap_or(0)..]
+}
+
 fn assert_logged(log: &str, needles: &[&str]) {
     for needle in needles {
         assert!(log.contains(needle), "missing {needle:?} in:\n{log}");
@@ -313,13 +329,8 @@ fn restarted_in_the_air_without_a_record_it_never_takes_off_again() {
     let mut second = daemon.spawn();
     daemon.wait_for_phase("patrol");
     std::thread::sleep(Duration::from_secs(2));
-    let _ = Command::new("kill")
-        .args(["-TERM", &second.id().to_string()])
-        .status();
-    let finished = wait_with_timeout(&mut second, Duration::from_secs(30));
-    let log = daemon.log();
-    assert!(finished, "{log}");
-    let second_life = &log[log.rfind("starting, logging").unwrap()..];
+    let log = stop_and_read(&daemon, &mut second);
+    let second_life = last_life(&log);
     assert_logged(
         second_life,
         &[
@@ -365,13 +376,8 @@ fn a_record_that_no_longer_fits_is_set_aside_not_a_crash_loop() {
         "the daemon exited: {}",
         daemon.log()
     );
-    let _ = Command::new("kill")
-        .args(["-TERM", &second.id().to_string()])
-        .status();
-    let finished = wait_with_timeout(&mut second, Duration::from_secs(30));
-    let log = daemon.log();
-    assert!(finished, "{log}");
-    let second_life = &log[log.rfind("starting, logging").unwrap()..];
+    let log = stop_and_read(&daemon, &mut second);
+    let second_life = last_life(&log);
     assert_logged(
         second_life,
         &["does not fit the configuration", "vehicle found flying"],
