@@ -391,13 +391,13 @@ impl Host {
             Action::TakeControl { at, altitude_m } => {
                 let Some(frame) = self.frame() else { return };
                 self.operations.spawn(async move {
-                    if let Err(e) = flight
+                    let taken = flight
                         .start_external_control(setpoint(&frame, at, altitude_m))
-                        .await
-                    {
-                        let _ = events
-                            .send(Event::CommandFailed(Operation::TakeControl, e.to_string()));
-                    }
+                        .await;
+                    let _ = events.send(match taken {
+                        Ok(()) => Event::ControlTaken,
+                        Err(e) => Event::CommandFailed(Operation::TakeControl, e.to_string()),
+                    });
                 });
             }
             Action::Goto {

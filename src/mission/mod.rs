@@ -152,6 +152,8 @@ pub enum Event {
     TookOff {
         altitude_m: f64,
     },
+    /// A `TakeControl` succeeded: the autopilot acknowledged our mode.
+    ControlTaken,
     CommandFailed(Operation, String),
     Fault(String),
     /// New failsafe limits (a configuration reload).
@@ -246,6 +248,10 @@ pub struct Mission {
     flight_altitude_m: f64,
     /// Our mode seen since we last asked for control: leaving it now is a takeover.
     control_seen: bool,
+    /// When the autopilot acknowledged our mode (take-off done, control taken). A heartbeat
+    /// still showing the old mode is no takeover just after; `CONTROL_CONFIRM_S` later, any
+    /// other mode is, even if the switch came before a heartbeat showed our mode.
+    control_since: Option<f64>,
     /// Armed seen in this flight.
     armed_seen: bool,
     reboots_seen: Option<u32>,
@@ -261,6 +267,9 @@ pub struct Mission {
     persisted_at: f64,
 }
 
+/// Two heartbeats (1 Hz on both autopilots): after the autopilot acknowledged our mode, a
+/// heartbeat must have shown it by then.
+const CONTROL_CONFIRM_S: f64 = 2.0;
 /// The record is written at least this often in flight, for its flight time.
 const PERSIST_EVERY_S: f64 = 5.0;
 /// Sightings kept (and written) at most.
@@ -298,6 +307,7 @@ impl Mission {
             return_reason: None,
             flight_altitude_m,
             control_seen: false,
+            control_since: None,
             armed_seen: false,
             reboots_seen: None,
             takeover: None,
@@ -407,6 +417,7 @@ impl Mission {
             Event::Operator(command) => self.on_operator(command, now, &mut out),
             Event::GroundHeard => self.last_ground_heard = now,
             Event::TookOff { altitude_m } => self.on_took_off(altitude_m, now, &mut out),
+            Event::ControlTaken => self.control_since = Some(now),
             Event::CommandFailed(operation, reason) => {
                 self.on_command_failed(operation, &reason, now, &mut out)
             }
@@ -473,10 +484,17 @@ impl Mission {
         self.flight_altitude_m
     }
 
+    /// We have not got control (or have just given it up): our mode must be seen, or be
+    /// acknowledged for a while, before leaving it counts as a takeover.
+    fn lose_control(&mut self) {
+        self.control_seen = false;
+        self.control_since = None;
+    }
+
     /// Take control in flight, holding `at`; our mode must be seen again before leaving it
     /// counts as a takeover.
     fn take_control(&mut self, at: Vec2, out: &mut Vec<Action>) {
-        self.control_seen = false;
+        self.lose_control();
         out.push(Action::TakeControl {
             at,
             altitude_m: self.altitude(),
@@ -663,7 +681,12 @@ impl Mission {
             let climbing_on_its_own = self.phase == Phase::TakingOff
                 && !self.control_seen
                 && matches!(view.mode, Some(FlightMode::Takeoff | FlightMode::Hold));
-            let watching = self.control_seen || (self.phase == Phase::TakingOff && self.armed_seen);
+            let confirmed = self
+                .control_since
+                .is_some_and(|since| now - since >= CONTROL_CONFIRM_S);
+            let watching = self.control_seen
+                || confirmed
+                || (self.phase == Phase::TakingOff && self.armed_seen);
             match view.mode {
                 Some(FlightMode::External) | None => None,
                 Some(_) if climbing_on_its_own || !watching => None,
@@ -682,7 +705,7 @@ impl Mission {
             phase => phase,
         };
         self.takeover = Some((cause, resume));
-        self.control_seen = false;
+        self.lose_control();
         self.shadowed = None;
         let reason = match cause {
             TakeoverCause::Pilot => {
@@ -892,7 +915,7 @@ impl Mission {
         if v.gps_ok && v.home_set && battery_ok && v.position.is_some() && self.link_up {
             self.retry_takeoff_at = None;
             self.flight_altitude_m = self.config.search.altitude_m;
-            self.control_seen = false;
+            self.lose_control();
             self.armed_seen = false;
             // Airborne, for the failsafes and the flight time, from arming.
             self.airborne_since = Some(now);
@@ -908,6 +931,7 @@ impl Mission {
         if self.phase != Phase::TakingOff {
             return;
         }
+        self.control_since = Some(now);
         if altitude_m < 0.9 * self.config.search.altitude_m {
             // A vertical geofence or a capped climb: search from the height reached.
             self.flight_altitude_m = altitude_m;
@@ -1342,7 +1366,7 @@ impl Mission {
             return;
         }
         self.return_reason = Some(reason.to_string());
-        self.control_seen = false;
+        self.lose_control();
         self.takeover = None;
         out.push(Action::ReturnToLaunch);
         self.target = None;

@@ -815,3 +815,20 @@ fn the_sightings_kept_are_bounded() {
     let newest = record.sightings.last().unwrap().sighting.position;
     assert_eq!(newest, Vec2::new(-90.0 + f64::from(199 % 180), 10.0));
 }
+
+#[test]
+fn a_takeover_before_any_heartbeat_showed_our_mode_is_still_caught() {
+    // The pilot flips the switch right after OFFBOARD was acknowledged, before a heartbeat
+    // showed it: a stale heartbeat is no takeover at once, the pilot's mode soon after is.
+    let (mut m, now) = patrolling();
+    m.handle(
+        Event::Vehicle(in_mode(0.0, 0.0, FlightMode::Hold)),
+        now + 0.5,
+    );
+    assert_eq!(m.phase(), Phase::Patrol, "a stale heartbeat");
+    m.handle(
+        Event::Vehicle(in_mode(0.0, 0.0, FlightMode::Manual)),
+        now + CONTROL_CONFIRM_S + 0.1,
+    );
+    assert_eq!(m.takeover(), Some(TakeoverCause::Pilot));
+}
