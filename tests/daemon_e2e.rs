@@ -328,7 +328,6 @@ fn restarted_in_the_air_without_a_record_it_never_takes_off_again() {
 
     let mut second = daemon.spawn();
     daemon.wait_for_phase("patrol");
-    std::thread::sleep(Duration::from_secs(2));
     let log = stop_and_read(&daemon, &mut second);
     let second_life = last_life(&log);
     assert_logged(
@@ -370,7 +369,16 @@ fn a_record_that_no_longer_fits_is_set_aside_not_a_crash_loop() {
     std::fs::write(&daemon.config, text).unwrap();
 
     let mut second = daemon.spawn();
-    std::thread::sleep(Duration::from_secs(4));
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !last_life(&daemon.log()).contains("vehicle found flying") {
+        assert!(Instant::now() < deadline, "{}", daemon.log());
+        assert!(
+            second.try_wait().unwrap().is_none(),
+            "the daemon exited: {}",
+            daemon.log()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
     assert!(
         second.try_wait().unwrap().is_none(),
         "the daemon exited: {}",

@@ -171,8 +171,8 @@ fn the_daemon_asks_a_silent_ardupilot_for_its_telemetry_and_asks_again() {
     const REQUEST_MESSAGE: f64 = 512.0;
     let port = common::free_udp_port();
     let script = python_script("silent_ardupilot.py");
+    // No wait for the script to bind: the daemon's heartbeat repeats every second.
     let peer = std::thread::spawn(move || run_python(&[script, port.to_string(), "13".into()]));
-    std::thread::sleep(Duration::from_millis(700));
     let dir = std::env::temp_dir().join(format!("sarpilot-silent-ap-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let config = dir.join("sarpilot.toml");

@@ -102,6 +102,7 @@ impl Flight {
         }
     }
 
+    /// Waits for the daemon to end, which must be in `landed`.
     async fn finish(mut self, timeout: Duration) -> (RunSummary, Vec<String>, Sitl) {
         let summary = tokio::time::timeout(timeout, &mut self.run)
             .await
@@ -111,6 +112,7 @@ impl Flight {
         while let Ok((_, record)) = self.logs.try_recv() {
             self.seen.push(record.message);
         }
+        assert_eq!(summary.phase, Phase::Landed, "{}", self.seen.join("\n"));
         (summary, self.seen, self.sitl)
     }
 }
@@ -129,7 +131,6 @@ fn landed_at_home(sitl: &Sitl) {
 async fn whole_mission(name: &str, autopilot: Autopilot) {
     let flight = fly(name, autopilot, |_| {}, SURVIVOR).await;
     let (summary, log, sitl) = flight.finish(Duration::from_secs(120)).await;
-    assert_eq!(summary.phase, Phase::Landed, "{}", log.join("\n"));
     assert!(summary.found.is_some(), "{}", log.join("\n"));
     for needle in [
         "-> taking-off",
@@ -168,8 +169,7 @@ async fn without_extended_sys_state_the_landing_is_still_seen() {
         "[failsafe]\nflight_time_limit_s = 6.0\n",
     )
     .await;
-    let (summary, log, sitl) = flight.finish(Duration::from_secs(90)).await;
-    assert_eq!(summary.phase, Phase::Landed, "{}", log.join("\n"));
+    let (_, _, sitl) = flight.finish(Duration::from_secs(90)).await;
     landed_at_home(&sitl);
 }
 
@@ -182,7 +182,18 @@ async fn pilot_takeover(name: &str, autopilot: Autopilot) {
     )
     .await;
     flight.wait_for("-> patrol", Duration::from_secs(40)).await;
-    tokio::time::sleep(Duration::from_secs(1)).await;
+    // Under our control and under way (by then the daemon has seen our mode in a heartbeat).
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let v = flight.sitl.vehicle().unwrap();
+        let [vn, ve, _] = v.velocity_ned();
+        let ours = autopilot.behaviour(v.custom_mode) == Some(ModeBehaviour::FollowTargets);
+        if ours && vn.hypot(ve) > 2.0 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "never under way in our mode");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
     let switched = Instant::now();
     flight.sitl.happen(Happening::PilotTakesOver);
     let noticed = flight
@@ -208,8 +219,7 @@ async fn pilot_takeover(name: &str, autopilot: Autopilot) {
     flight
         .wait_for("-> patrol: control given back", Duration::from_secs(5))
         .await;
-    let (summary, log, _) = flight.finish(Duration::from_secs(90)).await;
-    assert_eq!(summary.phase, Phase::Landed, "{}", log.join("\n"));
+    flight.finish(Duration::from_secs(90)).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -230,8 +240,7 @@ async fn capped_climb(name: &str, autopilot: Autopilot) {
         "[failsafe]\nflight_time_limit_s = 20.0\n",
     )
     .await;
-    let (summary, log, sitl) = flight.finish(Duration::from_secs(120)).await;
-    assert_eq!(summary.phase, Phase::Landed, "{}", log.join("\n"));
+    let (_, log, sitl) = flight.finish(Duration::from_secs(120)).await;
     assert!(
         log.iter().any(|l| l.contains("climb stopped at")),
         "{}",
@@ -282,8 +291,7 @@ async fn area_around_home(name: &str, autopilot: Autopilot) {
         );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    let (summary, log, sitl) = flight.finish(Duration::from_secs(90)).await;
-    assert_eq!(summary.phase, Phase::Landed, "{}", log.join("\n"));
+    let (_, log, sitl) = flight.finish(Duration::from_secs(90)).await;
     assert!(
         !log.iter().any(|l| l.contains("geofence")),
         "{}",
@@ -312,7 +320,6 @@ async fn an_autopilot_reboot_before_take_off_is_asked_again_and_flies() {
         "[failsafe]\nflight_time_limit_s = 6.0\n",
     )
     .await;
-    let (summary, log, sitl) = flight.finish(Duration::from_secs(120)).await;
-    assert_eq!(summary.phase, Phase::Landed, "{}", log.join("\n"));
+    let (_, _, sitl) = flight.finish(Duration::from_secs(120)).await;
     landed_at_home(&sitl);
 }

@@ -395,7 +395,8 @@ fn a_report_routed_by_the_autopilot_reaches_the_daemon() {
     assert_eq!(accepted, 1);
 
     // An OBSERVER_REPORT through the same port is dropped by the autopilot: it does not know
-    // the dialect's CRC extra. Only the command form crosses it.
+    // the dialect's CRC extra. Only the command form crosses it. The command sent after it
+    // arrives after it, so once that is counted the report would have been too.
     let out = report_at(
         &format!("udpout:127.0.0.1:{telemetry_port}"),
         &["--observer", "12"],
@@ -404,10 +405,22 @@ fn a_report_routed_by_the_autopilot_reaches_the_daemon() {
         45.0,
     );
     assert!(out.status.success());
-    std::thread::sleep(Duration::from_secs(2));
+    let out = report_at(
+        &format!("udpout:127.0.0.1:{telemetry_port}"),
+        &["--observer", "13", "--form", "command"],
+        40.0,
+        -30.0,
+        90.0,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    wait_for_sightings(&daemon, 2);
     assert_eq!(
         sightings(&daemon),
-        1,
+        2,
         "a dialect message crossed the autopilot"
     );
 }

@@ -100,7 +100,18 @@ async fn ardupilot_full_flight() {
 async fn ardupilot_sends_only_its_heartbeat_until_asked() {
     let (_sim, port) = sitl(Flavour::ArduPilot, 4.0).await;
     let unasked = link(port);
-    tokio::time::sleep(Duration::from_secs(2)).await;
+    // Three frames heard: a real ArduPilot sends a heartbeat a second and nothing more.
+    let received = || {
+        unasked
+            .counters()
+            .received
+            .load(std::sync::atomic::Ordering::Relaxed)
+    };
+    let deadline = tokio::time::Instant::now() + WAIT;
+    while received() < 3 {
+        assert!(tokio::time::Instant::now() < deadline, "no heartbeats");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
     let state = unasked.snapshot();
     assert!(state.last_heartbeat.is_some());
     assert!(state.global.is_none() && state.battery_percent.is_none());
