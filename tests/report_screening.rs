@@ -1,16 +1,16 @@
-//! Property tests of what untrusted radio bytes go through (`ground::screen_bytes`, the same
-//! entry point as the cargo-fuzz target in fuzz/): arbitrary and mutated frames never panic,
-//! and a valid signed report still passes among garbage.
+//! Property tests of what untrusted radio datagrams go through (`ground::screen_datagram`:
+//! the daemon's framing and `GroundHandler::handle`, as in the cargo-fuzz target in fuzz/):
+//! arbitrary and mutated frames never panic, and a valid signed report still passes among
+//! garbage.
 
 use proptest::prelude::*;
 use sarpilot::dialect::OBSERVER_REPORT_DATA;
 use sarpilot::geo::{LatLon, MissionFrame, Vec2};
-use sarpilot::ground::screen_bytes;
+use sarpilot::ground::{GroundHandler, ValidatingSink, screen_datagram};
 use sarpilot::planner::Grid;
-use sarpilot::report::{ValidationConfig, Validator, to_e7};
+use sarpilot::report::{ValidationConfig, Validator, to_e7, utc_now_us};
 use sarpilot::vehicle::{Message, Signing};
-
-const NOW_US: u64 = 1_800_000_000_000_000;
+use std::sync::Arc;
 
 fn frame() -> MissionFrame {
     MissionFrame::new(
@@ -22,15 +22,20 @@ fn frame() -> MissionFrame {
     )
 }
 
-fn validator() -> Validator {
+/// How many reports in `bytes` a fresh daemon-side handler with `signing` accepts.
+fn screen_bytes(bytes: &[u8], signing: Signing) -> u32 {
     let area = Grid::new(Vec2::new(-300.0, -300.0), 600.0, 600.0, 18.0).expect("grid");
-    Validator::new(ValidationConfig::default(), area)
+    let validator = Validator::new(ValidationConfig::default(), area);
+    let sink = Arc::new(ValidatingSink::new(validator, frame()));
+    let handler = GroundHandler::new(sink.clone(), Arc::new(signing), 1);
+    screen_datagram(bytes, &handler);
+    sink.accepted()
 }
 
 fn report_bytes(signing: &Signing, observer: u32) -> Vec<u8> {
     let at = frame().to_global(Vec2::new(10.0, 20.0));
     let message = Message::OBSERVER_REPORT(OBSERVER_REPORT_DATA {
-        time_usec: NOW_US,
+        time_usec: utc_now_us(),
         observer_id: observer,
         sequence: 1,
         lat: to_e7(at.lat_deg).expect("lat"),
@@ -58,23 +63,17 @@ fn a_valid_report_passes_and_each_signing_mode_decides() {
     let key = [7u8; 32];
     let signed = report_bytes(&Signing::new(key, 0, true), 1);
     let unsigned = report_bytes(&Signing::none(), 2);
-    let strict = Signing::new(key, 0, true);
+    let strict = || Signing::new(key, 0, true);
     assert_eq!(
-        screen_bytes(&signed, &strict, &mut validator(), &frame(), NOW_US),
+        screen_bytes(&signed, strict()),
         1
     );
     assert_eq!(
-        screen_bytes(&unsigned, &strict, &mut validator(), &frame(), NOW_US),
+        screen_bytes(&unsigned, strict()),
         0
     );
     assert_eq!(
-        screen_bytes(
-            &unsigned,
-            &Signing::none(),
-            &mut validator(),
-            &frame(),
-            NOW_US
-        ),
+        screen_bytes(&unsigned, Signing::none()),
         1
     );
 }
@@ -83,7 +82,7 @@ proptest! {
     #[test]
     fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {
         for signing in [Signing::none(), Signing::new([7; 32], 0, true)] {
-            screen_bytes(&bytes, &signing, &mut validator(), &frame(), NOW_US);
+            screen_bytes(&bytes, signing);
         }
     }
 
@@ -99,7 +98,7 @@ proptest! {
         let mut bytes = before;
         bytes.extend(report_bytes(&signing, 1));
         bytes.extend(after);
-        let passed = screen_bytes(&bytes, &signing, &mut validator(), &frame(), NOW_US);
+        let passed = screen_bytes(&bytes, signing);
         prop_assert!(passed >= 1, "no report passed");
     }
 
@@ -110,7 +109,7 @@ proptest! {
         let index = index % bytes.len();
         bytes[index] ^= flip;
         let strict = Signing::new(key, 0, true);
-        let passed = screen_bytes(&bytes, &strict, &mut validator(), &frame(), NOW_US);
+        let passed = screen_bytes(&bytes, strict);
         prop_assert_eq!(passed, 0);
     }
 }

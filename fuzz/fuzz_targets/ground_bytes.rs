@@ -1,14 +1,16 @@
-//! Untrusted bytes from the ground radio: MAVLink framing, signature check, decoding, the
-//! report forms and validation must never panic. `cargo +nightly fuzz run ground_bytes`.
+//! Untrusted datagrams from the ground radio, through what the daemon runs on them: framing,
+//! decoding and `GroundHandler::handle` (signature, addressing, both report forms, operator
+//! commands, the resend window, validation) must never panic.
+//! `cargo +nightly fuzz run ground_bytes`.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 use sarpilot::geo::{LatLon, MissionFrame, Vec2};
+use sarpilot::ground::{GroundHandler, ValidatingSink, screen_datagram};
 use sarpilot::planner::Grid;
 use sarpilot::report::{ValidationConfig, Validator};
 use sarpilot::vehicle::Signing;
-
-const NOW_US: u64 = 1_800_000_000_000_000;
+use std::sync::Arc;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(area) = Grid::new(Vec2::new(-300.0, -300.0), 600.0, 600.0, 18.0) else {
@@ -22,7 +24,11 @@ fuzz_target!(|data: &[u8]| {
         Vec2::ZERO,
     );
     for signing in [Signing::none(), Signing::new([7; 32], 0, true)] {
-        let mut validator = Validator::new(ValidationConfig::default(), area.clone());
-        sarpilot::ground::screen_bytes(data, &signing, &mut validator, &frame, NOW_US);
+        let sink = Arc::new(ValidatingSink::new(
+            Validator::new(ValidationConfig::default(), area.clone()),
+            frame,
+        ));
+        let handler = GroundHandler::new(sink, Arc::new(signing), 1);
+        screen_datagram(data, &handler);
     }
 });

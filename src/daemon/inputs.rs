@@ -79,6 +79,22 @@ impl LogBudget {
     }
 }
 
+/// The ground handler delivers to the gate like every other input does.
+impl crate::ground::ReportSink for InputGate {
+    fn report(&self, report: &ObserverReport, source: Source) -> Result<(), Rejection> {
+        InputGate::report(self, report, source)
+    }
+    fn operator(&self, command: OperatorCommand, source: Source) {
+        InputGate::operator(self, command, source);
+    }
+    fn rejected(&self, rejection: &Rejection, source: Source, what: &str) {
+        InputGate::rejected(self, rejection, source, what);
+    }
+    fn ground_heard(&self) {
+        InputGate::ground_heard(self);
+    }
+}
+
 impl InputGate {
     pub fn new(
         validator: Validator,

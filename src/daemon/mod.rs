@@ -541,6 +541,7 @@ fn start_ground(
     ground_config.name = "ground";
     ground_config.system_id = system_id;
     ground_config.signing = Some(signing);
+    ground_config.peer = crate::vehicle::PeerChoice::Consumer;
     let ground = VehicleLink::start(ground_config);
     tasks.spawn(crate::ground::serve(
         ground.clone(),

@@ -7,7 +7,6 @@
 //! param2 = speed, param3 = observer id, param4 = sequence; COMMAND_LONG: param5/6 = lat/lon
 //! degrees). MAV_CMD_USER_2 carries operator commands (param1, SARPILOT_OPERATOR_COMMAND).
 
-use crate::daemon::InputGate;
 use crate::dialect::{COMMAND_ACK_DATA, MavCmd, MavResult, OBSERVER_REPORT_DATA};
 use crate::mission::OperatorCommand;
 use crate::report::{ObserverReport, Rejection, Source, to_e7, utc_now_us};
@@ -31,9 +30,30 @@ struct CommandKey {
 /// MAVProxy: a few tries a second or so apart).
 const RESEND_WINDOW: std::time::Duration = std::time::Duration::from_secs(5);
 
+/// Where the ground's reports and commands go once their frames are genuine: the daemon's
+/// input gate (validation, counters, the mission), or in the fuzzer a validator alone.
+pub trait ReportSink: Send + Sync {
+    /// Validates a report and, if it passes, acts on it.
+    fn report(&self, report: &ObserverReport, source: Source) -> Result<(), Rejection>;
+    fn operator(&self, command: OperatorCommand, source: Source);
+    /// Counts and logs a report or command refused before validation.
+    fn rejected(&self, rejection: &Rejection, source: Source, what: &str);
+    /// A genuine frame from a ground station arrived (the ground-silence failsafe).
+    fn ground_heard(&self);
+}
+
+/// What came of one received frame.
+#[derive(Debug)]
+pub enum Outcome {
+    /// Not ground traffic for us, or not genuine (signature missing or wrong).
+    Ignored,
+    /// A genuine frame from a ground station, and the answer to send back, if any.
+    Heard(Option<Message>),
+}
+
 /// The ground station's side of the daemon: checks frames, acts, and answers.
 pub struct GroundHandler {
-    gate: Arc<InputGate>,
+    gate: Arc<dyn ReportSink>,
     signing: Arc<Signing>,
     system_id: u8,
     sequence: AtomicU8,
@@ -45,7 +65,7 @@ pub struct GroundHandler {
 }
 
 impl GroundHandler {
-    pub fn new(gate: Arc<InputGate>, signing: Arc<Signing>, system_id: u8) -> Self {
+    pub fn new(gate: Arc<dyn ReportSink>, signing: Arc<Signing>, system_id: u8) -> Self {
         Self {
             gate,
             signing,
@@ -60,23 +80,29 @@ impl GroundHandler {
         &self.signing
     }
 
-    /// One received frame; returns the reply to send back the way it came.
-    pub fn handle(&self, frame: &Frame, source: Source) -> Option<Message> {
+    /// One received frame: acted on if genuine, with the reply to send back the way it came.
+    pub fn handle(&self, frame: &Frame, source: Source) -> Outcome {
         // On the vehicle link, the autopilot and our own system's components are not the
         // ground; they share our system id.
         if source == Source::VehicleLink && frame.header.system_id == u32::from(self.system_id) {
-            return None;
+            return Outcome::Ignored;
         }
-        let what = self.relevance(&frame.message)?;
+        let Some(what) = self.relevance(&frame.message) else {
+            return Outcome::Ignored;
+        };
         if let Err(rejection) = self.signing.check(&frame.raw) {
             // Unsigned heartbeats and the like are dropped quietly; reports and commands
             // are counted, and not answered.
             if let Some(what) = what {
                 self.gate.rejected(&rejection, source, what);
             }
-            return None;
+            return Outcome::Ignored;
         }
         self.gate.ground_heard();
+        Outcome::Heard(self.act(frame, source))
+    }
+
+    fn act(&self, frame: &Frame, source: Source) -> Option<Message> {
         match &frame.message {
             Message::OBSERVER_REPORT(r) => {
                 let _ = self.gate.report(&from_dialect(r), source);
@@ -263,40 +289,52 @@ pub fn report_from_command(
     })
 }
 
-/// Everything untrusted bytes from the radio go through before the mission: framing,
-/// signature, decoding, the report forms, validation. For the fuzzer and property tests;
-/// returns how many reports passed.
-pub fn screen_bytes(
-    bytes: &[u8],
-    signing: &Signing,
-    validator: &mut crate::report::Validator,
-    frame: &crate::geo::MissionFrame,
-    now_us: u64,
-) -> usize {
-    let mut reader = mavlink_core::MavlinkReader::new(bytes);
-    let mut passed = 0;
-    while let Ok(raw) = reader.read_any_raw_message::<Message>() {
-        if signing.check(&raw).is_err() {
-            continue;
-        }
-        let Ok(decoded) = Frame::decode(raw) else {
-            continue;
-        };
-        let report = match &decoded.message {
-            Message::OBSERVER_REPORT(r) => Some(from_dialect(r)),
-            Message::COMMAND_INT(c) if c.command == MavCmd::MAV_CMD_USER_1 => {
-                let params = [c.param1, c.param2, c.param3, c.param4, 0.0, 0.0, c.z];
-                report_from_command(params, c.x, c.y, now_us, || 1).ok()
-            }
-            _ => None,
-        };
-        if let Some(report) = report
-            && validator.check_report(&report, Some(frame), now_us).is_ok()
-        {
-            passed += 1;
+/// What the daemon does with one datagram from the ground radio: framing, decoding, then
+/// [`GroundHandler::handle`] (signature, addressing, the report and command forms, the
+/// resend window, the sink's validation). For the fuzzer and property tests; returns how
+/// many frames were heard as genuine.
+pub fn screen_datagram(datagram: &[u8], handler: &GroundHandler) -> usize {
+    crate::vehicle::transport::frames_in(datagram)
+        .filter_map(|raw| Frame::decode(raw).ok())
+        .filter(|frame| matches!(handler.handle(frame, Source::GroundLink), Outcome::Heard(_)))
+        .count()
+}
+
+/// A sink that validates against a fixed mission frame on the system clock, and counts
+/// what passes: the daemon's gate without the mission, for the fuzzer and property tests.
+pub struct ValidatingSink {
+    validator: Mutex<crate::report::Validator>,
+    frame: crate::geo::MissionFrame,
+    accepted: AtomicU32,
+}
+
+impl ValidatingSink {
+    pub fn new(validator: crate::report::Validator, frame: crate::geo::MissionFrame) -> Self {
+        Self {
+            validator: Mutex::new(validator),
+            frame,
+            accepted: AtomicU32::new(0),
         }
     }
-    passed
+
+    pub fn accepted(&self) -> u32 {
+        self.accepted.load(Ordering::Relaxed)
+    }
+}
+
+impl ReportSink for ValidatingSink {
+    fn report(&self, report: &ObserverReport, _: Source) -> Result<(), Rejection> {
+        let mut validator = self
+            .validator
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        validator.check_report(report, Some(&self.frame), utc_now_us())?;
+        self.accepted.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    }
+    fn operator(&self, _: OperatorCommand, _: Source) {}
+    fn rejected(&self, _: &Rejection, _: Source, _: &str) {}
+    fn ground_heard(&self) {}
 }
 
 /// COMMAND_ACK addressed to the sender, so an autopilot that routes it sends it to that
@@ -353,7 +391,15 @@ pub async fn serve(link: VehicleLink, handler: Arc<GroundHandler>, source: Sourc
             }
             Err(broadcast::error::RecvError::Closed) => return,
         };
-        if let Some(reply) = handler.handle(&frame, source) {
+        let Outcome::Heard(reply) = handler.handle(&frame, source) else {
+            continue;
+        };
+        // A genuine frame names the ground station to answer: on a UDP server, junk or an
+        // unsigned frame from elsewhere must not take the drone's replies.
+        if let Some(from) = frame.from {
+            link.answer(from);
+        }
+        if let Some(reply) = reply {
             let raw = handler.encode(&reply);
             if let Err(e) = link.send_raw(&raw).await {
                 log::warn!("{}: reply not sent: {e}", source.name());

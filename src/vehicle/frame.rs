@@ -8,6 +8,8 @@ pub struct Frame {
     pub header: MavHeader,
     pub message: Message,
     pub raw: MAVLinkMessageRaw,
+    /// The sender's address, on datagram transports.
+    pub from: Option<std::net::SocketAddr>,
 }
 
 impl Frame {
@@ -23,6 +25,7 @@ impl Frame {
             header,
             message,
             raw,
+            from: None,
         })
     }
 }

@@ -8,14 +8,14 @@ use crate::dialect::{
     MavType,
 };
 use log::{info, warn};
-use mavlink::{AsyncMavConnection, MavHeader};
+use mavlink::MavHeader;
 use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 use std::time::{Duration, Instant};
 use tokio::sync::{Mutex, broadcast, watch};
 use tokio::task::JoinHandle;
 
-type Connection = mavlink::AsyncConnection<Message>;
+type Connection = super::transport::Transport;
 
 #[derive(Clone)]
 pub struct LinkConfig {
@@ -36,6 +36,19 @@ pub struct LinkConfig {
     pub reconnect_delay: Duration,
     /// Sign what we send (the ground link); received frames are checked by their consumer.
     pub signing: Option<Arc<Signing>>,
+    /// On a UDP server (`udpin`), who the link answers.
+    pub peer: PeerChoice,
+}
+
+/// Who a UDP server link answers, and whose frames it believes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PeerChoice {
+    /// The address the autopilot's frames come from. While the autopilot is heard, frames
+    /// from any other address that claim its ids are not believed.
+    Autopilot,
+    /// The address the link's consumer names with [`VehicleLink::answer`] after checking a
+    /// frame (the ground link: a frame that passed the signature check).
+    Consumer,
 }
 
 impl LinkConfig {
@@ -49,6 +62,7 @@ impl LinkConfig {
             command_retries: 3,
             reconnect_delay: Duration::from_millis(500),
             signing: None,
+            peer: PeerChoice::Autopilot,
         }
     }
 }
@@ -82,6 +96,8 @@ pub struct LinkCounters {
     pub reconnects: AtomicU64,
     pub receive_errors: AtomicU64,
     pub sent: AtomicU64,
+    /// Frames claiming the autopilot's ids from an address that is not the autopilot's.
+    pub impostors: AtomicU64,
 }
 
 struct Inner {
@@ -177,12 +193,20 @@ impl VehicleLink {
         let Some(connection) = connection else {
             return Err(CommandError::Link("not connected".into()));
         };
-        connection
-            .send_raw(raw)
-            .await
-            .map_err(|e| CommandError::Link(e.to_string()))?;
+        connection.send_raw(raw).await.map_err(CommandError::Link)?;
         self.inner.counters.sent.fetch_add(1, Ordering::Relaxed);
         Ok(())
+    }
+
+    /// Answers `peer` from now on, if this link lets its consumer choose
+    /// ([`PeerChoice::Consumer`]) and is a UDP server.
+    pub fn answer(&self, peer: std::net::SocketAddr) {
+        if self.inner.config.peer != PeerChoice::Consumer {
+            return;
+        }
+        if let Some(connection) = self.inner.connection.read().ok().and_then(|c| c.clone()) {
+            connection.answer(peer);
+        }
     }
 
     pub fn counters(&self) -> &LinkCounters {
@@ -310,22 +334,19 @@ async fn send(inner: &Inner, message: &Message) -> Result<(), CommandError> {
                 ..header
             };
             let frame = signing.frame(header, message);
-            connection.send_raw(&frame).await.map(drop)
+            connection.send_raw(&frame).await
         }
-        None => connection.send(&header, message).await.map(drop),
+        None => connection.send(&header, message).await,
     };
-    sent.map_err(|e| CommandError::Link(e.to_string()))?;
+    sent.map_err(CommandError::Link)?;
     inner.counters.sent.fetch_add(1, Ordering::Relaxed);
     Ok(())
 }
 
 async fn connect(inner: &Inner) -> Arc<Connection> {
     loop {
-        match mavlink::connect_async::<Message>(&inner.config.url).await {
-            Ok(mut connection) => {
-                connection.set_protocol_version(mavlink::MavlinkVersion::V2);
-                // Accept MAVLink 1 from older radios and autopilots; we always send 2.
-                connection.set_allow_recv_any_version(true);
+        match Connection::open(&inner.config.url).await {
+            Ok(connection) => {
                 let connection = Arc::new(connection);
                 if let Ok(mut slot) = inner.connection.write() {
                     *slot = Some(connection.clone());
@@ -348,11 +369,14 @@ async fn receive_loop(inner: Arc<Inner>) {
     loop {
         let connection = connect(&inner).await;
         loop {
-            match connection.recv_raw().await {
-                Ok(raw) => {
+            match connection.recv().await {
+                Ok(received) => {
                     inner.counters.received.fetch_add(1, Ordering::Relaxed);
-                    match Frame::decode(raw) {
-                        Ok(frame) => handle(&inner, frame),
+                    match Frame::decode(received.raw) {
+                        Ok(mut frame) => {
+                            frame.from = received.from;
+                            handle(&inner, &connection, frame);
+                        }
                         // A message id outside our dialect, a bad enum value: skip it.
                         Err(_) => {
                             inner
@@ -384,20 +408,54 @@ async fn receive_loop(inner: Arc<Inner>) {
     }
 }
 
-fn handle(inner: &Inner, frame: Frame) {
+fn handle(inner: &Inner, connection: &Connection, frame: Frame) {
     let (header, message) = (frame.header, &frame.message);
     let system = u8::try_from(header.system_id).unwrap_or(0);
     let now = Instant::now();
     let mut from_autopilot = false;
+    let claims_autopilot = inner.state.borrow().is_autopilot(system, header.component_id);
+    if claims_autopilot && !believed_source(inner, connection, &frame, now) {
+        if inner.counters.impostors.fetch_add(1, Ordering::Relaxed) == 0 {
+            warn!(
+                "{}: frames with the autopilot's ids from {:?}, not from the autopilot's {:?}: ignored",
+                inner.config.name,
+                frame.from,
+                connection.peer()
+            );
+        }
+        return;
+    }
     inner.state.send_if_modified(|state| {
         from_autopilot = state.apply(system, header.component_id, message, now);
         from_autopilot
     });
+    if from_autopilot
+        && inner.config.peer == PeerChoice::Autopilot
+        && let Some(from) = frame.from
+    {
+        connection.answer(from);
+    }
     if from_autopilot && let Message::COMMAND_ACK(ack) = &message {
         let _ = inner.acks.send((system, ack.clone()));
     }
     // Nobody listening is fine.
     let _ = inner.frames.send(Arc::new(frame));
+}
+
+/// Whether a frame's address may speak for the autopilot: on a UDP server that answers the
+/// autopilot, only the autopilot's address does while the autopilot is heard; after a silence
+/// as long as the heartbeat timeout (a restarted autopilot may send from another port) the
+/// next address the autopilot's frames come from is taken.
+fn believed_source(inner: &Inner, connection: &Connection, frame: &Frame, now: Instant) -> bool {
+    if inner.config.peer != PeerChoice::Autopilot {
+        return true;
+    }
+    let (Some(from), Some(peer)) = (frame.from, connection.peer()) else {
+        return true;
+    };
+    let heard = inner.state.borrow().last_heard;
+    let silent = heard.is_none_or(|h| now.saturating_duration_since(h.at) > inner.config.heartbeat_timeout);
+    from == peer || silent
 }
 
 async fn heartbeat_loop(inner: Arc<Inner>) {

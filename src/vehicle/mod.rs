@@ -10,11 +10,12 @@ mod setpoint;
 mod signing;
 mod state;
 pub mod telemetry;
+pub mod transport;
 
 pub use control::{Climb, Flight, FlightError};
 pub use flavour::{Flavour, FlightMode};
 pub use frame::Frame;
-pub use link::{CommandError, LinkConfig, LinkStatus, VehicleLink};
+pub use link::{CommandError, LinkConfig, LinkStatus, PeerChoice, VehicleLink};
 pub use setpoint::{Setpoint, SetpointStreamer};
 pub use signing::{KeyError, Signing, load_key};
 pub use state::{GlobalPosition, LandedState, LocalNed, Stamped, VehicleState};
