@@ -123,6 +123,11 @@ fn bad_configs_fail_with_ex_config_and_name_the_key() {
         ),
         ("[reports]\nmax_senders = 0\n", &[], "reports.max_senders"),
         (
+            "[reports]\nmax_senders = 10000000\n",
+            &[],
+            "reports.max_senders",
+        ),
+        (
             "[ground]\nsigning_key_file = \"/nonexistent/key\"\n",
             &[],
             "ground.signing_key_file",
@@ -161,6 +166,35 @@ fn bad_configs_fail_with_ex_config_and_name_the_key() {
             "search.altitude_m",
         ),
         ("[search]\norigin_m = [1e9, 0.0]\n", &[], "search.origin_m"),
+        (
+            "[search]\norigin_m = [-300.0, -300.0, 20.0]\n",
+            &[],
+            "origin_m",
+        ),
+        (
+            "[vehicle]\nurl = \"udpout:127.0.0.1:99999\"\n",
+            &[],
+            "vehicle.url",
+        ),
+        ("[vehicle]\nurl = \"udpin::\"\n", &[], "vehicle.url"),
+        (
+            "[ground]\nurl = \"serial:/dev/ttyUSB0:0\"\n",
+            &[],
+            "ground.url",
+        ),
+        ("[ipc]\nservice_root = \"\"\n", &[], "ipc.service_root"),
+        (
+            "[virtual_survivor]\nstart_m = [nan, 0.0]\nheading_deg = 90.0\nspeed_mps = 1.0\n",
+            &[],
+            "virtual_survivor.start_m",
+        ),
+        (
+            "[virtual_survivor]\nstart_m = [0.0, 0.0]\nheading_deg = nan\nspeed_mps = 1.0\n",
+            &[],
+            "virtual_survivor.heading_deg",
+        ),
+        // Not a directory: a read-only one cannot be shown to root, which may write anyway.
+        ("[state]\ndir = \"/dev/null/sarpilot\"\n", &[], "state.dir"),
         (
             "",
             &[("SARPILOT__FAILSAFE__FLIGHT_TIME_LIMIT_S", "-1")],

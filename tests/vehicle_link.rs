@@ -2,10 +2,11 @@
 
 mod common;
 
-use common::free_udp_port;
+use common::{encode, free_udp_port};
+use sarpilot::dialect::LOCAL_POSITION_NED_DATA;
 use sarpilot::sitl::{Autopilot, Sitl, SitlConfig};
 use sarpilot::vehicle::{
-    Flavour, Flight, FlightMode, LinkConfig, LinkStatus, Setpoint, VehicleLink,
+    Flavour, Flight, FlightMode, LinkConfig, LinkStatus, Message, Setpoint, VehicleLink,
 };
 use std::time::Duration;
 
@@ -181,4 +182,77 @@ async fn a_command_nobody_answers_times_out_after_its_retries() {
     let error = flight.arm().await.unwrap_err().to_string();
     assert!(error.contains("3 attempts"), "{error}");
     assert!(started.elapsed() >= Duration::from_millis(440));
+}
+
+fn local_position(x: f32) -> Message {
+    Message::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        time_boot_ms: 1_000,
+        x,
+        y: 0.0,
+        z: -10.0,
+        ..Default::default()
+    })
+}
+
+/// The link on a UDP server (`udpin`), as with an autopilot that sends to the companion:
+/// another host on the network that claims the autopilot's ids is not believed, and junk
+/// from it does not take our replies.
+#[tokio::test]
+async fn on_udpin_only_the_autopilots_address_speaks_for_it() {
+    let port = free_udp_port();
+    let mut config = LinkConfig::new(format!("udpin:127.0.0.1:{port}"));
+    config.heartbeat_timeout = Duration::from_millis(1500);
+    let link = VehicleLink::start(config);
+    let to = format!("127.0.0.1:{port}");
+    let autopilot = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let impostor = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+
+    // The link opens in the background: the autopilot beats until it is heard.
+    let heard = async {
+        loop {
+            autopilot
+                .send_to(&encode(1, 1, &common::px4_heartbeat()), &to)
+                .await
+                .unwrap();
+            autopilot
+                .send_to(&encode(1, 1, &local_position(10.0)), &to)
+                .await
+                .unwrap();
+            if link.snapshot().local.is_some() {
+                return;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    };
+    tokio::time::timeout(WAIT, heard).await.expect("autopilot heard");
+
+    // 5 km away, with the autopilot's ids, from another port; then junk from there.
+    for _ in 0..5 {
+        impostor
+            .send_to(&encode(1, 1, &local_position(5_000.0)), &to)
+            .await
+            .unwrap();
+        impostor.send_to(&[0x55], &to).await.unwrap();
+    }
+    // The autopilot's next frame arrives after them; once it is in, they were seen.
+    autopilot
+        .send_to(&encode(1, 1, &local_position(11.0)), &to)
+        .await
+        .unwrap();
+    link.wait_for(WAIT, |s| s.local.is_some_and(|l| l.value.x == 11.0))
+        .await
+        .expect("the autopilot's position");
+    assert!(
+        link.counters()
+            .impostors
+            .load(std::sync::atomic::Ordering::Relaxed)
+            >= 5
+    );
+
+    // Our heartbeat goes to the autopilot, none to the impostor.
+    let mut buffer = [0u8; 300];
+    let beat = tokio::time::timeout(Duration::from_secs(3), autopilot.recv(&mut buffer)).await;
+    assert!(beat.is_ok(), "no heartbeat reached the autopilot");
+    let stolen = tokio::time::timeout(Duration::from_millis(1500), impostor.recv(&mut buffer)).await;
+    assert!(stolen.is_err(), "the impostor got our frames");
 }

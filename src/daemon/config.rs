@@ -134,10 +134,12 @@ impl Default for IpcConfig {
 #[serde(deny_unknown_fields)]
 pub struct VirtualSurvivorConfig {
     /// Start, metres east and north of home.
+    #[serde(deserialize_with = "crate::geo::exactly_two")]
     pub start_m: [f64; 2],
     pub heading_deg: f64,
     pub speed_mps: f64,
     /// Observer position (east, north of home) and radius; no observer, no report.
+    #[serde(default, deserialize_with = "crate::geo::maybe_exactly_two")]
     pub observer_m: Option<[f64; 2]>,
     #[serde(default = "default_observer_radius")]
     pub observer_radius_m: f64,
@@ -357,11 +359,8 @@ impl DaemonConfig {
         }
         positive("vehicle.heartbeat_timeout_s", v.heartbeat_timeout_s)?;
         positive("vehicle.command_timeout_s", v.command_timeout_s)?;
-        if mavlink::ConnectionAddress::parse_address(&v.url).is_err() {
-            return Err(invalid(
-                "vehicle.url",
-                "not a MAVLink address (udpin:, udpout:, tcpout:, tcpin:, serial:PORT:BAUD)",
-            ));
+        if let Err(reason) = check_link_url(&v.url) {
+            return Err(invalid("vehicle.url", &reason));
         }
         let s = &self.search;
         positive("search.width_m", s.width_m)?;
@@ -445,11 +444,10 @@ impl DaemonConfig {
             ));
         }
         let g = &self.ground;
-        if !g.url.is_empty() && mavlink::ConnectionAddress::parse_address(&g.url).is_err() {
-            return Err(invalid(
-                "ground.url",
-                "not a MAVLink address (udpin:, udpout:, tcpout:, tcpin:, serial:PORT:BAUD)",
-            ));
+        if !g.url.is_empty()
+            && let Err(reason) = check_link_url(&g.url)
+        {
+            return Err(invalid("ground.url", &reason));
         }
         if g.require_signing && g.signing_key_file.as_os_str().is_empty() {
             return Err(invalid(
@@ -464,8 +462,12 @@ impl DaemonConfig {
             ));
         }
         if self.ipc.enabled
-            && iceoryx2::prelude::ServiceName::new(&format!("{}/status", self.ipc.service_root))
-                .is_err()
+            && (self.ipc.service_root.trim().is_empty()
+                || iceoryx2::prelude::ServiceName::new(&format!(
+                    "{}/status",
+                    self.ipc.service_root
+                ))
+                .is_err())
         {
             return Err(invalid(
                 "ipc.service_root",
@@ -490,10 +492,27 @@ impl DaemonConfig {
                 "must be in [0, 1]",
             ));
         }
-        if r.max_senders == 0 {
-            return Err(invalid("reports.max_senders", "must be at least 1"));
+        // A full table is searched for the sender silent longest on every new one.
+        if !(1..=65_536).contains(&r.max_senders) {
+            return Err(invalid("reports.max_senders", "must be in 1..=65536"));
         }
         if let Some(vs) = &self.virtual_survivor {
+            for (key, [east, north]) in [
+                ("virtual_survivor.start_m", vs.start_m),
+                ("virtual_survivor.observer_m", vs.observer_m.unwrap_or_default()),
+            ] {
+                within(key, east, -100_000.0, 100_000.0)?;
+                within(key, north, -100_000.0, 100_000.0)?;
+            }
+            within("virtual_survivor.heading_deg", vs.heading_deg, 0.0, 360.0)?;
+            within("virtual_survivor.speed_mps", vs.speed_mps, 0.0, 50.0)?;
+            within(
+                "virtual_survivor.observer_radius_m",
+                vs.observer_radius_m,
+                0.1,
+                100_000.0,
+            )?;
+            within("virtual_survivor.time_scale", vs.time_scale, 0.01, 1_000.0)?;
             positive("virtual_survivor.time_scale", vs.time_scale)?;
             positive("virtual_survivor.observer_radius_m", vs.observer_radius_m)?;
             if !(vs.speed_mps.is_finite() && vs.speed_mps >= 0.0) {
@@ -502,4 +521,69 @@ impl DaemonConfig {
         }
         Ok(())
     }
+
+    /// The state directory must be one sarpilot can write its record into: an existing
+    /// directory we can create a file in, or a path whose nearest existing ancestor is one
+    /// (the record store creates the rest). Checked on the real file system, so apart from
+    /// [`Self::validate`].
+    pub fn check_state_dir(&self) -> Result<(), ConfigError> {
+        let dir = &self.state.dir;
+        let unwritable = |reason: String| ConfigError::Invalid {
+            key: "state.dir",
+            reason,
+        };
+        if dir.as_os_str().is_empty() {
+            return Err(unwritable("must be a directory".into()));
+        }
+        let existing = dir
+            .ancestors()
+            .find(|a| a.exists())
+            .unwrap_or(std::path::Path::new("/"));
+        if !existing.is_dir() {
+            return Err(unwritable(format!(
+                "{} is not a directory",
+                existing.display()
+            )));
+        }
+        let probe = existing.join(format!(".sarpilot-write-check-{}", std::process::id()));
+        std::fs::write(&probe, b"")
+            .and_then(|()| std::fs::remove_file(&probe))
+            .map_err(|e| unwritable(format!("cannot write in {}: {e}", existing.display())))
+    }
+}
+
+/// A link URL as the mavlink crate spells it, with a real port or baud rate: the crate
+/// accepts `udpout:127.0.0.1:99999` and `udpin::`, then retries them for ever.
+fn check_link_url(url: &str) -> Result<(), String> {
+    const FORMS: &str = "udpin:HOST:PORT, udpout:HOST:PORT, tcpin:HOST:PORT, tcpout:HOST:PORT or serial:DEVICE:BAUD";
+    let (kind, rest) = url
+        .split_once(':')
+        .ok_or_else(|| format!("not a MAVLink address ({FORMS})"))?;
+    let (place, number) = rest
+        .rsplit_once(':')
+        .ok_or_else(|| format!("{url}: no port or baud rate ({FORMS})"))?;
+    match kind {
+        "udpin" | "udpout" | "udpbcast" | "tcpin" | "tcpout" => {
+            if place.is_empty() {
+                return Err(format!("{url}: no host"));
+            }
+            match number.parse::<u16>() {
+                Ok(port) if port > 0 => {}
+                _ => return Err(format!("{url}: the port must be 1 to 65535")),
+            }
+        }
+        "serial" => {
+            if place.is_empty() {
+                return Err(format!("{url}: no device"));
+            }
+            match number.parse::<u32>() {
+                Ok(baud) if (1_200..=12_000_000).contains(&baud) => {}
+                _ => return Err(format!("{url}: the baud rate must be 1200 to 12000000")),
+            }
+        }
+        _ => return Err(format!("not a MAVLink address ({FORMS})")),
+    }
+    mavlink::ConnectionAddress::parse_address(url)
+        .map(drop)
+        .map_err(|e| format!("{url}: {e}"))
 }

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields, default)]
 pub struct SearchConfig {
     /// South-west corner of the search area, metres east and north of home.
+    #[serde(deserialize_with = "crate::geo::exactly_two")]
     pub origin_m: [f64; 2],
     pub width_m: f64,
     pub height_m: f64,

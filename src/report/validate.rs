@@ -23,8 +23,9 @@ pub struct ValidationConfig {
     pub max_speed_mps: f64,
     /// Detections below this confidence are not acted on.
     pub min_detection_confidence: f32,
-    /// Distinct observers and detectors remembered; more are rejected, so a flood of ids
-    /// cannot grow memory without bound.
+    /// Distinct observers and detectors remembered; a new one beyond this makes the table
+    /// forget the one silent longest, so a flood of ids neither grows memory nor locks out
+    /// a new observer.
     pub max_senders: usize,
 }
 
@@ -78,8 +79,6 @@ pub enum Rejection {
         since_s: f64,
         min_s: f64,
     },
-    #[error("too many distinct senders (limit {0})")]
-    TooManySenders(usize),
     #[error("confidence {confidence} is below the threshold {threshold}")]
     LowConfidence { confidence: f32, threshold: f32 },
     #[error("home position not known yet: cannot place the report")]
@@ -111,7 +110,6 @@ impl Rejection {
             Rejection::TooOld { .. } => "too-old",
             Rejection::Replayed { .. } => "sequence-replayed",
             Rejection::RateLimited { .. } => "rate-limited",
-            Rejection::TooManySenders(_) => "too-many-senders",
             Rejection::LowConfidence { .. } => "low-confidence",
             Rejection::NoHome => "no-home",
             Rejection::Unsigned => "unsigned",
@@ -167,6 +165,11 @@ impl Validator {
     /// The search area reports are placed in.
     pub fn area(&self) -> &Grid {
         &self.area
+    }
+
+    /// Observers and detectors remembered now.
+    pub fn senders(&self) -> usize {
+        self.observers.len() + self.detectors.len()
     }
 
     pub fn config(&self) -> &ValidationConfig {
@@ -315,8 +318,11 @@ fn optional(value: f32, field: &'static str, max: f64) -> Result<Option<f64>, Re
 
 /// Sequence and rate checks for one sender; records the sender when it passes. A sender
 /// silent for longer than a report may be old is forgotten (its sequence too): nothing it sent
-/// can pass the age check again, so that opens no replay, and neither a sequence of u32::MAX
-/// nor a flood of ids that stopped locks anyone out for the rest of the flight.
+/// can pass the age check again, so that opens no replay, and a sequence of u32::MAX does not
+/// lock anyone out for the rest of the flight. A full table forgets the sender silent the
+/// longest: a flood of ids (possible only without signing, where anyone may report anyway)
+/// must not lock out a real observer; a replay of a forgotten sender's report repeats a
+/// sighting the mission already has.
 fn admit(
     senders: &mut HashMap<u32, SenderState>,
     config: &ValidationConfig,
@@ -346,17 +352,12 @@ fn admit(
         }
         Some(_) => {}
         None if senders.len() >= config.max_senders => {
-            // Full: make room by forgetting the sender silent the longest, if it is stale; a
-            // flood of fresh ids still finds the table full.
             let stalest = senders
                 .iter()
                 .min_by_key(|(_, s)| s.last_accepted_us)
-                .map(|(id, s)| (*id, s.last_accepted_us));
-            match stalest {
-                Some((id, at)) if at < forget_before_us => {
-                    senders.remove(&id);
-                }
-                _ => return Err(Rejection::TooManySenders(config.max_senders)),
+                .map(|(id, _)| *id);
+            if let Some(id) = stalest {
+                senders.remove(&id);
             }
         }
         None => {}

@@ -221,6 +221,7 @@ impl Sitl {
                 port.clone(),
                 connection.clone(),
                 config.autopilot,
+                config.system_id,
             )));
         }
         tasks.extend([
@@ -292,11 +293,15 @@ async fn route_from_ground(
     ground: Arc<mavlink::AsyncConnection<Message>>,
     companion: Arc<mavlink::AsyncConnection<Message>>,
     autopilot: Autopilot,
+    own_system: u8,
 ) {
     loop {
         match ground.recv_raw().await {
             Ok(raw) => {
-                if autopilot.knows_message(raw.message_id()) {
+                let sender = (raw.system_id() as u8, raw.component_id());
+                if autopilot.knows_message(raw.message_id())
+                    && autopilot.routes_sender(sender.0, sender.1, own_system)
+                {
                     let _ = companion.send_raw(&raw).await;
                 }
             }

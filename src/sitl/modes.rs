@@ -162,9 +162,33 @@ impl Autopilot {
     }
 }
 
+/// MAV_COMP_ID_AUTOPILOT1, the component id both autopilots speak as.
+const AUTOPILOT_COMPONENT: u8 = 1;
+
+impl Autopilot {
+    /// Whether a frame from the ground station's port is routed on to the companion, by its
+    /// sender's ids. ArduPilot takes a frame with its own system and component id for its
+    /// own, looped back by a miswired port, and keeps it (`MAVLink_routing.cpp`); PX4's
+    /// forwarding does not look at the sender.
+    pub fn routes_sender(self, system: u8, component: u8, own_system: u8) -> bool {
+        match self {
+            Autopilot::Px4 => true,
+            Autopilot::ArduCopter => !(system == own_system && component == AUTOPILOT_COMPONENT),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ardupilot_keeps_frames_that_claim_its_own_ids() {
+        assert!(!Autopilot::ArduCopter.routes_sender(1, 1, 1));
+        assert!(Autopilot::ArduCopter.routes_sender(255, 190, 1));
+        assert!(Autopilot::ArduCopter.routes_sender(1, 191, 1));
+        assert!(Autopilot::Px4.routes_sender(1, 1, 1));
+    }
 
     #[test]
     fn neither_autopilot_knows_the_sarpilot_dialect() {

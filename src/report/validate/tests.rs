@@ -242,26 +242,24 @@ fn observers_are_rate_limited_and_a_rejected_report_can_come_again() {
 }
 
 #[test]
-fn a_flood_of_observer_ids_is_bounded() {
+fn a_flood_of_observer_ids_neither_grows_the_table_nor_locks_out_a_new_observer() {
     let mut v = validator();
     let limit = v.config().max_senders;
-    for id in 0..limit as u32 {
+    let mut real = report_at(0.0, 0.0);
+    real.observer_id = 7;
+    assert!(v.check_report(&real, Some(&frame()), NOW_US).is_ok());
+    for id in 1_000..1_000 + 4 * limit as u32 {
         let mut report = report_at(0.0, 0.0);
         report.observer_id = id;
-        assert!(v.check_report(&report, Some(&frame()), NOW_US).is_ok());
+        assert!(v.check_report(&report, Some(&frame()), NOW_US + 1).is_ok());
+        assert!(v.senders() <= limit);
     }
-    let mut report = report_at(0.0, 0.0);
-    report.observer_id = u32::MAX;
-    let rejection = v.check_report(&report, Some(&frame()), NOW_US);
-    assert_eq!(rejection.map_err(|r| r.kind()), Err("too-many-senders"));
-
-    // Once the flood is older than a report may be, a new observer gets in: the table does
-    // not stay full for the rest of the flight.
-    let later = NOW_US + ((v.config().max_age_s + v.config().max_future_s + 1.0) * 1e6) as u64;
-    let mut late = report_at(0.0, 0.0);
-    late.observer_id = u32::MAX;
-    late.time_usec = later - 1_000_000;
-    assert!(v.check_report(&late, Some(&frame()), later).is_ok());
+    // A new observer, during the flood, is heard.
+    let mut new = report_at(0.0, 0.0);
+    new.observer_id = u32::MAX;
+    let heard = v.check_report(&new, Some(&frame()), NOW_US + 2);
+    assert!(heard.is_ok(), "{heard:?}");
+    assert_eq!(v.senders(), limit);
 }
 
 #[test]
