@@ -55,9 +55,9 @@
       <field type="int32_t" name="search_lat" units="degE7">Latitude of the report being searched; INT32_MAX if none.</field>
       <field type="int32_t" name="search_lon" units="degE7">Longitude of the report being searched; INT32_MAX if none.</field>
       <field type="uint32_t" name="cells_searched">Cells searched since the latest report.</field>
-      <field type="uint16_t" name="reports_accepted">Observer reports accepted since start.</field>
-      <field type="uint16_t" name="reports_rejected">Observer reports and commands rejected since start (invalid, unsigned, replayed, rate-limited).</field>
-      <field type="uint16_t" name="detections">Detections received since start.</field>
+      <field type="uint32_t" name="reports_accepted">Observer reports accepted since start.</field>
+      <field type="uint32_t" name="reports_rejected">Observer reports and commands rejected since start (invalid, unsigned, replayed, rate-limited).</field>
+      <field type="uint32_t" name="detections">Detections received since start.</field>
       <field type="float" name="flight_time" units="s">Flight time of this mission.</field>
     </message>
   </messages>

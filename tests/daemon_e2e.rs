@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::daemon::{Daemon, SMALL_AREA, VehicleSim, wait_with_timeout};
+use common::daemon::{BIN, Daemon, SMALL_AREA, VehicleSim, wait_with_timeout};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -240,17 +240,47 @@ resume = \"search\"
     std::fs::write(&daemon.config, text).unwrap();
 
     let mut first = daemon.spawn();
-    let deadline = Instant::now() + Duration::from_secs(60);
-    let before = loop {
-        if let Some(r) = daemon.record()
-            && r["phase"] == "search"
-            && r["searched"].as_array().is_some_and(|s| s.len() >= 4)
-        {
-            break r;
+    // Searching for the survivor's report, then a second report (no phase change) is in the
+    // record at once; the cells searched for it are what the restart must keep.
+    let searching = |sightings: usize| {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            if let Some(r) = daemon.record()
+                && r["phase"] == "search"
+                && r["sightings"].as_array().map(Vec::len) == Some(sightings)
+                && r["searched"].as_array().is_some_and(|s| s.len() >= 3)
+            {
+                break r;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "no search for {sightings} reports: {:?}",
+                daemon.record()
+            );
+            std::thread::sleep(Duration::from_millis(20));
         }
-        assert!(Instant::now() < deadline, "no search in progress");
-        std::thread::sleep(Duration::from_millis(20));
     };
+    searching(1);
+    let out = Command::new(BIN)
+        .args([
+            "report",
+            "--via",
+            "ipc",
+            "--ipc-root",
+            &daemon.ipc_root,
+            "--observer",
+            "77",
+            "--lat",
+            "47.3978",
+            "--lon",
+            "8.5457",
+            "--heading",
+            "180",
+        ])
+        .output()
+        .expect("sarpilot report runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let before = searching(2);
     let _ = first.kill(); // SIGKILL
     let _ = first.wait();
     let cell = |v: &serde_json::Value| (v["col"].as_u64().unwrap(), v["row"].as_u64().unwrap());
@@ -275,6 +305,11 @@ resume = \"search\"
             assert!(
                 now.is_superset(&searched),
                 "the first life's cells are kept"
+            );
+            assert_eq!(
+                r["sightings"].as_array().map(Vec::len),
+                Some(2),
+                "both reports are kept"
             );
             break;
         }

@@ -5,11 +5,10 @@
 mod common;
 
 use common::daemon::{BIN, Daemon, SMALL_AREA, VehicleSim};
-use common::{decode, encode};
+use common::ground::GroundStation;
 use sarpilot::dialect::*;
 use sarpilot::geo::{LatLon, MissionFrame, Vec2};
 use sarpilot::vehicle::{Message, ONBOARD_COMPONENT_ID};
-use std::net::UdpSocket;
 use std::process::{Child, Command, Output};
 use std::time::{Duration, Instant};
 
@@ -181,50 +180,6 @@ fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
             "the detection did not end the search"
         );
         std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
-/// A ground station on a UDP socket: sends to the daemon's ground port, reads what comes back.
-struct GroundStation {
-    socket: UdpSocket,
-}
-
-impl GroundStation {
-    fn connect(port: u16) -> Self {
-        let socket = UdpSocket::bind("127.0.0.1:0").expect("binds");
-        socket.connect(("127.0.0.1", port)).expect("connects");
-        socket
-            .set_read_timeout(Some(Duration::from_millis(200)))
-            .expect("timeout");
-        Self { socket }
-    }
-
-    fn send(&self, message: &Message) {
-        self.socket.send(&encode(255, 190, message)).expect("sends");
-    }
-
-    /// The result of the next COMMAND_ACK for `command`.
-    fn ack(&self, command: MavCmd) -> MavResult {
-        self.expect(Duration::from_secs(3), |m| match m {
-            Message::COMMAND_ACK(a) if a.command == command => Some(a.result),
-            _ => None,
-        })
-    }
-
-    /// The first message from component 191 that `pick` accepts, within `timeout`.
-    fn expect<T>(&self, timeout: Duration, mut pick: impl FnMut(&Message) -> Option<T>) -> T {
-        let deadline = Instant::now() + timeout;
-        let mut buf = [0u8; 512];
-        while Instant::now() < deadline {
-            if let Ok(len) = self.socket.recv(&mut buf)
-                && let Some((header, message)) = decode(&buf[..len])
-                && header.component_id == ONBOARD_COMPONENT_ID
-                && let Some(found) = pick(&message)
-            {
-                return found;
-            }
-        }
-        panic!("nothing expected from the daemon within {timeout:?}");
     }
 }
 

@@ -99,7 +99,6 @@ impl SearchStatus {
     }
 
     pub fn to_mavlink(&self) -> SEARCH_STATUS_DATA {
-        let saturate = |n: u32| u16::try_from(n).unwrap_or(u16::MAX);
         SEARCH_STATUS_DATA {
             time_boot_ms: self.time_boot_ms,
             phase: num_traits::FromPrimitive::from_u8(self.phase)
@@ -110,10 +109,30 @@ impl SearchStatus {
             search_lat: self.search_lat_e7,
             search_lon: self.search_lon_e7,
             cells_searched: self.cells_searched,
-            reports_accepted: saturate(self.reports_accepted),
-            reports_rejected: saturate(self.reports_rejected),
-            detections: saturate(self.detections),
+            reports_accepted: self.reports_accepted,
+            reports_rejected: self.reports_rejected,
+            detections: self.detections,
             flight_time: self.flight_time_s,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counters_past_u16_reach_the_ground_whole() {
+        let status = SearchStatus {
+            reports_accepted: 70_000,
+            reports_rejected: 100_000,
+            detections: 65_536,
+            ..SearchStatus::default()
+        };
+        let sent = status.to_mavlink();
+        assert_eq!(
+            (sent.reports_accepted, sent.reports_rejected, sent.detections),
+            (70_000, 100_000, 65_536)
+        );
     }
 }

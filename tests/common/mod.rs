@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod daemon;
+pub mod ground;
 
 use mavlink::MavHeader;
 use sarpilot::dialect::*;
