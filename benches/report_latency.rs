@@ -4,125 +4,25 @@
 //! timestamps every setpoint datagram on the wire. Run with `cargo bench --bench
 //! report_latency`.
 
-use sarpilot::daemon::{self, DaemonConfig, RunOptions};
-use sarpilot::geo::{LatLon, MissionFrame, Vec2};
+#[path = "support/mod.rs"]
+mod support;
+
+use sarpilot::geo::{MissionFrame, Vec2};
 use sarpilot::ground::to_dialect;
-use sarpilot::report::{ObserverReport, SearchStatus, phase_code, to_e7, utc_now_us};
+use sarpilot::report::{ObserverReport, to_e7, utc_now_us};
 use sarpilot::sim::stats::quantile;
-use sarpilot::sitl::{Autopilot, Sitl, SitlConfig};
 use sarpilot::vehicle::{Message, Signing};
 use std::net::UdpSocket;
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
-
-const HOME: LatLon = LatLon {
-    lat_deg: 47.397_742,
-    lon_deg: 8.545_594,
-};
-
-fn free_port() -> u16 {
-    UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
-
-/// Relays datagrams between the daemon and the autopilot; sends the time and target of every
-/// setpoint from the daemon.
-fn relay(listen: u16, autopilot: u16, setpoints: mpsc::Sender<(Instant, Vec2)>) {
-    let socket = UdpSocket::bind(("127.0.0.1", listen)).expect("relay binds");
-    let upstream = UdpSocket::bind("127.0.0.1:0").expect("relay upstream binds");
-    upstream
-        .connect(("127.0.0.1", autopilot))
-        .expect("relay connects");
-    let downstream = socket.try_clone().expect("clone");
-    let back = upstream.try_clone().expect("clone");
-    let daemon = std::sync::Arc::new(std::sync::Mutex::new(None));
-    let daemon_for_back = daemon.clone();
-    std::thread::spawn(move || {
-        let mut buf = [0u8; 2048];
-        while let Ok(len) = back.recv(&mut buf) {
-            let to = *daemon_for_back.lock().expect("lock");
-            if let Some(to) = to {
-                let _ = downstream.send_to(&buf[..len], to);
-            }
-        }
-    });
-    std::thread::spawn(move || {
-        let mut buf = [0u8; 2048];
-        while let Ok((len, from)) = socket.recv_from(&mut buf) {
-            let at = Instant::now();
-            *daemon.lock().expect("lock") = Some(from);
-            let _ = upstream.send(&buf[..len]);
-            if let Ok((_, Message::SET_POSITION_TARGET_LOCAL_NED(sp))) =
-                mavlink::MavlinkReader::new(&buf[..len]).read_any_message::<Message>()
-            {
-                let _ = setpoints.send((at, Vec2::new(f64::from(sp.y), f64::from(sp.x))));
-            }
-        }
-    });
-}
+use support::{Bench, HOME};
 
 fn main() {
     let quick = !std::env::args().any(|a| a == "--bench");
     let samples = if quick { 5 } else { 200 };
-    let sim_port = free_port();
-    let relay_port = free_port();
-    let ground_port = free_port();
-    let (setpoint_tx, setpoints) = mpsc::channel();
-    relay(relay_port, sim_port, setpoint_tx);
-
-    let root = format!("sarpilot-bench-{}", std::process::id());
-    let state = std::env::temp_dir().join(format!("sarpilot-bench-{}", std::process::id()));
-    let config = DaemonConfig::parse(&format!(
-        r#"
-[vehicle]
-url = "udpout:127.0.0.1:{relay_port}"
-[state]
-dir = "{state}"
-[control]
-auto_start = true
-[ground]
-url = "udpin:127.0.0.1:{ground_port}"
-[ipc]
-service_root = "{root}"
-[reports]
-min_interval_s = 0.0
-max_senders = 1024
-"#,
-        state = state.display()
-    ))
-    .expect("bench config");
-    std::thread::spawn(move || {
-        let runtime = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
-            .enable_all()
-            .build()
-            .expect("runtime");
-        runtime.block_on(async move {
-            let mut sitl = SitlConfig::new(format!("udpin:127.0.0.1:{sim_port}"), Autopilot::Px4);
-            sitl.speedup = 10.0;
-            let _sitl = Sitl::start(sitl).await.expect("simulated autopilot");
-            let _ = daemon::run(config, RunOptions::default()).await;
-        });
-    });
-
-    let node = sarpilot::ipc::node().expect("iceoryx2 node");
-    let status = sarpilot::ipc::status_subscriber(&node, &root).expect("status");
-    let deadline = Instant::now() + Duration::from_secs(60);
-    let patrol = phase_code(sarpilot::mission::Phase::Patrol);
-    loop {
-        let latest: Option<SearchStatus> = status.receive().ok().flatten().map(|s| *s.payload());
-        if latest.is_some_and(|s| s.phase == patrol) {
-            break;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "the daemon never started patrolling"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let reports = sarpilot::ipc::Sender::<ObserverReport>::open(&node, &root, "observer-reports")
+    let bench = Bench::start("latency", "[reports]\nmin_interval_s = 0.0\nmax_senders = 1024\n");
+    let setpoints = &bench.setpoints;
+    let (node, root, ground_port) = (&bench.node, &bench.ipc_root, bench.ground_port);
+    let reports = sarpilot::ipc::Sender::<ObserverReport>::open(node, root, "observer-reports")
         .expect("reports publisher");
     let ground = UdpSocket::bind("127.0.0.1:0").expect("ground binds");
     ground
@@ -188,5 +88,4 @@ max_senders = 1024
         };
         ground.send(&bytes).expect("sent");
     });
-    let _ = std::fs::remove_dir_all(&state);
 }

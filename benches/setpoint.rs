@@ -65,14 +65,32 @@ fn main() {
                     None => panic!("target {north} never sent"),
                 }
             }
-            tokio::time::sleep(Duration::from_millis(7)).await;
+            // More than a quarter period apart: closer ones are coalesced (the next bench).
+            tokio::time::sleep(Duration::from_millis(15)).await;
         }
         println!(
-            "new target -> first datagram ({} samples): p50 {:.0} us, p99 {:.0} us, max {:.0} us",
+            "new target (15 ms apart) -> first datagram ({} samples): p50 {:.0} us, p99 {:.0} us, max {:.0} us",
             latency_us.len(),
             quantile(&latency_us, 0.5).unwrap_or(0.0),
             quantile(&latency_us, 0.99).unwrap_or(0.0),
             latency_us.iter().copied().fold(0.0, f64::max)
         );
+
+        // A new target every millisecond for a second (a flood of reports): the link sees
+        // at most four setpoints a period.
+        let flood_started = Instant::now();
+        let mut datagrams = 0u32;
+        let mut north = 1_000.0;
+        while flood_started.elapsed() < Duration::from_secs(1) {
+            north += 1.0;
+            streamer.set(Some(Setpoint { north, east: 0.0, down: -10.0, yaw_rad: None }));
+            tokio::time::sleep(Duration::from_millis(1)).await;
+            while let Some((_, _, message)) = peer.recv(Duration::ZERO).await {
+                if matches!(message, Message::SET_POSITION_TARGET_LOCAL_NED(_)) {
+                    datagrams += 1;
+                }
+            }
+        }
+        println!("a new target every 1 ms for 1 s: {datagrams} setpoints on the link");
     });
 }

@@ -136,6 +136,39 @@ async fn a_new_target_goes_out_at_once() {
     }
 }
 
+/// A new target every millisecond (each report of a flood moves the target): the link
+/// carries at most four setpoints a period, and the last target still goes out.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_flood_of_new_targets_is_coalesced() {
+    let mut peer = RawPeer::bind().await;
+    let link = link_with_autopilot(&mut peer).await;
+    // 5 Hz: a period of 200 ms, at most 4 sends in it.
+    let streamer = SetpointStreamer::start(link.clone(), 5.0);
+    let flood = async {
+        for i in 0..400 {
+            streamer.set(Some(Setpoint {
+                north: i as f32,
+                east: 0.0,
+                down: -5.0,
+                yaw_rad: None,
+            }));
+            tokio::time::sleep(Duration::from_millis(1)).await;
+        }
+    };
+    let started = Instant::now();
+    let (_, times) = tokio::join!(flood, setpoint_times(&mut peer, Duration::from_millis(800)));
+    let window_s = started.elapsed().as_secs_f64();
+    // Four a period (20 Hz here) and one of slack for the window's edges.
+    let bound = (window_s * 20.0).ceil() as usize + 1;
+    assert!(
+        times.len() <= bound,
+        "{} setpoints in {window_s:.2} s, bound {bound}",
+        times.len()
+    );
+    assert!(times.len() >= 4, "the targets did not go out: {}", times.len());
+    assert_eq!(streamer.current().map(|s| s.north), Some(399.0));
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn garbage_on_the_wire_is_ignored() {
     let mut peer = RawPeer::bind().await;

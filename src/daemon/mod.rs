@@ -12,7 +12,7 @@ pub use config::{
     LogOutput, ShutdownAction, StateConfig, VehicleConfig, VirtualSurvivorConfig,
 };
 pub use inputs::{InputCounters, InputGate};
-pub use state_store::{Loaded, StateStore};
+pub use state_store::{Loaded, RecordWriter, StateStore};
 
 use crate::geo::{MissionFrame, Vec2};
 use crate::ground::GroundHandler;
@@ -224,7 +224,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         gate,
         status,
         events,
-        store,
+        store: RecordWriter::start(store),
         started,
         options,
         found: None,
@@ -265,7 +265,7 @@ struct Host {
     gate: Arc<InputGate>,
     status: watch::Sender<SearchStatus>,
     events: mpsc::UnboundedSender<Event>,
-    store: StateStore,
+    store: RecordWriter,
     started: Instant,
     options: RunOptions,
     found: Option<(f64, Vec2)>,
@@ -333,6 +333,7 @@ impl Host {
         {
             log::warn!("could not clear the mission record: {e}");
         }
+        self.store.flush();
         let now = self.started.elapsed().as_secs_f64();
         Ok(RunSummary {
             phase: self.mission.phase(),
@@ -446,11 +447,7 @@ impl Host {
                     let _ = copy.send((now, record));
                 }
             }
-            Action::Persist(record) => {
-                if let Err(e) = self.store.save(&record) {
-                    log::error!("could not write the mission record: {e}");
-                }
-            }
+            Action::Persist(record) => self.store.save(record),
         }
     }
 }

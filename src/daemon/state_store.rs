@@ -103,6 +103,88 @@ impl StateStore {
     }
 }
 
+/// Writes the mission record on its own thread, so the mission loop never waits on an fsync
+/// (a flood of accepted reports asks for one write each). Records that arrive while one is
+/// being written are coalesced: the latest is written next, and none is older on disk than
+/// the one before it.
+pub struct RecordWriter {
+    orders: std::sync::mpsc::Sender<Order>,
+}
+
+enum Order {
+    Save(Box<MissionRecord>),
+    /// Write what is pending, remove the record, then answer.
+    Clear(std::sync::mpsc::Sender<std::io::Result<()>>),
+    /// Write what is pending, then answer.
+    Flush(std::sync::mpsc::Sender<()>),
+}
+
+impl RecordWriter {
+    pub fn start(store: StateStore) -> Self {
+        let (orders, inbox) = std::sync::mpsc::channel();
+        let spawned = std::thread::Builder::new()
+            .name("record-writer".into())
+            .spawn(move || write_orders(&store, &inbox));
+        if let Err(e) = spawned {
+            log::error!("no record writer thread ({e}): the mission record will not be kept");
+        }
+        Self { orders }
+    }
+
+    /// Queues `record`; returns at once.
+    pub fn save(&self, record: MissionRecord) {
+        let _ = self.orders.send(Order::Save(Box::new(record)));
+    }
+
+    /// Waits until everything queued is on disk.
+    pub fn flush(&self) {
+        let (done, wait) = std::sync::mpsc::channel();
+        if self.orders.send(Order::Flush(done)).is_ok() {
+            let _ = wait.recv();
+        }
+    }
+
+    /// Removes the record once what is queued before has been written.
+    pub fn clear(&self) -> std::io::Result<()> {
+        let (done, wait) = std::sync::mpsc::channel();
+        self.orders
+            .send(Order::Clear(done))
+            .map_err(|_| std::io::Error::other("record writer stopped"))?;
+        wait.recv()
+            .unwrap_or_else(|_| Err(std::io::Error::other("record writer stopped")))
+    }
+}
+
+fn write_orders(store: &StateStore, inbox: &std::sync::mpsc::Receiver<Order>) {
+    let write = |record: &MissionRecord| {
+        if let Err(e) = store.save(record) {
+            log::error!("could not write the mission record: {e}");
+        }
+    };
+    while let Ok(first) = inbox.recv() {
+        let mut pending: Option<Box<MissionRecord>> = None;
+        for order in std::iter::once(first).chain(inbox.try_iter()) {
+            match order {
+                Order::Save(record) => pending = Some(record),
+                Order::Clear(done) => {
+                    // Written and then removed: nothing to write.
+                    pending = None;
+                    let _ = done.send(store.clear());
+                }
+                Order::Flush(done) => {
+                    if let Some(record) = pending.take() {
+                        write(&record);
+                    }
+                    let _ = done.send(());
+                }
+            }
+        }
+        if let Some(record) = pending {
+            write(&record);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -127,6 +209,29 @@ mod tests {
             std::env::temp_dir().join(format!("sarpilot-state-{name}-{}", std::process::id()));
         let _ = fs::remove_dir_all(&dir);
         dir
+    }
+
+    #[test]
+    fn the_writer_keeps_the_latest_record_and_clears_in_order() {
+        let dir = temp_dir("writer");
+        let writer = RecordWriter::start(StateStore::new(&dir));
+        for flight_time_s in 0..100 {
+            writer.save(MissionRecord {
+                flight_time_s: f64::from(flight_time_s),
+                ..record()
+            });
+        }
+        writer.flush();
+        match StateStore::new(&dir).load() {
+            Loaded::Record(r) => assert_eq!(r.flight_time_s, 99.0),
+            other => panic!("{other:?}"),
+        }
+        // A save queued before the clear does not come back after it.
+        writer.save(record());
+        writer.clear().unwrap();
+        writer.flush();
+        assert!(matches!(StateStore::new(&dir).load(), Loaded::Nothing));
+        fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

@@ -1,5 +1,5 @@
 //! The setpoint streamer: SET_POSITION_TARGET_LOCAL_NED at a fixed rate, always the latest
-//! target, a new one sent at once. PX4 treats a gap as offboard loss, so the stream never
+//! target, a new one sent at once (at most four a period). PX4 treats a gap as offboard loss, so the stream never
 //! waits on anything but its timer.
 
 use super::{Message, VehicleLink};
@@ -97,12 +97,25 @@ async fn stream(
     // After a stall, one send and back on the original beat: no burst of catch-up sends, and
     // no drift from timer lateness (which `Delay` would accumulate, tick after tick).
     tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    // New targets go out at once, but not faster than four a period: a flood of reports
+    // (each one a new target) must not flood the autopilot's serial link in turn.
+    let min_gap = period / 4;
+    let mut last: Option<(tokio::time::Instant, Setpoint)> = None;
     loop {
         tokio::select! {
             _ = tick.tick() => {}
             changed = rx.changed() => {
                 if changed.is_err() {
                     return;
+                }
+                let latest = *rx.borrow_and_update();
+                if let Some((at, previous)) = last {
+                    if latest == Some(previous) {
+                        // The same target again: the beat carries it.
+                        continue;
+                    }
+                    // Targets arriving meanwhile are coalesced into the latest.
+                    tokio::time::sleep_until(at + min_gap).await;
                 }
                 // A new target goes out now; the regular beat restarts from here.
                 tick.reset();
@@ -119,6 +132,7 @@ async fn stream(
             .is_ok()
         {
             sent.fetch_add(1, Ordering::Relaxed);
+            last = Some((tokio::time::Instant::now(), setpoint));
         }
     }
 }
