@@ -53,7 +53,12 @@ fn gaps_ms(arrivals: &[Instant]) -> (f64, f64) {
 
 fn main() {
     let quick = !std::env::args().any(|a| a == "--bench");
-    let flood_for = Duration::from_secs(if quick { 1 } else { 10 });
+    // FLOOD_S=30 floods longer, to see whether memory keeps growing.
+    let seconds = std::env::var("FLOOD_S")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(if quick { 1 } else { 10 });
+    let flood_for = Duration::from_secs(seconds);
     let bench = Bench::start("flood", "");
     let frame = MissionFrame::new(HOME, Vec2::ZERO);
     let ground = UdpSocket::bind("127.0.0.1:0").expect("binds");
@@ -61,7 +66,7 @@ fn main() {
         .connect(("127.0.0.1", bench.ground_port))
         .expect("connects");
 
-    let before = bench.wait_for_status(Duration::from_secs(5), |_| true);
+    let before = bench.latest_status();
     let rss_before = rss_kb();
     while bench.setpoints.try_recv().is_ok() {}
     let started = Instant::now();
@@ -106,14 +111,15 @@ fn main() {
     let arrivals: Vec<Instant> = bench.setpoints.try_iter().map(|(at, _)| at).collect();
     let rss_after = rss_kb();
     // What the daemon got through, once it has caught up.
-    std::thread::sleep(Duration::from_secs(2));
-    let after = bench.wait_for_status(Duration::from_secs(5), |_| true);
+    std::thread::sleep(Duration::from_secs(1));
+    let after = bench.latest_status();
+    let rss_settled = rss_kb();
     let handled = u64::from(after.reports_accepted - before.reports_accepted)
         + u64::from(after.reports_rejected - before.reports_rejected);
     let (gap_max, gap_p99) = gaps_ms(&arrivals);
     println!(
         "flood: {sent} datagrams in {flooded_s:.1} s ({:.0}/s); reports handled {handled} ({:.0}/s: {} accepted, {} rejected); \
-         RSS {rss_before} kB before, {rss_after} kB after; setpoints during the flood: {} ({:.1} Hz), gap max {gap_max:.1} ms, p99 {gap_p99:.1} ms; phase after {}",
+         RSS {rss_before} kB before, {rss_after} kB at its end, {rss_settled} kB 2 s later; setpoints during the flood: {} ({:.1} Hz), gap max {gap_max:.1} ms, p99 {gap_p99:.1} ms; phase after {}",
         sent as f64 / flooded_s,
         handled as f64 / flooded_s,
         after.reports_accepted - before.reports_accepted,

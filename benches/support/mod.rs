@@ -148,6 +148,14 @@ service_root = "{ipc_root}"
     }
 }
 
+impl Bench {
+    /// The newest status: what is queued is dropped, then the next one (1 Hz) is waited for.
+    pub fn latest_status(&self) -> SearchStatus {
+        while let Ok(Some(_)) = self.status.receive() {}
+        self.wait_for_status(Duration::from_secs(3), |_| true)
+    }
+}
+
 impl Drop for Bench {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.state);
