@@ -19,7 +19,10 @@ use support::{Bench, HOME};
 fn main() {
     let quick = !std::env::args().any(|a| a == "--bench");
     let samples = if quick { 5 } else { 200 };
-    let bench = Bench::start("latency", "[reports]\nmin_interval_s = 0.0\nmax_senders = 1024\n");
+    let bench = Bench::start(
+        "latency",
+        "[reports]\nmin_interval_s = 0.0\nmax_senders = 1024\n",
+    );
     let setpoints = &bench.setpoints;
     let (node, root, ground_port) = (&bench.node, &bench.ipc_root, bench.ground_port);
     let reports = sarpilot::ipc::Sender::<ObserverReport>::open(node, root, "observer-reports")

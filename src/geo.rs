@@ -208,6 +208,24 @@ pub fn path_length(points: impl IntoIterator<Item = Vec2>) -> f64 {
     total
 }
 
+/// East and north, from a list that must have exactly two numbers: serde's arrays would take
+/// the first two of three, and a misplaced third coordinate would go unnoticed.
+pub fn exactly_two<'de, D: serde::Deserializer<'de>>(
+    deserializer: D,
+) -> Result<[f64; 2], D::Error> {
+    let numbers = <Vec<f64> as serde::Deserialize>::deserialize(deserializer)?;
+    <[f64; 2]>::try_from(numbers.as_slice()).map_err(|_| {
+        serde::de::Error::invalid_length(numbers.len(), &"two numbers, east and north")
+    })
+}
+
+/// [`exactly_two`] for an optional pair.
+pub fn maybe_exactly_two<'de, D: serde::Deserializer<'de>>(
+    deserializer: D,
+) -> Result<Option<[f64; 2]>, D::Error> {
+    exactly_two(deserializer).map(Some)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -271,20 +289,4 @@ mod tests {
         assert!((half.x - 1.5).abs() < 1e-12 && (half.y - 2.0).abs() < 1e-12);
         assert_eq!(path_length([a, b, a]), 10.0);
     }
-}
-
-/// East and north, from a list that must have exactly two numbers: serde's arrays would take
-/// the first two of three, and a misplaced third coordinate would go unnoticed.
-pub fn exactly_two<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<[f64; 2], D::Error> {
-    let numbers = <Vec<f64> as serde::Deserialize>::deserialize(deserializer)?;
-    <[f64; 2]>::try_from(numbers.as_slice()).map_err(|_| {
-        serde::de::Error::invalid_length(numbers.len(), &"two numbers, east and north")
-    })
-}
-
-/// [`exactly_two`] for an optional pair.
-pub fn maybe_exactly_two<'de, D: serde::Deserializer<'de>>(
-    deserializer: D,
-) -> Result<Option<[f64; 2]>, D::Error> {
-    exactly_two(deserializer).map(Some)
 }

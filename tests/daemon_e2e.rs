@@ -279,7 +279,11 @@ resume = \"search\"
         ])
         .output()
         .expect("sarpilot report runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let before = searching(2);
     let _ = first.kill(); // SIGKILL
     let _ = first.wait();

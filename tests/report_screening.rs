@@ -64,18 +64,9 @@ fn a_valid_report_passes_and_each_signing_mode_decides() {
     let signed = report_bytes(&Signing::new(key, 0, true), 1);
     let unsigned = report_bytes(&Signing::none(), 2);
     let strict = || Signing::new(key, 0, true);
-    assert_eq!(
-        screen_bytes(&signed, strict()),
-        1
-    );
-    assert_eq!(
-        screen_bytes(&unsigned, strict()),
-        0
-    );
-    assert_eq!(
-        screen_bytes(&unsigned, Signing::none()),
-        1
-    );
+    assert_eq!(screen_bytes(&signed, strict()), 1);
+    assert_eq!(screen_bytes(&unsigned, strict()), 0);
+    assert_eq!(screen_bytes(&unsigned, Signing::none()), 1);
 }
 
 proptest! {

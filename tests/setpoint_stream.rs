@@ -165,7 +165,11 @@ async fn a_flood_of_new_targets_is_coalesced() {
         "{} setpoints in {window_s:.2} s, bound {bound}",
         times.len()
     );
-    assert!(times.len() >= 4, "the targets did not go out: {}", times.len());
+    assert!(
+        times.len() >= 4,
+        "the targets did not go out: {}",
+        times.len()
+    );
     assert_eq!(streamer.current().map(|s| s.north), Some(399.0));
 }
 

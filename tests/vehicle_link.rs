@@ -224,7 +224,9 @@ async fn on_udpin_only_the_autopilots_address_speaks_for_it() {
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
     };
-    tokio::time::timeout(WAIT, heard).await.expect("autopilot heard");
+    tokio::time::timeout(WAIT, heard)
+        .await
+        .expect("autopilot heard");
 
     // 5 km away, with the autopilot's ids, from another port; then junk from there.
     for _ in 0..5 {
@@ -253,6 +255,7 @@ async fn on_udpin_only_the_autopilots_address_speaks_for_it() {
     let mut buffer = [0u8; 300];
     let beat = tokio::time::timeout(Duration::from_secs(3), autopilot.recv(&mut buffer)).await;
     assert!(beat.is_ok(), "no heartbeat reached the autopilot");
-    let stolen = tokio::time::timeout(Duration::from_millis(1500), impostor.recv(&mut buffer)).await;
+    let stolen =
+        tokio::time::timeout(Duration::from_millis(1500), impostor.recv(&mut buffer)).await;
     assert!(stolen.is_err(), "the impostor got our frames");
 }

@@ -67,7 +67,8 @@ pub struct Bench {
     pub ipc_root: String,
     pub setpoints: mpsc::Receiver<(Instant, Vec2)>,
     pub node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
-    status: iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, SearchStatus, ()>,
+    status:
+        iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, SearchStatus, ()>,
     state: std::path::PathBuf,
 }
 

@@ -499,7 +499,10 @@ impl DaemonConfig {
         if let Some(vs) = &self.virtual_survivor {
             for (key, [east, north]) in [
                 ("virtual_survivor.start_m", vs.start_m),
-                ("virtual_survivor.observer_m", vs.observer_m.unwrap_or_default()),
+                (
+                    "virtual_survivor.observer_m",
+                    vs.observer_m.unwrap_or_default(),
+                ),
             ] {
                 within(key, east, -100_000.0, 100_000.0)?;
                 within(key, north, -100_000.0, 100_000.0)?;

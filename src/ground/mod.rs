@@ -48,7 +48,7 @@ pub enum Outcome {
     /// Not ground traffic for us, or not genuine (signature missing or wrong).
     Ignored,
     /// A genuine frame from a ground station, and the answer to send back, if any.
-    Heard(Option<Message>),
+    Heard(Option<Box<Message>>),
 }
 
 /// The ground station's side of the daemon: checks frames, acts, and answers.
@@ -99,7 +99,7 @@ impl GroundHandler {
             return Outcome::Ignored;
         }
         self.gate.ground_heard();
-        Outcome::Heard(self.act(frame, source))
+        Outcome::Heard(self.act(frame, source).map(Box::new))
     }
 
     fn act(&self, frame: &Frame, source: Source) -> Option<Message> {

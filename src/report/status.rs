@@ -131,7 +131,11 @@ mod tests {
         };
         let sent = status.to_mavlink();
         assert_eq!(
-            (sent.reports_accepted, sent.reports_rejected, sent.detections),
+            (
+                sent.reports_accepted,
+                sent.reports_rejected,
+                sent.detections
+            ),
             (70_000, 100_000, 65_536)
         );
     }

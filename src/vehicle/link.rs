@@ -413,7 +413,10 @@ fn handle(inner: &Inner, connection: &Connection, frame: Frame) {
     let system = u8::try_from(header.system_id).unwrap_or(0);
     let now = Instant::now();
     let mut from_autopilot = false;
-    let claims_autopilot = inner.state.borrow().is_autopilot(system, header.component_id);
+    let claims_autopilot = inner
+        .state
+        .borrow()
+        .is_autopilot(system, header.component_id);
     if claims_autopilot && !believed_source(inner, connection, &frame, now) {
         if inner.counters.impostors.fetch_add(1, Ordering::Relaxed) == 0 {
             warn!(
@@ -454,7 +457,8 @@ fn believed_source(inner: &Inner, connection: &Connection, frame: &Frame, now: I
         return true;
     };
     let heard = inner.state.borrow().last_heard;
-    let silent = heard.is_none_or(|h| now.saturating_duration_since(h.at) > inner.config.heartbeat_timeout);
+    let silent =
+        heard.is_none_or(|h| now.saturating_duration_since(h.at) > inner.config.heartbeat_timeout);
     from == peer || silent
 }
 

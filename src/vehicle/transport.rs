@@ -144,7 +144,10 @@ impl UdpServer {
     }
 
     fn peer(&self) -> Option<SocketAddr> {
-        *self.peer.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+        *self
+            .peer
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
     fn answer(&self, peer: SocketAddr) {
