@@ -232,6 +232,11 @@ pub struct Mission {
     sightings: Vec<SightingRecord>,
     /// Cells reached since the latest sighting.
     searched: BTreeSet<Cell>,
+    /// Cells a previous life of the daemon searched (from the record): each is skipped once
+    /// when the strategy offers it, so a restart does not fly them again. Nothing else is
+    /// skipped: whether a cell is worth another look is the strategy's call (a moving
+    /// survivor makes an old look stale).
+    searched_before_restart: BTreeSet<Cell>,
     flight_time_before_s: f64,
     airborne_since: Option<f64>,
     battery_at_takeoff: Option<(f64, f64)>,
@@ -295,6 +300,7 @@ impl Mission {
             target: None,
             sightings: Vec::new(),
             searched: BTreeSet::new(),
+            searched_before_restart: BTreeSet::new(),
             flight_time_before_s: 0.0,
             airborne_since: None,
             battery_at_takeoff: None,
@@ -355,6 +361,7 @@ impl Mission {
         }
         mission.sightings = record.sightings.clone();
         mission.searched = record.searched.iter().copied().collect();
+        mission.searched_before_restart = mission.searched.clone();
         mission.restored = Some((record, policy));
         Ok(mission)
     }
@@ -521,24 +528,24 @@ impl Mission {
         });
     }
 
-    /// The strategy's next target, skipping cells already searched (after a restart).
+    /// The strategy's next target, skipping once each cell a previous life searched.
     fn advance(&mut self, now: f64, out: &mut Vec<Action>) {
         let ctx = self.context(now);
-        let skip = matches!(self.phase, Phase::Dash | Phase::Search);
-        // Bounded: the strategy holds at most one pass over the grid before patrolling again.
-        for _ in 0..=self.grid.cell_count() {
+        // Bounded: each skip uses up one remembered cell.
+        loop {
             let Some(next) = self.strategy.next_target(&ctx) else {
                 self.target = None;
                 return;
             };
             let cell = self.grid.nearest_cell(next);
-            if skip && self.searched.contains(&cell) {
+            if matches!(self.phase, Phase::Dash | Phase::Search)
+                && self.searched_before_restart.remove(&cell)
+            {
                 continue;
             }
             self.goto(next, out);
             return;
         }
-        self.target = None;
     }
 
     fn on_vehicle(&mut self, view: VehicleView, now: f64, out: &mut Vec<Action>) {
@@ -794,6 +801,7 @@ impl Mission {
             self.strategy = self.config.search.strategy.build(self.grid.clone());
             self.sightings.clear();
             self.searched.clear();
+            self.searched_before_restart.clear();
             self.log(
                 out,
                 Level::Info,
@@ -822,6 +830,7 @@ impl Mission {
             self.strategy = self.config.search.strategy.build(self.grid.clone());
             self.sightings.clear();
             self.searched.clear();
+            self.searched_before_restart.clear();
             self.phase = Phase::WaitingForVehicle;
             self.adopt_flying(view, now, out);
             return;
@@ -1058,6 +1067,7 @@ impl Mission {
             self.sightings.drain(..excess);
         }
         self.searched.clear();
+        self.searched_before_restart.clear();
         self.log(
             out,
             Level::Info,

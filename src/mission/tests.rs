@@ -832,3 +832,26 @@ fn a_takeover_before_any_heartbeat_showed_our_mode_is_still_caught() {
     );
     assert_eq!(m.takeover(), Some(TakeoverCause::Pilot));
 }
+
+/// A strategy that offers cells already looked at since the report (the lawn-mower's second
+/// pass, a moving-target belief) is flown there: the mission does not second-guess it and
+/// hover. 10 x 10 cells, so the first pass ends after 100 targets.
+#[test]
+fn a_second_pass_over_searched_cells_is_flown_not_hovered() {
+    let mut lawn_mower = config();
+    lawn_mower.search.strategy = crate::planner::StrategyKind::LawnMower;
+    let mut m = Mission::new(lawn_mower, true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
+    let now = fly(&mut m, 10.0, 3);
+    m.handle(Event::Sighting(sighting(0.0, 0.0, 90.0, now)), now);
+    assert!(matches!(m.phase(), Phase::Dash | Phase::Search));
+    let now = fly(&mut m, now, 150);
+    assert!(
+        m.target().is_some(),
+        "no target after 150 of 100 cells: the second pass stalled"
+    );
+    assert!(m.searched_cells().len() >= 90, "{}", m.searched_cells().len());
+    assert!(m.phase().is_searching(), "{:?} at {now}", m.phase());
+}
