@@ -1,4 +1,5 @@
-//! The simulator end to end: determinism, the cut-off, and the paper's headline result.
+//! The simulator end to end, flown by the mission over the simulated autopilot: determinism,
+//! the cut-off, take-off first, and the paper's headline result.
 
 use sarpilot::planner::StrategyKind;
 use sarpilot::sim::{self, Recording, Scenario, run_once};
@@ -39,14 +40,22 @@ fn flight_time_cuts_the_run_off() {
 }
 
 #[test]
-fn a_survivor_under_the_take_off_point_is_found_at_once() {
+fn a_survivor_under_the_take_off_point_is_found_once_the_search_flies() {
     let mut s = scenario("paper-table-1.1-v0.6");
     s.survivor.start_m = Some([5.0, 595.0]);
     s.survivor.speed_mps = 0.0;
     let grid = s.grid().unwrap();
     let outcome = run_once(&s, &grid, StrategyKind::LawnMower, 1, 0, None);
     assert!(outcome.found);
-    assert!(outcome.time_to_find_s.unwrap() <= 0.2);
+    // The autopilot's start-up (PX4: 2 s to a GPS fix), the climb at 3 m/s to 90 % of the
+    // search altitude (where the host hands over), the 1.2 s OFFBOARD pre-stream: the patrol
+    // starts over the survivor.
+    let take_off_s = 2.0 + 0.9 * s.uav.altitude_m / 3.0 + 1.2;
+    let found = outcome.time_to_find_s.unwrap();
+    assert!(
+        found >= take_off_s - 0.5 && found <= take_off_s + 2.0,
+        "found at {found} s, take-off {take_off_s} s"
+    );
 }
 
 #[test]
@@ -68,11 +77,14 @@ fn the_trace_tells_report_switch_and_find() {
         text.iter().any(|t| t.starts_with("report from observer 0")),
         "{text:?}"
     );
-    assert!(
-        text.iter()
-            .any(|t| t.starts_with("weight-based search begins")),
-        "{text:?}"
-    );
+    for line in [
+        "report accepted, replanning",
+        "phase taking-off -> ",
+        "phase dash -> search",
+        "phase search -> found",
+    ] {
+        assert!(text.iter().any(|t| t.starts_with(line)), "{line}: {text:?}");
+    }
     assert!(
         text.last().unwrap().starts_with("found the survivor"),
         "{text:?}"

@@ -1,8 +1,9 @@
-//! The simulator: seeded survivors, observers and a point-mass UAV, driving the same
-//! [`Strategy`](crate::planner::Strategy) code the daemon flies. Pure but for the wall clock
+//! The simulator: seeded survivors and observers, and the mission that flies over the
+//! simulated autopilot's vehicle (`pair::Pair`), in virtual time. Pure but for the wall clock
 //! that measures decision time.
 
 pub mod models;
+pub mod pair;
 pub mod run;
 pub mod scenario;
 pub mod stats;

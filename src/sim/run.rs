@@ -1,13 +1,13 @@
-//! One seeded run of one strategy in one scenario.
+//! One seeded run of one strategy in one scenario, flown by the mission through `Pair`.
 
-use super::models::{Observer, PendingReport, Survivor, Uav, observe};
+use super::models::{Observer, Survivor};
+use super::pair::{Ground, Pair, VIEW_EVERY_S};
 use super::scenario::Scenario;
 use crate::geo::Vec2;
-use crate::planner::{Context, Grid, StrategyKind};
+use crate::planner::{Grid, StrategyKind};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use std::time::Instant;
 
 /// What happened in one run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -93,7 +93,9 @@ pub fn world(scenario: &Scenario, seed: u64, run: u64) -> World {
     }
 }
 
-/// Runs `kind` on run number `run` of `scenario`. Deterministic for a given seed and run.
+/// Runs `kind` on run number `run` of `scenario` through [`Pair`]: the mission that flies,
+/// over the simulated autopilot, from the ground up. Deterministic for a given seed and run
+/// (the wall clock only measures the mission's decision time).
 pub fn run_once(
     scenario: &Scenario,
     grid: &Grid,
@@ -103,22 +105,45 @@ pub fn run_once(
     mut recording: Option<&mut Recording>,
 ) -> RunOutcome {
     let World {
-        mut survivor,
-        mut observers,
+        survivor,
+        observers,
         mut rng,
     } = world(scenario, seed, run);
     // Detection draws come from their own stream so they do not shift the world's.
     let mut detection_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_DE7E_C7ED);
     detection_rng.set_stream(run);
+    if let Some(r) = recording.as_deref_mut() {
+        r.observers = observers.iter().map(|o| o.position).collect();
+    }
+    let mut ground = Ground {
+        scenario,
+        grid,
+        survivor,
+        observers,
+        pending: Vec::new(),
+    };
+    let mut pair = Pair::new(scenario, grid, kind);
+    pair.keep_notes = recording.is_some();
+    if let Some(r) = recording.as_deref_mut() {
+        let home = pair.position();
+        r.events.push(TraceEvent {
+            time_s: 0.0,
+            what: format!(
+                "on the ground at ({:.1}, {:.1}), {}; the mission's own lines place things from there (east, north)",
+                home.x,
+                home.y,
+                kind.name()
+            ),
+        });
+    }
 
-    let start = Vec2::new(scenario.uav.start_m[0], scenario.uav.start_m[1]);
-    let mut uav = Uav::new(scenario, start);
-    let mut strategy = kind.build(grid.clone());
     let dt = scenario.sim.dt_s;
     let steps = (scenario.uav.flight_time_s / dt).ceil() as u64;
-    let acceptance = scenario.acceptance_radius_m();
+    let view_every = ((VIEW_EVERY_S / dt).round() as u64).max(1);
+    let track_every = ((1.0 / dt).round() as u64).max(1);
     let u = &scenario.uav;
     let detect_per_step = 1.0 - (1.0 - u.detection_probability).powf(u.looks_per_s * dt);
+    let footprint_half = scenario.footprint_m() / 2.0;
 
     let mut outcome = RunOutcome {
         run,
@@ -133,153 +158,89 @@ pub fn run_once(
         decision_time_s: 0.0,
         decisions: 0,
     };
-    let trace = |rec: &mut Option<&mut Recording>, time_s: f64, what: String| {
-        if let Some(r) = rec.as_deref_mut() {
-            r.events.push(TraceEvent { time_s, what });
-        }
-    };
-    if let Some(r) = recording.as_deref_mut() {
-        r.observers = observers.iter().map(|o| o.position).collect();
-    }
-    trace(
-        &mut recording,
-        0.0,
-        format!(
-            "take-off at ({:.1}, {:.1}), patrolling ({})",
-            start.x,
-            start.y,
-            kind.name()
-        ),
-    );
-
-    let timed = |outcome: &mut RunOutcome, f: &mut dyn FnMut() -> Option<Vec2>| {
-        let began = Instant::now();
-        let result = f();
-        outcome.decision_time_s += began.elapsed().as_secs_f64();
-        outcome.decisions += 1;
-        result
-    };
-
-    let cruise_speed_mps = scenario.uav.max_speed_mps;
-    let mut ctx = Context {
-        now_s: 0.0,
-        uav: start,
-        cruise_speed_mps,
-    };
-    let mut target = timed(&mut outcome, &mut || strategy.next_target(&ctx));
-    let mut pending: Vec<PendingReport> = Vec::new();
-    let sample_every = ((1.0 / dt).round() as u64).max(1);
-
+    let mut gotos_at_report = 0;
+    let mut end = "flight time limit reached, survivor not found".to_string();
+    pair.start(0.0);
+    let mut last_position = pair.position();
     for step in 1..=steps {
         let now = step as f64 * dt;
-        survivor.step(grid, dt, &mut rng);
-        observe(
-            &mut observers,
-            &survivor,
-            now,
-            scenario,
-            grid,
-            &mut rng,
-            &mut pending,
-        );
-
-        ctx = Context {
-            now_s: now,
-            uav: uav.position(),
-            cruise_speed_mps,
-        };
-        let mut index = 0;
-        while index < pending.len() {
-            if pending[index].deliver_at_s > now {
-                index += 1;
-                continue;
-            }
-            let report = pending.swap_remove(index);
+        for report in ground.step(now, dt, &mut rng) {
             outcome.reports += 1;
-            outcome.first_report_s.get_or_insert(now);
-            let s = report.sighting;
-            trace(
-                &mut recording,
-                now,
-                format!(
-                    "report from observer {}: survivor at ({:.1}, {:.1}) heading {:.0} deg, seen at {:.1} s",
-                    report.observer, s.position.x, s.position.y, s.heading_deg, s.time_s
-                ),
-            );
-            let began = Instant::now();
-            let accepted = strategy.on_sighting(&s, &ctx);
-            outcome.decision_time_s += began.elapsed().as_secs_f64();
-            match accepted {
-                Ok(()) => {
-                    target = timed(&mut outcome, &mut || strategy.next_target(&ctx));
-                    outcome.iterations += 1;
-                    trace(
-                        &mut recording,
-                        now,
-                        format!("{} search begins", kind.name()),
-                    );
-                }
-                Err(error) => trace(&mut recording, now, format!("report rejected: {error}")),
-            }
-        }
-
-        outcome.distance_flown_m += uav.step(target, dt);
-        ctx.uav = uav.position();
-        if let Some(t) = target
-            && uav.position().distance(t) <= acceptance
-        {
-            strategy.on_looked(t, &ctx);
-            target = timed(&mut outcome, &mut || strategy.next_target(&ctx));
-            if outcome.first_report_s.is_some() {
-                outcome.iterations += 1;
-            }
-        }
-
-        if step % sample_every == 0 {
-            // The camera looks continuously; strategies that learn from empty looks hear of
-            // them once a second (as the mission tells them in flight).
-            if outcome.first_report_s.is_some() {
-                let began = Instant::now();
-                strategy.on_looked(uav.position(), &ctx);
-                outcome.decision_time_s += began.elapsed().as_secs_f64();
+            if outcome.first_report_s.is_none() {
+                outcome.first_report_s = Some(now);
+                gotos_at_report = pair.gotos;
             }
             if let Some(r) = recording.as_deref_mut() {
-                r.uav_track.push(uav.position());
-                r.survivor_track.push(survivor.position);
+                let s = report.sighting;
+                r.events.push(TraceEvent {
+                    time_s: now,
+                    what: format!(
+                        "report from observer {}: survivor at ({:.1}, {:.1}) heading {:.0} deg, seen at {:.1} s",
+                        report.observer, s.position.x, s.position.y, s.heading_deg, s.time_s
+                    ),
+                });
             }
+            pair.sighting(report.sighting, now);
         }
-
-        if uav.sees(survivor.position)
-            && (detect_per_step >= 1.0 || detection_rng.random::<f64>() < detect_per_step)
+        pair.step(dt, now, step % view_every == 0);
+        let position = pair.position();
+        outcome.distance_flown_m += position.distance(last_position);
+        last_position = position;
+        if step % track_every == 0
+            && let Some(r) = recording.as_deref_mut()
         {
+            r.uav_track.push(position);
+            r.survivor_track.push(ground.survivor.position);
+        }
+        // The camera looks down from the air; a look may miss (detection probability).
+        let d = ground.survivor.position - position;
+        let seen = pair.in_air()
+            && d.x.abs() <= footprint_half
+            && d.y.abs() <= footprint_half
+            && (detect_per_step >= 1.0 || detection_rng.random::<f64>() < detect_per_step);
+        if seen && pair.mission.phase().is_searching() {
+            pair.detection(ground.survivor.position, now);
             outcome.found = true;
             outcome.time_to_find_s = Some(now);
             outcome.time_after_report_s = outcome.first_report_s.map(|r| now - r);
-            trace(
-                &mut recording,
-                now,
-                format!(
-                    "found the survivor at ({:.1}, {:.1}); drone at ({:.1}, {:.1}), {:.0} m flown",
-                    survivor.position.x,
-                    survivor.position.y,
-                    uav.position().x,
-                    uav.position().y,
-                    outcome.distance_flown_m
-                ),
+            end = format!(
+                "found the survivor at ({:.1}, {:.1}); drone at ({:.1}, {:.1}), {:.0} m flown",
+                ground.survivor.position.x,
+                ground.survivor.position.y,
+                position.x,
+                position.y,
+                outcome.distance_flown_m
+            );
+            break;
+        }
+        if !pair.looking() {
+            end = format!(
+                "the mission stopped looking ({}), survivor not found",
+                pair.mission.phase()
             );
             break;
         }
     }
-    if !outcome.found {
-        trace(
-            &mut recording,
-            scenario.uav.flight_time_s,
-            "flight time limit reached, survivor not found".to_string(),
-        );
-    }
+    outcome.iterations = if outcome.first_report_s.is_some() {
+        pair.gotos - gotos_at_report
+    } else {
+        0
+    };
+    outcome.decision_time_s = pair.handle_time_s;
+    outcome.decisions = pair.handle_calls;
     if let Some(r) = recording {
-        r.uav_track.push(uav.position());
-        r.survivor_track.push(survivor.position);
+        r.events.extend(
+            pair.notes
+                .drain(..)
+                .map(|(time_s, what)| TraceEvent { time_s, what }),
+        );
+        r.events.push(TraceEvent {
+            time_s: outcome.time_to_find_s.unwrap_or(scenario.uav.flight_time_s),
+            what: end,
+        });
+        r.events.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+        r.uav_track.push(pair.position());
+        r.survivor_track.push(ground.survivor.position);
     }
     outcome
 }

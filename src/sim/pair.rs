@@ -1,0 +1,374 @@
+//! `Pair`: the executive that flies (`Mission`) and the simulated autopilot's vehicle
+//! (`sitl::SimVehicle`, its physics and mode rules), with the survivor, observers and camera,
+//! in virtual time and without sockets. Between them sits what the daemon's host does with
+//! the mission's actions, here as direct calls: arm and take off, hand control to the
+//! setpoints (PX4's pre-stream included), stream the latest target, return, land, hold. So
+//! a Monte-Carlo figure includes the take-off, the acceptance radius, the failsafes, the
+//! hover over a find and the revisit rules of the mission that flies.
+
+use super::models::{Observer, PendingReport, Survivor, observe};
+use super::scenario::Scenario;
+use crate::geo::Vec2;
+use crate::mission::{
+    Action, Event, FailsafeConfig, Mission, MissionConfig, Operation, Phase, SearchConfig,
+    VehicleView,
+};
+use crate::planner::{Grid, StrategyKind};
+use crate::sitl::{Autopilot, SimVehicle, VehicleParams};
+use crate::vehicle::{Flavour, FlightMode};
+use crate::dialect::{MavCmd, MavResult};
+
+/// The mission hears the vehicle this often (the daemon forwards telemetry at 10-20 Hz and
+/// ticks at 10 Hz).
+pub const VIEW_EVERY_S: f64 = 0.1;
+/// PX4 needs setpoints streaming for more than a second before OFFBOARD (the host waits
+/// 1.2 s, as `Flight::start_external_control` does).
+const PX4_PRESTREAM_S: f64 = 1.2;
+/// The battery outlasts the scenario's flight: the scenario's flight time is the limit.
+const ENDURANCE_FACTOR: f64 = 2.0;
+
+/// What the host is waiting for before it tells the mission an operation is done.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Pending {
+    Nothing,
+    /// Climbing to this height after NAV_TAKEOFF.
+    Climb { altitude_m: f64, until_s: f64 },
+    /// Setpoints stream; at `at_s` the host asks for OFFBOARD / GUIDED, then reports `then`.
+    HandOver { at_s: f64, then: HandOverDone },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum HandOverDone {
+    TookOff { altitude_m: f64 },
+    ControlTaken,
+}
+
+/// Something worth a line in `--trace`.
+pub type Note = (f64, String);
+
+/// The mission and the vehicle, and the host between them.
+pub struct Pair {
+    pub mission: Mission,
+    pub vehicle: SimVehicle,
+    flavour: Flavour,
+    /// Home in the scenario's frame: the mission works in metres east and north of it.
+    home: Vec2,
+    /// The latest setpoint, north-east-down from home (the EKF origin is home here).
+    streaming: Option<[f64; 3]>,
+    pending: Pending,
+    /// Wall-clock time spent in `Mission::handle`, and how many calls.
+    pub handle_time_s: f64,
+    pub handle_calls: u64,
+    pub handle_max_s: f64,
+    /// Position targets the mission asked for.
+    pub gotos: u64,
+    pub notes: Vec<Note>,
+    pub keep_notes: bool,
+}
+
+impl Pair {
+    /// The mission configured from the scenario (area, cell, speed, acceptance radius, flight
+    /// time, strategy) over a PX4 on the ground at the scenario's start.
+    pub fn new(scenario: &Scenario, grid: &Grid, kind: StrategyKind) -> Self {
+        let home = Vec2::new(scenario.uav.start_m[0], scenario.uav.start_m[1]);
+        let defaults = SearchConfig::default();
+        let origin = grid.origin() - home;
+        let config = MissionConfig {
+            search: SearchConfig {
+                origin_m: [origin.x, origin.y],
+                width_m: grid.width_m(),
+                height_m: grid.height_m(),
+                cell_m: grid.cell_m(),
+                altitude_m: scenario.uav.altitude_m,
+                strategy: kind,
+                cruise_speed_mps: scenario.uav.max_speed_mps,
+                acceptance_radius_m: scenario
+                    .uav
+                    .acceptance_radius_m
+                    .unwrap_or(defaults.acceptance_radius_m),
+                ..defaults
+            },
+            failsafe: FailsafeConfig {
+                flight_time_limit_s: scenario.uav.flight_time_s,
+                ..FailsafeConfig::default()
+            },
+        };
+        let mut params = VehicleParams::new(Autopilot::Px4);
+        params.max_speed_mps = scenario.uav.max_speed_mps;
+        params.max_accel_mps2 = scenario.uav.max_accel_mps2;
+        params.home_ned = [0.0, 0.0];
+        params.endurance_s = ENDURANCE_FACTOR * scenario.uav.flight_time_s;
+        // The scenario's grid is valid (checked when loaded), so the mission's is too.
+        let mission = match Mission::new(config, true) {
+            Ok(mission) => mission,
+            Err(e) => unreachable!("a valid scenario makes a valid mission: {e}"),
+        };
+        Self {
+            mission,
+            vehicle: SimVehicle::new(params),
+            flavour: Flavour::Px4,
+            home,
+            streaming: None,
+            pending: Pending::Nothing,
+            handle_time_s: 0.0,
+            handle_calls: 0,
+            handle_max_s: 0.0,
+            gotos: 0,
+            notes: Vec::new(),
+            keep_notes: false,
+        }
+    }
+
+    /// The vehicle's position in the scenario's frame.
+    pub fn position(&self) -> Vec2 {
+        let [n, e, _] = self.vehicle.position_ned();
+        self.home + Vec2::new(e, n)
+    }
+
+    pub fn in_air(&self) -> bool {
+        !self.vehicle.on_ground()
+    }
+
+    /// Starts the mission: the link is up.
+    pub fn start(&mut self, now: f64) {
+        self.handle(Event::LinkUp, now);
+    }
+
+    /// Advances the vehicle by `dt` to `now`, streams the setpoint, finishes what the host
+    /// was waiting for, and gives the mission its view (every `VIEW_EVERY_S`) and tick.
+    pub fn step(&mut self, dt: f64, now: f64, view_due: bool) {
+        if let Some(ned) = self.streaming {
+            self.vehicle.setpoint(ned, now);
+        }
+        self.vehicle.step(dt, now);
+        self.finish_pending(now);
+        if view_due {
+            let view = self.view();
+            self.handle(Event::Vehicle(view), now);
+            self.handle(Event::Tick, now);
+        }
+        for notice in self.vehicle.notices.drain(..) {
+            if self.keep_notes {
+                self.notes.push((now, format!("autopilot: {notice}")));
+            }
+        }
+    }
+
+    /// A report, in the scenario's frame.
+    pub fn sighting(&mut self, mut sighting: crate::planner::Sighting, now: f64) {
+        sighting.position = sighting.position - self.home;
+        self.handle(Event::Sighting(sighting), now);
+    }
+
+    /// The camera saw the survivor at `at` (scenario frame).
+    pub fn detection(&mut self, at: Vec2, now: f64) {
+        self.handle(Event::Detection(at - self.home), now);
+    }
+
+    pub fn view(&self) -> VehicleView {
+        let v = &self.vehicle;
+        let [n, e, _] = v.position_ned();
+        let ready = v.ready();
+        VehicleView {
+            position: ready.then_some(Vec2::new(e, n)),
+            altitude_m: v.altitude_m(),
+            position_age_s: 0.0,
+            armed: v.armed,
+            in_air: !v.on_ground(),
+            on_ground: v.on_ground(),
+            gps_ok: ready,
+            home_set: ready,
+            battery_percent: Some(v.battery_fraction() * 100.0),
+            mode: Some(self.flavour.mode_of(v.custom_mode)),
+            reboots: 0,
+        }
+    }
+
+    fn handle(&mut self, event: Event, now: f64) {
+        let began = std::time::Instant::now();
+        let actions = self.mission.handle(event, now);
+        let took = began.elapsed().as_secs_f64();
+        self.handle_time_s += took;
+        self.handle_max_s = self.handle_max_s.max(took);
+        self.handle_calls += 1;
+        for action in actions {
+            self.execute(action, now);
+        }
+    }
+
+    fn command(&mut self, command: MavCmd, params: [f32; 7], now: f64) -> Result<(), String> {
+        match self.vehicle.command(command, params, now) {
+            MavResult::MAV_RESULT_ACCEPTED => Ok(()),
+            refused => Err(format!("{command:?} refused: {refused:?}")),
+        }
+    }
+
+    fn set_mode(&mut self, mode: FlightMode, now: f64) -> Result<(), String> {
+        let (main, sub) = self.flavour.set_mode_params(mode);
+        self.command(
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, main, sub, 0.0, 0.0, 0.0, 0.0],
+            now,
+        )
+    }
+
+    fn failed(&mut self, operation: Operation, why: String, now: f64) {
+        self.pending = Pending::Nothing;
+        self.handle(Event::CommandFailed(operation, why), now);
+    }
+
+    fn execute(&mut self, action: Action, now: f64) {
+        match action {
+            Action::TakeOff { altitude_m } => {
+                let climb = self
+                    .command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], now)
+                    .and_then(|()| {
+                        // PX4's NAV_TAKEOFF altitude is above mean sea level: home is at 0.
+                        let nan = f32::NAN;
+                        let params = [0.0, 0.0, 0.0, nan, nan, nan, altitude_m as f32];
+                        self.command(MavCmd::MAV_CMD_NAV_TAKEOFF, params, now)
+                    });
+                match climb {
+                    Ok(()) => {
+                        self.pending = Pending::Climb {
+                            altitude_m,
+                            until_s: now + 120.0,
+                        }
+                    }
+                    Err(why) => self.failed(Operation::TakeOff, why, now),
+                }
+            }
+            Action::TakeControl { at, altitude_m } => {
+                self.streaming = Some([at.y, at.x, -altitude_m]);
+                self.pending = Pending::HandOver {
+                    at_s: now + PX4_PRESTREAM_S,
+                    then: HandOverDone::ControlTaken,
+                };
+            }
+            Action::Goto {
+                position,
+                altitude_m,
+            } => {
+                self.gotos += 1;
+                self.streaming = Some([position.y, position.x, -altitude_m]);
+            }
+            Action::StopSetpoints => self.streaming = None,
+            Action::ReturnToLaunch => {
+                self.streaming = None;
+                if let Err(why) = self.command(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7], now)
+                {
+                    self.failed(Operation::ReturnToLaunch, why, now);
+                }
+            }
+            Action::Land => {
+                self.streaming = None;
+                let nan = f32::NAN;
+                let params = [0.0, 0.0, 0.0, nan, nan, nan, nan];
+                if let Err(why) = self.command(MavCmd::MAV_CMD_NAV_LAND, params, now) {
+                    self.failed(Operation::Land, why, now);
+                }
+            }
+            Action::Hold => {
+                if let Err(why) = self.set_mode(FlightMode::Hold, now) {
+                    self.failed(Operation::Hold, why, now);
+                }
+            }
+            Action::Status(text) => {
+                if self.keep_notes {
+                    self.notes.push((now, text));
+                }
+            }
+            Action::Log(record) => {
+                if self.keep_notes {
+                    self.notes.push((now, record.message));
+                }
+            }
+            Action::Persist(_) => {}
+        }
+    }
+
+    /// Ends a climb or a hand-over once the vehicle is there.
+    fn finish_pending(&mut self, now: f64) {
+        match self.pending {
+            Pending::Nothing => {}
+            Pending::Climb {
+                altitude_m,
+                until_s,
+            } => {
+                let height = self.vehicle.altitude_m();
+                if height >= 0.9 * altitude_m {
+                    let [n, e, _] = self.vehicle.position_ned();
+                    self.streaming = Some([n, e, -height]);
+                    self.pending = Pending::HandOver {
+                        at_s: now + PX4_PRESTREAM_S,
+                        then: HandOverDone::TookOff { altitude_m: height },
+                    };
+                } else if now >= until_s {
+                    self.failed(
+                        Operation::TakeOff,
+                        format!("climb stopped at {height:.1} m"),
+                        now,
+                    );
+                }
+            }
+            Pending::HandOver { at_s, then } if now >= at_s => {
+                self.pending = Pending::Nothing;
+                let operation = match then {
+                    HandOverDone::TookOff { .. } => Operation::TakeOff,
+                    HandOverDone::ControlTaken => Operation::TakeControl,
+                };
+                match self.set_mode(FlightMode::External, now) {
+                    Ok(()) => {
+                        let event = match then {
+                            HandOverDone::TookOff { altitude_m } => Event::TookOff { altitude_m },
+                            HandOverDone::ControlTaken => Event::ControlTaken,
+                        };
+                        self.handle(event, now);
+                    }
+                    Err(why) => self.failed(operation, why, now),
+                }
+            }
+            Pending::HandOver { .. } => {}
+        }
+    }
+
+    /// Whether the mission is still looking (or about to): not returning, landing, landed,
+    /// taken over or lost.
+    pub fn looking(&self) -> bool {
+        matches!(
+            self.mission.phase(),
+            Phase::WaitingForVehicle | Phase::Preflight | Phase::TakingOff
+        ) || self.mission.phase().is_searching()
+    }
+}
+
+/// Steps the survivor and observers, and delivers due reports to the pair.
+pub struct Ground<'a> {
+    pub scenario: &'a Scenario,
+    pub grid: &'a Grid,
+    pub survivor: Survivor,
+    pub observers: Vec<Observer>,
+    pub pending: Vec<PendingReport>,
+}
+
+impl Ground<'_> {
+    /// One step of the world; returns the reports due now.
+    pub fn step(&mut self, now: f64, dt: f64, rng: &mut impl rand::Rng) -> Vec<PendingReport> {
+        self.survivor.step(self.grid, dt, rng);
+        observe(
+            &mut self.observers,
+            &self.survivor,
+            now,
+            self.scenario,
+            self.grid,
+            rng,
+            &mut self.pending,
+        );
+        let (due, later): (Vec<_>, Vec<_>) = self
+            .pending
+            .drain(..)
+            .partition(|r| r.deliver_at_s <= now);
+        self.pending = later;
+        due
+    }
+}
