@@ -130,16 +130,18 @@ fn write_table(out: &mut impl Write, c: &Comparison) -> Result<()> {
     )?;
     writeln!(
         out,
-        "{:20} {:>16} {:>8} {:>8} {:>8} {:>12} {:>10} {:>10} {:>11}",
+        "{:20} {:>16} {:>8} {:>6} {:>6} {:>10} {:>10} {:>10} {:>8} {:>9} {:>9}",
         "strategy",
         "found (95% CI)",
+        "reported",
         "med s",
         "p90 s",
-        "mean s",
-        "med after s",
+        "med aft s",
+        "p90 aft s",
         "med dist m",
         "med iter",
-        "decision us"
+        "handle us",
+        "max ms"
     )?;
     for name in &c.order {
         let Some(s) = c.strategies.get(name) else {
@@ -147,23 +149,29 @@ fn write_table(out: &mut impl Write, c: &Comparison) -> Result<()> {
         };
         writeln!(out, "{}", table_row(name, s))?;
     }
+    writeln!(
+        out,
+        "times: Kaplan-Meier over all runs (after: over the runs with a report), a run not found counting as not found within the flight; - = not reached. dist, iter: found runs. handle: one Mission::handle call, mean and max"
+    )?;
     Ok(())
 }
 
 fn table_row(name: &str, s: &StrategySummary) -> String {
     format!(
-        "{:20} {:>5.1}% {:>4.1}-{:<4.1} {:>8} {:>8} {:>8} {:>12} {:>10} {:>10} {:>11.1}",
+        "{:20} {:>5.1}% {:>4.1}-{:<4.1} {:>7.1}% {:>6} {:>6} {:>10} {:>10} {:>10} {:>8} {:>9.1} {:>9.2}",
         name,
         s.success_rate * 100.0,
         s.success_rate_ci95[0] * 100.0,
         s.success_rate_ci95[1] * 100.0,
+        s.reported_share * 100.0,
         seconds(s.median_time_to_find_s),
         seconds(s.p90_time_to_find_s),
-        seconds(s.mean_time_to_find_s),
         seconds(s.median_time_after_report_s),
+        seconds(s.p90_time_after_report_s),
         seconds(s.median_distance_flown_m),
         seconds(s.median_iterations),
-        s.mean_decision_time_us
+        s.mean_decision_time_us,
+        s.max_decision_time_us / 1e3,
     )
 }
 

@@ -23,11 +23,16 @@ pub struct RunOutcome {
     /// Waypoints asked for after the first report (the paper's "iterations").
     pub iterations: u64,
     pub reports: u32,
-    /// Wall-clock time spent in the strategy's decisions, for the decision-time metric.
+    /// The flight time: a run not found is not found within it.
+    pub flight_time_s: f64,
+    /// Wall-clock time spent in `Mission::handle`, its calls and the longest call, for the
+    /// decision-time metric.
     #[serde(skip)]
     pub decision_time_s: f64,
     #[serde(skip)]
     pub decisions: u64,
+    #[serde(skip)]
+    pub decision_max_s: f64,
 }
 
 /// A timeline entry for `--trace`.
@@ -155,8 +160,10 @@ pub fn run_once(
         distance_flown_m: 0.0,
         iterations: 0,
         reports: 0,
+        flight_time_s: scenario.uav.flight_time_s,
         decision_time_s: 0.0,
         decisions: 0,
+        decision_max_s: 0.0,
     };
     let mut gotos_at_report = 0;
     let mut end = "flight time limit reached, survivor not found".to_string();
@@ -228,6 +235,7 @@ pub fn run_once(
     };
     outcome.decision_time_s = pair.handle_time_s;
     outcome.decisions = pair.handle_calls;
+    outcome.decision_max_s = pair.handle_max_s;
     if let Some(r) = recording {
         r.events.extend(
             pair.notes

@@ -1,4 +1,6 @@
-//! Aggregates of many runs: success rate with a 95% interval, time-to-find quantiles.
+//! Aggregates of many runs: success rate with a 95% interval, and time to find as a censored
+//! distribution: a run not found counts as not found within its flight (Kaplan-Meier), so
+//! the medians do not hide failures.
 
 use super::run::RunOutcome;
 use serde::Serialize;
@@ -11,16 +13,26 @@ pub struct StrategySummary {
     pub success_rate: f64,
     /// Wilson score interval, 95%.
     pub success_rate_ci95: [f64; 2],
+    /// Over all runs, a run not found counting as not found within the flight time; `None`
+    /// when fewer than half (a tenth) of the runs found the survivor.
     pub median_time_to_find_s: Option<f64>,
     pub p90_time_to_find_s: Option<f64>,
+    /// Among the runs that found the survivor.
     pub mean_time_to_find_s: Option<f64>,
+    /// Over the runs that got a report (Kaplan-Meier: a run not found is censored at the
+    /// flight time left after its report).
     pub median_time_after_report_s: Option<f64>,
     pub p90_time_after_report_s: Option<f64>,
+    /// Among the runs found after a report.
     pub mean_time_after_report_s: Option<f64>,
     pub reported_runs: usize,
+    pub reported_share: f64,
+    /// Among the runs that found the survivor.
     pub median_distance_flown_m: Option<f64>,
     pub median_iterations: Option<f64>,
+    /// Time of one `Mission::handle` call (the whole decision: looks, replanning, failsafes).
     pub mean_decision_time_us: f64,
+    pub max_decision_time_us: f64,
 }
 
 impl StrategySummary {
@@ -33,21 +45,34 @@ impl StrategySummary {
         let iterations: Vec<f64> = found.iter().map(|o| o.iterations as f64).collect();
         let decisions: u64 = outcomes.iter().map(|o| o.decisions).sum();
         let decision_time: f64 = outcomes.iter().map(|o| o.decision_time_s).sum();
+        let to_find: Vec<(f64, bool)> = outcomes
+            .iter()
+            .map(|o| (o.time_to_find_s.unwrap_or(o.flight_time_s), o.found))
+            .collect();
+        let after_report: Vec<(f64, bool)> = outcomes
+            .iter()
+            .filter_map(|o| {
+                let report = o.first_report_s?;
+                Some(match o.time_after_report_s {
+                    Some(after) => (after, true),
+                    None => ((o.flight_time_s - report).max(0.0), false),
+                })
+            })
+            .collect();
+        let reported_runs = after_report.len();
         Self {
             runs,
             found: found.len(),
             success_rate: ratio(found.len(), runs),
             success_rate_ci95: wilson_interval(found.len(), runs),
-            median_time_to_find_s: quantile(&times, 0.5),
-            p90_time_to_find_s: quantile(&times, 0.9),
+            median_time_to_find_s: km_quantile(&to_find, 0.5),
+            p90_time_to_find_s: km_quantile(&to_find, 0.9),
             mean_time_to_find_s: mean(&times),
-            median_time_after_report_s: quantile(&after, 0.5),
-            p90_time_after_report_s: quantile(&after, 0.9),
+            median_time_after_report_s: km_quantile(&after_report, 0.5),
+            p90_time_after_report_s: km_quantile(&after_report, 0.9),
             mean_time_after_report_s: mean(&after),
-            reported_runs: outcomes
-                .iter()
-                .filter(|o| o.first_report_s.is_some())
-                .count(),
+            reported_runs,
+            reported_share: ratio(reported_runs, runs),
             median_distance_flown_m: quantile(&distance, 0.5),
             median_iterations: quantile(&iterations, 0.5),
             mean_decision_time_us: if decisions == 0 {
@@ -55,8 +80,50 @@ impl StrategySummary {
             } else {
                 decision_time / decisions as f64 * 1e6
             },
+            max_decision_time_us: outcomes
+                .iter()
+                .map(|o| o.decision_max_s * 1e6)
+                .fold(0.0, f64::max),
         }
     }
+}
+
+/// The Kaplan-Meier estimate of the share found by each time: `(time, found)` per run, a run
+/// not found being censored at its time. Returns the steps `(time, share found)`.
+pub fn kaplan_meier(samples: &[(f64, bool)]) -> Vec<(f64, f64)> {
+    let mut sorted = samples.to_vec();
+    // Events before censorings at the same time, as is usual.
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0).then(b.1.cmp(&a.1)));
+    let mut at_risk = sorted.len() as f64;
+    let mut surviving = 1.0;
+    let mut steps = Vec::new();
+    let mut i = 0;
+    while i < sorted.len() {
+        let time = sorted[i].0;
+        let (mut events, mut leaving) = (0.0, 0.0);
+        while i < sorted.len() && sorted[i].0 == time {
+            if sorted[i].1 {
+                events += 1.0;
+            }
+            leaving += 1.0;
+            i += 1;
+        }
+        if events > 0.0 {
+            surviving *= 1.0 - events / at_risk;
+            steps.push((time, 1.0 - surviving));
+        }
+        at_risk -= leaving;
+    }
+    steps
+}
+
+/// The first time by which a share `q` of the runs has found the survivor, by Kaplan-Meier;
+/// `None` if that share is not reached within the runs' times.
+pub fn km_quantile(samples: &[(f64, bool)], q: f64) -> Option<f64> {
+    kaplan_meier(samples)
+        .into_iter()
+        .find(|&(_, found)| found >= q - 1e-12)
+        .map(|(time, _)| time)
 }
 
 fn ratio(part: usize, whole: usize) -> f64 {
@@ -109,6 +176,22 @@ mod tests {
         assert!((quantile(&v, 0.9).unwrap() - 3.7).abs() < 1e-12);
         assert_eq!(quantile(&[], 0.5), None);
         assert_eq!(mean(&v), Some(2.5));
+    }
+
+    #[test]
+    fn kaplan_meier_counts_the_runs_not_found() {
+        // 4 runs of 100 s: found at 10 and 30, two not found. Half found by 30 s; a median
+        // over the found runs only would say 20 s.
+        let runs = [(10.0, true), (100.0, false), (30.0, true), (100.0, false)];
+        assert_eq!(km_quantile(&runs, 0.5), Some(30.0));
+        assert_eq!(km_quantile(&runs, 0.9), None);
+        // Censored early: the run that left at 20 s no longer counts from then on.
+        let censored = [(10.0, true), (20.0, false), (30.0, true), (40.0, true)];
+        let steps = kaplan_meier(&censored);
+        assert_eq!(steps[0], (10.0, 0.25));
+        // After the censoring 2 are at risk: 0.75 * 1/2 left.
+        assert!((steps[1].1 - 0.625).abs() < 1e-12, "{steps:?}");
+        assert_eq!(steps[2], (40.0, 1.0));
     }
 
     #[test]
