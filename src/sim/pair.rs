@@ -64,6 +64,11 @@ pub struct Pair {
     pub gotos: u64,
     pub notes: Vec<Note>,
     pub keep_notes: bool,
+    /// The link between the daemon and the autopilot: while down, no setpoint reaches the
+    /// vehicle and the mission hears nothing of it.
+    link_up: bool,
+    /// The mission's configuration, for a restart.
+    config: MissionConfig,
 }
 
 impl Pair {
@@ -99,7 +104,7 @@ impl Pair {
         params.home_ned = [0.0, 0.0];
         params.endurance_s = ENDURANCE_FACTOR * scenario.uav.flight_time_s;
         // The scenario's grid is valid (checked when loaded), so the mission's is too.
-        let mission = match Mission::new(config, true) {
+        let mission = match Mission::new(config.clone(), true) {
             Ok(mission) => mission,
             Err(e) => unreachable!("a valid scenario makes a valid mission: {e}"),
         };
@@ -116,7 +121,45 @@ impl Pair {
             gotos: 0,
             notes: Vec::new(),
             keep_notes: false,
+            link_up: true,
+            config,
         }
+    }
+
+    /// The autopilot link goes down (`false`) or comes back (`true`); the mission hears of it.
+    pub fn set_link(&mut self, up: bool, now: f64) {
+        if up == self.link_up {
+            return;
+        }
+        self.link_up = up;
+        self.handle(if up { Event::LinkUp } else { Event::LinkLost }, now);
+    }
+
+    /// The daemon dies and starts again: a new mission from the record the old one wrote
+    /// (`None`: the record is lost), with the host's operations forgotten.
+    pub fn restart(
+        &mut self,
+        record: Option<crate::mission::MissionRecord>,
+        policy: crate::mission::ResumePolicy,
+        now: f64,
+    ) -> Result<(), crate::planner::PlanError> {
+        self.mission = match record {
+            Some(record) => Mission::restore(self.config.clone(), true, record, policy)?,
+            None => {
+                let mut fresh = Mission::new(self.config.clone(), true)?;
+                fresh.set_resume_policy(policy);
+                fresh
+            }
+        };
+        self.streaming = None;
+        self.pending = Pending::Nothing;
+        self.handle(Event::LinkUp, now);
+        Ok(())
+    }
+
+    /// Sends an operator command, as the ground would.
+    pub fn operator(&mut self, command: crate::mission::OperatorCommand, now: f64) {
+        self.handle(Event::Operator(command), now);
     }
 
     /// The vehicle's position in the scenario's frame.
@@ -137,12 +180,14 @@ impl Pair {
     /// Advances the vehicle by `dt` to `now`, streams the setpoint, finishes what the host
     /// was waiting for, and gives the mission its view (every `VIEW_EVERY_S`) and tick.
     pub fn step(&mut self, dt: f64, now: f64, view_due: bool) {
-        if let Some(ned) = self.streaming {
+        if let Some(ned) = self.streaming
+            && self.link_up
+        {
             self.vehicle.setpoint(ned, now);
         }
         self.vehicle.step(dt, now);
         self.finish_pending(now);
-        if view_due {
+        if view_due && self.link_up {
             let view = self.view();
             self.handle(Event::Vehicle(view), now);
             self.handle(Event::Tick, now);
@@ -197,6 +242,9 @@ impl Pair {
     }
 
     fn command(&mut self, command: MavCmd, params: [f32; 7], now: f64) -> Result<(), String> {
+        if !self.link_up {
+            return Err(format!("{command:?}: no COMMAND_ACK (link down)"));
+        }
         match self.vehicle.command(command, params, now) {
             MavResult::MAV_RESULT_ACCEPTED => Ok(()),
             refused => Err(format!("{command:?} refused: {refused:?}")),

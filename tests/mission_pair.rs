@@ -1,0 +1,250 @@
+//! Whole missions in memory: the `Mission` that flies, over the simulated autopilot's vehicle
+//! (`sim::Pair`), in virtual time. Each flight takes milliseconds; what only processes can
+//! show (signals, kill -9, sockets) stays in `daemon_e2e.rs`.
+
+use sarpilot::geo::Vec2;
+use sarpilot::mission::{OperatorCommand, Phase, ResumePolicy};
+use sarpilot::planner::{Sighting, StrategyKind};
+use sarpilot::sim::Scenario;
+use sarpilot::sim::pair::Pair;
+
+/// A 180 m square, 18 m cells, 10 m altitude, home at its south-west corner.
+const AREA: &str = r#"
+name = "pair-test"
+[area]
+width_m = 180
+height_m = 180
+[uav]
+start_m = [0.0, 0.0]
+max_speed_mps = 10
+max_accel_mps2 = 3
+altitude_m = 10
+fov_deg = 90
+footprint_m = 18
+flight_time_s = 600
+[survivor]
+speed_mps = 0.0
+[observers]
+count = 0
+radius_m = 30
+[sim]
+dt_s = 0.1
+"#;
+
+struct Flight {
+    pair: Pair,
+    now: f64,
+    /// Where a survivor stands, for the camera (scenario frame).
+    survivor: Option<Vec2>,
+    /// Mission phases in the order they came.
+    phases: Vec<Phase>,
+}
+
+impl Flight {
+    fn new(edit: impl FnOnce(&mut Scenario)) -> Self {
+        let mut scenario = Scenario::parse(AREA).expect("scenario");
+        edit(&mut scenario);
+        let grid = scenario.grid().expect("grid");
+        let mut pair = Pair::new(&scenario, &grid, StrategyKind::WeightBased);
+        pair.keep_notes = true;
+        pair.start(0.0);
+        Self {
+            phases: vec![pair.mission.phase()],
+            pair,
+            now: 0.0,
+            survivor: None,
+        }
+    }
+
+    /// Flies until `done` holds or `limit_s` of virtual time pass; whether it held.
+    fn until(&mut self, limit_s: f64, mut done: impl FnMut(&Pair) -> bool) -> bool {
+        let end = self.now + limit_s;
+        while self.now < end {
+            if done(&self.pair) {
+                return true;
+            }
+            self.now += 0.1;
+            self.pair.step(0.1, self.now, true);
+            if let Some(at) = self.survivor {
+                let d = at - self.pair.position();
+                if self.pair.in_air() && d.x.abs() <= 9.0 && d.y.abs() <= 9.0 {
+                    self.pair.detection(at, self.now);
+                }
+            }
+            let phase = self.pair.mission.phase();
+            if self.phases.last() != Some(&phase) {
+                self.phases.push(phase);
+            }
+        }
+        done(&self.pair)
+    }
+
+    fn fly_for(&mut self, seconds: f64) {
+        self.until(seconds, |_| false);
+    }
+
+    fn phase_is(&mut self, phase: Phase, limit_s: f64) {
+        let reached = self.until(limit_s, |p| p.mission.phase() == phase);
+        assert!(
+            reached,
+            "no {phase} within {limit_s} s, at {:.1} s in {}; phases {:?}\n{}",
+            self.now,
+            self.pair.mission.phase(),
+            self.phases,
+            self.log()
+        );
+    }
+
+    fn report(&mut self, x: f64, y: f64, heading_deg: f64) {
+        let sighting = Sighting {
+            position: Vec2::new(x, y),
+            heading_deg,
+            time_s: self.now,
+            speed_mps: None,
+            position_sigma_m: None,
+            heading_sigma_deg: None,
+        };
+        self.pair.sighting(sighting, self.now);
+    }
+
+    fn log(&self) -> String {
+        self.pair
+            .notes
+            .iter()
+            .map(|(t, line)| format!("{t:8.1} {line}\n"))
+            .collect()
+    }
+
+    fn landed_at_home(&mut self) {
+        self.phase_is(Phase::Landed, 300.0);
+        let v = &self.pair.vehicle;
+        assert!(v.on_ground() && !v.armed, "{}", self.log());
+        let home = self.pair.position();
+        assert!(home.length() < 1.0, "landed at {home:?}, not home");
+    }
+}
+
+#[test]
+fn a_report_leads_to_a_find_a_hover_a_return_and_a_landing() {
+    let mut f = Flight::new(|_| {});
+    f.phase_is(Phase::Patrol, 30.0);
+    f.survivor = Some(Vec2::new(120.0, 100.0));
+    f.report(120.0, 100.0, 90.0);
+    f.phase_is(Phase::Found, 120.0);
+    f.landed_at_home();
+    for phase in [
+        Phase::TakingOff,
+        Phase::Patrol,
+        Phase::Dash,
+        Phase::Found,
+        Phase::Returning,
+        Phase::Landed,
+    ] {
+        assert!(f.phases.contains(&phase), "{phase}: {:?}", f.phases);
+    }
+}
+
+#[test]
+fn the_flight_time_limit_brings_it_home() {
+    let mut f = Flight::new(|s| s.uav.flight_time_s = 60.0);
+    f.phase_is(Phase::Returning, 80.0);
+    assert!(f.now >= 60.0, "returned at {:.1} s", f.now);
+    let reason = f.pair.mission.return_reason().unwrap_or_default().to_string();
+    assert!(reason.contains("flight-time"), "{reason}");
+    f.landed_at_home();
+}
+
+#[test]
+fn a_battery_that_will_not_last_brings_it_home_with_the_reserve() {
+    let mut f = Flight::new(|_| {});
+    // 3 minutes of battery in all.
+    f.pair.vehicle.params.endurance_s = 180.0;
+    f.phase_is(Phase::Returning, 200.0);
+    let reason = f.pair.mission.return_reason().unwrap_or_default().to_string();
+    assert!(reason.contains("battery"), "{reason}");
+    f.landed_at_home();
+    assert!(
+        f.pair.vehicle.battery_fraction() > 0.0,
+        "landed with an empty battery"
+    );
+}
+
+/// The link to the autopilot dies: the mission stops the setpoints, PX4's own offboard-loss
+/// failsafe holds and returns; the vehicle lands at home with nothing from the mission.
+#[test]
+fn a_lost_link_leaves_the_vehicle_to_its_own_failsafe() {
+    let mut f = Flight::new(|_| {});
+    f.phase_is(Phase::Patrol, 30.0);
+    f.pair.set_link(false, f.now);
+    f.phase_is(Phase::LinkLost, 5.0);
+    assert!(f.until(120.0, |p| p.vehicle.on_ground() && !p.vehicle.armed));
+    assert!(f.pair.position().length() < 1.0, "not home");
+}
+
+/// The pilot flips to a stick-flown mode: taken over within a heartbeat, nothing commanded;
+/// given back, the search carries on from there.
+#[test]
+fn a_pilot_takeover_is_followed_and_given_back() {
+    let mut f = Flight::new(|_| {});
+    f.phase_is(Phase::Patrol, 30.0);
+    f.pair.vehicle.pilot_takes_over();
+    f.phase_is(Phase::TakenOver, 2.0);
+    let mode_before = f.pair.vehicle.custom_mode;
+    f.fly_for(10.0);
+    assert_eq!(
+        f.pair.vehicle.custom_mode, mode_before,
+        "the mission commanded a taken-over vehicle"
+    );
+    assert_eq!(
+        f.pair.vehicle.pilot_gives_back(f.now),
+        sarpilot::dialect::MavResult::MAV_RESULT_ACCEPTED
+    );
+    f.phase_is(Phase::Patrol, 5.0);
+}
+
+/// The daemon dies mid-search and starts again from its record: no second take-off, the
+/// cells searched before are not flown again, and the operator's abort still brings it home.
+#[test]
+fn a_restart_from_the_record_resumes_the_search_in_the_air() {
+    let mut f = Flight::new(|_| {});
+    f.phase_is(Phase::Patrol, 30.0);
+    f.report(100.0, 100.0, 0.0);
+    f.phase_is(Phase::Search, 60.0);
+    let before = f.pair.mission.searched_cells().len();
+    assert!(f.until(60.0, |p| p.mission.searched_cells().len() >= before + 4));
+    let record = f.pair.mission.record(f.now);
+    let searched = f.pair.mission.searched_cells().clone();
+    f.pair
+        .restart(Some(record), ResumePolicy::Search, f.now)
+        .expect("restored");
+    f.phase_is(Phase::Search, 10.0);
+    assert!(!f.phases[f.phases.len() - 3..].contains(&Phase::TakingOff));
+    // The next targets are not cells of the first life.
+    for _ in 0..5 {
+        let target = f.pair.mission.target().expect("a target");
+        let cell = f.pair.mission.grid().nearest_cell(target);
+        assert!(!searched.contains(&cell), "re-flew {cell:?}");
+        assert!(f.until(30.0, |p| p.mission.target() != Some(target)));
+    }
+    f.pair.operator(OperatorCommand::Abort, f.now);
+    f.landed_at_home();
+}
+
+/// Restarted over a flying vehicle with the record gone: it takes control where the vehicle
+/// is and never takes off again.
+#[test]
+fn a_restart_without_a_record_over_a_flying_vehicle_never_takes_off_again() {
+    let mut f = Flight::new(|_| {});
+    f.phase_is(Phase::Patrol, 30.0);
+    f.fly_for(10.0);
+    f.pair
+        .restart(None, ResumePolicy::Return, f.now)
+        .expect("fresh");
+    let from = f.phases.len();
+    f.landed_at_home();
+    assert!(
+        !f.phases[from..].contains(&Phase::TakingOff),
+        "{:?}",
+        f.phases
+    );
+}
