@@ -77,57 +77,6 @@ time_scale = 5.0
 }
 
 #[test]
-fn failsafe_battery() {
-    // 60 s of simulated endurance: the drain is measured and the return comes early.
-    let sim = VehicleSim::start("px4", &["--endurance-s", "60"]);
-    let daemon = Daemon::new("battery", &sim, SMALL_AREA);
-    let log = daemon.run(Duration::from_secs(90));
-    assert_logged(
-        &log,
-        &[
-            "failsafe battery",
-            "-> returning: failsafe battery",
-            "-> landed",
-        ],
-    );
-}
-
-#[test]
-fn failsafe_flight_time() {
-    let sim = VehicleSim::start("ardupilot", &[]);
-    let daemon = Daemon::new(
-        "flight-time",
-        &sim,
-        &format!("{SMALL_AREA}\n[failsafe]\nflight_time_limit_s = 4.0\n"),
-    );
-    let log = daemon.run(Duration::from_secs(90));
-    assert_logged(&log, &["failsafe flight-time", "-> landed"]);
-}
-
-#[test]
-fn failsafe_geofence() {
-    // Home lies 30 m outside an area whose margin is 10 m.
-    let sim = VehicleSim::start("px4", &[]);
-    let daemon = Daemon::new(
-        "geofence",
-        &sim,
-        r#"
-[search]
-origin_m = [40.0, 40.0]
-width_m = 100.0
-height_m = 100.0
-cell_m = 18.0
-altitude_m = 10.0
-
-[failsafe]
-geofence_margin_m = 10.0
-"#,
-    );
-    let log = daemon.run(Duration::from_secs(90));
-    assert_logged(&log, &["failsafe geofence", "-> returning", "-> landed"]);
-}
-
-#[test]
 fn failsafe_autopilot_link_loss() {
     let sim = VehicleSim::start("px4", &[]);
     let daemon = Daemon::new(

@@ -149,7 +149,12 @@ fn the_flight_time_limit_brings_it_home() {
     let mut f = Flight::new(|s| s.uav.flight_time_s = 60.0);
     f.phase_is(Phase::Returning, 80.0);
     assert!(f.now >= 60.0, "returned at {:.1} s", f.now);
-    let reason = f.pair.mission.return_reason().unwrap_or_default().to_string();
+    let reason = f
+        .pair
+        .mission
+        .return_reason()
+        .unwrap_or_default()
+        .to_string();
     assert!(reason.contains("flight-time"), "{reason}");
     f.landed_at_home();
 }
@@ -160,7 +165,12 @@ fn a_battery_that_will_not_last_brings_it_home_with_the_reserve() {
     // 3 minutes of battery in all.
     f.pair.vehicle.params.endurance_s = 180.0;
     f.phase_is(Phase::Returning, 200.0);
-    let reason = f.pair.mission.return_reason().unwrap_or_default().to_string();
+    let reason = f
+        .pair
+        .mission
+        .return_reason()
+        .unwrap_or_default()
+        .to_string();
     assert!(reason.contains("battery"), "{reason}");
     f.landed_at_home();
     assert!(
@@ -246,5 +256,21 @@ fn a_restart_without_a_record_over_a_flying_vehicle_never_takes_off_again() {
         !f.phases[from..].contains(&Phase::TakingOff),
         "{:?}",
         f.phases
+    );
+}
+
+/// Home 50 m outside the area, beyond the 20 m geofence margin: it does not take off (the
+/// failsafe would turn it round at once), and says why.
+#[test]
+fn outside_the_geofence_it_does_not_take_off() {
+    let mut f = Flight::new(|s| s.uav.start_m = [-50.0, -50.0]);
+    f.fly_for(30.0);
+    assert_eq!(f.pair.mission.phase(), Phase::Preflight);
+    assert!(!f.pair.vehicle.armed);
+    assert!(
+        f.log()
+            .contains("not taking off: the vehicle at (0, 0) is outside"),
+        "{}",
+        f.log()
     );
 }

@@ -270,6 +270,8 @@ pub struct Mission {
     keep_record: bool,
     /// When the record was last written.
     persisted_at: f64,
+    /// Preflight has said it will not take off outside the geofence.
+    fence_refusal_logged: bool,
 }
 
 /// Two heartbeats (1 Hz on both autopilots): after the autopilot acknowledged our mode, a
@@ -320,6 +322,7 @@ impl Mission {
             shadowed: None,
             resume_policy: ResumePolicy::Return,
             keep_record: false,
+            fence_refusal_logged: false,
             persisted_at: f64::NEG_INFINITY,
         })
     }
@@ -518,6 +521,16 @@ impl Mission {
             uav: self.position().unwrap_or(Vec2::ZERO),
             cruise_speed_mps: self.config.search.cruise_speed_mps,
         }
+    }
+
+    /// Inside the search area plus the geofence margin.
+    fn inside_fence(&self, position: Vec2) -> bool {
+        let origin = self.grid.origin();
+        let m = self.config.failsafe.geofence_margin_m;
+        position.x >= origin.x - m
+            && position.x <= origin.x + self.grid.width_m() + m
+            && position.y >= origin.y - m
+            && position.y <= origin.y + self.grid.height_m() + m
     }
 
     fn goto(&mut self, position: Vec2, out: &mut Vec<Action>) {
@@ -921,6 +934,21 @@ impl Mission {
         if v.in_air {
             return;
         }
+        // Taking off outside the fence would only turn the failsafe round at once.
+        if let Some(position) = v.position
+            && !self.inside_fence(position)
+        {
+            if !self.fence_refusal_logged {
+                self.fence_refusal_logged = true;
+                let text = format!(
+                    "not taking off: the vehicle at ({:.0}, {:.0}) is outside the search area plus {:.0} m",
+                    position.x, position.y, self.config.failsafe.geofence_margin_m
+                );
+                self.log(out, Level::Error, text.clone(), vec![]);
+                out.push(Action::Status(text));
+            }
+            return;
+        }
         if v.gps_ok && v.home_set && battery_ok && v.position.is_some() && self.link_up {
             self.retry_takeoff_at = None;
             self.flight_altitude_m = self.config.search.altitude_m;
@@ -1305,18 +1333,12 @@ impl Mission {
         let Some(position) = view.position.filter(|p| p.is_finite()) else {
             return Some(("invalid-position", "position estimate is not finite".into()));
         };
-        let origin = self.grid.origin();
-        let m = f.geofence_margin_m;
-        let inside = position.x >= origin.x - m
-            && position.x <= origin.x + self.grid.width_m() + m
-            && position.y >= origin.y - m
-            && position.y <= origin.y + self.grid.height_m() + m;
-        if !inside {
+        if !self.inside_fence(position) {
             return Some((
                 "geofence",
                 format!(
-                    "at ({:.0}, {:.0}), outside the search area plus {m:.0} m",
-                    position.x, position.y
+                    "at ({:.0}, {:.0}), outside the search area plus {:.0} m",
+                    position.x, position.y, f.geofence_margin_m
                 ),
             ));
         }

@@ -852,6 +852,10 @@ fn a_second_pass_over_searched_cells_is_flown_not_hovered() {
         m.target().is_some(),
         "no target after 150 of 100 cells: the second pass stalled"
     );
-    assert!(m.searched_cells().len() >= 90, "{}", m.searched_cells().len());
+    assert!(
+        m.searched_cells().len() >= 90,
+        "{}",
+        m.searched_cells().len()
+    );
     assert!(m.phase().is_searching(), "{:?} at {now}", m.phase());
 }

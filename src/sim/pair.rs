@@ -8,6 +8,7 @@
 
 use super::models::{Observer, PendingReport, Survivor, observe};
 use super::scenario::Scenario;
+use crate::dialect::{MavCmd, MavResult};
 use crate::geo::Vec2;
 use crate::mission::{
     Action, Event, FailsafeConfig, Mission, MissionConfig, Operation, Phase, SearchConfig,
@@ -16,7 +17,6 @@ use crate::mission::{
 use crate::planner::{Grid, StrategyKind};
 use crate::sitl::{Autopilot, SimVehicle, VehicleParams};
 use crate::vehicle::{Flavour, FlightMode};
-use crate::dialect::{MavCmd, MavResult};
 
 /// The mission hears the vehicle this often (the daemon forwards telemetry at 10-20 Hz and
 /// ticks at 10 Hz).
@@ -32,9 +32,15 @@ const ENDURANCE_FACTOR: f64 = 2.0;
 enum Pending {
     Nothing,
     /// Climbing to this height after NAV_TAKEOFF.
-    Climb { altitude_m: f64, until_s: f64 },
+    Climb {
+        altitude_m: f64,
+        until_s: f64,
+    },
     /// Setpoints stream; at `at_s` the host asks for OFFBOARD / GUIDED, then reports `then`.
-    HandOver { at_s: f64, then: HandOverDone },
+    HandOver {
+        at_s: f64,
+        then: HandOverDone,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -269,7 +275,11 @@ impl Pair {
         match action {
             Action::TakeOff { altitude_m } => {
                 let climb = self
-                    .command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], now)
+                    .command(
+                        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                        now,
+                    )
                     .and_then(|()| {
                         // PX4's NAV_TAKEOFF altitude is above mean sea level: home is at 0.
                         let nan = f32::NAN;
@@ -301,7 +311,10 @@ impl Pair {
                 self.streaming = Some([position.y, position.x, -altitude_m]);
             }
             Action::StopSetpoints => self.streaming = None,
+            // As the host does: a return, landing or hold ends a take-off or hand-over in
+            // progress (its end would hand control back to our setpoints).
             Action::ReturnToLaunch => {
+                self.pending = Pending::Nothing;
                 self.streaming = None;
                 if let Err(why) = self.command(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7], now)
                 {
@@ -309,6 +322,7 @@ impl Pair {
                 }
             }
             Action::Land => {
+                self.pending = Pending::Nothing;
                 self.streaming = None;
                 let nan = f32::NAN;
                 let params = [0.0, 0.0, 0.0, nan, nan, nan, nan];
@@ -317,6 +331,7 @@ impl Pair {
                 }
             }
             Action::Hold => {
+                self.pending = Pending::Nothing;
                 if let Err(why) = self.set_mode(FlightMode::Hold, now) {
                     self.failed(Operation::Hold, why, now);
                 }
@@ -412,10 +427,8 @@ impl Ground<'_> {
             rng,
             &mut self.pending,
         );
-        let (due, later): (Vec<_>, Vec<_>) = self
-            .pending
-            .drain(..)
-            .partition(|r| r.deliver_at_s <= now);
+        let (due, later): (Vec<_>, Vec<_>) =
+            self.pending.drain(..).partition(|r| r.deliver_at_s <= now);
         self.pending = later;
         due
     }
