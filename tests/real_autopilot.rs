@@ -7,8 +7,8 @@ mod common;
 
 use common::daemon::SMALL_AREA;
 use common::free_udp_port;
-use sarpilot::daemon::{self, DaemonConfig, RunOptions, RunSummary};
-use sarpilot::mission::{LogRecord, Phase};
+use sarpilot::daemon::{self, DaemonConfig, HostEvent, RunOptions, RunSummary};
+use sarpilot::mission::Phase;
 use sarpilot::sitl::{Autopilot, Happening, ModeBehaviour, Sitl, SitlConfig};
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
@@ -17,7 +17,7 @@ const SPEEDUP: f64 = 5.0;
 
 struct Flight {
     sitl: Sitl,
-    logs: mpsc::UnboundedReceiver<(f64, LogRecord)>,
+    logs: mpsc::UnboundedReceiver<HostEvent>,
     seen: Vec<String>,
     run: tokio::task::JoinHandle<anyhow::Result<RunSummary>>,
     _dir: TempDir,
@@ -50,13 +50,13 @@ async fn fly(
     let text = common::daemon::base_config(port, &dir.join("state"), "enabled = false", &sections);
     std::fs::write(&path, text).unwrap();
     let config = DaemonConfig::load(Some(&path)).expect("valid config");
-    let (log_copy, logs) = mpsc::unbounded_channel();
+    let (follower, logs) = mpsc::unbounded_channel();
     let run = tokio::spawn(daemon::run(
         config,
         RunOptions {
             exit_when_landed: true,
-            log_copy: Some(log_copy),
-            config_path: None,
+            events: Some(follower),
+            ..RunOptions::default()
         },
     ));
     Flight {
@@ -87,13 +87,14 @@ impl Flight {
         let deadline = tokio::time::Instant::now() + timeout;
         loop {
             match tokio::time::timeout_at(deadline, self.logs.recv()).await {
-                Ok(Some((_, record))) => {
+                Ok(Some(HostEvent::Log { record, .. })) => {
                     let line = record.message.clone();
                     self.seen.push(line.clone());
                     if line.contains(needle) {
                         return Instant::now();
                     }
                 }
+                Ok(Some(_)) => {}
                 _ => panic!(
                     "no {needle:?} within {timeout:?}; logged:\n{}",
                     self.seen.join("\n")
@@ -109,8 +110,10 @@ impl Flight {
             .unwrap_or_else(|_| panic!("no landing; logged:\n{}", self.seen.join("\n")))
             .expect("the daemon task ends")
             .expect("the daemon ends well");
-        while let Ok((_, record)) = self.logs.try_recv() {
-            self.seen.push(record.message);
+        while let Ok(event) = self.logs.try_recv() {
+            if let HostEvent::Log { record, .. } = event {
+                self.seen.push(record.message);
+            }
         }
         assert_eq!(summary.phase, Phase::Landed, "{}", self.seen.join("\n"));
         (summary, self.seen, self.sitl)

@@ -1,13 +1,14 @@
 //! `sarpilot demo`: the whole system on the built-in simulated vehicle. The simulated
 //! autopilot runs in this process on a loopback UDP port; the real daemon code flies it over
-//! MAVLink; a simulated survivor walks and an observer reports them once.
+//! MAVLink in the vehicle's time (so a speed-up scales nothing by hand); the scenario's
+//! survivor walks in the daemon's virtual survivor and an observer reports them once.
 
 use anyhow::{Context, Result, bail};
 use sarpilot::daemon::{
-    self, ControlConfig, DaemonConfig, RunOptions, ShutdownAction, StateConfig,
+    self, Clock, ControlConfig, DaemonConfig, HostEvent, RunOptions, ShutdownAction, StateConfig,
 };
 use sarpilot::geo::Vec2;
-use sarpilot::mission::{FailsafeConfig, LogRecord, ResumePolicy, SearchConfig};
+use sarpilot::mission::{FailsafeConfig, ResumePolicy, SearchConfig};
 use sarpilot::planner::StrategyKind;
 use sarpilot::sim::{self, Scenario};
 use sarpilot::sitl::{Autopilot, Sitl, SitlConfig};
@@ -31,7 +32,7 @@ pub struct DemoArgs {
     /// Simulated seconds per wall-clock second.
     #[arg(long, default_value_t = 10.0)]
     speedup: f64,
-    /// The observer sees the survivor this many simulated seconds after take-off.
+    /// The observer reports the survivor this many simulated seconds after start.
     #[arg(long, default_value_t = 60.0)]
     report_after: f64,
     /// Draw the flown trajectory and the survivor's to a .png or .svg file.
@@ -61,44 +62,28 @@ struct Plan {
     speed_mps: f64,
 }
 
+/// The daemon's configuration for the scenario: the mission `sim` flies (one
+/// `sim::pair::mission_config`), in vehicle time, with the scenario's survivor as the
+/// daemon's virtual survivor and an observer who reports them at `--report-after`.
 fn plan(args: &DemoArgs, scenario: &Scenario, port: u16, state_dir: PathBuf) -> Result<Plan> {
     let home = Vec2::new(scenario.uav.start_m[0], scenario.uav.start_m[1]);
     let world = sim::world(scenario, args.seed, args.run);
-    let survivor_start = world.survivor.position;
-    let heading_deg = world.survivor.heading_deg;
-    let speed_mps = scenario.survivor.speed_mps;
-    // The observer stands where the survivor will be `report_after` seconds in.
+    let survivor = &world.survivor;
     let grid = scenario.grid()?;
-    let mut walker = world.survivor.clone();
-    let mut rng = world.rng.clone();
-    let steps = (args.report_after / 0.1).round() as usize;
-    for _ in 0..steps {
-        walker.step(&grid, 0.1, &mut rng);
-    }
-    let observer = walker.position - home;
-    let k = args.speedup;
+    let mission = sim::pair::mission_config(scenario, &grid, args.strategy);
+    let from_home = |p: Vec2| [p.x - home.x, p.y - home.y];
     let config = DaemonConfig {
         vehicle: daemon::VehicleConfig {
             url: format!("udpout:127.0.0.1:{port}"),
             ..Default::default()
         },
         search: SearchConfig {
-            origin_m: [-home.x, -home.y],
-            width_m: scenario.area.width_m,
-            height_m: scenario.area.height_m,
-            cell_m: scenario.footprint_m(),
-            altitude_m: scenario.uav.altitude_m.max(5.0),
-            strategy: args.strategy,
-            cruise_speed_mps: scenario.uav.max_speed_mps,
-            acceptance_radius_m: scenario.acceptance_radius_m(),
-            found_hover_s: 5.0 / k,
+            found_hover_s: 5.0,
+            ..mission.search
         },
         failsafe: FailsafeConfig {
-            // The mission runs on the wall clock, the vehicle k times faster.
-            flight_time_limit_s: scenario.uav.flight_time_s / k,
-            battery_drain_percent_per_min: 4.0 * k,
             link_regained_grace_s: 10.0,
-            ..FailsafeConfig::default()
+            ..mission.failsafe
         },
         state: StateConfig {
             dir: state_dir,
@@ -109,13 +94,21 @@ fn plan(args: &DemoArgs, scenario: &Scenario, port: u16, state_dir: PathBuf) -> 
             on_shutdown: ShutdownAction::Return,
         },
         virtual_survivor: Some(daemon::VirtualSurvivorConfig {
-            start_m: [survivor_start.x - home.x, survivor_start.y - home.y],
-            heading_deg,
-            speed_mps,
-            observer_m: Some([observer.x, observer.y]),
+            start_m: from_home(survivor.position),
+            heading_deg: survivor.heading_deg,
+            speed_mps: scenario.survivor.speed_mps,
+            observer_m: None,
             observer_radius_m: 2.0,
-            time_scale: k,
+            report_at_s: Some(args.report_after),
+            time_scale: 1.0,
             visible: true,
+            motion: scenario.survivor.motion,
+            heading_noise_deg: scenario.survivor.heading_noise_deg,
+            goal_m: scenario
+                .survivor
+                .goal_m
+                .map(|g| from_home(Vec2::new(g[0], g[1]))),
+            seed: args.seed ^ args.run.rotate_left(32),
         }),
         log: Default::default(),
         // The virtual observer reports; no other input is needed, and several demos may run
@@ -131,9 +124,9 @@ fn plan(args: &DemoArgs, scenario: &Scenario, port: u16, state_dir: PathBuf) -> 
     Ok(Plan {
         config,
         home,
-        survivor_start,
-        heading_deg,
-        speed_mps,
+        survivor_start: survivor.position,
+        heading_deg: survivor.heading_deg,
+        speed_mps: scenario.survivor.speed_mps,
     })
 }
 
@@ -145,8 +138,7 @@ async fn demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
     let plan = plan(args, &scenario, port, state_dir.clone())?;
     let mut sitl_config = SitlConfig::new(format!("udpin:127.0.0.1:{port}"), args.flavour);
     sitl_config.speedup = args.speedup;
-    sitl_config.params.max_speed_mps = scenario.uav.max_speed_mps;
-    sitl_config.params.max_accel_mps2 = scenario.uav.max_accel_mps2;
+    sitl_config.params = sim::pair::vehicle_params(&scenario, args.flavour);
     let sitl = Sitl::start(sitl_config)
         .await
         .context("starting the simulated autopilot")?;
@@ -160,62 +152,59 @@ async fn demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
         args.speedup
     );
     println!(
-        "survivor starts at ({:.0}, {:.0}) m heading {:.0} deg at {} m/s; an observer will see them about {:.0} s in\n",
+        "survivor starts at ({:.0}, {:.0}) m heading {:.0} deg at {} m/s ({:?}); an observer reports them {:.0} s in\n",
         plan.survivor_start.x,
         plan.survivor_start.y,
         plan.heading_deg,
         plan.speed_mps,
+        scenario.survivor.motion,
         args.report_after
     );
     println!(
-        "positions: metres east and north of the area's south-west corner; the daemon's own log uses metres from home\n"
+        "times: the simulated vehicle's clock, which the daemon flies by; positions: metres east and north of the area's south-west corner (the daemon's own log: from home)\n"
     );
     println!("{:>8}  {:<28} event", "sim s", "phase");
 
-    let (log_copy, mut logs) = tokio::sync::mpsc::unbounded_channel::<(f64, LogRecord)>();
+    let (follower, mut events) = tokio::sync::mpsc::unbounded_channel::<HostEvent>();
+    let clock = Clock::Source(sitl.clock());
     let wall = Instant::now();
     let daemon_task = tokio::spawn(daemon::run(
         plan.config.clone(),
         RunOptions {
             exit_when_landed: true,
-            log_copy: Some(log_copy),
+            events: Some(follower),
+            clock: Some(clock.clone()),
+            time_scale: args.speedup,
             config_path: None,
         },
     ));
 
-    // Follow the flight: the drone from the simulated autopilot, the survivor from the same
-    // deterministic model the daemon's virtual survivor runs.
+    // Follow the flight: the drone from the simulated autopilot, the survivor from the
+    // daemon's own virtual survivor.
     let grid = scenario.grid()?;
-    let mut survivor = sim::world(&scenario, args.seed, args.run).survivor;
-    let mut rng = sim::world(&scenario, args.seed, args.run).rng;
     let mut uav_track = Vec::new();
     let mut survivor_track = Vec::new();
+    let mut survivor_now = plan.survivor_start;
     let mut flown = 0.0;
     let mut last_drone: Option<Vec2> = None;
-    let mut sim_time = 0.0;
-    let step = Duration::from_millis(50);
     let mut next_status = 0.0;
-    let mut phase = String::from("waiting-for-vehicle");
-    let mut survivor_found = false;
+    let mut phase = sarpilot::mission::Phase::WaitingForVehicle;
+    let mut poll = tokio::time::interval(Duration::from_millis(50));
     let daemon_result = loop {
         tokio::select! {
-            Some((_, record)) = logs.recv() => {
-                if let Some((_, p)) = record.fields.iter().find(|(k, _)| *k == "SARPILOT_PHASE") {
-                    phase = p.clone();
+            Some(event) = events.recv() => match event {
+                HostEvent::Log { time_s, record } => {
+                    println!("{:>8.1}  {:<28} {}", time_s, phase.name(), record.message);
                 }
-                if record.fields.iter().any(|(k, _)| *k == "FOUND_X") {
-                    survivor_found = true;
+                HostEvent::Phase { phase: now, .. } => phase = now,
+                HostEvent::Survivor { at, .. } => {
+                    survivor_now = plan.home + at;
+                    survivor_track.push(survivor_now);
                 }
-                println!("{:>8.1}  {:<28} {}", sim_time, phase, record.message);
-            }
-            _ = tokio::time::sleep(step) => {
-                sim_time = wall.elapsed().as_secs_f64() * args.speedup;
-                while !survivor_found && (survivor_track.len() as f64) < sim_time {
-                    for _ in 0..10 {
-                        survivor.step(&grid, 0.1, &mut rng);
-                    }
-                    survivor_track.push(survivor.position);
-                }
+                HostEvent::Found { .. } => {}
+            },
+            _ = poll.tick() => {
+                let sim_time = clock.now_s();
                 if let Some(v) = sitl.vehicle() {
                     // The simulator speaks its EKF frame; the plan is drawn from home.
                     let [n, e, _] = v.position_ned();
@@ -230,16 +219,16 @@ async fn demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
                         next_status += 60.0;
                         println!(
                             "{:>8.1}  {:<28} drone ({:.0}, {:.0}), survivor ({:.0}, {:.0}), {:.0} m apart",
-                            sim_time, phase, drone.x, drone.y, survivor.position.x, survivor.position.y,
-                            drone.distance(survivor.position)
+                            sim_time, phase.name(), drone.x, drone.y, survivor_now.x, survivor_now.y,
+                            drone.distance(survivor_now)
                         );
                     }
                 }
                 if daemon_task.is_finished() {
                     break daemon_task.await;
                 }
-                if wall.elapsed() > Duration::from_secs(600) {
-                    bail!("the demo did not finish in 10 minutes");
+                if wall.elapsed() > Duration::from_secs(1_800) {
+                    bail!("the demo did not finish in 30 minutes of wall time");
                 }
             }
         }
@@ -249,11 +238,12 @@ async fn demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
     println!();
     match summary.found {
         Some((t, at)) => println!(
-            "result: survivor FOUND at ({:.0}, {:.0}) m after {:.0} s simulated, {:.0} m flown, landed back home ({} s wall)",
+            "result: survivor FOUND at ({:.0}, {:.0}) m after {:.0} s simulated, {:.0} m flown, ended {} ({} s wall)",
             at.x + plan.home.x,
             at.y + plan.home.y,
-            t * args.speedup,
+            t,
             flown,
+            summary.phase,
             wall.elapsed().as_secs()
         ),
         None => println!(
@@ -266,6 +256,9 @@ async fn demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
     if let Some(path) = &args.plot {
         plot(path, &grid, &uav_track, &survivor_track, &scenario, args)?;
         println!("trajectories drawn to {}", path.display());
+    }
+    if summary.found.is_none() || summary.phase != sarpilot::mission::Phase::Landed {
+        bail!("the demo did not find the survivor and land");
     }
     Ok(())
 }

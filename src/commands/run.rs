@@ -37,8 +37,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
         config,
         RunOptions {
             exit_when_landed: args.exit_when_landed,
-            log_copy: None,
             config_path: Some(args.config.clone()),
+            ..RunOptions::default()
         },
     ))?;
     log::info!(

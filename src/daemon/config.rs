@@ -143,12 +143,31 @@ pub struct VirtualSurvivorConfig {
     pub observer_m: Option<[f64; 2]>,
     #[serde(default = "default_observer_radius")]
     pub observer_radius_m: f64,
-    /// Survivor time per wall-clock second (match the vehicle simulator's speed-up).
+    /// Or: an observer reports the survivor, wherever they are, at this mission time.
+    #[serde(default)]
+    pub report_at_s: Option<f64>,
+    /// Survivor seconds per mission second.
     #[serde(default = "one")]
     pub time_scale: f64,
     /// Whether the camera can see them; `false` exercises a search that finds nobody.
     #[serde(default = "yes")]
     pub visible: bool,
+    /// How they move: the simulator's survivor model (`straight`, `wandering`, `drifting`).
+    #[serde(default = "straight")]
+    pub motion: crate::sim::scenario::Motion,
+    /// Wandering: the heading's random walk, degrees per square root of a second.
+    #[serde(default)]
+    pub heading_noise_deg: f64,
+    /// Drifting: where to (east, north of home).
+    #[serde(default, deserialize_with = "crate::geo::maybe_exactly_two")]
+    pub goal_m: Option<[f64; 2]>,
+    /// Seed of the wandering's random walk.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn straight() -> crate::sim::scenario::Motion {
+    crate::sim::scenario::Motion::Straight
 }
 
 fn yes() -> bool {

@@ -22,6 +22,9 @@ pub struct InputGate {
     validator: Mutex<Validator>,
     link: VehicleLink,
     events: mpsc::UnboundedSender<Event>,
+    /// Mission time, for the sighting's time.
+    clock: super::Clock,
+    /// Wall time, for throttling.
     started: Instant,
     counters: InputCounters,
     /// When the ground was last passed on to the mission (microseconds since start).
@@ -100,12 +103,14 @@ impl InputGate {
         validator: Validator,
         link: VehicleLink,
         events: mpsc::UnboundedSender<Event>,
-        started: Instant,
+        clock: super::Clock,
     ) -> Self {
+        let started = Instant::now();
         Self {
             validator: Mutex::new(validator),
             link,
             events,
+            clock,
             started,
             counters: InputCounters::default(),
             ground_heard_us: AtomicU64::new(0),
@@ -155,7 +160,7 @@ impl InputGate {
         let sighting = Sighting {
             position: accepted.position,
             heading_deg: accepted.heading_deg,
-            time_s: self.started.elapsed().as_secs_f64() - accepted.age_s,
+            time_s: self.clock.now_s() - accepted.age_s,
             speed_mps: accepted.speed_mps,
             position_sigma_m: accepted.position_sigma_m,
             heading_sigma_deg: accepted.heading_sigma_deg,

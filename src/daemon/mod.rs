@@ -2,11 +2,13 @@
 //! the setpoint streamer together as tokio tasks, and turns the mission's actions into
 //! MAVLink. The mission itself is `crate::mission`, the same code the tests drive by hand.
 
+mod clock;
 mod config;
 mod inputs;
 mod state_store;
 mod virtual_survivor;
 
+pub use clock::Clock;
 pub use config::{
     ConfigError, ControlConfig, DaemonConfig, ENV_PREFIX, GroundConfig, IpcConfig, LogConfig,
     LogOutput, ShutdownAction, StateConfig, VehicleConfig, VirtualSurvivorConfig,
@@ -25,14 +27,43 @@ use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
 
 /// Extras for hosts that embed the daemon (the demo, tests).
-#[derive(Default)]
 pub struct RunOptions {
     /// End when the vehicle has landed after a mission.
     pub exit_when_landed: bool,
-    /// A copy of every mission log record, with its mission time.
-    pub log_copy: Option<mpsc::UnboundedSender<(f64, LogRecord)>>,
+    /// What happens, as it happens (the demo and the tests follow the flight with it).
+    pub events: Option<mpsc::UnboundedSender<HostEvent>>,
     /// Reread on SIGHUP for what is safe to change in flight (failsafe limits, log level).
     pub config_path: Option<std::path::PathBuf>,
+    /// Mission time: the system's clock when `None`.
+    pub clock: Option<Clock>,
+    /// Mission seconds per wall second of that clock, for the 10 Hz tick (1 on the system
+    /// clock; the speed-up on a simulated vehicle's).
+    pub time_scale: f64,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            exit_when_landed: false,
+            events: None,
+            config_path: None,
+            clock: None,
+            time_scale: 1.0,
+        }
+    }
+}
+
+/// What the host tells a follower of the flight, in mission time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum HostEvent {
+    /// Every mission log record.
+    Log { time_s: f64, record: LogRecord },
+    /// The mission changed phase.
+    Phase { time_s: f64, phase: Phase },
+    /// The camera (or the virtual survivor) found the survivor, at this place (mission frame).
+    Found { time_s: f64, at: Vec2 },
+    /// Where the virtual survivor is (mission frame), once a second.
+    Survivor { time_s: f64, at: Vec2 },
 }
 
 /// How a run ended.
@@ -152,14 +183,14 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     let flight = Arc::new(Flight::new(link.clone(), v.setpoint_rate_hz));
 
     let (events, inbox) = mpsc::unbounded_channel::<Event>();
-    let started = Instant::now();
+    let clock = options.clock.clone().unwrap_or_else(Clock::system);
     let mut tasks = tokio::task::JoinSet::new();
     let validator = Validator::new(config.reports.clone(), config.search.grid()?);
     let gate = Arc::new(InputGate::new(
         validator,
         link.clone(),
         events.clone(),
-        started,
+        clock.clone(),
     ));
     let (status, status_updates) = watch::channel(SearchStatus::default());
     let ground = start_ground(&config, &link, &gate, &mut tasks)?;
@@ -197,14 +228,17 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     };
     tasks.spawn(forward_vehicle_state(link.clone(), events.clone()));
     tasks.spawn(forward_link_status(link.clone(), events.clone()));
-    tasks.spawn(tick(events.clone()));
+    let tick_every = Duration::from_secs_f64(0.1 / options.time_scale.clamp(1.0, 1_000.0));
+    tasks.spawn(tick(events.clone(), tick_every));
     if let Some(survivor) = config.virtual_survivor.clone() {
         tasks.spawn(virtual_survivor::play(
             survivor,
             config.search.clone(),
             link.clone(),
             events.clone(),
-            started,
+            clock.clone(),
+            options.events.clone(),
+            options.time_scale,
         ));
     }
     let hold_on_shutdown = config.control.on_shutdown == ShutdownAction::Hold;
@@ -225,7 +259,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         status,
         events,
         store: RecordWriter::start(store),
-        started,
+        clock,
         options,
         found: None,
         operations: tokio::task::JoinSet::new(),
@@ -266,7 +300,7 @@ struct Host {
     status: watch::Sender<SearchStatus>,
     events: mpsc::UnboundedSender<Event>,
     store: RecordWriter,
-    started: Instant,
+    clock: Clock,
     options: RunOptions,
     found: Option<(f64, Vec2)>,
     /// Commands in flight (take-off, return, land), each reporting back by an event.
@@ -283,7 +317,7 @@ impl Host {
         let mut ready = false;
         let mut phase = self.mission.phase();
         while let Some(event) = inbox.recv().await {
-            let now = self.started.elapsed().as_secs_f64();
+            let now = self.clock.now_s();
             // systemd: ready once the vehicle link is up; the watchdog is fed by the mission
             // loop itself, so a stuck loop gets the service restarted.
             match event {
@@ -302,8 +336,10 @@ impl Host {
             let is_tick = matches!(event, Event::Tick);
             if let Event::Detection(at) = event
                 && self.mission.phase().is_searching()
+                && self.found.is_none()
             {
-                self.found.get_or_insert((now, at));
+                self.found = Some((now, at));
+                self.tell(HostEvent::Found { time_s: now, at });
             }
             for action in self.mission.handle(event, now) {
                 self.execute(action, now).await;
@@ -314,6 +350,7 @@ impl Host {
             }
             if phase_changed {
                 phase = self.mission.phase();
+                self.tell(HostEvent::Phase { time_s: now, phase });
                 let status = format!("phase {phase}");
                 let _ = sd_notify::notify(&[sd_notify::NotifyState::Status(&status)]);
             }
@@ -334,7 +371,7 @@ impl Host {
             log::warn!("could not clear the mission record: {e}");
         }
         self.store.flush();
-        let now = self.started.elapsed().as_secs_f64();
+        let now = self.clock.now_s();
         Ok(RunSummary {
             phase: self.mission.phase(),
             found: self.found,
@@ -443,9 +480,10 @@ impl Host {
             }
             Action::Log(record) => {
                 emit(&record);
-                if let Some(copy) = &self.options.log_copy {
-                    let _ = copy.send((now, record));
-                }
+                self.tell(HostEvent::Log {
+                    time_s: now,
+                    record,
+                });
             }
             Action::Persist(record) => self.store.save(record),
         }
@@ -453,6 +491,13 @@ impl Host {
 }
 
 impl Host {
+    /// Tells the follower of the flight, if there is one.
+    fn tell(&self, event: HostEvent) {
+        if let Some(events) = &self.options.events {
+            let _ = events.send(event);
+        }
+    }
+
     /// The mission's frame; without home nothing can be placed, which the mission's
     /// preflight already waits for.
     fn frame(&self) -> Option<MissionFrame> {
@@ -682,8 +727,8 @@ async fn forward_link_status(link: VehicleLink, events: mpsc::UnboundedSender<Ev
     }
 }
 
-async fn tick(events: mpsc::UnboundedSender<Event>) {
-    let mut tick = tokio::time::interval(Duration::from_millis(100));
+async fn tick(events: mpsc::UnboundedSender<Event>, every: Duration) {
+    let mut tick = tokio::time::interval(every);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     loop {
         tick.tick().await;

@@ -1,51 +1,73 @@
 //! The virtual survivor and observer: a simulated person the real camera "sees" when the
 //! drone's footprint covers them, and an observer who reports them once. Field tests as in the
-//! paper, and the demo, use it in place of the vision pipeline.
+//! paper, and the demo, use it in place of the vision pipeline. The person is the simulator's
+//! survivor model, stepped in mission time, so the demo and `sim` walk the same survivor.
 
-use super::VirtualSurvivorConfig;
+use super::{Clock, HostEvent, VirtualSurvivorConfig};
 use crate::geo::Vec2;
 use crate::mission::{Event, SearchConfig};
 use crate::planner::Sighting;
 use crate::sim::models::Survivor;
-use crate::sim::scenario::Motion;
 use crate::vehicle::VehicleLink;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use tokio::sync::mpsc;
+
+/// The survivor moves, and the camera looks, this often in mission time.
+const STEP_S: f64 = 0.05;
 
 pub async fn play(
     config: VirtualSurvivorConfig,
     search: SearchConfig,
     link: VehicleLink,
     events: mpsc::UnboundedSender<Event>,
-    started: Instant,
+    clock: Clock,
+    follower: Option<mpsc::UnboundedSender<HostEvent>>,
+    time_scale: f64,
 ) {
     let Ok(grid) = search.grid() else { return };
-    let start = Vec2::new(config.start_m[0], config.start_m[1]);
+    let point = |p: [f64; 2]| Vec2::new(p[0], p[1]);
     let mut survivor = Survivor::moving(
-        start,
+        point(config.start_m),
         config.heading_deg,
         config.speed_mps,
-        Motion::Straight,
-        0.0,
-        None,
+        config.motion,
+        config.heading_noise_deg,
+        config.goal_m.map(point),
     );
-    let observer = config.observer_m.map(|p| Vec2::new(p[0], p[1]));
+    let observer = config.observer_m.map(point);
     let mut reported = false;
     let mut seen = false;
     let half = search.cell_m / 2.0;
-    // Straight motion draws no random numbers; the model takes an RNG for wandering.
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
-    let step = Duration::from_millis(50);
-    let mut tick = tokio::time::interval(step);
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(config.seed);
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(
+        STEP_S / time_scale.clamp(1.0, 1_000.0),
+    ));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut last = clock.now_s();
+    let mut next_track = last;
     loop {
         tick.tick().await;
-        survivor.step(&grid, step.as_secs_f64() * config.time_scale, &mut rng);
-        let now = started.elapsed().as_secs_f64();
-        if let Some(o) = observer
-            && !reported
-            && survivor.position.distance(o) <= config.observer_radius_m
-        {
+        let now = clock.now_s();
+        let dt = (now - last).max(0.0) * config.time_scale;
+        last = now;
+        if dt > 0.0 {
+            survivor.step(&grid, dt, &mut rng);
+        }
+        if now >= next_track {
+            next_track = now + 1.0;
+            if let Some(f) = &follower {
+                let _ = f.send(HostEvent::Survivor {
+                    time_s: now,
+                    at: survivor.position,
+                });
+            }
+        }
+        let observed = match (observer, config.report_at_s) {
+            (_, Some(at_s)) => now >= at_s,
+            (Some(o), None) => survivor.position.distance(o) <= config.observer_radius_m,
+            (None, None) => false,
+        };
+        if observed && !reported {
             reported = true;
             let sighting = Sighting {
                 position: survivor.position,

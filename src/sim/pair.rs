@@ -27,6 +27,45 @@ const PX4_PRESTREAM_S: f64 = 1.2;
 /// The battery outlasts the scenario's flight: the scenario's flight time is the limit.
 const ENDURANCE_FACTOR: f64 = 2.0;
 
+/// The mission a scenario flies: its area from home, cell, altitude, speed, acceptance radius
+/// (the scenario's, else the daemon's default) and its flight time as the flight-time limit.
+/// The simulator and the demo both fly this one.
+pub fn mission_config(scenario: &Scenario, grid: &Grid, kind: StrategyKind) -> MissionConfig {
+    let home = Vec2::new(scenario.uav.start_m[0], scenario.uav.start_m[1]);
+    let defaults = SearchConfig::default();
+    let origin = grid.origin() - home;
+    MissionConfig {
+        search: SearchConfig {
+            origin_m: [origin.x, origin.y],
+            width_m: grid.width_m(),
+            height_m: grid.height_m(),
+            cell_m: grid.cell_m(),
+            altitude_m: scenario.uav.altitude_m,
+            strategy: kind,
+            cruise_speed_mps: scenario.uav.max_speed_mps,
+            acceptance_radius_m: scenario
+                .uav
+                .acceptance_radius_m
+                .unwrap_or(defaults.acceptance_radius_m),
+            ..defaults
+        },
+        failsafe: FailsafeConfig {
+            flight_time_limit_s: scenario.uav.flight_time_s,
+            ..FailsafeConfig::default()
+        },
+    }
+}
+
+/// The simulated autopilot's airframe for a scenario: its speed and acceleration, and a
+/// battery that outlasts the scenario's flight.
+pub fn vehicle_params(scenario: &Scenario, autopilot: Autopilot) -> VehicleParams {
+    let mut params = VehicleParams::new(autopilot);
+    params.max_speed_mps = scenario.uav.max_speed_mps;
+    params.max_accel_mps2 = scenario.uav.max_accel_mps2;
+    params.endurance_s = ENDURANCE_FACTOR * scenario.uav.flight_time_s;
+    params
+}
+
 /// What the host is waiting for before it tells the mission an operation is done.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Pending {
@@ -82,33 +121,10 @@ impl Pair {
     /// time, strategy) over a PX4 on the ground at the scenario's start.
     pub fn new(scenario: &Scenario, grid: &Grid, kind: StrategyKind) -> Self {
         let home = Vec2::new(scenario.uav.start_m[0], scenario.uav.start_m[1]);
-        let defaults = SearchConfig::default();
-        let origin = grid.origin() - home;
-        let config = MissionConfig {
-            search: SearchConfig {
-                origin_m: [origin.x, origin.y],
-                width_m: grid.width_m(),
-                height_m: grid.height_m(),
-                cell_m: grid.cell_m(),
-                altitude_m: scenario.uav.altitude_m,
-                strategy: kind,
-                cruise_speed_mps: scenario.uav.max_speed_mps,
-                acceptance_radius_m: scenario
-                    .uav
-                    .acceptance_radius_m
-                    .unwrap_or(defaults.acceptance_radius_m),
-                ..defaults
-            },
-            failsafe: FailsafeConfig {
-                flight_time_limit_s: scenario.uav.flight_time_s,
-                ..FailsafeConfig::default()
-            },
-        };
-        let mut params = VehicleParams::new(Autopilot::Px4);
-        params.max_speed_mps = scenario.uav.max_speed_mps;
-        params.max_accel_mps2 = scenario.uav.max_accel_mps2;
+        let config = mission_config(scenario, grid, kind);
+        let mut params = vehicle_params(scenario, Autopilot::Px4);
+        // The EKF origin at home: the mission's frame and the vehicle's differ only in axes.
         params.home_ned = [0.0, 0.0];
-        params.endurance_s = ENDURANCE_FACTOR * scenario.uav.flight_time_s;
         // The scenario's grid is valid (checked when loaded), so the mission's is too.
         let mission = match Mission::new(config.clone(), true) {
             Ok(mission) => mission,

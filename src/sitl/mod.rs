@@ -258,6 +258,12 @@ impl Sitl {
         self.shared.lock().ok().map(|s| s.vehicle.clone())
     }
 
+    /// The simulated clock, seconds since start (across reboots), to read from elsewhere.
+    pub fn clock(&self) -> Arc<dyn Fn() -> f64 + Send + Sync> {
+        let shared = self.shared.clone();
+        Arc::new(move || shared.lock().map_or(0.0, |s| s.clock_s))
+    }
+
     /// Something happens to the vehicle now (see `SitlConfig::script` for later).
     pub fn happen(&self, happening: Happening) {
         if let Ok(mut s) = self.shared.lock() {

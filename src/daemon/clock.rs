@@ -1,0 +1,49 @@
+//! Mission time for the host: the system's monotonic clock in `sarpilot run`, the simulated
+//! vehicle's in the demo, so the same mission flies in vehicle time at any speed-up with no
+//! limit scaled by hand.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Clone)]
+pub enum Clock {
+    /// Seconds since this instant.
+    System(Instant),
+    /// Seconds as the source reads them (a simulated vehicle's clock).
+    Source(Arc<dyn Fn() -> f64 + Send + Sync>),
+}
+
+impl Clock {
+    /// The system's clock, from now.
+    pub fn system() -> Self {
+        Clock::System(Instant::now())
+    }
+
+    pub fn now_s(&self) -> f64 {
+        match self {
+            Clock::System(started) => started.elapsed().as_secs_f64(),
+            Clock::Source(read) => read(),
+        }
+    }
+}
+
+impl std::fmt::Debug for Clock {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Clock::System(started) => write!(f, "Clock::System({started:?})"),
+            Clock::Source(_) => f.write_str("Clock::Source"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_source_clock_reads_its_source() {
+        let clock = Clock::Source(Arc::new(|| 42.5));
+        assert_eq!(clock.now_s(), 42.5);
+        assert!(Clock::system().now_s() >= 0.0);
+    }
+}
