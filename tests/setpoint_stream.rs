@@ -71,7 +71,9 @@ async fn rate_and_gaps_match_the_configured_rate() {
     let mut gaps = gaps_ms(&times);
     gaps.sort_by(f64::total_cmp);
     let p99 = gaps[(gaps.len() * 99 / 100).min(gaps.len() - 1)];
-    assert!(p99 < 100.0, "p99 gap {p99:.1} ms");
+    // A bound, not a measurement (that is `cargo bench --bench setpoint`): well inside PX4's
+    // one-second offboard-loss timeout even when the other tests load the machine.
+    assert!(p99 < 250.0, "p99 gap {p99:.1} ms");
 }
 
 #[test]

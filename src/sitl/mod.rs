@@ -76,6 +76,10 @@ impl SitlConfig {
 
 /// Physics step in simulated seconds.
 const PHYSICS_DT_S: f64 = 0.02;
+/// The physics loop ticks at most this often in wall time: faster than real time, each step
+/// covers more simulated time instead (a point mass integrates fine at 50 ms), so a fast demo
+/// does not spin a core.
+const FASTEST_TICK_S: f64 = 0.001;
 
 /// Message ids the simulated autopilot can send.
 mod id {
@@ -429,7 +433,8 @@ async fn physics_loop(
     started: Instant,
 ) {
     let speedup = config.speedup.clamp(0.01, 1000.0);
-    let mut tick = tokio::time::interval(Duration::from_secs_f64(PHYSICS_DT_S / speedup));
+    let dt = PHYSICS_DT_S.max(FASTEST_TICK_S * speedup);
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(dt / speedup));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     // The EKF origin on WGS84: home less home's offset in the EKF frame.
     let [home_n, home_e] = config.params.home_ned;
@@ -443,7 +448,7 @@ async fn physics_loop(
         {
             let Ok(mut s) = shared.lock() else { return };
             s.wall_s = wall_s;
-            s.clock_s += PHYSICS_DT_S;
+            s.clock_s += dt;
             while s.script.last().is_some_and(|(at, _)| *at <= s.clock_s) {
                 if let Some((_, happening)) = s.script.pop() {
                     s.happen(happening, wall_s, config.autopilot);
@@ -454,7 +459,7 @@ async fn physics_loop(
                 // Powered off: no time passes for it, nothing is sent.
                 continue;
             }
-            s.vehicle.step(PHYSICS_DT_S, wall_s);
+            s.vehicle.step(dt, wall_s);
             let now = s.vehicle.time_s;
             let mut due = std::mem::take(&mut s.requested);
             let periods: Vec<(u32, f64)> = s
