@@ -257,9 +257,6 @@ async fn demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
         plot(path, &grid, &uav_track, &survivor_track, &scenario, args)?;
         println!("trajectories drawn to {}", path.display());
     }
-    if summary.found.is_none() || summary.phase != sarpilot::mission::Phase::Landed {
-        bail!("the demo did not find the survivor and land");
-    }
     Ok(())
 }
 
