@@ -468,7 +468,12 @@ impl Host {
             }
             Action::Hold => {
                 self.stop_take_off();
-                let _ = flight.set_mode(crate::vehicle::FlightMode::Hold).await;
+                // A task like the other commands: its ACK retries must not stall the loop.
+                self.operations.spawn(async move {
+                    if let Err(e) = flight.set_mode(crate::vehicle::FlightMode::Hold).await {
+                        let _ = events.send(Event::CommandFailed(Operation::Hold, e.to_string()));
+                    }
+                });
             }
             Action::Status(text) => {
                 // The phase change itself is logged by the mission; this goes to the ground.
