@@ -95,6 +95,13 @@ impl Flight {
         );
     }
 
+    /// Waits for the return and checks its reason names `why`.
+    fn returns_because(&mut self, why: &str, limit_s: f64) {
+        self.phase_is(Phase::Returning, limit_s);
+        let reason = self.pair.mission.return_reason().unwrap_or_default();
+        assert!(reason.contains(why), "returned because {reason}, not {why}");
+    }
+
     fn report(&mut self, x: f64, y: f64, heading_deg: f64) {
         let sighting = Sighting {
             position: Vec2::new(x, y),
@@ -147,15 +154,8 @@ fn a_report_leads_to_a_find_a_hover_a_return_and_a_landing() {
 #[test]
 fn the_flight_time_limit_brings_it_home() {
     let mut f = Flight::new(|s| s.uav.flight_time_s = 60.0);
-    f.phase_is(Phase::Returning, 80.0);
+    f.returns_because("flight-time", 80.0);
     assert!(f.now >= 60.0, "returned at {:.1} s", f.now);
-    let reason = f
-        .pair
-        .mission
-        .return_reason()
-        .unwrap_or_default()
-        .to_string();
-    assert!(reason.contains("flight-time"), "{reason}");
     f.landed_at_home();
 }
 
@@ -164,14 +164,7 @@ fn a_battery_that_will_not_last_brings_it_home_with_the_reserve() {
     let mut f = Flight::new(|_| {});
     // 3 minutes of battery in all.
     f.pair.vehicle.params.endurance_s = 180.0;
-    f.phase_is(Phase::Returning, 200.0);
-    let reason = f
-        .pair
-        .mission
-        .return_reason()
-        .unwrap_or_default()
-        .to_string();
-    assert!(reason.contains("battery"), "{reason}");
+    f.returns_because("battery", 200.0);
     f.landed_at_home();
     assert!(
         f.pair.vehicle.battery_fraction() > 0.0,

@@ -535,6 +535,15 @@ impl DaemonConfig {
                 100_000.0,
             )?;
             within("virtual_survivor.time_scale", vs.time_scale, 0.01, 1_000.0)?;
+            if let Some(at_s) = vs.report_at_s {
+                within("virtual_survivor.report_at_s", at_s, 0.0, 86_400.0)?;
+            }
+            within(
+                "virtual_survivor.heading_noise_deg",
+                vs.heading_noise_deg,
+                0.0,
+                180.0,
+            )?;
             positive("virtual_survivor.time_scale", vs.time_scale)?;
             positive("virtual_survivor.observer_radius_m", vs.observer_radius_m)?;
             if !(vs.speed_mps.is_finite() && vs.speed_mps >= 0.0) {
