@@ -36,7 +36,7 @@ impl Transport {
             return Ok(Self::UdpServer(UdpServer {
                 socket,
                 peer: Mutex::new(None),
-                pending: tokio::sync::Mutex::new(VecDeque::new()),
+                pending: tokio::sync::Mutex::new((VecDeque::new(), vec![0; MAX_DATAGRAM])),
             }));
         }
         let mut connection = mavlink::connect_async::<Message>(url)
@@ -107,21 +107,22 @@ impl Transport {
 pub struct UdpServer {
     socket: UdpSocket,
     peer: Mutex<Option<SocketAddr>>,
-    /// Frames of the last datagram not yet handed out (a sender may pack several).
-    pending: tokio::sync::Mutex<VecDeque<Received>>,
+    /// Frames of the last datagram not yet handed out (a sender may pack several), and the
+    /// receive buffer.
+    pending: tokio::sync::Mutex<(VecDeque<Received>, Vec<u8>)>,
 }
 
 impl UdpServer {
     async fn recv(&self) -> Result<Received, String> {
-        let mut pending = self.pending.lock().await;
-        let mut buffer = vec![0u8; MAX_DATAGRAM];
+        let mut guard = self.pending.lock().await;
+        let (pending, buffer) = &mut *guard;
         loop {
             if let Some(frame) = pending.pop_front() {
                 return Ok(frame);
             }
             let (length, from) = self
                 .socket
-                .recv_from(&mut buffer)
+                .recv_from(buffer)
                 .await
                 .map_err(|e| e.to_string())?;
             pending.extend(frames_in(&buffer[..length]).map(|raw| Received {
