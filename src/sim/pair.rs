@@ -16,14 +16,11 @@ use crate::mission::{
 };
 use crate::planner::{Grid, StrategyKind};
 use crate::sitl::{Autopilot, SimVehicle, VehicleParams};
-use crate::vehicle::{Flavour, FlightMode};
+use crate::vehicle::{CLIMB_DONE_FRACTION, Flavour, FlightMode, PX4_OFFBOARD_PRESTREAM, command};
 
 /// The mission hears the vehicle this often (the daemon forwards telemetry at 10-20 Hz and
 /// ticks at 10 Hz).
 pub const VIEW_EVERY_S: f64 = 0.1;
-/// PX4 needs setpoints streaming for more than a second before OFFBOARD (the host waits
-/// 1.2 s, as `Flight::start_external_control` does).
-const PX4_PRESTREAM_S: f64 = 1.2;
 /// The battery outlasts the scenario's flight: the scenario's flight time is the limit.
 const ENDURANCE_FACTOR: f64 = 2.0;
 
@@ -263,7 +260,7 @@ impl Pair {
         }
     }
 
-    fn command(&mut self, command: MavCmd, params: [f32; 7], now: f64) -> Result<(), String> {
+    fn command(&mut self, (command, params): (MavCmd, [f32; 7]), now: f64) -> Result<(), String> {
         if !self.link_up {
             return Err(format!("{command:?}: no COMMAND_ACK (link down)"));
         }
@@ -274,12 +271,7 @@ impl Pair {
     }
 
     fn set_mode(&mut self, mode: FlightMode, now: f64) -> Result<(), String> {
-        let (main, sub) = self.flavour.set_mode_params(mode);
-        self.command(
-            MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, main, sub, 0.0, 0.0, 0.0, 0.0],
-            now,
-        )
+        self.command(command::set_mode(self.flavour, mode), now)
     }
 
     fn failed(&mut self, operation: Operation, why: String, now: f64) {
@@ -290,18 +282,10 @@ impl Pair {
     fn execute(&mut self, action: Action, now: f64) {
         match action {
             Action::TakeOff { altitude_m } => {
+                // PX4's NAV_TAKEOFF altitude is above mean sea level: home is at 0.
                 let climb = self
-                    .command(
-                        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-                        now,
-                    )
-                    .and_then(|()| {
-                        // PX4's NAV_TAKEOFF altitude is above mean sea level: home is at 0.
-                        let nan = f32::NAN;
-                        let params = [0.0, 0.0, 0.0, nan, nan, nan, altitude_m as f32];
-                        self.command(MavCmd::MAV_CMD_NAV_TAKEOFF, params, now)
-                    });
+                    .command(command::arm(true), now)
+                    .and_then(|()| self.command(command::take_off(altitude_m as f32), now));
                 match climb {
                     Ok(()) => {
                         self.pending = Pending::Climb {
@@ -315,7 +299,7 @@ impl Pair {
             Action::TakeControl { at, altitude_m } => {
                 self.streaming = Some([at.y, at.x, -altitude_m]);
                 self.pending = Pending::HandOver {
-                    at_s: now + PX4_PRESTREAM_S,
+                    at_s: now + PX4_OFFBOARD_PRESTREAM.as_secs_f64(),
                     then: HandOverDone::ControlTaken,
                 };
             }
@@ -332,17 +316,14 @@ impl Pair {
             Action::ReturnToLaunch => {
                 self.pending = Pending::Nothing;
                 self.streaming = None;
-                if let Err(why) = self.command(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7], now)
-                {
+                if let Err(why) = self.command(command::return_to_launch(), now) {
                     self.failed(Operation::ReturnToLaunch, why, now);
                 }
             }
             Action::Land => {
                 self.pending = Pending::Nothing;
                 self.streaming = None;
-                let nan = f32::NAN;
-                let params = [0.0, 0.0, 0.0, nan, nan, nan, nan];
-                if let Err(why) = self.command(MavCmd::MAV_CMD_NAV_LAND, params, now) {
+                if let Err(why) = self.command(command::land(), now) {
                     self.failed(Operation::Land, why, now);
                 }
             }
@@ -375,11 +356,11 @@ impl Pair {
                 until_s,
             } => {
                 let height = self.vehicle.altitude_m();
-                if height >= 0.9 * altitude_m {
+                if height >= CLIMB_DONE_FRACTION * altitude_m {
                     let [n, e, _] = self.vehicle.position_ned();
                     self.streaming = Some([n, e, -height]);
                     self.pending = Pending::HandOver {
-                        at_s: now + PX4_PRESTREAM_S,
+                        at_s: now + PX4_OFFBOARD_PRESTREAM.as_secs_f64(),
                         then: HandOverDone::TookOff { altitude_m: height },
                     };
                 } else if now >= until_s {

@@ -35,7 +35,53 @@ const CLIMB_STALL_WINDOW: Duration = Duration::from_secs(8);
 const MIN_FLYING_HEIGHT_M: f32 = 1.5;
 
 /// PX4 refuses OFFBOARD unless setpoints have streamed for longer than this.
-const PX4_OFFBOARD_PRESTREAM: Duration = Duration::from_millis(1200);
+pub const PX4_OFFBOARD_PRESTREAM: Duration = Duration::from_millis(1200);
+/// A climb has reached its altitude at this share of it.
+pub const CLIMB_DONE_FRACTION: f64 = 0.9;
+
+/// The COMMAND_LONGs the host flies with, as (command, params): one encoding for the daemon's
+/// `Flight` and the simulator's pair.
+pub mod command {
+    use super::{Flavour, FlightMode, MavCmd};
+
+    /// DO_SET_MODE with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and the flavour's mode numbers.
+    pub fn set_mode(flavour: Flavour, mode: FlightMode) -> (MavCmd, [f32; 7]) {
+        let (main, sub) = flavour.set_mode_params(mode);
+        (
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, main, sub, 0.0, 0.0, 0.0, 0.0],
+        )
+    }
+
+    pub fn arm(arm: bool) -> (MavCmd, [f32; 7]) {
+        let param1 = if arm { 1.0 } else { 0.0 };
+        (
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [param1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    }
+
+    /// NAV_TAKEOFF to `altitude` (ArduPilot: above home; PX4: above mean sea level).
+    pub fn take_off(altitude: f32) -> (MavCmd, [f32; 7]) {
+        let nan = f32::NAN;
+        (
+            MavCmd::MAV_CMD_NAV_TAKEOFF,
+            [0.0, 0.0, 0.0, nan, nan, nan, altitude],
+        )
+    }
+
+    pub fn land() -> (MavCmd, [f32; 7]) {
+        let nan = f32::NAN;
+        (
+            MavCmd::MAV_CMD_NAV_LAND,
+            [0.0, 0.0, 0.0, nan, nan, nan, nan],
+        )
+    }
+
+    pub fn return_to_launch() -> (MavCmd, [f32; 7]) {
+        (MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7])
+    }
+}
 
 /// The vehicle as the mission flies it: one link and one setpoint stream.
 pub struct Flight {
@@ -71,35 +117,20 @@ impl Flight {
     }
 
     pub async fn set_mode(&self, mode: FlightMode) -> Result<(), FlightError> {
-        let flavour = self.flavour()?;
-        let (main, sub) = flavour.set_mode_params(mode);
-        // param1 = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        self.link
-            .command(
-                MavCmd::MAV_CMD_DO_SET_MODE,
-                [1.0, main, sub, 0.0, 0.0, 0.0, 0.0],
-            )
-            .await?;
+        let (cmd, params) = command::set_mode(self.flavour()?, mode);
+        self.link.command(cmd, params).await?;
         Ok(())
     }
 
     pub async fn arm(&self) -> Result<(), FlightError> {
-        self.link
-            .command(
-                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            )
-            .await?;
+        let (cmd, params) = command::arm(true);
+        self.link.command(cmd, params).await?;
         Ok(())
     }
 
     pub async fn disarm(&self) -> Result<(), FlightError> {
-        self.link
-            .command(
-                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            )
-            .await?;
+        let (cmd, params) = command::arm(false);
+        self.link.command(cmd, params).await?;
         Ok(())
     }
 
@@ -124,12 +155,8 @@ impl Flight {
             }
         };
         self.arm().await?;
-        self.link
-            .command(
-                MavCmd::MAV_CMD_NAV_TAKEOFF,
-                [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, param7],
-            )
-            .await?;
+        let (cmd, params) = command::take_off(param7);
+        self.link.command(cmd, params).await?;
         info!("taking off to {altitude_m} m");
         self.watch_climb(altitude_m, timeout).await
     }
@@ -144,7 +171,7 @@ impl Flight {
             tick.tick().await;
             let now = tokio::time::Instant::now();
             let h = height(&self.link).unwrap_or(0.0);
-            if h >= 0.9 * altitude_m {
+            if f64::from(h) >= CLIMB_DONE_FRACTION * f64::from(altitude_m) {
                 return Ok(Climb {
                     altitude_m: h,
                     stalled: false,
@@ -184,20 +211,15 @@ impl Flight {
 
     /// RETURN_TO_LAUNCH; on success the setpoint stream stops (the autopilot flies home).
     pub async fn return_to_launch(&self) -> Result<(), FlightError> {
-        self.link
-            .command(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7])
-            .await?;
+        let (cmd, params) = command::return_to_launch();
+        self.link.command(cmd, params).await?;
         self.setpoints.set(None);
         Ok(())
     }
 
     pub async fn land(&self) -> Result<(), FlightError> {
-        self.link
-            .command(
-                MavCmd::MAV_CMD_NAV_LAND,
-                [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
-            )
-            .await?;
+        let (cmd, params) = command::land();
+        self.link.command(cmd, params).await?;
         self.setpoints.set(None);
         Ok(())
     }

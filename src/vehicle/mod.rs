@@ -12,7 +12,9 @@ mod state;
 pub mod telemetry;
 pub mod transport;
 
-pub use control::{Climb, Flight, FlightError};
+pub use control::{
+    CLIMB_DONE_FRACTION, Climb, Flight, FlightError, PX4_OFFBOARD_PRESTREAM, command,
+};
 pub use flavour::{Flavour, FlightMode};
 pub use frame::Frame;
 pub use link::{CommandError, LinkConfig, LinkStatus, PeerChoice, VehicleLink};
