@@ -1,13 +1,15 @@
 //! An on-board process publishing to the daemon over iceoryx2, as a radio bridge or a vision
 //! pipeline would: plain iceoryx2 calls, no sarpilot code but the payload types (`#[repr(C)]`,
-//! so C and C++ processes can declare the same structs with the same iceoryx2 type names,
-//! "sarpilot::ObserverReport" and "sarpilot::Detection").
+//! carried in the transparent `ipc::Shared`, so C and C++ processes can declare the same
+//! structs with the same iceoryx2 type names, "sarpilot::ObserverReport" and
+//! "sarpilot::Detection").
 //!
 //! `cargo run --example ipc_publisher -- LAT LON HEADING` sends one observer report to the
 //! daemon's `sarpilot/observer-reports`; `... -- LAT LON detect` sends a detection instead.
 
 use iceoryx2::prelude::*;
-use sarpilot::report::{Detection, ObserverReport, to_e7, utc_now_us};
+use sarpilot::ipc::Shared;
+use sarpilot::report::{Detection, ObserverReport, SearchStatus, to_e7, utc_now_us};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -26,7 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let status_name: ServiceName = "sarpilot/status".try_into()?;
     let status = node
         .service_builder(&status_name)
-        .publish_subscribe::<sarpilot::report::SearchStatus>()
+        .publish_subscribe::<Shared<SearchStatus>>()
         .open()?
         .subscriber_builder()
         .create()?;
@@ -50,7 +52,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             confidence: 0.9,
             reserved: 0,
         };
-        publish(&node, "sarpilot/detections", detection, wait_for_status)?
+        publish(
+            &node,
+            "sarpilot/detections",
+            Shared(detection),
+            wait_for_status,
+        )?
     } else {
         let report = ObserverReport {
             time_usec: now,
@@ -63,7 +70,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             position_sigma_m: f32::NAN,
             heading_sigma_deg: f32::NAN,
         };
-        publish(&node, "sarpilot/observer-reports", report, wait_for_status)?
+        publish(
+            &node,
+            "sarpilot/observer-reports",
+            Shared(report),
+            wait_for_status,
+        )?
     };
     println!("delivered to {delivered} subscriber(s)");
     // A publisher's samples leave with it: stay until the next status, by which the daemon

@@ -1,7 +1,34 @@
 //! Logging through the `log` facade: to journald (with structured fields) when the process
 //! runs under it, human-readable to stderr otherwise.
 
-use crate::daemon::{LogConfig, LogOutput};
+use serde::{Deserialize, Serialize};
+
+/// Where the log goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LogOutput {
+    /// journald when the process runs under it (systemd), stderr otherwise.
+    Auto,
+    Journal,
+    Stderr,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogConfig {
+    pub output: LogOutput,
+    /// error, warn, info, debug or trace; `RUST_LOG` overrides it.
+    pub level: String,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        Self {
+            output: LogOutput::Auto,
+            level: "info".into(),
+        }
+    }
+}
 
 /// The level: `RUST_LOG` (a plain level) wins over the configuration.
 fn level(config: &LogConfig) -> log::LevelFilter {

@@ -139,7 +139,7 @@ fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
     let deadline = Instant::now() + Duration::from_secs(5);
     let seen = loop {
         if let Ok(Some(sample)) = status.receive() {
-            let s = *sample.payload();
+            let s = sample.payload().0;
             if s.reports_rejected >= 1 {
                 break s;
             }

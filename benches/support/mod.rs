@@ -5,7 +5,7 @@
 
 use sarpilot::daemon::{self, DaemonConfig, RunOptions};
 use sarpilot::geo::{LatLon, Vec2};
-use sarpilot::report::{SearchStatus, phase_code};
+use sarpilot::report::SearchStatus;
 use sarpilot::sitl::{Autopilot, Sitl, SitlConfig};
 use sarpilot::vehicle::Message;
 use std::net::UdpSocket;
@@ -67,8 +67,7 @@ pub struct Bench {
     pub ipc_root: String,
     pub setpoints: mpsc::Receiver<(Instant, Vec2)>,
     pub node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
-    status:
-        iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, SearchStatus, ()>,
+    status: sarpilot::ipc::StatusSubscriber,
     state: std::path::PathBuf,
 }
 
@@ -124,7 +123,7 @@ service_root = "{ipc_root}"
             status,
             state,
         };
-        let patrol = phase_code(sarpilot::mission::Phase::Patrol);
+        let patrol = sarpilot::mission::Phase::Patrol.code();
         bench.wait_for_status(Duration::from_secs(60), |s| s.phase == patrol);
         bench
     }
@@ -138,7 +137,7 @@ service_root = "{ipc_root}"
         let deadline = Instant::now() + timeout;
         loop {
             while let Ok(Some(sample)) = self.status.receive() {
-                let status = *sample.payload();
+                let status = sample.payload().0;
                 if pred(&status) {
                     return status;
                 }

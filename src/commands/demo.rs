@@ -20,7 +20,7 @@ pub struct DemoArgs {
     /// The scenario whose area, vehicle and survivor the demo plays.
     #[arg(long, default_value = "paper-table-1.1-v0.6")]
     scenario: String,
-    #[arg(long, value_enum, default_value = "weight-based")]
+    #[arg(long, value_parser = super::strategy_parser(), default_value = "weight-based")]
     strategy: StrategyKind,
     #[arg(long, value_enum, default_value = "px4")]
     flavour: Autopilot,

@@ -48,3 +48,13 @@ pub fn parse_finite(text: &str) -> Result<f64, String> {
         .filter(|v| v.is_finite())
         .ok_or_else(|| format!("{text:?} is not a finite number"))
 }
+
+/// Parses a strategy by its name (the core crate knows nothing of the command line).
+pub fn strategy_parser()
+-> impl clap::builder::TypedValueParser<Value = sarpilot::planner::StrategyKind> {
+    use clap::builder::TypedValueParser;
+    use sarpilot::planner::StrategyKind;
+    clap::builder::PossibleValuesParser::new(StrategyKind::ALL.map(StrategyKind::name)).try_map(
+        |name| StrategyKind::from_name(&name).ok_or_else(|| format!("unknown strategy {name:?}")),
+    )
+}

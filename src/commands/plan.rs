@@ -36,7 +36,7 @@ pub struct PlanArgs {
     /// Reported survivor heading, degrees (0 = north, clockwise).
     #[arg(long, value_parser = parse_finite, allow_hyphen_values = true)]
     heading: f64,
-    #[arg(long, value_enum, default_value = "weight-based")]
+    #[arg(long, value_parser = super::strategy_parser(), default_value = "weight-based")]
     strategy: StrategyKind,
     /// Where the drone is, X,Y metres (the lawn-mower starts at the nearest corner).
     #[arg(long, default_value = "0,0", value_parser = parse_point, allow_hyphen_values = true)]

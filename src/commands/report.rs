@@ -6,6 +6,7 @@ use clap::{Args, ValueEnum};
 use mavlink::AsyncMavConnection;
 use sarpilot::dialect::{COMMAND_INT_DATA, MavCmd, MavFrame, MavResult};
 use sarpilot::ground::to_dialect;
+use sarpilot::ipc;
 use sarpilot::report::{ObserverReport, to_e7, utc_now_us};
 use sarpilot::vehicle::{Frame, Message, ONBOARD_COMPONENT_ID, Signing, load_key};
 use std::path::PathBuf;
@@ -111,7 +112,6 @@ fn build(args: &ReportArgs) -> Result<ObserverReport> {
 /// Sends over iceoryx2 as a one-shot publisher must (see `sarpilot::ipc`): once the daemon's
 /// status shows it has connected, and then until the status counts the report.
 fn send_ipc(root: &str, report: ObserverReport) -> Result<()> {
-    use sarpilot::ipc;
     let node = ipc::node()?;
     // The publisher first: any status after it means the daemon has connected to it.
     let sender = ipc::Sender::<ObserverReport>::open(&node, root, ipc::REPORTS)?;
@@ -142,19 +142,16 @@ fn send_ipc(root: &str, report: ObserverReport) -> Result<()> {
 /// The first status within `timeout` that satisfies `wanted`.
 fn latest_status(
     node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
-    status: &iceoryx2::port::subscriber::Subscriber<
-        iceoryx2::prelude::ipc::Service,
-        sarpilot::report::SearchStatus,
-        (),
-    >,
+    status: &ipc::StatusSubscriber,
     timeout: Duration,
     wanted: impl Fn(&sarpilot::report::SearchStatus) -> bool,
 ) -> Option<sarpilot::report::SearchStatus> {
     let deadline = std::time::Instant::now() + timeout;
     while std::time::Instant::now() < deadline {
         while let Ok(Some(sample)) = status.receive() {
-            if wanted(sample.payload()) {
-                return Some(*sample.payload());
+            let ipc::Shared(latest) = *sample.payload();
+            if wanted(&latest) {
+                return Some(latest);
             }
         }
         if node.wait(Duration::from_millis(20)).is_err() {

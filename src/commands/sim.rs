@@ -15,7 +15,7 @@ pub struct SimArgs {
     /// Strategies to compare, comma separated.
     #[arg(
         long,
-        value_enum,
+        value_parser = super::strategy_parser(),
         value_delimiter = ',',
         default_value = "lawn-mower,weight-based,weighted-lawn-mower,probability-based,moving-target"
     )]

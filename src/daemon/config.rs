@@ -1,5 +1,6 @@
 //! The daemon's configuration file (TOML). Every key has a default; unknown keys are errors.
 
+use crate::logging::LogConfig;
 use crate::mission::{FailsafeConfig, MissionConfig, ResumePolicy, SearchConfig};
 use crate::report::ValidationConfig;
 use serde::{Deserialize, Serialize};
@@ -225,33 +226,6 @@ pub enum ConfigError {
     File { path: String, reason: String },
     #[error("{key}: {reason}")]
     Invalid { key: &'static str, reason: String },
-}
-
-/// Where the log goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum LogOutput {
-    /// journald when the process runs under it (systemd), stderr otherwise.
-    Auto,
-    Journal,
-    Stderr,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LogConfig {
-    pub output: LogOutput,
-    /// error, warn, info, debug or trace; `RUST_LOG` overrides it.
-    pub level: String,
-}
-
-impl Default for LogConfig {
-    fn default() -> Self {
-        Self {
-            output: LogOutput::Auto,
-            level: "info".into(),
-        }
-    }
 }
 
 /// The environment prefix: `SARPILOT__SECTION__KEY=value` overrides `[section] key`.

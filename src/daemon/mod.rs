@@ -10,8 +10,8 @@ mod virtual_survivor;
 
 pub use clock::Clock;
 pub use config::{
-    ConfigError, ControlConfig, DaemonConfig, ENV_PREFIX, GroundConfig, IpcConfig, LogConfig,
-    LogOutput, ShutdownAction, StateConfig, VehicleConfig, VirtualSurvivorConfig,
+    ConfigError, ControlConfig, DaemonConfig, ENV_PREFIX, GroundConfig, IpcConfig, ShutdownAction,
+    StateConfig, VehicleConfig, VirtualSurvivorConfig,
 };
 pub use inputs::{InputCounters, InputGate};
 pub use state_store::{Loaded, RecordWriter, StateStore};
@@ -20,6 +20,7 @@ use crate::geo::{MissionFrame, Vec2};
 use crate::ground::GroundHandler;
 use crate::mission::{Action, Event, Level, LogRecord, Mission, Operation, Phase, VehicleView};
 use crate::report::{SearchStatus, Source, Validator};
+use crate::status::StatusMessages;
 use crate::vehicle::{Flight, LinkConfig, LinkStatus, Setpoint, VehicleLink, VehicleState};
 use anyhow::Result;
 use std::sync::Arc;
@@ -521,7 +522,7 @@ impl Host {
 
     /// The status snapshot for the ground and local tools.
     fn publish_status(&self, now: f64) {
-        use crate::report::{UNKNOWN_E7, phase_code, to_e7};
+        use crate::report::{UNKNOWN_E7, to_e7};
         let vehicle = self.flight.link.snapshot();
         let frame = vehicle.mission_frame();
         let view = view_of(&vehicle, Instant::now());
@@ -537,7 +538,7 @@ impl Host {
         let load = |c: &std::sync::atomic::AtomicU32| c.load(std::sync::atomic::Ordering::Relaxed);
         let status = SearchStatus {
             time_boot_ms: (now * 1000.0) as u32,
-            phase: phase_code(self.mission.phase()),
+            phase: self.mission.phase().code(),
             lat_e7,
             lon_e7,
             relative_alt_m: view.altitude_m as f32,

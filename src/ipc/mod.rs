@@ -32,6 +32,43 @@ const MAX_PUBLISHERS: usize = 16;
 /// Samples a subscriber holds before the oldest is dropped.
 const BUFFER: usize = 64;
 
+/// A core type as iceoryx2 carries it. The core crate knows nothing of iceoryx2, so its
+/// `#[repr(C)]` types travel in this transparent wrapper, under the type names other
+/// languages' definitions use.
+#[repr(transparent)]
+#[derive(Debug, Clone, Copy)]
+pub struct Shared<T: Plain>(pub T);
+
+/// A type whose bytes mean the same in every process that maps them.
+///
+/// # Safety
+/// The type must be `#[repr(C)]` and hold only numbers and arrays of numbers: no pointers,
+/// references, or heap data. `TYPE_NAME` must name that exact layout.
+pub unsafe trait Plain: Copy + std::fmt::Debug + 'static {
+    const TYPE_NAME: &'static str;
+}
+
+// SAFETY: `#[repr(C)]`, fields u64, u32, i32 and f32 only.
+unsafe impl Plain for ObserverReport {
+    const TYPE_NAME: &'static str = "sarpilot::ObserverReport";
+}
+// SAFETY: `#[repr(C)]`, fields u64, u32, i32 and f32 only.
+unsafe impl Plain for Detection {
+    const TYPE_NAME: &'static str = "sarpilot::Detection";
+}
+// SAFETY: `#[repr(C)]`, fields u32, u8, [u8; 3], i32 and f32 only.
+unsafe impl Plain for SearchStatus {
+    const TYPE_NAME: &'static str = "sarpilot::SearchStatus";
+}
+
+// SAFETY: iceoryx2 asks for a self-contained `#[repr(C)]` layout that every process agrees
+// on, which `Plain` guarantees of `T`; `Shared<T>` has `T`'s layout (transparent).
+unsafe impl<T: Plain> ZeroCopySend for Shared<T> {
+    unsafe fn type_name() -> &'static str {
+        T::TYPE_NAME
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 #[error("iceoryx2 {what}: {reason}")]
 pub struct IpcError {
@@ -61,22 +98,22 @@ pub fn node() -> Result<Node<ipc::Service>, IpcError> {
 }
 
 /// One input: samples and the event that announces them.
-pub struct Input<T: std::fmt::Debug + ZeroCopySend + 'static> {
-    pub subscriber: Subscriber<ipc::Service, T, ()>,
+pub struct Input<T: Plain> {
+    pub subscriber: Subscriber<ipc::Service, Shared<T>, ()>,
     pub listener: iceoryx2::port::listener::Listener<ipc::Service>,
 }
 
 /// A sender of one input type: publish, then notify.
-pub struct Sender<T: std::fmt::Debug + ZeroCopySend + 'static> {
-    publisher: Publisher<ipc::Service, T, ()>,
+pub struct Sender<T: Plain> {
+    publisher: Publisher<ipc::Service, Shared<T>, ()>,
     notifier: Notifier<ipc::Service>,
 }
 
-impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Sender<T> {
+impl<T: Plain> Sender<T> {
     pub fn open(node: &Node<ipc::Service>, root: &str, name: &str) -> Result<Self, IpcError> {
         let service = service_name(root, name)?;
         let what = format!("{root}/{name}");
-        let pubsub = open_pubsub::<T>(node, &service, &what)?;
+        let pubsub = open_pubsub::<Shared<T>>(node, &service, &what)?;
         let publisher = pubsub
             .publisher_builder()
             .create()
@@ -95,7 +132,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Sender<T> {
     pub fn send(&self, value: T) -> Result<usize, IpcError> {
         let delivered = self
             .publisher
-            .send_copy(value)
+            .send_copy(Shared(value))
             .map_err(|e| error("send")(e.to_string()))?;
         self.notifier
             .notify()
@@ -104,11 +141,11 @@ impl<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> Sender<T> {
     }
 }
 
-impl<T: std::fmt::Debug + ZeroCopySend + 'static> Input<T> {
+impl<T: Plain> Input<T> {
     pub fn open(node: &Node<ipc::Service>, root: &str, name: &str) -> Result<Self, IpcError> {
         let service = service_name(root, name)?;
         let what = format!("{root}/{name}");
-        let subscriber = open_pubsub::<T>(node, &service, &what)?
+        let subscriber = open_pubsub::<Shared<T>>(node, &service, &what)?
             .subscriber_builder()
             .buffer_size(BUFFER)
             .create()
@@ -128,7 +165,7 @@ impl<T: std::fmt::Debug + ZeroCopySend + 'static> Input<T> {
         let _ = self.listener.try_wait(|_| {});
         loop {
             match self.subscriber.receive() {
-                Ok(Some(sample)) => each(sample.payload()),
+                Ok(Some(sample)) => each(&sample.payload().0),
                 Ok(None) => return Ok(()),
                 Err(e) => return Err(error("receive")(e.to_string())),
             }
@@ -140,18 +177,21 @@ impl<T: std::fmt::Debug + ZeroCopySend + 'static> Input<T> {
 pub fn status_publisher(
     node: &Node<ipc::Service>,
     root: &str,
-) -> Result<Publisher<ipc::Service, SearchStatus, ()>, IpcError> {
+) -> Result<Publisher<ipc::Service, Shared<SearchStatus>, ()>, IpcError> {
     status_service(node, root)?
         .publisher_builder()
         .create()
         .map_err(|e| error(format!("{root}/{STATUS} publisher"))(e.to_string()))
 }
 
+/// A subscriber to the daemon's status; each sample's payload is `Shared(status)`.
+pub type StatusSubscriber = Subscriber<ipc::Service, Shared<SearchStatus>, ()>;
+
 /// A subscriber to `<root>/status`, for tools and tests.
 pub fn status_subscriber(
     node: &Node<ipc::Service>,
     root: &str,
-) -> Result<Subscriber<ipc::Service, SearchStatus, ()>, IpcError> {
+) -> Result<StatusSubscriber, IpcError> {
     status_service(node, root)?
         .subscriber_builder()
         .buffer_size(BUFFER)
@@ -159,9 +199,12 @@ pub fn status_subscriber(
         .map_err(|e| error(format!("{root}/{STATUS} subscriber"))(e.to_string()))
 }
 
-fn status_service(node: &Node<ipc::Service>, root: &str) -> Result<PubSub<SearchStatus>, IpcError> {
+fn status_service(
+    node: &Node<ipc::Service>,
+    root: &str,
+) -> Result<PubSub<Shared<SearchStatus>>, IpcError> {
     node.service_builder(&service_name(root, STATUS)?)
-        .publish_subscribe::<SearchStatus>()
+        .publish_subscribe::<Shared<SearchStatus>>()
         .history_size(1)
         .subscriber_max_buffer_size(BUFFER)
         .max_publishers(1)
@@ -273,7 +316,7 @@ impl Drop for Bridge {
 fn serve(
     reports: &Input<ObserverReport>,
     detections: &Input<Detection>,
-    status: &Publisher<ipc::Service, SearchStatus, ()>,
+    status: &Publisher<ipc::Service, Shared<SearchStatus>, ()>,
     sink: &dyn Sink,
     stopped: impl Fn() -> bool,
 ) -> Result<(), IpcError> {
@@ -306,7 +349,7 @@ fn serve(
                 .and_then(|()| detections.drain(|d| sink.detection(d)))
                 .and_then(|()| {
                     status
-                        .send_copy(sink.status())
+                        .send_copy(Shared(sink.status()))
                         .map(drop)
                         .map_err(|e| error("status")(e.to_string()))
                 })

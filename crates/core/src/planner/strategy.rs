@@ -51,7 +51,7 @@ pub trait Strategy: Send {
 }
 
 /// The strategies this crate ships, by their command-line and scenario-file names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum StrategyKind {
     /// Boustrophedon over the whole area; ignores reports.

@@ -8,11 +8,11 @@ mod vehicle;
 pub use modes::{Autopilot, ModeBehaviour, copter, px4};
 pub use vehicle::{SimVehicle, VehicleParams};
 
-use crate::dialect::*;
-use crate::geo::{LatLon, LocalFrame, Vec2};
-use crate::vehicle::{AUTOPILOT_COMPONENT_ID, Message};
 use log::{debug, info};
 use mavlink::{AsyncMavConnection, MavHeader};
+use sarpilot_core::geo::{LatLon, LocalFrame, Vec2};
+use sarpilot_mavlink::dialect::*;
+use sarpilot_mavlink::vehicle::{AUTOPILOT_COMPONENT_ID, Message};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -334,7 +334,7 @@ async fn receive_loop(
             tokio::time::sleep(Duration::from_millis(50)).await;
             continue;
         };
-        let Ok(frame) = crate::vehicle::Frame::decode(raw) else {
+        let Ok(frame) = sarpilot_mavlink::vehicle::Frame::decode(raw) else {
             continue;
         };
         // What the companion sends for others (status, ACKs to the ground) goes out of the
@@ -345,7 +345,7 @@ async fn receive_loop(
         {
             let _ = port.send_raw(&frame.raw).await;
         }
-        let crate::vehicle::Frame {
+        let sarpilot_mavlink::vehicle::Frame {
             header: from,
             message,
             ..

@@ -1,11 +1,11 @@
 //! The simulated world: a survivor, observers and a point-mass UAV with a downward camera.
 
-use super::scenario::{Motion, Scenario};
-use crate::geo::{Vec2, normalize_bearing_deg};
-use crate::kinematics::PointMass;
-use crate::planner::{Grid, Sighting};
+use crate::scenario::{Motion, Scenario};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
+use sarpilot_core::geo::{Vec2, normalize_bearing_deg};
+use sarpilot_core::kinematics::PointMass;
+use sarpilot_core::planner::{Grid, Sighting};
 
 /// The survivor: moves on a heading (with optional heading noise) or toward a goal, and stops
 /// at the area's edge.
@@ -201,7 +201,7 @@ impl Uav {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::scenario::BUILT_IN;
+    use crate::scenario::BUILT_IN;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 

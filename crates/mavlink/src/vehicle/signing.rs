@@ -2,9 +2,9 @@
 //! received, and signing what we send. The mavlink crate's own signed reader drops bad frames
 //! silently; here each one is classified so it can be logged and counted.
 
-use crate::report::Rejection;
 use mavlink::MavHeader;
 use mavlink_core::{MAVLinkMessageRaw, MAVLinkV2MessageRaw, SigningConfig, SigningData};
+use sarpilot_core::report::Rejection;
 use std::path::{Path, PathBuf};
 
 /// IFLAG_SIGNED of the MAVLink 2 incompatibility flags.
@@ -17,7 +17,7 @@ const MAX_AHEAD: u64 = 60 * 100_000;
 /// Now as a MAVLink signing timestamp: 10 µs units since 2015-01-01 UTC.
 fn signing_now() -> u64 {
     const EPOCH_2015_S: u64 = 1_420_070_400;
-    crate::report::utc_now_us().saturating_sub(EPOCH_2015_S * 1_000_000) / 10
+    sarpilot_core::report::utc_now_us().saturating_sub(EPOCH_2015_S * 1_000_000) / 10
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -1,23 +1,21 @@
 //! Observer reports and on-board detections, the one shape every input shares (iceoryx2, the
 //! ground radio, the autopilot's routing), and the checks they pass before the mission sees
-//! them. The types are `#[repr(C)]` so other on-board processes, in Rust, C or C++, publish
-//! them over iceoryx2 without a copy.
+//! them. The types are `#[repr(C)]` plain numbers so other on-board processes, in Rust, C or
+//! C++, publish them over iceoryx2 without a copy (the daemon's `ipc` module carries them).
 
 mod status;
 mod validate;
 
-pub use status::{SearchStatus, UNKNOWN_E7, phase_code};
+pub use status::{SearchStatus, UNKNOWN_E7};
 
 pub use validate::{Accepted, Rejection, ValidationConfig, Validator};
 
-use iceoryx2::prelude::ZeroCopySend;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 /// An on-ground observer saw a survivor. Optional values are NaN when not known, as in
 /// MAVLink; every other number must be finite.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sarpilot::ObserverReport")]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObserverReport {
     /// UTC time of the sighting, microseconds since the Unix epoch.
     pub time_usec: u64,
@@ -40,8 +38,7 @@ pub struct ObserverReport {
 
 /// The on-board vision pipeline saw a survivor.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("sarpilot::Detection")]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection {
     /// UTC time of the camera frame, microseconds since the Unix epoch.
     pub time_usec: u64,

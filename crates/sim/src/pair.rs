@@ -6,17 +6,19 @@
 //! a Monte-Carlo figure includes the take-off, the acceptance radius, the failsafes, the
 //! hover over a find and the revisit rules of the mission that flies.
 
-use super::models::{Observer, PendingReport, Survivor, observe};
-use super::scenario::Scenario;
-use crate::dialect::{MavCmd, MavResult};
-use crate::geo::Vec2;
-use crate::mission::{
+use crate::models::{Observer, PendingReport, Survivor, observe};
+use crate::scenario::Scenario;
+use crate::sitl::{Autopilot, SimVehicle, VehicleParams};
+use sarpilot_core::geo::Vec2;
+use sarpilot_core::mission::{
     Action, Event, FailsafeConfig, Mission, MissionConfig, Operation, Phase, SearchConfig,
     VehicleView,
 };
-use crate::planner::{Grid, StrategyKind};
-use crate::sitl::{Autopilot, SimVehicle, VehicleParams};
-use crate::vehicle::{CLIMB_DONE_FRACTION, Flavour, FlightMode, PX4_OFFBOARD_PRESTREAM, command};
+use sarpilot_core::planner::{Grid, StrategyKind};
+use sarpilot_mavlink::dialect::{MavCmd, MavResult};
+use sarpilot_mavlink::vehicle::{
+    CLIMB_DONE_FRACTION, Flavour, FlightMode, PX4_OFFBOARD_PRESTREAM, command,
+};
 
 /// The mission hears the vehicle this often (the daemon forwards telemetry at 10-20 Hz and
 /// ticks at 10 Hz).
@@ -158,10 +160,10 @@ impl Pair {
     /// (`None`: the record is lost), with the host's operations forgotten.
     pub fn restart(
         &mut self,
-        record: Option<crate::mission::MissionRecord>,
-        policy: crate::mission::ResumePolicy,
+        record: Option<sarpilot_core::mission::MissionRecord>,
+        policy: sarpilot_core::mission::ResumePolicy,
         now: f64,
-    ) -> Result<(), crate::planner::PlanError> {
+    ) -> Result<(), sarpilot_core::planner::PlanError> {
         self.mission = match record {
             Some(record) => Mission::restore(self.config.clone(), true, record, policy)?,
             None => {
@@ -177,7 +179,7 @@ impl Pair {
     }
 
     /// Sends an operator command, as the ground would.
-    pub fn operator(&mut self, command: crate::mission::OperatorCommand, now: f64) {
+    pub fn operator(&mut self, command: sarpilot_core::mission::OperatorCommand, now: f64) {
         self.handle(Event::Operator(command), now);
     }
 
@@ -219,7 +221,7 @@ impl Pair {
     }
 
     /// A report, in the scenario's frame.
-    pub fn sighting(&mut self, mut sighting: crate::planner::Sighting, now: f64) {
+    pub fn sighting(&mut self, mut sighting: sarpilot_core::planner::Sighting, now: f64) {
         sighting.position = sighting.position - self.home;
         self.handle(Event::Sighting(sighting), now);
     }

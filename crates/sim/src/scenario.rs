@@ -1,50 +1,50 @@
 //! Scenario files: TOML, every key checked, errors name the key and the reason.
 
-use crate::geo::Vec2;
-use crate::planner::{Grid, camera_footprint_m};
+use sarpilot_core::geo::Vec2;
+use sarpilot_core::planner::{Grid, camera_footprint_m};
 use serde::{Deserialize, Serialize};
 
 /// Scenarios shipped inside the binary, by name.
 pub const BUILT_IN: &[(&str, &str)] = &[
     (
         "paper-table-1.1-v0.6",
-        include_str!("../../scenarios/paper-table-1.1-v0.6.toml"),
+        include_str!("../../../scenarios/paper-table-1.1-v0.6.toml"),
     ),
     (
         "paper-table-1.1-v2.0",
-        include_str!("../../scenarios/paper-table-1.1-v2.0.toml"),
+        include_str!("../../../scenarios/paper-table-1.1-v2.0.toml"),
     ),
     (
         "paper-ros-18x18-v0.6",
-        include_str!("../../scenarios/paper-ros-18x18-v0.6.toml"),
+        include_str!("../../../scenarios/paper-ros-18x18-v0.6.toml"),
     ),
     (
         "paper-ros-20x20-v0.6",
-        include_str!("../../scenarios/paper-ros-20x20-v0.6.toml"),
+        include_str!("../../../scenarios/paper-ros-20x20-v0.6.toml"),
     ),
     (
         "paper-ros-18x18-v0.3",
-        include_str!("../../scenarios/paper-ros-18x18-v0.3.toml"),
+        include_str!("../../../scenarios/paper-ros-18x18-v0.3.toml"),
     ),
     (
         "paper-ros-20x20-v0.3",
-        include_str!("../../scenarios/paper-ros-20x20-v0.3.toml"),
+        include_str!("../../../scenarios/paper-ros-20x20-v0.3.toml"),
     ),
     (
         "noisy-reports-v2.0",
-        include_str!("../../scenarios/noisy-reports-v2.0.toml"),
+        include_str!("../../../scenarios/noisy-reports-v2.0.toml"),
     ),
     (
         "wandering-v1.0",
-        include_str!("../../scenarios/wandering-v1.0.toml"),
+        include_str!("../../../scenarios/wandering-v1.0.toml"),
     ),
     (
         "far-start-a-v2.0",
-        include_str!("../../scenarios/far-start-a-v2.0.toml"),
+        include_str!("../../../scenarios/far-start-a-v2.0.toml"),
     ),
     (
         "far-start-b-v2.0",
-        include_str!("../../scenarios/far-start-b-v2.0.toml"),
+        include_str!("../../../scenarios/far-start-b-v2.0.toml"),
     ),
 ];
 

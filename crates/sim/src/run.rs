@@ -1,12 +1,12 @@
 //! One seeded run of one strategy in one scenario, flown by the mission through `Pair`.
 
-use super::models::{Observer, Survivor};
-use super::pair::{Ground, Pair, VIEW_EVERY_S};
-use super::scenario::Scenario;
-use crate::geo::Vec2;
-use crate::planner::{Grid, StrategyKind};
+use crate::models::{Observer, Survivor};
+use crate::pair::{Ground, Pair, VIEW_EVERY_S};
+use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use sarpilot_core::geo::Vec2;
+use sarpilot_core::planner::{Grid, StrategyKind};
 use serde::Serialize;
 
 /// What happened in one run.

@@ -4,9 +4,9 @@
 //! climb and a reboot.
 
 use super::modes::{Autopilot, ModeBehaviour};
-use crate::dialect::{MavCmd, MavResult};
-use crate::geo::Vec2;
-use crate::kinematics::PointMass;
+use sarpilot_core::geo::Vec2;
+use sarpilot_core::kinematics::PointMass;
+use sarpilot_mavlink::dialect::{MavCmd, MavResult};
 
 #[derive(Debug, Clone)]
 pub struct VehicleParams {

@@ -8,10 +8,10 @@
 //! degrees). MAV_CMD_USER_2 carries operator commands (param1, SARPILOT_OPERATOR_COMMAND).
 
 use crate::dialect::{COMMAND_ACK_DATA, MavCmd, MavResult, OBSERVER_REPORT_DATA};
-use crate::mission::OperatorCommand;
-use crate::report::{ObserverReport, Rejection, Source, to_e7, utc_now_us};
 use crate::vehicle::{Frame, Message, ONBOARD_COMPONENT_ID, Signing, VehicleLink};
 use mavlink::MavHeader;
+use sarpilot_core::mission::OperatorCommand;
+use sarpilot_core::report::{ObserverReport, Rejection, Source, to_e7, utc_now_us};
 use std::sync::atomic::{AtomicU8, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
 use tokio::sync::broadcast;
@@ -303,13 +303,16 @@ pub fn screen_datagram(datagram: &[u8], handler: &GroundHandler) -> usize {
 /// A sink that validates against a fixed mission frame on the system clock, and counts
 /// what passes: the daemon's gate without the mission, for the fuzzer and property tests.
 pub struct ValidatingSink {
-    validator: Mutex<crate::report::Validator>,
-    frame: crate::geo::MissionFrame,
+    validator: Mutex<sarpilot_core::report::Validator>,
+    frame: sarpilot_core::geo::MissionFrame,
     accepted: AtomicU32,
 }
 
 impl ValidatingSink {
-    pub fn new(validator: crate::report::Validator, frame: crate::geo::MissionFrame) -> Self {
+    pub fn new(
+        validator: sarpilot_core::report::Validator,
+        frame: sarpilot_core::geo::MissionFrame,
+    ) -> Self {
         Self {
             validator: Mutex::new(validator),
             frame,

@@ -1,6 +1,7 @@
 //! Autopilot flavours: how PX4 and ArduPilot copter encode flight modes in `custom_mode`.
 
 use crate::dialect::MavAutopilot;
+pub use sarpilot_core::mission::FlightMode;
 use serde::Serialize;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -9,27 +10,6 @@ pub enum Flavour {
     Px4,
     #[value(name = "ardupilot")]
     ArduPilot,
-}
-
-/// The flight modes sarpilot cares about, whatever the autopilot calls them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum FlightMode {
-    /// PX4 OFFBOARD, ArduPilot GUIDED: following our position targets.
-    External,
-    /// PX4 AUTO.TAKEOFF (ArduPilot takes off in GUIDED).
-    Takeoff,
-    /// An autonomous hold: PX4 AUTO.LOITER, ArduPilot BRAKE. (ArduPilot's LOITER takes its
-    /// altitude from the throttle stick: with no transmitter it descends, so it is `Manual`.)
-    Hold,
-    /// A mode flown from the remote: PX4 MANUAL/ALTCTL/POSCTL/ACRO/STABILIZED, ArduPilot
-    /// STABILIZE/ACRO/ALT_HOLD/LOITER/POSHOLD and the like. Seen, never commanded.
-    Manual,
-    /// PX4 AUTO.RTL, ArduPilot RTL.
-    Return,
-    /// PX4 AUTO.LAND, ArduPilot LAND.
-    Land,
-    /// Anything else, by its raw `custom_mode`.
-    Other(u32),
 }
 
 /// PX4 main modes (custom_mode bits 16-23) and AUTO sub-modes (bits 24-31).

@@ -4,8 +4,8 @@
 use std::path::Path;
 
 fn main() {
-    let definition = Path::new("mavlink/sarpilot.xml");
-    println!("cargo:rerun-if-changed=mavlink");
+    let definition = Path::new("../../mavlink/sarpilot.xml");
+    println!("cargo:rerun-if-changed=../../mavlink");
     // The generated code has optional derives behind features we do not offer.
     println!("cargo::rustc-check-cfg=cfg(feature, values(\"serde\", \"arbitrary\", \"ts-rs\"))");
     let out_dir = std::env::var("OUT_DIR").expect("cargo sets OUT_DIR for build scripts");

@@ -3,42 +3,67 @@
 //! a file. Positions are local ENU metres from home (x east, y north).
 
 mod config;
+mod flight_mode;
 mod record;
 
 pub use config::{FailsafeConfig, MissionConfig, SearchConfig};
+pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
 
 use crate::geo::Vec2;
 use crate::planner::{Cell, Context, Grid, PlanError, Sighting, Strategy};
-use crate::vehicle::FlightMode;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 use std::fmt;
 
-/// Where the mission is.
+/// Where the mission is. The discriminants are the SARPILOT_PHASE values of
+/// `mavlink/sarpilot.xml`, which local tools read in [`SearchStatus`](crate::report::SearchStatus)
+/// (the MAVLink crate's tests hold the two to each other).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
+#[repr(u8)]
 pub enum Phase {
-    WaitingForVehicle,
-    Preflight,
-    TakingOff,
-    Patrol,
-    Dash,
-    Search,
-    Found,
+    WaitingForVehicle = 0,
+    Preflight = 1,
+    TakingOff = 2,
+    Patrol = 3,
+    Dash = 4,
+    Search = 5,
+    Found = 6,
+    /// The autopilot link is down: setpoints stopped, the autopilot's own failsafe acts.
+    LinkLost = 7,
+    Returning = 8,
+    /// The autopilot refused or ignored RETURN_TO_LAUNCH: flying home by setpoints.
+    ReturningBySetpoints = 9,
+    Landing = 10,
+    Landed = 11,
     /// The pilot or the autopilot's own logic took the vehicle out of our mode: nothing is
     /// commanded that would fight it; the search resumes when control is given back.
-    TakenOver,
-    /// The autopilot link is down: setpoints stopped, the autopilot's own failsafe acts.
-    LinkLost,
-    Returning,
-    /// The autopilot refused or ignored RETURN_TO_LAUNCH: flying home by setpoints.
-    ReturningBySetpoints,
-    Landing,
-    Landed,
+    TakenOver = 12,
 }
 
 impl Phase {
+    pub const ALL: [Phase; 13] = [
+        Phase::WaitingForVehicle,
+        Phase::Preflight,
+        Phase::TakingOff,
+        Phase::Patrol,
+        Phase::Dash,
+        Phase::Search,
+        Phase::Found,
+        Phase::LinkLost,
+        Phase::Returning,
+        Phase::ReturningBySetpoints,
+        Phase::Landing,
+        Phase::Landed,
+        Phase::TakenOver,
+    ];
+
+    /// The SARPILOT_PHASE value.
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Phase::WaitingForVehicle => "waiting-for-vehicle",

@@ -106,11 +106,11 @@ pub enum LandedState {
 impl VehicleState {
     /// The mission's frame, once the autopilot has told us home (on WGS84 and in its local
     /// frame).
-    pub fn mission_frame(&self) -> Option<crate::geo::MissionFrame> {
+    pub fn mission_frame(&self) -> Option<sarpilot_core::geo::MissionFrame> {
         let home = self.home?.value;
         let [n, e, d] = self.home_local?.value;
-        Some(crate::geo::MissionFrame::from_home_position(
-            crate::geo::LatLon {
+        Some(sarpilot_core::geo::MissionFrame::from_home_position(
+            sarpilot_core::geo::LatLon {
                 lat_deg: home.lat_deg,
                 lon_deg: home.lon_deg,
             },
@@ -119,7 +119,7 @@ impl VehicleState {
     }
 
     /// Where the vehicle is in the mission's frame, and its altitude above home.
-    pub fn mission_position(&self) -> Option<(crate::geo::Vec2, f64)> {
+    pub fn mission_position(&self) -> Option<(sarpilot_core::geo::Vec2, f64)> {
         let frame = self.mission_frame()?;
         let l = self.local?.value;
         Some(frame.local_to_mission(f64::from(l.x), f64::from(l.y), f64::from(l.z)))
@@ -445,7 +445,7 @@ mod tests {
         );
         assert!((altitude - 20.0).abs() < 1e-6);
         let frame = state.mission_frame().unwrap();
-        let [n, e, d] = frame.mission_to_local(crate::geo::Vec2::ZERO, 20.0);
+        let [n, e, d] = frame.mission_to_local(sarpilot_core::geo::Vec2::ZERO, 20.0);
         assert!((n - 14.0).abs() < 1e-6 && (e + 9.0).abs() < 1e-6 && (d + 20.5).abs() < 1e-6);
     }
 

@@ -2,7 +2,7 @@
 //! distribution: a run not found counts as not found within its flight (Kaplan-Meier), so
 //! the medians do not hide failures.
 
-use super::run::RunOutcome;
+use crate::run::RunOutcome;
 use serde::Serialize;
 
 /// Per-strategy figures over all runs of a scenario.

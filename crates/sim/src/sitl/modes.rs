@@ -139,10 +139,12 @@ impl Autopilot {
         }
     }
 
-    pub fn mav_autopilot(self) -> crate::dialect::MavAutopilot {
+    pub fn mav_autopilot(self) -> sarpilot_mavlink::dialect::MavAutopilot {
         match self {
-            Autopilot::Px4 => crate::dialect::MavAutopilot::MAV_AUTOPILOT_PX4,
-            Autopilot::ArduCopter => crate::dialect::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            Autopilot::Px4 => sarpilot_mavlink::dialect::MavAutopilot::MAV_AUTOPILOT_PX4,
+            Autopilot::ArduCopter => {
+                sarpilot_mavlink::dialect::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA
+            }
         }
     }
 

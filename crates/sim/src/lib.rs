@@ -2,18 +2,21 @@
 //! simulated autopilot's vehicle (`pair::Pair`), in virtual time. Pure but for the wall clock
 //! that measures decision time.
 
+#![forbid(unsafe_code)]
+
 pub mod models;
 pub mod pair;
 pub mod run;
 pub mod scenario;
+pub mod sitl;
 pub mod stats;
 
 pub use run::{Recording, RunOutcome, TraceEvent, World, run_once, world};
 pub use scenario::{BUILT_IN, Scenario, ScenarioError};
 pub use stats::StrategySummary;
 
-use crate::planner::{Grid, StrategyKind};
 use rayon::prelude::*;
+use sarpilot_core::planner::{Grid, StrategyKind};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
