@@ -1,8 +1,7 @@
 //! The setpoint stream as a peer on the wire sees it, and what garbage does to the link.
 
-mod common;
 
-use common::{RawPeer, encode, px4_heartbeat};
+use crate::common::{RawPeer, encode, px4_heartbeat};
 use sarpilot::dialect::*;
 use sarpilot::vehicle::{LinkConfig, Message, Setpoint, SetpointStreamer, VehicleLink};
 use std::time::{Duration, Instant};

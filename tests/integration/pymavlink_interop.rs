@@ -1,6 +1,5 @@
 //! Interoperability with pymavlink, an independent MAVLink implementation.
 
-mod common;
 
 use sarpilot::vehicle::{LinkConfig, Setpoint, SetpointStreamer, VehicleLink};
 use serde_json::Value;
@@ -27,7 +26,7 @@ fn run_python(args: &[String]) -> Value {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn pymavlink_autopilot_sees_our_heartbeat_and_setpoint_stream() {
-    let port = common::free_udp_port();
+    let port = crate::common::free_udp_port();
     let script = python_script("fake_autopilot.py");
     let peer =
         tokio::task::spawn_blocking(move || run_python(&[script, port.to_string(), "4".into()]));
@@ -68,7 +67,7 @@ async fn pymavlink_autopilot_sees_our_heartbeat_and_setpoint_stream() {
 
 #[test]
 fn pymavlink_ground_station_arms_vehicle_sim_and_reads_telemetry() {
-    let port = common::free_udp_port();
+    let port = crate::common::free_udp_port();
     let mut sim = Command::new(env!("CARGO_BIN_EXE_sarpilot"))
         .args([
             "vehicle-sim",
@@ -96,10 +95,10 @@ fn pymavlink_ground_station_arms_vehicle_sim_and_reads_telemetry() {
 /// ones are rejected, and pymavlink accepts the daemon's signed SEARCH_STATUS.
 #[test]
 fn pymavlink_signed_reports_pass_and_unsigned_ones_are_rejected() {
-    use common::daemon::{Daemon, SMALL_AREA, VehicleSim};
+    use crate::common::daemon::{Daemon, SMALL_AREA, VehicleSim};
     use std::os::unix::fs::PermissionsExt;
     let sim = VehicleSim::start("px4", &[]);
-    let ground_port = common::free_udp_port();
+    let ground_port = crate::common::free_udp_port();
     let key_hex = "5a".repeat(16) + &"c3".repeat(16);
     let probe = Daemon::new("signed", &sim, "");
     let key_file = probe.dir.join("ground.key");
@@ -169,7 +168,7 @@ fn pymavlink_signed_reports_pass_and_unsigned_ones_are_rejected() {
 fn the_daemon_asks_a_silent_ardupilot_for_its_telemetry_and_asks_again() {
     const SET_MESSAGE_INTERVAL: f64 = 511.0;
     const REQUEST_MESSAGE: f64 = 512.0;
-    let port = common::free_udp_port();
+    let port = crate::common::free_udp_port();
     let script = python_script("silent_ardupilot.py");
     // No wait for the script to bind: the daemon's heartbeat repeats every second.
     let peer = std::thread::spawn(move || run_python(&[script, port.to_string(), "13".into()]));

@@ -1,8 +1,7 @@
 //! The vehicle link against the simulated autopilot over real UDP sockets on 127.0.0.1.
 
-mod common;
 
-use common::{encode, free_udp_port};
+use crate::common::{encode, free_udp_port};
 use sarpilot::dialect::LOCAL_POSITION_NED_DATA;
 use sarpilot::sitl::{Autopilot, Sitl, SitlConfig};
 use sarpilot::vehicle::{
@@ -211,7 +210,7 @@ async fn on_udpin_only_the_autopilots_address_speaks_for_it() {
     let heard = async {
         loop {
             autopilot
-                .send_to(&encode(1, 1, &common::px4_heartbeat()), &to)
+                .send_to(&encode(1, 1, &crate::common::px4_heartbeat()), &to)
                 .await
                 .unwrap();
             autopilot

@@ -1,5 +1,5 @@
 //! Helpers shared by the integration tests: free ports and a raw MAVLink UDP peer.
-#![allow(dead_code)]
+
 
 pub mod daemon;
 pub mod ground;

@@ -2,9 +2,8 @@
 
 use serde_json::Value;
 
-mod common;
 
-use common::{sarpilot, sarpilot_ok};
+use crate::common::{sarpilot, sarpilot_ok};
 
 #[test]
 fn json_plan_of_a_20_by_20_area() {

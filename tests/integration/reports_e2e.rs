@@ -2,10 +2,9 @@
 //! the ground link as OBSERVER_REPORT and as COMMAND_INT, with status and ACKs back. The
 //! daemon and `sarpilot vehicle-sim` run as processes; MAVLink goes over real UDP sockets.
 
-mod common;
 
-use common::daemon::{BIN, Daemon, SMALL_AREA, VehicleSim};
-use common::ground::GroundStation;
+use crate::common::daemon::{BIN, Daemon, SMALL_AREA, VehicleSim};
+use crate::common::ground::GroundStation;
 use sarpilot::dialect::*;
 use sarpilot::geo::{LatLon, MissionFrame, Vec2};
 use sarpilot::vehicle::{Message, ONBOARD_COMPONENT_ID};
@@ -196,7 +195,7 @@ fn user_2(code: f32) -> Message {
 #[test]
 fn reports_over_the_ground_link_as_message_and_command_with_status_back() {
     let sim = VehicleSim::start("ardupilot", &[]);
-    let ground_port = common::free_udp_port();
+    let ground_port = crate::common::free_udp_port();
     let daemon = Daemon::new(
         "ground",
         &sim,
@@ -301,7 +300,7 @@ fn reports_over_the_ground_link_as_message_and_command_with_status_back() {
 /// component 191 over the vehicle link, and the ACK back.
 #[test]
 fn a_report_routed_by_the_autopilot_reaches_the_daemon() {
-    let telemetry_port = common::free_udp_port();
+    let telemetry_port = crate::common::free_udp_port();
     let telemetry = format!("udpin:127.0.0.1:{telemetry_port}");
     let sim = VehicleSim::start("ardupilot", &["--telemetry", &telemetry]);
     let daemon = Daemon::new("routed", &sim, SMALL_AREA);

@@ -5,10 +5,9 @@
 //! command, a resend answered as the first), and the signing protocol (a timestamp only moves
 //! a stream forward once it is plausible).
 
-mod common;
 
-use common::daemon::{Daemon, SMALL_AREA, VehicleSim};
-use common::ground::GroundStation;
+use crate::common::daemon::{Daemon, SMALL_AREA, VehicleSim};
+use crate::common::ground::GroundStation;
 use mavlink::MavHeader;
 use mavlink_core::MAVLinkV2MessageRaw;
 use sarpilot::dialect::*;
@@ -110,7 +109,7 @@ fn wait_for_sightings(daemon: &Daemon, count: usize) -> Vec<serde_json::Value> {
 #[test]
 fn the_ground_link_holds_against_junk_wrong_clocks_resends_and_floods() {
     let sim = VehicleSim::start("ardupilot", &[]);
-    let port = common::free_udp_port();
+    let port = crate::common::free_udp_port();
     let key_dir = std::env::temp_dir().join(format!("sarpilot-hostile-{}", std::process::id()));
     std::fs::create_dir_all(&key_dir).unwrap();
     let key_file = key_dir.join("ground.key");

@@ -1,0 +1,23 @@
+//! sarpilot's integration tests, one binary: it links once, and its tests (most of which
+//! wait on sockets, processes and simulated flights, not on the CPU) run side by side
+//! instead of one test binary after another.
+
+// Helpers some modules use and others do not.
+#[allow(dead_code)]
+mod common;
+
+mod config_cli;
+mod daemon_e2e;
+mod demo_cli;
+mod hostile_ground;
+mod mission_pair;
+mod plan_cli;
+mod planner_properties;
+mod pymavlink_interop;
+mod real_autopilot;
+mod report_screening;
+mod reports_e2e;
+mod setpoint_stream;
+mod sim;
+mod sim_cli;
+mod vehicle_link;
