@@ -1,7 +1,8 @@
 //! Setpoint stream timing on the wire: rate and inter-send gaps at 20 Hz, and the time from
 //! a new target to its first MAVLink datagram. Run with `cargo bench --bench setpoint`.
 
-#[path = "../tests/common/mod.rs"]
+#[path = "../tests/integration/common/mod.rs"]
+#[allow(dead_code)]
 mod common;
 
 use common::{RawPeer, px4_heartbeat};

@@ -37,8 +37,9 @@ pub struct RunOptions {
     pub config_path: Option<std::path::PathBuf>,
     /// Mission time: the system's clock when `None`.
     pub clock: Option<Clock>,
-    /// Mission seconds per wall second of that clock, for the 10 Hz tick (1 on the system
-    /// clock; the speed-up on a simulated vehicle's).
+    /// Mission seconds per wall second of that clock, for the waits on the mission's
+    /// deadlines and the status beat (1 on the system clock; the speed-up on a simulated
+    /// vehicle's).
     pub time_scale: f64,
 }
 
@@ -229,8 +230,6 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     };
     tasks.spawn(forward_vehicle_state(link.clone(), events.clone()));
     tasks.spawn(forward_link_status(link.clone(), events.clone()));
-    let tick_every = Duration::from_secs_f64(0.1 / options.time_scale.clamp(1.0, 1_000.0));
-    tasks.spawn(tick(events.clone(), tick_every));
     if let Some(survivor) = config.virtual_survivor.clone() {
         tasks.spawn(virtual_survivor::play(
             survivor,
@@ -292,6 +291,13 @@ fn log_rejected_record(rejected: Loaded) {
     }
 }
 
+/// How often the host publishes the mission's status (and feeds the watchdog), in
+/// vehicle time.
+const STATUS_EVERY_S: f64 = 0.1;
+/// The longest the host sleeps on a mission deadline before looking at the clock again:
+/// a source clock (the simulated vehicle's) may run unevenly.
+const MAX_WAIT_S: f64 = 1.0;
+
 struct Host {
     mission: Mission,
     flight: Arc<Flight>,
@@ -317,36 +323,60 @@ impl Host {
         let watchdog = sd_notify::watchdog_enabled().is_some();
         let mut ready = false;
         let mut phase = self.mission.phase();
-        while let Some(event) = inbox.recv().await {
+        // The host's own beat: status for the ground and local tools, and the systemd
+        // watchdog, fed by this loop itself so a stuck loop gets the service restarted.
+        let mut beat = tokio::time::interval(Duration::from_secs_f64(
+            STATUS_EVERY_S / self.options.time_scale.clamp(1.0, 1_000.0),
+        ));
+        beat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        loop {
+            // The mission's next deadline, as a wall-clock wait (vehicle time runs
+            // `time_scale` times faster in the demo).
+            let wait = self.mission.poll_timeout().map(|due| {
+                let ahead = (due - self.clock.now_s()) / self.options.time_scale.max(1.0);
+                Duration::from_secs_f64(ahead.clamp(0.0, MAX_WAIT_S))
+            });
+            let event = tokio::select! {
+                event = inbox.recv() => match event {
+                    Some(event) => Some(event),
+                    None => break,
+                },
+                () = tokio::time::sleep(wait.unwrap_or(Duration::ZERO)), if wait.is_some() => None,
+                _ = beat.tick() => {
+                    self.publish_status(self.clock.now_s());
+                    if watchdog {
+                        let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
+                    }
+                    continue;
+                }
+            };
             let now = self.clock.now_s();
-            // systemd: ready once the vehicle link is up; the watchdog is fed by the mission
-            // loop itself, so a stuck loop gets the service restarted.
-            match event {
-                Event::LinkUp if !ready => {
-                    ready = true;
-                    let _ = sd_notify::notify(&[sd_notify::NotifyState::Ready]);
-                }
-                Event::Tick if watchdog => {
-                    let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
-                }
-                _ => {}
+            // systemd: ready once the vehicle link is up.
+            if let Some(Event::LinkUp) = event
+                && !ready
+            {
+                ready = true;
+                let _ = sd_notify::notify(&[sd_notify::NotifyState::Ready]);
             }
-            if let Event::Shutdown { .. } = event {
+            if let Some(Event::Shutdown { .. }) = event {
                 shutting_down = true;
             }
-            let is_tick = matches!(event, Event::Tick);
-            if let Event::Detection(at) = event
+            if let Some(Event::Detection(at)) = event
                 && self.mission.phase().is_searching()
                 && self.found.is_none()
             {
                 self.found = Some((now, at));
                 self.tell(HostEvent::Found { time_s: now, at });
             }
-            for action in self.mission.handle(event, now) {
+            let actions = match event {
+                Some(event) => self.mission.handle(event, now),
+                None => self.mission.handle_timeout(now),
+            };
+            for action in actions {
                 self.execute(action, now).await;
             }
             let phase_changed = self.mission.phase() != phase;
-            if phase_changed || is_tick {
+            if phase_changed {
                 self.publish_status(now);
             }
             if phase_changed {
@@ -728,17 +758,6 @@ async fn forward_link_status(link: VehicleLink, events: mpsc::UnboundedSender<Ev
             LinkStatus::Waiting => continue,
         };
         if events.send(event).is_err() {
-            return;
-        }
-    }
-}
-
-async fn tick(events: mpsc::UnboundedSender<Event>, every: Duration) {
-    let mut tick = tokio::time::interval(every);
-    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    loop {
-        tick.tick().await;
-        if events.send(Event::Tick).is_err() {
             return;
         }
     }

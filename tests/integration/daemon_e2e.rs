@@ -1,7 +1,6 @@
 //! `sarpilot run` end to end against `sarpilot vehicle-sim`: two processes, MAVLink over UDP
 //! on 127.0.0.1, the daemon's log read back from its stderr.
 
-
 use crate::common::daemon::{BIN, Daemon, SMALL_AREA, VehicleSim, wait_with_timeout};
 use std::process::Command;
 use std::time::{Duration, Instant};

@@ -5,7 +5,6 @@
 //! command, a resend answered as the first), and the signing protocol (a timestamp only moves
 //! a stream forward once it is plausible).
 
-
 use crate::common::daemon::{Daemon, SMALL_AREA, VehicleSim};
 use crate::common::ground::GroundStation;
 use mavlink::MavHeader;

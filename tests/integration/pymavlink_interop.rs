@@ -1,6 +1,5 @@
 //! Interoperability with pymavlink, an independent MAVLink implementation.
 
-
 use sarpilot::vehicle::{LinkConfig, Setpoint, SetpointStreamer, VehicleLink};
 use serde_json::Value;
 use std::process::{Command, Stdio};

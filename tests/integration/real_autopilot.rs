@@ -3,7 +3,6 @@
 //! real UDP on 127.0.0.1: zero stream rates until asked, no EXTENDED_SYS_STATE unless asked
 //! (or at all), an EKF origin away from home, a pilot on the remote, a capped climb, a reboot.
 
-
 use crate::common::daemon::SMALL_AREA;
 use crate::common::free_udp_port;
 use sarpilot::daemon::{self, DaemonConfig, HostEvent, RunOptions, RunSummary};
@@ -46,7 +45,8 @@ async fn fly(
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("sarpilot.toml");
     let sections = format!("{SMALL_AREA}\n{sections}");
-    let text = crate::common::daemon::base_config(port, &dir.join("state"), "enabled = false", &sections);
+    let text =
+        crate::common::daemon::base_config(port, &dir.join("state"), "enabled = false", &sections);
     std::fs::write(&path, text).unwrap();
     let config = DaemonConfig::load(Some(&path)).expect("valid config");
     let (follower, logs) = mpsc::unbounded_channel();

@@ -2,7 +2,6 @@
 //! the ground link as OBSERVER_REPORT and as COMMAND_INT, with status and ACKs back. The
 //! daemon and `sarpilot vehicle-sim` run as processes; MAVLink goes over real UDP sockets.
 
-
 use crate::common::daemon::{BIN, Daemon, SMALL_AREA, VehicleSim};
 use crate::common::ground::GroundStation;
 use sarpilot::dialect::*;

@@ -1,6 +1,5 @@
 //! The setpoint stream as a peer on the wire sees it, and what garbage does to the link.
 
-
 use crate::common::{RawPeer, encode, px4_heartbeat};
 use sarpilot::dialect::*;
 use sarpilot::vehicle::{LinkConfig, Message, Setpoint, SetpointStreamer, VehicleLink};

@@ -2,7 +2,6 @@
 
 use serde_json::Value;
 
-
 use crate::common::{sarpilot, sarpilot_ok};
 
 #[test]

@@ -1,6 +1,5 @@
 //! The vehicle link against the simulated autopilot over real UDP sockets on 127.0.0.1.
 
-
 use crate::common::{encode, free_udp_port};
 use sarpilot::dialect::LOCAL_POSITION_NED_DATA;
 use sarpilot::sitl::{Autopilot, Sitl, SitlConfig};

@@ -20,8 +20,7 @@ use sarpilot_mavlink::vehicle::{
     CLIMB_DONE_FRACTION, Flavour, FlightMode, PX4_OFFBOARD_PRESTREAM, command,
 };
 
-/// The mission hears the vehicle this often (the daemon forwards telemetry at 10-20 Hz and
-/// ticks at 10 Hz).
+/// The mission hears the vehicle this often (the daemon forwards telemetry at 10-20 Hz).
 pub const VIEW_EVERY_S: f64 = 0.1;
 /// The battery outlasts the scenario's flight: the scenario's flight time is the limit.
 const ENDURANCE_FACTOR: f64 = 2.0;
@@ -199,7 +198,7 @@ impl Pair {
     }
 
     /// Advances the vehicle by `dt` to `now`, streams the setpoint, finishes what the host
-    /// was waiting for, and gives the mission its view (every `VIEW_EVERY_S`) and tick.
+    /// was waiting for, and gives the mission its view (every `VIEW_EVERY_S`) and, when due, its timeout.
     pub fn step(&mut self, dt: f64, now: f64, view_due: bool) {
         if let Some(ned) = self.streaming
             && self.link_up
@@ -211,7 +210,9 @@ impl Pair {
         if view_due && self.link_up {
             let view = self.view();
             self.handle(Event::Vehicle(view), now);
-            self.handle(Event::Tick, now);
+        }
+        if self.mission.poll_timeout().is_some_and(|due| due <= now) {
+            self.handle(None, now);
         }
         for notice in self.vehicle.notices.drain(..) {
             if self.keep_notes {
@@ -250,9 +251,13 @@ impl Pair {
         }
     }
 
-    fn handle(&mut self, event: Event, now: f64) {
+    /// One event, or (`None`) the mission's own deadline, timed as a decision.
+    fn handle(&mut self, event: impl Into<Option<Event>>, now: f64) {
         let began = std::time::Instant::now();
-        let actions = self.mission.handle(event, now);
+        let actions = match event.into() {
+            Some(event) => self.mission.handle(event, now),
+            None => self.mission.handle_timeout(now),
+        };
         let took = began.elapsed().as_secs_f64();
         self.handle_time_s += took;
         self.handle_max_s = self.handle_max_s.max(took);

@@ -1,6 +1,5 @@
 //! Helpers shared by the integration tests: free ports and a raw MAVLink UDP peer.
 
-
 pub mod daemon;
 pub mod ground;
 

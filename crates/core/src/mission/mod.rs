@@ -187,7 +187,6 @@ pub enum Event {
     Shutdown {
         hold: bool,
     },
-    Tick,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -266,11 +265,12 @@ pub struct Mission {
     airborne_since: Option<f64>,
     battery_at_takeoff: Option<(f64, f64)>,
     last_ground_heard: f64,
-    found_at: Option<f64>,
+    /// The deadline of the phase flown, if it has one; a phase change drops it.
+    phase_timer: Option<PhaseTimer>,
+    /// The time of the last `handle_timeout`: deadlines up to it have been looked at.
+    timeouts_handled_at: f64,
     /// The phase to go back to when the operator resumes after a link loss.
     resume_phase: Option<Phase>,
-    link_regained_at: Option<f64>,
-    retry_takeoff_at: Option<f64>,
     /// A restored in-flight record waiting for the first vehicle view.
     restored: Option<(MissionRecord, ResumePolicy)>,
     return_reason: Option<String>,
@@ -299,9 +299,32 @@ pub struct Mission {
     fence_refusal_logged: bool,
 }
 
+/// A deadline that belongs to one phase.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum PhaseTimer {
+    /// Preflight after a failed take-off: the checks run again from then.
+    RetryTakeOff { at: f64 },
+    /// Found: hover over the survivor until then, then go home.
+    HoverUntil { at: f64 },
+    /// Link lost, then back: go home then unless the operator resumes.
+    ReturnUnlessResumed { at: f64 },
+}
+
+impl PhaseTimer {
+    fn at(self) -> f64 {
+        match self {
+            PhaseTimer::RetryTakeOff { at }
+            | PhaseTimer::HoverUntil { at }
+            | PhaseTimer::ReturnUnlessResumed { at } => at,
+        }
+    }
+}
+
 /// Two heartbeats (1 Hz on both autopilots): after the autopilot acknowledged our mode, a
 /// heartbeat must have shown it by then.
 const CONTROL_CONFIRM_S: f64 = 2.0;
+/// A failed take-off is tried again from preflight after this long.
+const RETRY_TAKE_OFF_AFTER_S: f64 = 5.0;
 /// The record is written at least this often in flight, for its flight time.
 const PERSIST_EVERY_S: f64 = 5.0;
 /// Sightings kept (and written) at most.
@@ -332,10 +355,9 @@ impl Mission {
             airborne_since: None,
             battery_at_takeoff: None,
             last_ground_heard: 0.0,
-            found_at: None,
+            phase_timer: None,
+            timeouts_handled_at: f64::NEG_INFINITY,
             resume_phase: None,
-            link_regained_at: None,
-            retry_takeoff_at: None,
             restored: None,
             return_reason: None,
             flight_altitude_m,
@@ -469,8 +491,44 @@ impl Mission {
                     vec![],
                 );
             }
-            Event::Tick => self.on_tick(now, &mut out),
         }
+        out
+    }
+
+    /// The latest time the host must call [`Mission::handle_timeout`] if no event comes
+    /// first; `None` if nothing is due without an event. Deadlines already looked at are
+    /// not offered again.
+    pub fn poll_timeout(&self) -> Option<f64> {
+        let f = &self.config.failsafe;
+        let flying = matches!(
+            self.phase,
+            Phase::TakingOff | Phase::Patrol | Phase::Dash | Phase::Search | Phase::Found
+        );
+        let airborne = self.airborne_since;
+        let candidates = [
+            self.phase_timer.map(PhaseTimer::at),
+            airborne.map(|_| self.persisted_at + PERSIST_EVERY_S),
+            airborne
+                .filter(|_| flying)
+                .map(|t| t + f.flight_time_limit_s - self.flight_time_before_s),
+            // A stale position counts only while the autopilot talks.
+            (flying && self.vehicle_heard_at > self.position_at)
+                .then_some(self.position_at + f.position_timeout_s),
+            (flying && f.ground_link_timeout_s > 0.0)
+                .then_some(self.last_ground_heard + f.ground_link_timeout_s),
+        ];
+        candidates
+            .into_iter()
+            .flatten()
+            .filter(|&t| t > self.timeouts_handled_at)
+            .reduce(f64::min)
+    }
+
+    /// Time has come to `now` with no event: fires what is due. Harmless when nothing is.
+    pub fn handle_timeout(&mut self, now: f64) -> Vec<Action> {
+        let mut out = Vec::new();
+        self.timeouts_handled_at = self.timeouts_handled_at.max(now);
+        self.on_timeout(now, &mut out);
         out
     }
 
@@ -501,7 +559,7 @@ impl Mission {
             return;
         }
         let from = self.phase;
-        self.phase = phase;
+        self.enter(phase);
         self.log(
             out,
             Level::Info,
@@ -513,6 +571,12 @@ impl Mission {
         );
         out.push(Action::Status(format!("sarpilot: {phase} ({reason})")));
         self.persist(now, out);
+    }
+
+    /// Every phase change goes through here: the old phase's deadline goes with it.
+    fn enter(&mut self, phase: Phase) {
+        self.phase = phase;
+        self.phase_timer = None;
     }
 
     fn altitude(&self) -> f64 {
@@ -687,7 +751,7 @@ impl Mission {
                 self.advance(now, out);
             }
             ResumePolicy::Return => {
-                self.phase = Phase::Patrol;
+                self.enter(Phase::Patrol);
                 self.return_home("found flying at start", now, out);
             }
         }
@@ -869,7 +933,7 @@ impl Mission {
             self.sightings.clear();
             self.searched.clear();
             self.searched_before_restart.clear();
-            self.phase = Phase::WaitingForVehicle;
+            self.enter(Phase::WaitingForVehicle);
             self.adopt_flying(view, now, out);
             return;
         }
@@ -886,7 +950,7 @@ impl Mission {
         };
         if record.phase == Phase::TakenOver {
             // The pilot or the autopilot had it: still theirs until given back.
-            self.phase = Phase::TakenOver;
+            self.enter(Phase::TakenOver);
             self.takeover = Some((TakeoverCause::ModeChange, search_phase));
             self.log(
                 out,
@@ -900,8 +964,10 @@ impl Mission {
             && let Some(at) = record.target
         {
             // The survivor was found: hover over them again, then go home.
-            self.phase = Phase::Found;
-            self.found_at = Some(now);
+            self.enter(Phase::Found);
+            self.phase_timer = Some(PhaseTimer::HoverUntil {
+                at: now + self.config.search.found_hover_s,
+            });
             self.take_control(here, out);
             self.goto(at, out);
             self.log(
@@ -918,7 +984,7 @@ impl Mission {
         }
         match (flying_search, policy) {
             (true, ResumePolicy::Search) => {
-                self.phase = search_phase;
+                self.enter(search_phase);
                 self.take_control(here, out);
                 self.log(
                     out,
@@ -934,7 +1000,7 @@ impl Mission {
                 self.persist(now, out);
             }
             _ => {
-                self.phase = record.phase;
+                self.enter(record.phase);
                 let reason = record
                     .return_reason
                     .clone()
@@ -949,7 +1015,10 @@ impl Mission {
         if !(self.auto_start || self.start_requested) {
             return;
         }
-        if self.retry_takeoff_at.is_some_and(|t| now < t) {
+        if self
+            .phase_timer
+            .is_some_and(|t| matches!(t, PhaseTimer::RetryTakeOff { .. }) && now < t.at())
+        {
             return;
         }
         let battery_ok = v
@@ -975,7 +1044,6 @@ impl Mission {
             return;
         }
         if v.gps_ok && v.home_set && battery_ok && v.position.is_some() && self.link_up {
-            self.retry_takeoff_at = None;
             self.flight_altitude_m = self.config.search.altitude_m;
             self.lose_control();
             self.armed_seen = false;
@@ -1139,7 +1207,6 @@ impl Mission {
         if !matches!(self.phase, Phase::Patrol | Phase::Dash | Phase::Search) {
             return;
         }
-        self.found_at = Some(now);
         self.log(
             out,
             Level::Info,
@@ -1151,6 +1218,9 @@ impl Mission {
         );
         self.goto(at, out);
         self.set_phase(Phase::Found, "detection", now, out);
+        self.phase_timer = Some(PhaseTimer::HoverUntil {
+            at: now + self.config.search.found_hover_s,
+        });
     }
 
     fn on_operator(&mut self, command: OperatorCommand, now: f64, out: &mut Vec<Action>) {
@@ -1176,7 +1246,6 @@ impl Mission {
                     let phase = self.resume_phase.take().unwrap_or(Phase::Patrol);
                     let at = self.position().unwrap_or(Vec2::ZERO);
                     self.take_control(at, out);
-                    self.link_regained_at = None;
                     self.set_phase(phase, "operator resumed after link loss", now, out);
                     match self.target {
                         Some(t) => self.goto(t, out),
@@ -1190,7 +1259,9 @@ impl Mission {
     fn on_link_up(&mut self, now: f64, out: &mut Vec<Action>) {
         self.link_up = true;
         if self.phase == Phase::LinkLost {
-            self.link_regained_at = Some(now);
+            self.phase_timer = Some(PhaseTimer::ReturnUnlessResumed {
+                at: now + self.config.failsafe.link_regained_grace_s,
+            });
             out.push(Action::Status(format!(
                 "sarpilot: link back; returning home in {:.0} s unless resumed",
                 self.config.failsafe.link_regained_grace_s
@@ -1238,8 +1309,10 @@ impl Mission {
             Operation::TakeOff => {
                 // On the ground: try again in a while from preflight, the checks first.
                 self.airborne_since = None;
-                self.retry_takeoff_at = Some(now + 5.0);
                 self.set_phase(Phase::Preflight, "take-off failed", now, out);
+                self.phase_timer = Some(PhaseTimer::RetryTakeOff {
+                    at: now + RETRY_TAKE_OFF_AFTER_S,
+                });
             }
             Operation::TakeControl => self.return_home("could not take control", now, out),
             Operation::ReturnToLaunch => {
@@ -1286,7 +1359,7 @@ impl Mission {
         }
     }
 
-    fn on_tick(&mut self, now: f64, out: &mut Vec<Action>) {
+    fn on_timeout(&mut self, now: f64, out: &mut Vec<Action>) {
         // The flight time in the record stays within a few seconds of the truth, however
         // long a phase lasts.
         if self.airborne_since.is_some() && now - self.persisted_at >= PERSIST_EVERY_S {
@@ -1301,20 +1374,19 @@ impl Mission {
                 if self.failsafes(now, out) {
                     return;
                 }
-                if self
-                    .found_at
-                    .is_some_and(|t| now - t >= self.config.search.found_hover_s)
+                if let Some(PhaseTimer::HoverUntil { at }) = self.phase_timer
+                    && now >= at
                 {
                     self.return_home("survivor found", now, out);
                 }
             }
-            Phase::LinkLost
-                if self
-                    .link_regained_at
-                    .is_some_and(|t| now - t >= self.config.failsafe.link_regained_grace_s) =>
-            {
-                self.link_regained_at = None;
-                self.return_home("autopilot link was lost", now, out);
+            Phase::LinkLost => {
+                if let Some(PhaseTimer::ReturnUnlessResumed { at }) = self.phase_timer
+                    && now >= at
+                {
+                    self.phase_timer = None;
+                    self.return_home("autopilot link was lost", now, out);
+                }
             }
             _ => {}
         }

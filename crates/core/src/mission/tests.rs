@@ -2,6 +2,16 @@
 
 use super::*;
 
+/// Time passes to `now` with no event, as a host drives it: the mission is woken at each
+/// deadline it announces up to `now`, and at no other time.
+fn run_until(m: &mut Mission, now: f64) -> Vec<Action> {
+    let mut actions = Vec::new();
+    while let Some(due) = m.poll_timeout().filter(|&t| t <= now) {
+        actions.extend(m.handle_timeout(due));
+    }
+    actions
+}
+
 fn config() -> MissionConfig {
     MissionConfig {
         search: SearchConfig {
@@ -117,7 +127,7 @@ fn without_auto_start_the_operator_starts_it() {
     m.handle(Event::LinkUp, 0.0);
     m.handle(Event::Vehicle(on_ground()), 0.1);
     assert_eq!(m.phase(), Phase::Preflight);
-    m.handle(Event::Tick, 5.0);
+    run_until(&mut m, 5.0);
     assert_eq!(m.phase(), Phase::Preflight);
     m.handle(Event::Operator(OperatorCommand::Start), 6.0);
     assert_eq!(m.phase(), Phase::TakingOff);
@@ -133,9 +143,9 @@ fn a_failed_take_off_is_retried_from_preflight() {
         1.0,
     );
     assert_eq!(m.phase(), Phase::Preflight);
-    m.handle(Event::Tick, 2.0);
+    run_until(&mut m, 2.0);
     assert_eq!(m.phase(), Phase::Preflight, "waits before retrying");
-    m.handle(Event::Tick, 6.5);
+    run_until(&mut m, 6.5);
     assert_eq!(m.phase(), Phase::TakingOff);
 }
 
@@ -155,10 +165,10 @@ fn report_dash_search_found_return_landed() {
     assert_eq!(m.phase(), Phase::Found);
     assert_eq!(goto(&a), Some(Vec2::new(41.0, 39.0)));
     m.handle(Event::Vehicle(view(41.0, 39.0)), now + 2.0);
-    m.handle(Event::Tick, now + 2.0);
+    run_until(&mut m, now + 2.0);
     assert_eq!(m.phase(), Phase::Found, "hovers over the survivor first");
     m.handle(Event::Vehicle(view(41.0, 39.0)), now + 5.5);
-    let a = m.handle(Event::Tick, now + 5.5);
+    let a = run_until(&mut m, now + 5.5);
     assert_eq!(m.phase(), Phase::Returning);
     assert!(has(&a, &Action::ReturnToLaunch));
     assert_eq!(m.return_reason(), Some("survivor found"));
@@ -267,10 +277,10 @@ fn failsafe_battery_uses_the_distance_home() {
 fn failsafe_stale_and_invalid_position() {
     let (mut m, now) = patrolling();
     m.handle(Event::Vehicle(view(0.0, 0.0)), now);
-    m.handle(Event::Tick, now + 0.5);
+    run_until(&mut m, now + 0.5);
     assert_eq!(m.phase(), Phase::Patrol);
     // A silent vehicle is not a stale estimate (that is the link-loss failsafe's case)...
-    m.handle(Event::Tick, now + 1.5);
+    run_until(&mut m, now + 1.5);
     assert_eq!(m.phase(), Phase::Patrol);
     // ...a vehicle that talks but whose position is old is.
     let old = VehicleView {
@@ -308,9 +318,9 @@ fn link_loss_stops_setpoints_and_returns_unless_resumed() {
     assert_eq!(m.phase(), Phase::LinkLost);
     assert!(has(&a, &Action::StopSetpoints));
     m.handle(Event::LinkUp, now + 5.0);
-    m.handle(Event::Tick, now + 10.0);
+    run_until(&mut m, now + 10.0);
     assert_eq!(m.phase(), Phase::LinkLost, "the operator has 10 s");
-    let a = m.handle(Event::Tick, now + 15.5);
+    let a = run_until(&mut m, now + 15.5);
     assert_eq!(m.phase(), Phase::Returning);
     assert!(has(&a, &Action::ReturnToLaunch));
 }
@@ -447,7 +457,7 @@ fn a_record_from_a_landed_vehicle_starts_afresh() {
     resumed.handle(Event::LinkUp, 0.0);
     resumed.handle(Event::Vehicle(on_ground()), 1.0);
     assert_eq!(resumed.phase(), Phase::TakingOff);
-    let _ = m.handle(Event::Tick, now);
+    let _ = run_until(&mut m, now);
 }
 
 #[test]
@@ -527,7 +537,7 @@ fn a_pilot_takeover_is_noticed_commands_nothing_and_resumes_when_given_back() {
     let mut later = now;
     for _ in 0..50 {
         later += 1.0;
-        let a = m.handle(Event::Tick, later);
+        let a = run_until(&mut m, later);
         assert!(!commands_the_autopilot(&a), "{a:?}");
         let a = m.handle(
             Event::Vehicle(in_mode(40.0, 5.0, FlightMode::Manual)),
@@ -642,7 +652,7 @@ fn a_stalled_climb_searches_at_the_height_reached_and_never_rearms() {
             .any(|r| r.message.contains("climb stopped at 11.0 m"))
     );
     for t in 0..300 {
-        let a = m.handle(Event::Tick, 30.0 + f64::from(t));
+        let a = run_until(&mut m, 30.0 + f64::from(t));
         assert!(!a.iter().any(|x| matches!(x, Action::TakeOff { .. })));
     }
 }
@@ -664,7 +674,7 @@ fn a_take_off_that_fails_in_the_air_returns_instead_of_arming_again() {
     assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
     assert_eq!(m.phase(), Phase::Returning);
     for t in 0..200 {
-        let a = m.handle(Event::Tick, 7.0 + f64::from(t));
+        let a = run_until(&mut m, 7.0 + f64::from(t));
         assert!(!a.iter().any(|x| matches!(x, Action::TakeOff { .. })));
     }
 }
@@ -715,7 +725,7 @@ fn flight_counts_from_arming_and_failsafes_run_during_the_climb() {
         ..in_mode(0.0, 0.0, FlightMode::Takeoff)
     };
     m.handle(Event::Vehicle(climbing), 59.0);
-    let a = m.handle(Event::Tick, 60.2);
+    let a = run_until(&mut m, 60.2);
     assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
 }
 
@@ -777,7 +787,7 @@ fn a_second_report_during_the_dash_is_written_and_flight_time_every_few_seconds(
     let (mut m, now) = patrolling();
     let mut last = None;
     for t in 1..=100 {
-        let a = m.handle(Event::Tick, now + f64::from(t) * 0.1);
+        let a = run_until(&mut m, now + f64::from(t) * 0.1);
         if let Some(r) = persisted(&a) {
             last = Some(r.flight_time_s);
         }
@@ -797,7 +807,7 @@ fn a_restart_over_a_found_survivor_hovers_there_and_goes_home() {
     let a = restored.handle(Event::Vehicle(view(30.0, 38.0)), 0.5);
     assert_eq!(restored.phase(), Phase::Found);
     assert_eq!(goto(&a), Some(Vec2::new(30.0, 40.0)));
-    let a = restored.handle(Event::Tick, 6.0);
+    let a = run_until(&mut restored, 6.0);
     assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
 }
 
