@@ -383,6 +383,7 @@ impl DaemonConfig {
             0.1,
             50.0,
         )?;
+        within("search.turn_accel_mps2", s.turn_accel_mps2, 0.1, 20.0)?;
         within("search.found_hover_s", s.found_hover_s, 0.0, 3_600.0)?;
         s.grid().map_err(|e| ConfigError::Invalid {
             key: "search",

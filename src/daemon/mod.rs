@@ -78,13 +78,20 @@ pub struct RunSummary {
 }
 
 /// Setpoint for a mission position (metres east/north of home) at an altitude above home,
-/// in the autopilot's local NED frame.
-pub fn setpoint(frame: &MissionFrame, position: Vec2, altitude_m: f64) -> Setpoint {
+/// in the autopilot's local NED frame, passed at `velocity` (east, north; none: stop on it).
+pub fn setpoint(
+    frame: &MissionFrame,
+    position: Vec2,
+    altitude_m: f64,
+    velocity: Option<Vec2>,
+) -> Setpoint {
     let [north, east, down] = frame.mission_to_local(position, altitude_m);
     Setpoint {
         north: north as f32,
         east: east as f32,
         down: down as f32,
+        // The frames differ by a translation only: east/north become north/east.
+        velocity: velocity.map(|v| [v.y as f32, v.x as f32, 0.0]),
         yaw_rad: None,
     }
 }
@@ -435,13 +442,15 @@ impl Host {
                                 north: 0.0,
                                 east: 0.0,
                                 down: -altitude_m as f32,
-                                yaw_rad: None,
+                                velocity: None,
+ yaw_rad: None,
                             },
                             |l| Setpoint {
                                 north: l.x,
                                 east: l.y,
                                 down: l.z,
-                                yaw_rad: None,
+                                velocity: None,
+ yaw_rad: None,
                             },
                         );
                         flight.start_external_control(hold).await?;
@@ -461,7 +470,7 @@ impl Host {
                 let Some(frame) = self.frame() else { return };
                 self.operations.spawn(async move {
                     let taken = flight
-                        .start_external_control(setpoint(&frame, at, altitude_m))
+                        .start_external_control(setpoint(&frame, at, altitude_m, None))
                         .await;
                     let _ = events.send(match taken {
                         Ok(()) => Event::ControlTaken,
@@ -472,9 +481,11 @@ impl Host {
             Action::Goto {
                 position,
                 altitude_m,
+                velocity,
             } => {
                 if let Some(frame) = self.frame() {
-                    flight.go_to(setpoint(&frame, position, altitude_m));
+                    let feed_forward = (velocity != Vec2::ZERO).then_some(velocity);
+                    flight.go_to(setpoint(&frame, position, altitude_m, feed_forward));
                 }
             }
             Action::StopSetpoints => flight.setpoints.set(None),

@@ -267,3 +267,40 @@ fn outside_the_geofence_it_does_not_take_off() {
         f.log()
     );
 }
+
+/// The mean ground speed on the patrol's straight legs (away from the area's edges, where
+/// the lanes turn), with the velocity feed-forward on or off.
+fn patrol_speed_on_straight_legs(feed_forward: bool) -> f64 {
+    let scenario = Scenario::parse(AREA).expect("scenario");
+    let grid = scenario.grid().expect("grid");
+    let mut config = sarpilot::sim::pair::mission_config(&scenario, &grid, StrategyKind::LawnMower);
+    config.search.feed_forward = feed_forward;
+    let mut pair = Pair::with_config(&scenario, config).expect("valid mission");
+    pair.start(0.0);
+    let (mut now, mut speeds) = (0.0, Vec::new());
+    while now < 300.0 {
+        now += 0.1;
+        pair.step(0.1, now, true);
+        let p = pair.position();
+        let inside = |v: f64| (27.0..=153.0).contains(&v);
+        if pair.mission.phase() == Phase::Patrol && inside(p.x) && inside(p.y) {
+            let [vn, ve, _] = pair.vehicle.velocity_ned();
+            speeds.push(vn.hypot(ve));
+        }
+    }
+    assert!(speeds.len() > 500, "{} samples", speeds.len());
+    speeds.iter().sum::<f64>() / speeds.len() as f64
+}
+
+#[test]
+fn the_patrol_passes_its_waypoints_at_cruise_speed_where_the_lane_goes_straight_on() {
+    // The scenario's cruise is 10 m/s; the simulated autopilot brakes on a position-only
+    // target (3 m/s^2) and adds a target's velocity to its position loop.
+    let smooth = patrol_speed_on_straight_legs(true);
+    let stopping = patrol_speed_on_straight_legs(false);
+    eprintln!("patrol on straight legs: {smooth:.2} m/s smooth, {stopping:.2} m/s stopping");
+    assert!(smooth >= 8.0, "{smooth:.1} m/s with the feed-forward");
+    // Position targets only: it brakes toward every cell until the mission moves it on at
+    // the acceptance radius.
+    assert!(stopping < 7.5, "{stopping:.1} m/s stopping on every cell");
+}

@@ -40,6 +40,7 @@ async fn pymavlink_autopilot_sees_our_heartbeat_and_setpoint_stream() {
         north: 5.0,
         east: -3.0,
         down: -12.0,
+        velocity: None,
         yaw_rad: None,
     }));
     let report = peer.await.unwrap();

@@ -58,6 +58,7 @@ async fn rate_and_gaps_match_the_configured_rate() {
         north: 1.0,
         east: 2.0,
         down: -10.0,
+        velocity: None,
         yaw_rad: None,
     }));
     // Settle, then measure for 3 s.
@@ -89,6 +90,7 @@ fn a_stalled_runtime_does_not_burst_afterwards() {
             north: 0.0,
             east: 0.0,
             down: -5.0,
+            velocity: None,
             yaw_rad: None,
         }));
         tokio::time::sleep(Duration::from_millis(300)).await;
@@ -111,6 +113,7 @@ async fn a_new_target_goes_out_at_once() {
         north: 0.0,
         east: 0.0,
         down: -5.0,
+        velocity: None,
         yaw_rad: None,
     }));
     setpoint_times(&mut peer, Duration::from_millis(450)).await;
@@ -119,6 +122,7 @@ async fn a_new_target_goes_out_at_once() {
         north: 42.0,
         east: 0.0,
         down: -5.0,
+        velocity: None,
         yaw_rad: None,
     }));
     loop {
@@ -150,6 +154,7 @@ async fn a_flood_of_new_targets_is_coalesced() {
                 north: i as f32,
                 east: 0.0,
                 down: -5.0,
+                velocity: None,
                 yaw_rad: None,
             }));
             tokio::time::sleep(Duration::from_millis(1)).await;

@@ -46,6 +46,7 @@ async fn full_flight(flavour: Flavour) {
         north: 0.0,
         east: 0.0,
         down: -10.0,
+        velocity: None,
         yaw_rad: None,
     };
     flight.start_external_control(hold).await.unwrap();
@@ -59,6 +60,7 @@ async fn full_flight(flavour: Flavour) {
             north,
             east,
             down: -10.0,
+            velocity: None,
             yaw_rad: None,
         });
         flight

@@ -41,6 +41,7 @@ pub fn mission_config(scenario: &Scenario, grid: &Grid, kind: StrategyKind) -> M
             altitude_m: scenario.uav.altitude_m,
             strategy: kind,
             cruise_speed_mps: scenario.uav.max_speed_mps,
+            turn_accel_mps2: scenario.uav.max_accel_mps2,
             acceptance_radius_m: scenario
                 .uav
                 .acceptance_radius_m
@@ -98,6 +99,8 @@ pub struct Pair {
     home: Vec2,
     /// The latest setpoint, north-east-down from home (the EKF origin is home here).
     streaming: Option<[f64; 3]>,
+    /// The streamed target's velocity feed-forward, north and east.
+    feed_forward: [f64; 2],
     pending: Pending,
     /// Wall-clock time spent in `Mission::handle`, and how many calls.
     pub handle_time_s: f64,
@@ -118,22 +121,30 @@ impl Pair {
     /// The mission configured from the scenario (area, cell, speed, acceptance radius, flight
     /// time, strategy) over a PX4 on the ground at the scenario's start.
     pub fn new(scenario: &Scenario, grid: &Grid, kind: StrategyKind) -> Self {
+        // The scenario's grid is valid (checked when loaded), so the mission's is too.
+        match Self::with_config(scenario, mission_config(scenario, grid, kind)) {
+            Ok(pair) => pair,
+            Err(e) => unreachable!("a valid scenario makes a valid mission: {e}"),
+        }
+    }
+
+    /// As [`Pair::new`], with the mission configured by hand (`mission_config` edited).
+    pub fn with_config(
+        scenario: &Scenario,
+        config: MissionConfig,
+    ) -> Result<Self, sarpilot_core::planner::PlanError> {
         let home = Vec2::new(scenario.uav.start_m[0], scenario.uav.start_m[1]);
-        let config = mission_config(scenario, grid, kind);
         let mut params = vehicle_params(scenario, Autopilot::Px4);
         // The EKF origin at home: the mission's frame and the vehicle's differ only in axes.
         params.home_ned = [0.0, 0.0];
-        // The scenario's grid is valid (checked when loaded), so the mission's is too.
-        let mission = match Mission::new(config.clone(), true) {
-            Ok(mission) => mission,
-            Err(e) => unreachable!("a valid scenario makes a valid mission: {e}"),
-        };
-        Self {
+        let mission = Mission::new(config.clone(), true)?;
+        Ok(Self {
             mission,
             vehicle: SimVehicle::new(params),
             flavour: Flavour::Px4,
             home,
             streaming: None,
+            feed_forward: [0.0; 2],
             pending: Pending::Nothing,
             handle_time_s: 0.0,
             handle_calls: 0,
@@ -143,7 +154,7 @@ impl Pair {
             keep_notes: false,
             link_up: true,
             config,
-        }
+        })
     }
 
     /// The autopilot link goes down (`false`) or comes back (`true`); the mission hears of it.
@@ -203,7 +214,7 @@ impl Pair {
         if let Some(ned) = self.streaming
             && self.link_up
         {
-            self.vehicle.setpoint(ned, now);
+            self.vehicle.setpoint(ned, self.feed_forward, now);
         }
         self.vehicle.step(dt, now);
         self.finish_pending(now);
@@ -305,6 +316,7 @@ impl Pair {
             }
             Action::TakeControl { at, altitude_m } => {
                 self.streaming = Some([at.y, at.x, -altitude_m]);
+                self.feed_forward = [0.0; 2];
                 self.pending = Pending::HandOver {
                     at_s: now + PX4_OFFBOARD_PRESTREAM.as_secs_f64(),
                     then: HandOverDone::ControlTaken,
@@ -313,9 +325,11 @@ impl Pair {
             Action::Goto {
                 position,
                 altitude_m,
+                velocity,
             } => {
                 self.gotos += 1;
                 self.streaming = Some([position.y, position.x, -altitude_m]);
+                self.feed_forward = [velocity.y, velocity.x];
             }
             Action::StopSetpoints => self.streaming = None,
             // As the host does: a return, landing or hold ends a take-off or hand-over in
@@ -366,6 +380,7 @@ impl Pair {
                 if height >= CLIMB_DONE_FRACTION * altitude_m {
                     let [n, e, _] = self.vehicle.position_ned();
                     self.streaming = Some([n, e, -height]);
+                    self.feed_forward = [0.0; 2];
                     self.pending = Pending::HandOver {
                         at_s: now + PX4_OFFBOARD_PRESTREAM.as_secs_f64(),
                         then: HandOverDone::TookOff { altitude_m: height },

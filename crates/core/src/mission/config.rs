@@ -21,6 +21,13 @@ pub struct SearchConfig {
     pub cruise_speed_mps: f64,
     /// A waypoint counts as reached within this distance.
     pub acceptance_radius_m: f64,
+    /// Pass waypoints at speed: position targets carry a velocity feed-forward along the
+    /// path, cruise where it goes straight on, slower where it turns, zero where it ends.
+    /// Off: position targets only, and the autopilot stops on each one.
+    pub feed_forward: bool,
+    /// The horizontal acceleration the autopilot turns with (ArduPilot WPNAV_ACCEL, PX4
+    /// MPC_ACC_HOR), for the speed at a turn.
+    pub turn_accel_mps2: f64,
     /// After a detection, hover over the survivor this long before returning.
     pub found_hover_s: f64,
 }
@@ -36,6 +43,8 @@ impl Default for SearchConfig {
             strategy: StrategyKind::WeightBased,
             cruise_speed_mps: 12.0,
             acceptance_radius_m: 3.0,
+            feed_forward: true,
+            turn_accel_mps2: 2.5,
             found_hover_s: 10.0,
         }
     }

@@ -11,6 +11,7 @@ pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
 
 use crate::geo::Vec2;
+use crate::kinematics::{corner_speed, turn_angle};
 use crate::planner::{Cell, Context, Grid, PlanError, Sighting, Strategy};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
@@ -215,9 +216,12 @@ pub enum Action {
         at: Vec2,
         altitude_m: f64,
     },
+    /// Fly to `position`, passing it at `velocity` (a feed-forward in the mission's frame,
+    /// m/s east and north; zero to stop there).
     Goto {
         position: Vec2,
         altitude_m: f64,
+        velocity: Vec2,
     },
     StopSetpoints,
     ReturnToLaunch,
@@ -253,6 +257,9 @@ pub struct Mission {
     last_look_at: f64,
     link_up: bool,
     target: Option<Vec2>,
+    /// The unit direction the target is passed in, when it is passed at speed (a
+    /// feed-forward): crossing the line through it, square to that, counts as reaching it.
+    passing: Option<Vec2>,
     sightings: Vec<SightingRecord>,
     /// Cells reached since the latest sighting.
     searched: BTreeSet<Cell>,
@@ -348,6 +355,7 @@ impl Mission {
             last_look_at: f64::NEG_INFINITY,
             link_up: false,
             target: None,
+            passing: None,
             sightings: Vec::new(),
             searched: BTreeSet::new(),
             searched_before_restart: BTreeSet::new(),
@@ -622,12 +630,49 @@ impl Mission {
             && position.y <= origin.y + self.grid.height_m() + m
     }
 
+    /// Fly to `position` and stop there.
     fn goto(&mut self, position: Vec2, out: &mut Vec<Action>) {
+        self.fly_to(position, Vec2::ZERO, out);
+    }
+
+    fn fly_to(&mut self, position: Vec2, velocity: Vec2, out: &mut Vec<Action>) {
         self.target = Some(position);
+        let speed = velocity.length();
+        self.passing = (speed > 1e-6).then(|| velocity * (1.0 / speed));
         out.push(Action::Goto {
             position,
             altitude_m: self.altitude(),
+            velocity,
         });
+    }
+
+    /// The velocity to pass `target` at: along the leg from here, at the speed the turn after
+    /// it allows, when the strategy already knows the point after it; zero (stop on it)
+    /// otherwise, or with the feed-forward off.
+    fn pass_velocity(&self, target: Vec2) -> Vec2 {
+        let s = &self.config.search;
+        let (true, Some(from), Some(after)) =
+            (s.feed_forward, self.position(), self.strategy.peek_target())
+        else {
+            return Vec2::ZERO;
+        };
+        let leg = target - from;
+        let length = leg.length();
+        if !(length > 1e-6 && after.is_finite()) {
+            return Vec2::ZERO;
+        }
+        let pass_speed = corner_speed(
+            turn_angle(from, target, after),
+            s.cruise_speed_mps,
+            s.turn_accel_mps2,
+            s.acceptance_radius_m,
+        );
+        // Where the mission moves on (the acceptance radius out), the autopilot's position
+        // loop still asks for about sqrt(2 a r) toward the target; the feed-forward adds
+        // what is left to the pass speed, so a sharp turn is flown as a stop, as before.
+        let loop_speed = (2.0 * s.turn_accel_mps2 * s.acceptance_radius_m).sqrt();
+        let speed = (pass_speed - loop_speed).max(0.0);
+        leg * (speed / length)
     }
 
     /// The strategy's next target, skipping once each cell a previous life searched.
@@ -645,7 +690,8 @@ impl Mission {
             {
                 continue;
             }
-            self.goto(next, out);
+            let velocity = self.pass_velocity(next);
+            self.fly_to(next, velocity, out);
             return;
         }
     }
@@ -865,6 +911,7 @@ impl Mission {
             out.push(Action::Goto {
                 position: here,
                 altitude_m: view.altitude_m,
+                velocity: Vec2::ZERO,
             });
         }
     }
@@ -1107,7 +1154,7 @@ impl Mission {
             }
             return;
         };
-        if position.distance(target) > self.config.search.acceptance_radius_m {
+        if !self.reached(position, target) {
             return;
         }
         let ctx = self.context(now);
@@ -1122,6 +1169,23 @@ impl Mission {
         if matches!(self.phase, Phase::Search) {
             self.persist(now, out);
         }
+    }
+
+    /// Within the acceptance radius; or, for a target passed at speed, across the line
+    /// through it (square to the leg) within half a cell of it, so the camera saw its cell. A
+    /// position controller with a feed-forward overshoots a target it is not moved on from:
+    /// without this, a pass that misses the radius would leave the vehicle there for good.
+    fn reached(&self, position: Vec2, target: Vec2) -> bool {
+        let offset = position - target;
+        if offset.length() <= self.config.search.acceptance_radius_m {
+            return true;
+        }
+        let Some(leg) = self.passing else {
+            return false;
+        };
+        let along = offset.x * leg.x + offset.y * leg.y;
+        let across = (offset.x * leg.y - offset.y * leg.x).abs();
+        along >= 0.0 && across <= self.grid.cell_m() / 2.0
     }
 
     fn on_sighting(&mut self, sighting: Sighting, now: f64, out: &mut Vec<Action>) {

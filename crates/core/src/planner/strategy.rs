@@ -46,6 +46,13 @@ pub trait Strategy: Send {
     /// The next point to fly to; `None` when there is nothing left to search.
     fn next_target(&mut self, ctx: &Context) -> Option<Vec2>;
 
+    /// The point `next_target` would give after the one it gave last, if the strategy knows
+    /// it already (a route does; a greedy planner decides only on arrival). The mission uses
+    /// it to pass waypoints at speed where the path goes on straight.
+    fn peek_target(&self) -> Option<Vec2> {
+        None
+    }
+
     /// The camera looked at the footprint around `centre` and found nobody.
     fn on_looked(&mut self, _centre: Vec2, _ctx: &Context) {}
 }
@@ -112,6 +119,10 @@ pub(super) trait SearchPlanner: Send {
     fn next(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2>;
     /// The camera saw nobody around `centre`.
     fn looked(&mut self, _grid: &Grid, _centre: Vec2, _ctx: &Context) {}
+    /// What `next` would give, if already known.
+    fn peek(&self) -> Option<Vec2> {
+        None
+    }
 }
 
 /// Lawn-mower patrol until a sighting, the search planner after it, patrol again when the
@@ -180,6 +191,14 @@ impl Strategy for Patrolling {
             search.looked(&self.grid, centre, ctx);
         }
     }
+
+    fn peek_target(&self) -> Option<Vec2> {
+        if self.searching {
+            self.search.as_ref().and_then(|s| s.peek())
+        } else {
+            self.patrol.get(self.patrol_next).copied()
+        }
+    }
 }
 
 /// A fixed list of points, consumed in order.
@@ -193,6 +212,10 @@ impl Route {
     fn replace(&mut self, points: Vec<Vec2>) {
         self.points = points;
         self.next = 0;
+    }
+
+    fn peek(&self) -> Option<Vec2> {
+        self.points.get(self.next).copied()
     }
 
     fn pop(&mut self) -> Option<Vec2> {
@@ -226,6 +249,10 @@ impl SearchPlanner for RoutePlanner {
 
     fn next(&mut self, _: &Grid, _: &Context) -> Option<Vec2> {
         self.route.pop()
+    }
+
+    fn peek(&self) -> Option<Vec2> {
+        self.route.peek()
     }
 }
 

@@ -11,34 +11,45 @@ use tokio::sync::watch;
 use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
 
-/// A position target in the autopilot's local NED frame (metres), with an optional yaw.
+/// A position target in the autopilot's local NED frame (metres), with an optional velocity
+/// feed-forward (m/s, NED) and an optional yaw.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Setpoint {
     pub north: f32,
     pub east: f32,
     pub down: f32,
+    /// The velocity to pass the position at (both autopilots add it to their position loop);
+    /// `None`: position only, and the autopilot stops on it.
+    pub velocity: Option<[f32; 3]>,
     pub yaw_rad: Option<f32>,
 }
 
 impl Setpoint {
     pub fn message(&self, target_system: u8, target_component: u8, time_boot_ms: u32) -> Message {
         use PositionTargetTypemask as M;
-        // Position only: ignore velocity, acceleration and yaw rate (and yaw unless given).
-        let mut mask = M::POSITION_TARGET_TYPEMASK_VX_IGNORE
-            | M::POSITION_TARGET_TYPEMASK_VY_IGNORE
-            | M::POSITION_TARGET_TYPEMASK_VZ_IGNORE
-            | M::POSITION_TARGET_TYPEMASK_AX_IGNORE
+        // Position, and velocity when given: ignore acceleration and yaw rate (and yaw
+        // unless given).
+        let mut mask = M::POSITION_TARGET_TYPEMASK_AX_IGNORE
             | M::POSITION_TARGET_TYPEMASK_AY_IGNORE
             | M::POSITION_TARGET_TYPEMASK_AZ_IGNORE
             | M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE;
+        if self.velocity.is_none() {
+            mask |= M::POSITION_TARGET_TYPEMASK_VX_IGNORE
+                | M::POSITION_TARGET_TYPEMASK_VY_IGNORE
+                | M::POSITION_TARGET_TYPEMASK_VZ_IGNORE;
+        }
         if self.yaw_rad.is_none() {
             mask |= M::POSITION_TARGET_TYPEMASK_YAW_IGNORE;
         }
+        let [vx, vy, vz] = self.velocity.unwrap_or([0.0; 3]);
         Message::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
             time_boot_ms,
             x: self.north,
             y: self.east,
             z: self.down,
+            vx,
+            vy,
+            vz,
             yaw: self.yaw_rad.unwrap_or(0.0),
             type_mask: mask,
             target_system,

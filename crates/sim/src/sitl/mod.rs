@@ -395,8 +395,17 @@ async fn receive_loop(
                     && let Ok(mut s) = shared.lock()
                 {
                     s.setpoints_received += 1;
+                    // The velocity counts unless the type mask says to ignore it.
+                    let velocity = if sp
+                        .type_mask
+                        .intersects(PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VX_IGNORE)
+                    {
+                        [0.0; 2]
+                    } else {
+                        [sp.vx.into(), sp.vy.into()]
+                    };
                     s.vehicle
-                        .setpoint([sp.x.into(), sp.y.into(), sp.z.into()], wall_s);
+                        .setpoint([sp.x.into(), sp.y.into(), sp.z.into()], velocity, wall_s);
                 }
             }
             _ => {}

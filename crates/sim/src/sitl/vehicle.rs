@@ -102,6 +102,8 @@ pub struct SimVehicle {
     pub down_m: f64,
     pub vertical_mps: f64,
     target: Option<[f64; 3]>,
+    /// The target's velocity feed-forward, north and east (zero for a position-only one).
+    target_velocity: [f64; 2],
     hold_point: [f64; 3],
     activity: Activity,
     flight_time_s: f64,
@@ -128,6 +130,7 @@ impl SimVehicle {
             down_m: 0.0,
             vertical_mps: 0.0,
             target: None,
+            target_velocity: [0.0; 2],
             hold_point: [0.0; 3],
             activity: Activity::OnGround,
             flight_time_s: 0.0,
@@ -216,7 +219,12 @@ impl SimVehicle {
         }
         self.custom_mode = custom_mode;
         self.activity = activity;
-        if matches!(activity, Activity::Holding | Activity::PilotFlying) {
+        // LAND lands where it is (both autopilots hold that point horizontally while they
+        // descend); a hold or a stick-flown mode holds where it was entered.
+        if matches!(
+            activity,
+            Activity::Holding | Activity::PilotFlying | Activity::Landing
+        ) {
             self.hold_point = self.position_ned();
         }
     }
@@ -241,9 +249,10 @@ impl SimVehicle {
         self.set_mode(mode, wall_s)
     }
 
-    /// A SET_POSITION_TARGET_LOCAL_NED, at wall-clock time `wall_s`.
-    pub fn setpoint(&mut self, ned: [f64; 3], wall_s: f64) {
-        if !ned.iter().all(|v| v.is_finite()) {
+    /// A SET_POSITION_TARGET_LOCAL_NED, at wall-clock time `wall_s`: a position, and a
+    /// velocity feed-forward north and east (zero when the message ignores velocity).
+    pub fn setpoint(&mut self, ned: [f64; 3], velocity_ne: [f64; 2], wall_s: f64) {
+        if !(ned.iter().chain(&velocity_ne).all(|v| v.is_finite())) {
             return;
         }
         let continuing = self
@@ -256,6 +265,7 @@ impl SimVehicle {
         // Outside OFFBOARD / GUIDED a target is not flown; GUIDED takes the latest when
         // entered, PX4 only what streams after.
         self.target = Some(ned);
+        self.target_velocity = velocity_ne;
     }
 
     /// A COMMAND_LONG; the result goes back in COMMAND_ACK.
@@ -350,6 +360,7 @@ impl SimVehicle {
         let [n, e, _] = self.position_ned();
         let altitude_m = self.capped(altitude_m);
         self.target = Some([n, e, -altitude_m]);
+        self.target_velocity = [0.0; 2];
         self.enter(behaviour, Activity::TakingOff { altitude_m });
         MavResult::MAV_RESULT_ACCEPTED
     }
@@ -458,13 +469,29 @@ impl SimVehicle {
                 } else if here.distance(home) > 0.5 {
                     (Some(home), -altitude)
                 } else {
+                    // The return's descent is flown over home (ArduPilot's RTL lands on its
+                    // return target, PX4's RTL on the home position), not where it drifts.
                     self.activity = Activity::Landing;
+                    self.hold_point = [hn, he, d];
                     (Some(home), d)
                 }
             }
-            Activity::Landing => (Some(here), 0.0),
+            Activity::Landing => {
+                let [hn, he, _] = self.hold_point;
+                (Some(Vec2::new(hn, he)), 0.0)
+            }
         };
-        self.horizontal.step(horizontal_target, dt);
+        // A position controller adds the target's velocity to its position loop (PX4
+        // PositionControl, ArduPilot AC_PosControl): only in OFFBOARD / GUIDED, on our target.
+        let feed_forward = match (self.activity, self.target) {
+            (Activity::External, Some(_)) => {
+                let [n, e] = self.target_velocity;
+                Vec2::new(n, e)
+            }
+            _ => Vec2::ZERO,
+        };
+        self.horizontal
+            .step_following(horizontal_target, feed_forward, dt);
         let rate = if down_target > self.down_m {
             descent_rate
         } else {
@@ -551,7 +578,7 @@ mod tests {
             if let Some(sp) = stream
                 && i % 2 == 0
             {
-                v.setpoint(sp, *wall);
+                v.setpoint(sp, [0.0; 2], *wall);
             }
             v.step(0.02, *wall);
         }
@@ -635,7 +662,7 @@ mod tests {
         let mut v = copter_flying(10.0, &mut wall);
         let home = v.home_ned();
         assert!(Vec2::new(home[0], home[1]).length() > 5.0, "{home:?}");
-        v.setpoint([-30.0, 10.0, -10.0], wall);
+        v.setpoint([-30.0, 10.0, -10.0], [0.0; 2], wall);
         run(&mut v, 12.0, &mut wall, None);
         v.command(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7], wall);
         run(&mut v, 60.0, &mut wall, None);
@@ -650,7 +677,7 @@ mod tests {
         let mut v = copter_flying(8.0, &mut wall);
         assert!((v.down_m + 8.0).abs() < 0.2);
         // GUIDED keeps the last target with no stream (no offboard-loss rule).
-        v.setpoint([-30.0, 10.0, -8.0], wall);
+        v.setpoint([-30.0, 10.0, -8.0], [0.0; 2], wall);
         run(&mut v, 12.0, &mut wall, None);
         let [n, e, _] = v.position_ned();
         assert!((n + 30.0).abs() < 1.0 && (e - 10.0).abs() < 1.0);
