@@ -27,7 +27,7 @@ pub fn free_port() -> u16 {
 
 /// Relays datagrams between the daemon and the autopilot; sends the time and target of every
 /// setpoint from the daemon.
-fn relay(listen: u16, autopilot: u16, setpoints: mpsc::Sender<(Instant, Vec2)>) {
+pub fn relay(listen: u16, autopilot: u16, setpoints: mpsc::Sender<(Instant, Vec2)>) {
     let socket = UdpSocket::bind(("127.0.0.1", listen)).expect("relay binds");
     let upstream = UdpSocket::bind("127.0.0.1:0").expect("relay upstream binds");
     upstream

@@ -6,6 +6,7 @@
 #[allow(dead_code)]
 mod common;
 
+mod ardupilot_script;
 mod config_cli;
 mod daemon_e2e;
 mod demo_cli;

@@ -162,11 +162,13 @@ pub async fn keep(link: VehicleLink) {
                 if changed.is_err() {
                     return;
                 }
-                // Lost and back: the autopilot may have rebooted or the radio reconnected.
-                if *status.borrow_and_update() == LinkStatus::Up {
-                    asked = false;
+                if *status.borrow_and_update() != LinkStatus::Up {
+                    continue;
                 }
-                continue;
+                // Up, for the first time or back after a loss (the autopilot may have rebooted
+                // or the radio reconnected): ask now, not at the next tick, as a restarted
+                // daemon streams again only once the position arrives.
+                asked = false;
             }
             _ = tick.tick() => {}
         }
