@@ -47,6 +47,18 @@ pub struct VehicleSimArgs {
     /// Firmware without EXTENDED_SYS_STATE (no landed state, even when asked).
     #[arg(long)]
     no_extended_sys_state: bool,
+    /// Sets one of the autopilot's parameters, NAME=VALUE in its own units (e.g.
+    /// `RTL_SPEED=300` on ArduPilot, `MPC_XY_CRUISE=3` on PX4); repeatable.
+    #[arg(long = "param", value_parser = parse_param)]
+    params: Vec<(String, f32)>,
+}
+
+fn parse_param(text: &str) -> Result<(String, f32), String> {
+    let (name, value) = text
+        .split_once('=')
+        .ok_or_else(|| format!("{text:?} is not NAME=VALUE"))?;
+    let value: f32 = value.trim().parse().map_err(|e| format!("{text:?}: {e}"))?;
+    Ok((name.trim().to_string(), value))
 }
 
 fn parse_lat_lon(text: &str) -> Result<LatLon, String> {
@@ -75,6 +87,14 @@ pub fn run(args: &VehicleSimArgs) -> Result<()> {
         "--endurance-s must be above 0"
     );
     config.params.endurance_s = args.endurance_s;
+    for (name, value) in &args.params {
+        config
+            .params
+            .parameters
+            .set(name, *value)
+            .map_err(anyhow::Error::msg)
+            .context("--param")?;
+    }
     config.system_id = args.system_id;
     config.telemetry = args.telemetry.clone();
     if let Some(offset) = args.home_offset {

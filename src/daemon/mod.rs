@@ -21,7 +21,9 @@ use crate::ground::GroundHandler;
 use crate::mission::{Action, Event, Level, LogRecord, Mission, Operation, Phase, VehicleView};
 use crate::report::{SearchStatus, Source, Validator};
 use crate::status::StatusMessages;
-use crate::vehicle::{Flight, LinkConfig, LinkStatus, Setpoint, VehicleLink, VehicleState};
+use crate::vehicle::{
+    Flight, LinkConfig, LinkStatus, Setpoint, VehicleLink, VehicleState, return_parameters,
+};
 use anyhow::Result;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -237,6 +239,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     };
     tasks.spawn(forward_vehicle_state(link.clone(), events.clone()));
     tasks.spawn(forward_link_status(link.clone(), events.clone()));
+    tasks.spawn(forward_return_profile(link.clone(), events.clone()));
     if let Some(survivor) = config.virtual_survivor.clone() {
         tasks.spawn(virtual_survivor::play(
             survivor,
@@ -770,6 +773,35 @@ async fn forward_link_status(link: VehicleLink, events: mpsc::UnboundedSender<Ev
         };
         if events.send(event).is_err() {
             return;
+        }
+    }
+}
+
+/// Reads how the autopilot flies home from its parameters each time the link comes up (it
+/// may have been reconfigured, or replaced, while the link was down) and tells the mission.
+async fn forward_return_profile(link: VehicleLink, events: mpsc::UnboundedSender<Event>) {
+    let mut status = link.status();
+    status.mark_changed();
+    loop {
+        if status.changed().await.is_err() {
+            return;
+        }
+        if *status.borrow_and_update() != LinkStatus::Up {
+            continue;
+        }
+        let Some(flavour) = link.snapshot().flavour else {
+            continue;
+        };
+        match return_parameters::read_profile(&link, flavour).await {
+            Ok(profile) => {
+                if events.send(Event::ReturnProfile(profile)).is_err() {
+                    return;
+                }
+            }
+            Err(e) => log::warn!(
+                "could not read the autopilot's return parameters ({e}): the battery failsafe \
+                 assumes the slowest default return"
+            ),
         }
     }
 }

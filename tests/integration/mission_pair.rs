@@ -3,10 +3,12 @@
 //! show (signals, kill -9, sockets) stays in `daemon_e2e.rs`.
 
 use sarpilot::geo::Vec2;
+use sarpilot::mission::ReturnProfile;
 use sarpilot::mission::{OperatorCommand, Phase, ResumePolicy};
 use sarpilot::planner::{Sighting, StrategyKind};
 use sarpilot::sim::Scenario;
 use sarpilot::sim::pair::Pair;
+use sarpilot::sitl::VehicleParams;
 
 /// A 180 m square, 18 m cells, 10 m altitude, home at its south-west corner.
 const AREA: &str = r#"
@@ -42,10 +44,20 @@ struct Flight {
 
 impl Flight {
     fn new(edit: impl FnOnce(&mut Scenario)) -> Self {
+        Self::with_vehicle(edit, |_| {})
+    }
+
+    /// As `new`, with the simulated autopilot's airframe and parameters edited before the
+    /// link comes up (the mission reads them then).
+    fn with_vehicle(
+        edit: impl FnOnce(&mut Scenario),
+        edit_vehicle: impl FnOnce(&mut VehicleParams),
+    ) -> Self {
         let mut scenario = Scenario::parse(AREA).expect("scenario");
         edit(&mut scenario);
         let grid = scenario.grid().expect("grid");
         let mut pair = Pair::new(&scenario, &grid, StrategyKind::WeightBased);
+        edit_vehicle(&mut pair.vehicle.params);
         pair.keep_notes = true;
         pair.start(0.0);
         Self {
@@ -170,6 +182,76 @@ fn a_battery_that_will_not_last_brings_it_home_with_the_reserve() {
         f.pair.vehicle.battery_fraction() > 0.0,
         "landed with an empty battery"
     );
+}
+
+/// A long, slow return: a 600 m area, and a PX4 set to return at 3 m/s from 40 m, wait 10 s
+/// over home and land at 0.3 m/s. The battery failsafe, timed from those parameters, brings
+/// it home with the reserve (15%); timed as if it flew home at cruise and came down at 1 m/s,
+/// it would not.
+fn slow_return_landing_battery(believe_cruise_home: bool) -> (f64, String) {
+    let mut f = Flight::with_vehicle(
+        |s| {
+            s.area.width_m = 600.0;
+            s.area.height_m = 600.0;
+            s.uav.flight_time_s = 3600.0;
+        },
+        |v| {
+            v.endurance_s = 900.0;
+            for (name, value) in [
+                ("MPC_XY_CRUISE", 3.0),
+                ("MPC_Z_V_AUTO_UP", 1.5),
+                ("MPC_Z_V_AUTO_DN", 1.0),
+                ("MPC_LAND_SPEED", 0.3),
+                ("RTL_RETURN_ALT", 40.0),
+                ("RTL_LAND_DELAY", 10.0),
+            ] {
+                v.parameters.set(name, value).expect("a PX4 parameter");
+            }
+        },
+    );
+    if believe_cruise_home {
+        let cruise_home = ReturnProfile {
+            speed_mps: 10.0,
+            accel_mps2: 3.0,
+            climb_mps: 3.0,
+            descent_mps: 1.0,
+            land_mps: 1.0,
+            slow_below_m: 0.0,
+            return_altitude_m: 0.0,
+            loiter_s: 0.0,
+        };
+        f.pair
+            .mission
+            .handle(sarpilot::mission::Event::ReturnProfile(cruise_home), f.now);
+    }
+    f.returns_because("battery", 900.0);
+    let returned_at = f.now;
+    let from = f.pair.position().length();
+    f.until(900.0, |p| !p.in_air());
+    let left = 100.0 * f.pair.vehicle.battery_fraction();
+    let story = format!(
+        "returned at {returned_at:.0} s from {from:.0} m, down at {:.0} s with {left:.1}%\n{}",
+        f.now,
+        f.log()
+    );
+    (left, story)
+}
+
+#[test]
+fn a_long_slow_return_timed_from_the_autopilots_parameters_lands_with_the_reserve() {
+    let (left, story) = slow_return_landing_battery(false);
+    println!(
+        "from the parameters: {}",
+        story.lines().next().unwrap_or_default()
+    );
+    assert!(left >= 15.0, "{story}");
+    // The same return timed from cruise speed would start too late.
+    let (left, story) = slow_return_landing_battery(true);
+    println!(
+        "from cruise speed: {}",
+        story.lines().next().unwrap_or_default()
+    );
+    assert!(left < 15.0, "{story}");
 }
 
 /// The link to the autopilot dies: the mission stops the setpoints, PX4's own offboard-loss

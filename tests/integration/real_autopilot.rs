@@ -162,6 +162,35 @@ async fn px4_flies_the_whole_mission_with_home_away_from_the_ekf_origin() {
     whole_mission("px4", Autopilot::Px4).await;
 }
 
+/// The daemon reads RTL_SPEED, RTL_ALT, ... with PARAM_REQUEST_READ over the link and times
+/// the battery failsafe's return from them (here a slow 3 m/s return from 30 m).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_return_is_timed_from_the_parameters_the_autopilot_answers() {
+    let mut flight = fly(
+        "rtl-params",
+        Autopilot::ArduCopter,
+        |c| {
+            for (name, value) in [("RTL_SPEED", 300.0), ("RTL_ALT", 3000.0)] {
+                c.params
+                    .parameters
+                    .set(name, value)
+                    .expect("an ArduCopter parameter");
+            }
+        },
+        "[failsafe]\nflight_time_limit_s = 6.0\n",
+    )
+    .await;
+    flight
+        .wait_for(
+            "return from the autopilot's parameters: 3.0 m/s home at 30 m or higher, \
+             1.5 / 0.5 m/s down (slow below 10 m), 5 s over home",
+            Duration::from_secs(30),
+        )
+        .await;
+    let (_, _, sitl) = flight.finish(Duration::from_secs(120)).await;
+    landed_at_home(&sitl);
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn without_extended_sys_state_the_landing_is_still_seen() {
     let flight = fly(

@@ -17,7 +17,7 @@ use sarpilot_core::mission::{
 use sarpilot_core::planner::{Grid, StrategyKind};
 use sarpilot_mavlink::dialect::{MavCmd, MavResult};
 use sarpilot_mavlink::vehicle::{
-    CLIMB_DONE_FRACTION, Flavour, FlightMode, PX4_OFFBOARD_PRESTREAM, command,
+    CLIMB_DONE_FRACTION, Flavour, FlightMode, PX4_OFFBOARD_PRESTREAM, command, return_parameters,
 };
 
 /// The mission hears the vehicle this often (the daemon forwards telemetry at 10-20 Hz).
@@ -163,7 +163,24 @@ impl Pair {
             return;
         }
         self.link_up = up;
-        self.handle(if up { Event::LinkUp } else { Event::LinkLost }, now);
+        if up {
+            self.link_came_up(now);
+        } else {
+            self.handle(Event::LinkLost, now);
+        }
+    }
+
+    /// What the daemon does when the link comes up: tells the mission, reads the autopilot's
+    /// return parameters (here from the simulated autopilot's table, with the daemon's
+    /// reading of them) and gives the mission the profile.
+    fn link_came_up(&mut self, now: f64) {
+        self.handle(Event::LinkUp, now);
+        let parameters = &self.vehicle.params.parameters;
+        if let Ok(profile) =
+            return_parameters::profile(self.flavour, |name| parameters.get(name).map(f64::from))
+        {
+            self.handle(Event::ReturnProfile(profile), now);
+        }
     }
 
     /// The daemon dies and starts again: a new mission from the record the old one wrote
@@ -184,7 +201,7 @@ impl Pair {
         };
         self.streaming = None;
         self.pending = Pending::Nothing;
-        self.handle(Event::LinkUp, now);
+        self.link_came_up(now);
         Ok(())
     }
 
@@ -205,7 +222,7 @@ impl Pair {
 
     /// Starts the mission: the link is up.
     pub fn start(&mut self, now: f64) {
-        self.handle(Event::LinkUp, now);
+        self.link_came_up(now);
     }
 
     /// Advances the vehicle by `dt` to `now`, streams the setpoint, finishes what the host

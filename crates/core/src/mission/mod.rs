@@ -5,10 +5,12 @@
 mod config;
 mod flight_mode;
 mod record;
+mod return_profile;
 
 pub use config::{FailsafeConfig, MissionConfig, SearchConfig};
 pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
+pub use return_profile::ReturnProfile;
 
 use crate::geo::Vec2;
 use crate::kinematics::{corner_speed, turn_angle};
@@ -184,6 +186,8 @@ pub enum Event {
     Fault(String),
     /// New failsafe limits (a configuration reload).
     FailsafeLimits(FailsafeConfig),
+    /// How the autopilot flies its return, read from its parameters.
+    ReturnProfile(ReturnProfile),
     /// The daemon is stopping: return home, or hold where it is.
     Shutdown {
         hold: bool,
@@ -283,6 +287,8 @@ pub struct Mission {
     return_reason: Option<String>,
     /// The altitude flown: the search altitude, or lower after a stalled climb.
     flight_altitude_m: f64,
+    /// How the autopilot flies home: the battery failsafe's time home.
+    return_profile: ReturnProfile,
     /// Our mode seen since we last asked for control: leaving it now is a takeover.
     control_seen: bool,
     /// When the autopilot acknowledged our mode (take-off done, control taken). A heartbeat
@@ -369,6 +375,7 @@ impl Mission {
             restored: None,
             return_reason: None,
             flight_altitude_m,
+            return_profile: ReturnProfile::UNKNOWN_AUTOPILOT,
             control_seen: false,
             control_since: None,
             armed_seen: false,
@@ -490,6 +497,7 @@ impl Mission {
                 self.return_home(&format!("internal fault: {reason}"), now, &mut out)
             }
             Event::Shutdown { hold } => self.on_shutdown(hold, now, &mut out),
+            Event::ReturnProfile(profile) => self.on_return_profile(profile, &mut out),
             Event::FailsafeLimits(limits) => {
                 self.config.failsafe = limits;
                 self.log(
@@ -1536,10 +1544,50 @@ impl Mission {
             Some((t0, b0)) if now - t0 >= 60.0 && b0 > battery => (b0 - battery) / (now - t0),
             _ => default_per_s,
         };
-        let time_home = position.length() / self.config.search.cruise_speed_mps.max(0.1)
-            + self.altitude() / 1.0; // descent at about 1 m/s
-        // 30% margin on the estimate for wind and the climb.
+        let time_home = self
+            .return_profile
+            .time_home_s(position.length(), self.altitude());
+        // 30% margin on the estimate, for wind.
         f.battery_reserve_percent + 1.3 * per_s * time_home
+    }
+
+    fn on_return_profile(&mut self, profile: ReturnProfile, out: &mut Vec<Action>) {
+        if !profile.is_valid() {
+            self.log(
+                out,
+                Level::Warn,
+                format!("ignoring the autopilot's return parameters: {profile:?}"),
+                vec![],
+            );
+            return;
+        }
+        self.return_profile = profile;
+        let (o, w, h) = (
+            self.grid.origin(),
+            self.grid.width_m(),
+            self.grid.height_m(),
+        );
+        let reach = [(0.0, 0.0), (w, 0.0), (0.0, h), (w, h)]
+            .map(|(dx, dy)| Vec2::new(o.x + dx, o.y + dy).length())
+            .into_iter()
+            .fold(0.0, f64::max);
+        self.log(
+            out,
+            Level::Info,
+            format!(
+                "return from the autopilot's parameters: {:.1} m/s home at {:.0} m or higher, \
+                 {:.1} / {:.1} m/s down (slow below {:.0} m), {:.0} s over home; \
+                 {:.0} s from the far corner",
+                profile.speed_mps,
+                profile.return_altitude_m,
+                profile.descent_mps,
+                profile.land_mps,
+                profile.slow_below_m,
+                profile.loiter_s,
+                profile.time_home_s(reach, self.altitude()),
+            ),
+            vec![],
+        );
     }
 
     fn return_home(&mut self, reason: &str, now: f64, out: &mut Vec<Action>) {

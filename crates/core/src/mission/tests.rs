@@ -228,6 +228,12 @@ fn a_report_outside_the_area_is_rejected_and_the_search_goes_on() {
     );
 }
 
+fn logged(actions: &[Action], start: &str) -> bool {
+    actions
+        .iter()
+        .any(|a| matches!(a, Action::Log(r) if r.message.starts_with(start)))
+}
+
 fn returned_for(m: &Mission, actions: &[Action], failsafe: &str) {
     assert_eq!(m.phase(), Phase::Returning, "{actions:?}");
     assert!(has(actions, &Action::ReturnToLaunch));
@@ -254,9 +260,22 @@ fn failsafe_geofence() {
     returned_for(&m, &a, "geofence");
 }
 
+/// ArduCopter's defaults (WPNAV_SPEED 10 m/s, RTL_ALT 15 m, RTL_LOIT_TIME 5 s, ...).
+const ARDUCOPTER_RETURN: ReturnProfile = ReturnProfile {
+    speed_mps: 10.0,
+    accel_mps2: 2.5,
+    climb_mps: 2.5,
+    descent_mps: 1.5,
+    land_mps: 0.5,
+    slow_below_m: 10.0,
+    return_altitude_m: 15.0,
+    loiter_s: 5.0,
+};
+
 #[test]
 fn failsafe_battery_uses_the_distance_home() {
     let (mut m, now) = patrolling();
+    m.handle(Event::ReturnProfile(ARDUCOPTER_RETURN), now);
     // 20% left, near home: enough.
     let near = VehicleView {
         battery_percent: Some(20.0),
@@ -270,6 +289,50 @@ fn failsafe_battery_uses_the_distance_home() {
         ..view(95.0, 95.0)
     };
     let a = m.handle(Event::Vehicle(far), now + 2.0);
+    returned_for(&m, &a, "battery");
+}
+
+#[test]
+fn before_the_autopilot_tells_its_return_the_slowest_default_is_assumed() {
+    // 20% near home is enough for ArduCopter's 15 m return, not for a climb to 60 m and a
+    // slow descent from there (the unknown autopilot).
+    let near = VehicleView {
+        battery_percent: Some(20.0),
+        ..view(5.0, 5.0)
+    };
+    let (mut m, now) = patrolling();
+    let a = m.handle(Event::Vehicle(near), now + 1.0);
+    returned_for(&m, &a, "battery");
+
+    let (mut m, now) = patrolling();
+    let a = m.handle(Event::ReturnProfile(ARDUCOPTER_RETURN), now);
+    assert!(
+        logged(&a, "return from the autopilot's parameters: 10.0 m/s home"),
+        "{a:?}"
+    );
+    m.handle(Event::Vehicle(near), now + 1.0);
+    assert_eq!(m.phase(), Phase::Patrol);
+}
+
+#[test]
+fn a_broken_return_profile_is_ignored() {
+    let (mut m, now) = patrolling();
+    let broken = ReturnProfile {
+        land_mps: 0.0,
+        ..ARDUCOPTER_RETURN
+    };
+    let a = m.handle(Event::ReturnProfile(broken), now);
+    assert!(
+        logged(&a, "ignoring the autopilot's return parameters"),
+        "{a:?}"
+    );
+    let near = VehicleView {
+        battery_percent: Some(20.0),
+        ..view(5.0, 5.0)
+    };
+    // Still the unknown autopilot's slow return: a zero landing speed would have made the
+    // estimate infinite (or, by a division, NaN and never a return).
+    let a = m.handle(Event::Vehicle(near), now + 1.0);
     returned_for(&m, &a, "battery");
 }
 

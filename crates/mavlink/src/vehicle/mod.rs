@@ -6,6 +6,7 @@ mod flavour;
 mod frame;
 mod link;
 pub mod parameters;
+pub mod return_parameters;
 mod setpoint;
 mod signing;
 mod state;

@@ -34,6 +34,11 @@ const PX4: &[Parameter] = &[
         why: "what PX4 does then: the only failsafe if the daemon dies in flight",
     },
     Parameter {
+        name: "RTL_RETURN_ALT, MPC_XY_CRUISE",
+        value: "RTL_RETURN_ALT above the search altitude",
+        why: "PX4's RTL flies sarpilot's return; sarpilot reads these to time it",
+    },
+    Parameter {
         name: "GF_MAX_VER_DIST / MIS_TAKEOFF_ALT",
         value: "above [search] altitude_m",
         why: "a lower cap stops the climb; sarpilot then searches at the height reached",
@@ -57,14 +62,15 @@ const ARDUPILOT: &[Parameter] = &[
         why: "the pilot takes over with another mode and gives control back with GUIDED",
     },
     Parameter {
-        name: "RTL_ALT, WPNAV_SPEED",
+        name: "RTL_ALT, RTL_SPEED, LAND_SPEED",
         value: "RTL_ALT above the search altitude",
-        why: "sarpilot's return is ArduPilot's RTL",
+        why: "sarpilot's return is ArduPilot's RTL; sarpilot reads these to time it",
     },
     Parameter {
-        name: "(no companion-loss failsafe)",
-        value: "set a Lua script or the GCS failsafe (FS_GCS_ENABLE, SYSID_MYGCS)",
-        why: "a GUIDED position target has no timeout: if the daemon dies the copter holds it",
+        name: "SCR_ENABLE",
+        value: "1, with sarpilot_companion_loss.lua in APM/scripts (SARC_TIMEOUT 5 s)",
+        why: "a GUIDED position target has no timeout: the script returns the copter if the \
+              daemon's heartbeat stops",
     },
 ];
 

@@ -3,6 +3,7 @@
 //! nothing else: the daemon talks to it exactly as to a real one.
 
 mod modes;
+pub mod parameters;
 mod vehicle;
 
 pub use modes::{Autopilot, ModeBehaviour, copter, px4};
@@ -390,6 +391,26 @@ async fn receive_loop(
                 }));
                 replies.extend(s.vehicle.notices.drain(..).map(statustext));
             }
+            Message::PARAM_REQUEST_READ(r) if ours(r.target_system) => {
+                let Ok(s) = shared.lock() else { return };
+                let parameters = &s.vehicle.params.parameters;
+                // An unknown name gets no answer (ArduPilot; PX4 before PARAM_ERROR).
+                if let Some(found) = parameters.lookup(r.param_id.to_str().ok(), r.param_index) {
+                    replies.push(param_value(found, parameters.count()));
+                }
+            }
+            Message::PARAM_SET(p) if ours(p.target_system) => {
+                let Ok(mut s) = shared.lock() else { return };
+                let name = p.param_id.to_str().unwrap_or_default().to_string();
+                if let Err(e) = s.vehicle.params.parameters.set(&name, p.param_value) {
+                    debug!("PARAM_SET refused: {e}");
+                }
+                // Both answer a PARAM_SET with the value now held.
+                let parameters = &s.vehicle.params.parameters;
+                if let Some(found) = parameters.lookup(Some(&name), -1) {
+                    replies.push(param_value(found, parameters.count()));
+                }
+            }
             Message::SET_POSITION_TARGET_LOCAL_NED(sp) if ours(sp.target_system) => {
                 if sp.coordinate_frame == MavFrame::MAV_FRAME_LOCAL_NED
                     && let Ok(mut s) = shared.lock()
@@ -414,6 +435,16 @@ async fn receive_loop(
             let _ = connection.send(&header(&config), &reply).await;
         }
     }
+}
+
+fn param_value((index, name, value): (u16, &str, f32), count: u16) -> Message {
+    Message::PARAM_VALUE(PARAM_VALUE_DATA {
+        param_value: value,
+        param_count: count,
+        param_index: index,
+        param_id: name.into(),
+        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+    })
 }
 
 fn set_interval(s: &mut Shared, params: [f32; 7], config: &SitlConfig) -> MavResult {

@@ -4,6 +4,7 @@
 //! climb and a reboot.
 
 use super::modes::{Autopilot, ModeBehaviour};
+use super::parameters::Parameters;
 use sarpilot_core::geo::Vec2;
 use sarpilot_core::kinematics::PointMass;
 use sarpilot_mavlink::dialect::{MavCmd, MavResult};
@@ -14,6 +15,7 @@ pub struct VehicleParams {
     pub max_speed_mps: f64,
     pub max_accel_mps2: f64,
     pub climb_rate_mps: f64,
+    /// Descent toward a lower target (not a landing: the parameters set that).
     pub land_rate_mps: f64,
     /// Sim seconds from boot until GPS has a fix and the EKF an origin: arming is refused,
     /// and there is no local position nor home, before.
@@ -26,8 +28,9 @@ pub struct VehicleParams {
     pub offboard_prestream_s: f64,
     /// After offboard loss PX4 holds this long, then returns (COM_OBL_RC_ACT).
     pub failsafe_hold_s: f64,
-    /// RTL_ALT / RTL_RETURN_ALT, metres above home.
-    pub return_altitude_m: f64,
+    /// The autopilot's parameters: the return's speeds, altitude and wait, the landing's
+    /// descent.
+    pub parameters: Parameters,
     /// PX4 MIS_TAKEOFF_ALT, taken when NAV_TAKEOFF's altitude is NaN.
     pub default_takeoff_altitude_m: f64,
     /// Home altitude above mean sea level (PX4's take-off altitude is AMSL).
@@ -61,7 +64,17 @@ impl VehicleParams {
             offboard_loss_s: 1.0,
             offboard_prestream_s: 1.0,
             failsafe_hold_s: 3.0,
-            return_altitude_m: 15.0,
+            parameters: {
+                let mut parameters = Parameters::defaults(autopilot);
+                // Set as the README asks (above the search altitude), lower than PX4's 60 m
+                // default; ArduCopter's WPNAV_SPEED matches the airframe's 12 m/s.
+                let set = match autopilot {
+                    Autopilot::Px4 => parameters.set("RTL_RETURN_ALT", 15.0),
+                    Autopilot::ArduCopter => parameters.set("WPNAV_SPEED", 1200.0),
+                };
+                debug_assert!(set.is_ok());
+                parameters
+            },
             default_takeoff_altitude_m: 2.5,
             home_alt_m: 0.0,
             home_ned: [14.0, -9.0],
@@ -84,6 +97,10 @@ enum Activity {
     /// In a stick-flown mode.
     PilotFlying,
     Returning,
+    /// Over home at the end of the return, waiting before the descent.
+    ReturnLoiter {
+        until_s: f64,
+    },
     Landing,
 }
 
@@ -463,23 +480,43 @@ impl SimVehicle {
             Activity::Returning => {
                 let [hn, he, _] = self.home_ned();
                 let home = Vec2::new(hn, he);
-                let altitude = (-d).max(self.capped(self.params.return_altitude_m));
+                let altitude = (-d).max(self.capped(self.params.parameters.return_altitude_m()));
                 if -d < altitude - 0.5 {
                     (Some(here), -altitude)
                 } else if here.distance(home) > 0.5 {
                     (Some(home), -altitude)
                 } else {
                     // The return's descent is flown over home (ArduPilot's RTL lands on its
-                    // return target, PX4's RTL on the home position), not where it drifts.
-                    self.activity = Activity::Landing;
+                    // return target, PX4's RTL on the home position), not where it drifts;
+                    // first it waits there (RTL_LOIT_TIME, RTL_LAND_DELAY).
+                    self.activity = Activity::ReturnLoiter {
+                        until_s: self.time_s + self.params.parameters.return_loiter_s(),
+                    };
                     self.hold_point = [hn, he, d];
                     (Some(home), d)
                 }
             }
+            Activity::ReturnLoiter { until_s } => {
+                if self.time_s >= until_s {
+                    self.activity = Activity::Landing;
+                }
+                let [hn, he, hd] = self.hold_point;
+                (Some(Vec2::new(hn, he)), hd)
+            }
             Activity::Landing => {
+                descent_rate = self.params.parameters.landing_descent_mps(-d);
                 let [hn, he, _] = self.hold_point;
                 (Some(Vec2::new(hn, he)), 0.0)
             }
+        };
+        // The return flies at its own speed (RTL_SPEED, MPC_XY_CRUISE), everything else up
+        // to the airframe's.
+        self.horizontal.max_speed = match self.activity {
+            Activity::Returning => self
+                .params
+                .max_speed_mps
+                .min(self.params.parameters.return_speed_mps()),
+            _ => self.params.max_speed_mps,
         };
         // A position controller adds the target's velocity to its position loop (PX4
         // PositionControl, ArduPilot AC_PosControl): only in OFFBOARD / GUIDED, on our target.
@@ -494,6 +531,8 @@ impl SimVehicle {
             .step_following(horizontal_target, feed_forward, dt);
         let rate = if down_target > self.down_m {
             descent_rate
+        } else if self.activity == Activity::Returning {
+            self.params.parameters.return_climb_mps()
         } else {
             self.params.climb_rate_mps
         };
