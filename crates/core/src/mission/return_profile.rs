@@ -81,22 +81,24 @@ fn leg_time_s(distance_m: f64, speed_mps: f64, accel_mps2: f64) -> f64 {
     }
 }
 
+/// ArduCopter's defaults: WPNAV_SPEED 10 m/s, WPNAV_ACCEL 2.5, WPNAV_SPEED_UP 2.5,
+/// WPNAV_SPEED_DN 1.5, LAND_SPEED 0.5, LAND_ALT_LOW 10 m, RTL_ALT 15 m, RTL_LOIT_TIME 5 s.
+#[cfg(test)]
+pub(crate) const ARDUCOPTER_DEFAULTS: ReturnProfile = ReturnProfile {
+    speed_mps: 10.0,
+    accel_mps2: 2.5,
+    climb_mps: 2.5,
+    descent_mps: 1.5,
+    land_mps: 0.5,
+    slow_below_m: 10.0,
+    return_altitude_m: 15.0,
+    loiter_s: 5.0,
+};
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// ArduCopter's defaults: WPNAV_SPEED 10 m/s, WPNAV_ACCEL 2.5, WPNAV_SPEED_UP 2.5,
-    /// WPNAV_SPEED_DN 1.5, LAND_SPEED 0.5, LAND_ALT_LOW 10 m, RTL_ALT 15 m, RTL_LOIT_TIME 5 s.
-    const ARDUCOPTER: ReturnProfile = ReturnProfile {
-        speed_mps: 10.0,
-        accel_mps2: 2.5,
-        climb_mps: 2.5,
-        descent_mps: 1.5,
-        land_mps: 0.5,
-        slow_below_m: 10.0,
-        return_altitude_m: 15.0,
-        loiter_s: 5.0,
-    };
+    const ARDUCOPTER: ReturnProfile = ARDUCOPTER_DEFAULTS;
 
     #[test]
     fn arducopter_from_221_m_at_20_m_takes_about_the_measured_minute() {

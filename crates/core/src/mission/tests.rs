@@ -260,17 +260,7 @@ fn failsafe_geofence() {
     returned_for(&m, &a, "geofence");
 }
 
-/// ArduCopter's defaults (WPNAV_SPEED 10 m/s, RTL_ALT 15 m, RTL_LOIT_TIME 5 s, ...).
-const ARDUCOPTER_RETURN: ReturnProfile = ReturnProfile {
-    speed_mps: 10.0,
-    accel_mps2: 2.5,
-    climb_mps: 2.5,
-    descent_mps: 1.5,
-    land_mps: 0.5,
-    slow_below_m: 10.0,
-    return_altitude_m: 15.0,
-    loiter_s: 5.0,
-};
+use super::return_profile::ARDUCOPTER_DEFAULTS as ARDUCOPTER_RETURN;
 
 #[test]
 fn failsafe_battery_uses_the_distance_home() {
