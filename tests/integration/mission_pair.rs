@@ -386,3 +386,49 @@ fn the_patrol_passes_its_waypoints_at_cruise_speed_where_the_lane_goes_straight_
     // the acceptance radius.
     assert!(stopping < 7.5, "{stopping:.1} m/s stopping on every cell");
 }
+
+/// Mean ground speed over two minutes of a weight-based search around a report in the middle
+/// of the area (nobody there: the search goes on).
+fn search_speed(feed_forward: bool) -> f64 {
+    let scenario = Scenario::parse(AREA).expect("scenario");
+    let grid = scenario.grid().expect("grid");
+    let mut config =
+        sarpilot::sim::pair::mission_config(&scenario, &grid, StrategyKind::WeightBased);
+    config.search.feed_forward = feed_forward;
+    let mut pair = Pair::with_config(&scenario, config).expect("valid mission");
+    pair.start(0.0);
+    let (mut now, mut speeds, mut reported) = (0.0, Vec::new(), false);
+    while now < 400.0 && speeds.len() < 1200 {
+        now += 0.1;
+        pair.step(0.1, now, true);
+        if !reported && pair.mission.phase() == Phase::Patrol {
+            let sighting = Sighting {
+                position: Vec2::new(90.0, 90.0),
+                heading_deg: 45.0,
+                time_s: now,
+                speed_mps: None,
+                position_sigma_m: None,
+                heading_sigma_deg: None,
+            };
+            pair.sighting(sighting, now);
+            reported = true;
+        }
+        if pair.mission.phase() == Phase::Search {
+            let [vn, ve, _] = pair.vehicle.velocity_ned();
+            speeds.push(vn.hypot(ve));
+        }
+    }
+    assert!(speeds.len() == 1200, "{} samples in search", speeds.len());
+    speeds.iter().sum::<f64>() / speeds.len() as f64
+}
+
+#[test]
+fn the_search_flies_faster_with_the_feed_forward_where_its_rings_go_straight_on() {
+    let smooth = search_speed(true);
+    let stopping = search_speed(false);
+    println!("weight-based search: {smooth:.2} m/s smooth, {stopping:.2} m/s stopping");
+    assert!(
+        smooth > stopping,
+        "{smooth:.2} m/s smooth, {stopping:.2} m/s stopping"
+    );
+}
