@@ -432,3 +432,58 @@ fn the_search_flies_faster_with_the_feed_forward_where_its_rings_go_straight_on(
         "{smooth:.2} m/s smooth, {stopping:.2} m/s stopping"
     );
 }
+
+/// The first lawn-mower pass over the paper's ROS area (18 m x 18 m, 1 m cells, a 1 m
+/// footprint, 0.2 m acceptance): which of `survivors`, standing still, it sees.
+fn first_lawn_mower_pass_sees(survivors: &[Vec2]) -> Vec<bool> {
+    let scenario = Scenario::load("paper-ros-18x18-v0.6").expect("shipped scenario");
+    let grid = scenario.grid().expect("grid");
+    let half = scenario.footprint_m() / 2.0;
+    let mut pair = Pair::new(&scenario, &grid, StrategyKind::LawnMower);
+    pair.start(0.0);
+    let mut seen = vec![false; survivors.len()];
+    let (mut now, mut cells) = (0.0, 0);
+    // One pass: until every one of the 324 cells has been a target once.
+    while cells < grid.cell_count() as u64 + 1 && now < 3600.0 {
+        now += 0.05;
+        pair.step(0.05, now, true);
+        cells = pair.gotos;
+        if !(pair.in_air() && pair.mission.phase() == Phase::Patrol) {
+            continue;
+        }
+        let here = pair.position();
+        for (s, seen) in survivors.iter().zip(seen.iter_mut()) {
+            let d = *s - here;
+            *seen |= d.x.abs() <= half && d.y.abs() <= half;
+        }
+    }
+    seen
+}
+
+#[test]
+fn survivors_stopped_on_the_areas_boundary_are_seen_on_the_first_pass() {
+    // Every 0.5 m of the boundary, corners included: where survivors who walk on stop.
+    let mut boundary = Vec::new();
+    for i in 0..=36 {
+        let t = f64::from(i) * 0.5;
+        boundary.extend([
+            Vec2::new(t, 0.0),
+            Vec2::new(t, 18.0),
+            Vec2::new(0.0, t),
+            Vec2::new(18.0, t),
+        ]);
+    }
+    let seen = first_lawn_mower_pass_sees(&boundary);
+    let missed: Vec<_> = boundary
+        .iter()
+        .zip(&seen)
+        .filter(|(_, seen)| !**seen)
+        .map(|(p, _)| (p.x, p.y))
+        .collect();
+    assert!(
+        missed.is_empty(),
+        "{} of {} missed: {missed:?}",
+        missed.len(),
+        boundary.len()
+    );
+}

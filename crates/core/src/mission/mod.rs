@@ -698,10 +698,38 @@ impl Mission {
             {
                 continue;
             }
-            let velocity = self.pass_velocity(next);
-            self.fly_to(next, velocity, out);
+            let look_from = self.look_point(next);
+            let velocity = self.pass_velocity(look_from);
+            self.fly_to(look_from, velocity, out);
             return;
         }
+    }
+
+    /// Where to fly to look at the cell centred on `target`. A cell on the area's edge is
+    /// looked at from the acceptance radius beyond its centre, outward: wherever the vehicle
+    /// is when the mission counts it as arrived, the footprint (one cell) then reaches the
+    /// area's edge, where survivors who walk until they stop at the boundary end up.
+    fn look_point(&self, target: Vec2) -> Vec2 {
+        let (origin, cell) = (self.grid.origin(), self.grid.cell_m());
+        let shift = self
+            .config
+            .search
+            .acceptance_radius_m
+            .clamp(0.0, cell / 2.0);
+        let outward = |v: f64, low: f64, size: f64| {
+            let mut v2 = v;
+            if v - low < cell {
+                v2 -= shift;
+            }
+            if low + size - v < cell {
+                v2 += shift;
+            }
+            v2
+        };
+        Vec2::new(
+            outward(target.x, origin.x, self.grid.width_m()),
+            outward(target.y, origin.y, self.grid.height_m()),
+        )
     }
 
     fn on_vehicle(&mut self, view: VehicleView, now: f64, out: &mut Vec<Action>) {
