@@ -240,3 +240,42 @@ fn a_signing_key_others_can_read_is_refused() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `systemctl reload` runs the unit's ExecReload= lines in order and fails at the first that
+/// fails: the check of the file comes before the signal, so a bad file fails the reload and
+/// leaves the daemon alone. Run here as systemd would, with this build's binary.
+#[test]
+fn a_reload_checks_the_file_before_it_signals_the_daemon() {
+    let unit = include_str!("../../systemd/sarpilot.service");
+    let reloads: Vec<Vec<&str>> = unit
+        .lines()
+        .filter_map(|l| l.strip_prefix("ExecReload="))
+        .map(|l| l.split_whitespace().collect())
+        .collect();
+    assert_eq!(reloads.len(), 2, "{reloads:?}");
+    assert_eq!(reloads[0][..2], ["/usr/bin/sarpilot", "check-config"]);
+    assert_eq!(reloads[1], ["/bin/kill", "-HUP", "$MAINPID"]);
+    let dir = std::env::temp_dir().join(format!("sarpilot-reload-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run_check = |text: &str| {
+        let path = dir.join("sarpilot.toml");
+        std::fs::write(&path, text).unwrap();
+        let args: Vec<String> = reloads[0][1..]
+            .iter()
+            .map(|a| a.replace("/etc/sarpilot/sarpilot.toml", path.to_str().unwrap()))
+            .collect();
+        Command::new(BIN)
+            .args(&args)
+            .output()
+            .expect("check-config runs")
+    };
+    let good = run_check(&std::fs::read_to_string(SHIPPED).unwrap());
+    assert!(
+        good.status.success(),
+        "{}",
+        String::from_utf8_lossy(&good.stderr)
+    );
+    let bad = run_check("[failsafe]\nbattery_reserve_percent = 150\n");
+    assert_eq!(bad.status.code(), Some(78));
+    let _ = std::fs::remove_dir_all(&dir);
+}
