@@ -377,3 +377,77 @@ fn a_report_routed_by_the_autopilot_reaches_the_daemon() {
         "a dialect message crossed the autopilot"
     );
 }
+
+/// QGroundControl's Fly View actions (`deploy/qgc/sarpilot-actions.json`), sent as QGC sends
+/// them (COMMAND_LONG with the file's command, component and parameters) to a daemon waiting
+/// for the operator: each is accepted and does what its label says.
+#[test]
+fn the_qgroundcontrol_actions_start_abort_and_resume_the_search() {
+    let file: serde_json::Value =
+        serde_json::from_str(include_str!("../../deploy/qgc/sarpilot-actions.json"))
+            .expect("the actions file is JSON");
+    assert_eq!(file["fileType"], "MavlinkActions");
+    assert_eq!(file["version"], 1);
+    let actions = file["actions"].as_array().expect("actions");
+    let labels: Vec<&str> = actions.iter().filter_map(|a| a["label"].as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "sarpilot: start search",
+            "sarpilot: abort search",
+            "sarpilot: resume search"
+        ]
+    );
+    let command_of = |action: &serde_json::Value| {
+        let param = |i: usize| action[format!("param{i}")].as_f64().unwrap_or(0.0) as f32;
+        assert_eq!(
+            action["compId"].as_u64(),
+            Some(u64::from(ONBOARD_COMPONENT_ID))
+        );
+        // QGC sends the file's number as the command: the one the daemon handles.
+        assert_eq!(
+            action["mavCmd"].as_u64(),
+            Some(MavCmd::MAV_CMD_USER_2 as u64)
+        );
+        Message::COMMAND_LONG(COMMAND_LONG_DATA {
+            command: MavCmd::MAV_CMD_USER_2,
+            param1: param(1),
+            param2: param(2),
+            param3: param(3),
+            param4: param(4),
+            param5: param(5),
+            param6: param(6),
+            param7: param(7),
+            target_system: 1,
+            target_component: ONBOARD_COMPONENT_ID,
+            ..Default::default()
+        })
+    };
+
+    let sim = VehicleSim::start("px4", &[]);
+    let ground_port = crate::common::free_udp_port();
+    let daemon = Daemon::new(
+        "qgc",
+        &sim,
+        &format!("{SMALL_AREA}\n[ground]\nurl = \"udpin:127.0.0.1:{ground_port}\"\n"),
+    );
+    // Waiting for the operator's start.
+    let text = std::fs::read_to_string(&daemon.config)
+        .unwrap()
+        .replace("auto_start = true", "auto_start = false");
+    std::fs::write(&daemon.config, text).unwrap();
+    let _running = Running(daemon.spawn());
+    daemon.wait_for_phase("preflight");
+    let station = GroundStation::connect(ground_port);
+
+    for (action, phase) in actions.iter().zip(["patrol", "returning", "returning"]) {
+        station.send(&command_of(action));
+        assert_eq!(
+            station.ack(MavCmd::MAV_CMD_USER_2),
+            MavResult::MAV_RESULT_ACCEPTED,
+            "{}",
+            action["label"]
+        );
+        daemon.wait_for_phase(phase);
+    }
+}
