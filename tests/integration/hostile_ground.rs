@@ -5,7 +5,7 @@
 //! command, a resend answered as the first), and the signing protocol (a timestamp only moves
 //! a stream forward once it is plausible).
 
-use crate::common::daemon::{Daemon, SMALL_AREA, VehicleSim};
+use crate::common::daemon::{Daemon, Running, SMALL_AREA, VehicleSim};
 use crate::common::ground::GroundStation;
 use mavlink::MavHeader;
 use mavlink_core::MAVLinkV2MessageRaw;
@@ -14,7 +14,6 @@ use sarpilot::geo::{LatLon, MissionFrame, Vec2};
 use sarpilot::report::{to_e7, utc_now_us};
 use sarpilot::vehicle::{Message, ONBOARD_COMPONENT_ID};
 use std::os::unix::fs::PermissionsExt;
-use std::process::Child;
 use std::time::{Duration, Instant};
 
 const KEY: [u8; 32] = [42; 32];
@@ -24,15 +23,6 @@ const HOME: LatLon = LatLon {
     lat_deg: 47.397_742,
     lon_deg: 8.545_594,
 };
-
-struct Running(Child);
-
-impl Drop for Running {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 /// MAV_CMD_USER_1 from `observer` at (`east`, `north`) of home, heading east, no sequence.
 fn report(observer: u32, east: f64, north: f64) -> Message {

@@ -115,7 +115,7 @@ fn pymavlink_signed_reports_pass_and_unsigned_ones_are_rejected() {
     )
     .unwrap();
     let daemon = probe;
-    let mut child = daemon.spawn();
+    let _running = crate::common::daemon::Running(daemon.spawn());
     daemon.wait_for_phase("patrol");
 
     let outdir = daemon.dir.join("pymavlink");
@@ -137,8 +137,6 @@ fn pymavlink_signed_reports_pass_and_unsigned_ones_are_rejected() {
         at.lat_deg.to_string(),
         at.lon_deg.to_string(),
     ]);
-    let _ = child.kill();
-    let _ = child.wait();
     let log = daemon.log();
 
     let status = &seen["status"];
@@ -183,14 +181,15 @@ fn the_daemon_asks_a_silent_ardupilot_for_its_telemetry_and_asks_again() {
         ),
     )
     .unwrap();
-    let mut daemon = Command::new(env!("CARGO_BIN_EXE_sarpilot"))
-        .args(["run", "--config", config.to_str().unwrap()])
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("sarpilot run starts");
+    let daemon = crate::common::daemon::Running(
+        Command::new(env!("CARGO_BIN_EXE_sarpilot"))
+            .args(["run", "--config", config.to_str().unwrap()])
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("sarpilot run starts"),
+    );
     let report = peer.join().unwrap();
-    let _ = daemon.kill();
-    let _ = daemon.wait();
+    drop(daemon);
     let _ = std::fs::remove_dir_all(&dir);
 
     let commands = report["commands"].as_array().unwrap();

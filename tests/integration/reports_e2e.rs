@@ -2,12 +2,12 @@
 //! the ground link as OBSERVER_REPORT and as COMMAND_INT, with status and ACKs back. The
 //! daemon and `sarpilot vehicle-sim` run as processes; MAVLink goes over real UDP sockets.
 
-use crate::common::daemon::{BIN, Daemon, SMALL_AREA, VehicleSim};
+use crate::common::daemon::{BIN, Daemon, Running, SMALL_AREA, VehicleSim};
 use crate::common::ground::GroundStation;
 use sarpilot::dialect::*;
 use sarpilot::geo::{LatLon, MissionFrame, Vec2};
 use sarpilot::vehicle::{Message, ONBOARD_COMPONENT_ID};
-use std::process::{Child, Command, Output};
+use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
 /// vehicle-sim's home.
@@ -18,16 +18,6 @@ const HOME: LatLon = LatLon {
 
 fn global(east: f64, north: f64) -> LatLon {
     MissionFrame::new(HOME, Vec2::ZERO).to_global(Vec2::new(east, north))
-}
-
-/// Kills the daemon at the end of a test, whatever happens.
-struct Running(Child);
-
-impl Drop for Running {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }
 
 fn report(args: &[&str]) -> Output {

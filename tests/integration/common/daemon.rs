@@ -151,6 +151,16 @@ impl Drop for Daemon {
     }
 }
 
+/// A process killed (and reaped) when the test ends, passed or not.
+pub struct Running(pub Child);
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// Waits for the child; kills it at the timeout. Returns whether it finished in time.
 pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> bool {
     let deadline = Instant::now() + timeout;
