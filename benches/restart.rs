@@ -101,8 +101,20 @@ fn main() {
 
     let restart = Duration::from_secs_f64(restart_sec());
     let mut daemon = service.start();
-    // Airborne and streaming: give the take-off time, then wait for the stream.
-    std::thread::sleep(Duration::from_secs(15));
+    // Airborne and patrolling (its status over iceoryx2), then streaming.
+    let node = sarpilot::ipc::node().expect("iceoryx2 node");
+    let status = sarpilot::ipc::status_subscriber(&node, &name).expect("status");
+    let patrol = sarpilot::mission::Phase::Patrol.code();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    'patrolling: loop {
+        while let Ok(Some(sample)) = status.receive() {
+            if sample.payload().0.phase == patrol {
+                break 'patrolling;
+            }
+        }
+        assert!(Instant::now() < deadline, "no patrol within 60 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     first_setpoint_after(&setpoints, Instant::now());
 
     let (mut window_s, mut start_s) = (Vec::new(), Vec::new());

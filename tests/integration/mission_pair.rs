@@ -438,7 +438,7 @@ fn the_search_flies_faster_with_the_feed_forward_where_its_rings_go_straight_on(
 fn first_lawn_mower_pass_sees(survivors: &[Vec2]) -> Vec<bool> {
     let scenario = Scenario::load("paper-ros-18x18-v0.6").expect("shipped scenario");
     let grid = scenario.grid().expect("grid");
-    let half = scenario.footprint_m() / 2.0;
+    let camera = sarpilot::sim::models::Camera::new(&scenario);
     let mut pair = Pair::new(&scenario, &grid, StrategyKind::LawnMower);
     pair.start(0.0);
     let mut seen = vec![false; survivors.len()];
@@ -453,8 +453,7 @@ fn first_lawn_mower_pass_sees(survivors: &[Vec2]) -> Vec<bool> {
         }
         let here = pair.position();
         for (s, seen) in survivors.iter().zip(seen.iter_mut()) {
-            let d = *s - here;
-            *seen |= d.x.abs() <= half && d.y.abs() <= half;
+            *seen |= camera.sees(here, *s);
         }
     }
     seen

@@ -4,7 +4,6 @@ use crate::scenario::{Motion, Scenario};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use sarpilot_core::geo::{Vec2, normalize_bearing_deg};
-use sarpilot_core::kinematics::PointMass;
 use sarpilot_core::planner::{Grid, Sighting};
 
 /// The survivor: moves on a heading (with optional heading noise) or toward a goal, and stops
@@ -163,37 +162,22 @@ fn gaussian(rng: &mut impl Rng, sigma: f64) -> f64 {
     }
 }
 
-/// The UAV: the shared point-mass model with a downward camera.
-#[derive(Debug, Clone)]
-pub struct Uav {
-    pub body: PointMass,
+/// The UAV's downward camera: a square footprint, north up.
+#[derive(Debug, Clone, Copy)]
+pub struct Camera {
     footprint_half: f64,
 }
 
-impl Uav {
-    pub fn new(scenario: &Scenario, start: Vec2) -> Self {
+impl Camera {
+    pub fn new(scenario: &Scenario) -> Self {
         Self {
-            body: PointMass::new(
-                start,
-                scenario.uav.max_speed_mps,
-                scenario.uav.max_accel_mps2,
-            ),
             footprint_half: scenario.footprint_m() / 2.0,
         }
     }
 
-    pub fn position(&self) -> Vec2 {
-        self.body.position
-    }
-
-    /// Advances `dt` toward `target`; returns the distance flown.
-    pub fn step(&mut self, target: Option<Vec2>, dt: f64) -> f64 {
-        self.body.step(target, dt)
-    }
-
-    /// Whether `point` is inside the camera's square footprint (camera pointing down, north up).
-    pub fn sees(&self, point: Vec2) -> bool {
-        let d = point - self.body.position;
+    /// Whether `point` is inside the footprint of a camera over `from`.
+    pub fn sees(&self, from: Vec2, point: Vec2) -> bool {
+        let d = point - from;
         d.x.abs() <= self.footprint_half && d.y.abs() <= self.footprint_half
     }
 }
@@ -248,10 +232,10 @@ mod tests {
     #[test]
     fn footprint_is_a_square_of_the_camera_side() {
         let s = scenario();
-        let uav = Uav::new(&s, Vec2::new(100.0, 100.0));
-        assert!(uav.sees(Vec2::new(109.0, 91.0)));
-        assert!(!uav.sees(Vec2::new(109.1, 100.0)));
-        assert!(!uav.sees(Vec2::new(100.0, 90.9)));
+        let (camera, over) = (Camera::new(&s), Vec2::new(100.0, 100.0));
+        assert!(camera.sees(over, Vec2::new(109.0, 91.0)));
+        assert!(!camera.sees(over, Vec2::new(109.1, 100.0)));
+        assert!(!camera.sees(over, Vec2::new(100.0, 90.9)));
     }
 
     #[test]

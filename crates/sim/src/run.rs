@@ -1,6 +1,6 @@
 //! One seeded run of one strategy in one scenario, flown by the mission through `Pair`.
 
-use crate::models::{Observer, Survivor};
+use crate::models::{Camera, Observer, Survivor};
 use crate::pair::{Ground, Pair, VIEW_EVERY_S};
 use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
@@ -148,7 +148,7 @@ pub fn run_once(
     let track_every = ((1.0 / dt).round() as u64).max(1);
     let u = &scenario.uav;
     let detect_per_step = 1.0 - (1.0 - u.detection_probability).powf(u.looks_per_s * dt);
-    let footprint_half = scenario.footprint_m() / 2.0;
+    let camera = Camera::new(scenario);
 
     let mut outcome = RunOutcome {
         run,
@@ -200,10 +200,8 @@ pub fn run_once(
             r.survivor_track.push(ground.survivor.position);
         }
         // The camera looks down from the air; a look may miss (detection probability).
-        let d = ground.survivor.position - position;
         let seen = pair.in_air()
-            && d.x.abs() <= footprint_half
-            && d.y.abs() <= footprint_half
+            && camera.sees(position, ground.survivor.position)
             && (detect_per_step >= 1.0 || detection_rng.random::<f64>() < detect_per_step);
         if seen && pair.mission.phase().is_searching() {
             pair.detection(ground.survivor.position, now);

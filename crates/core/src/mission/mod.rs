@@ -716,15 +716,11 @@ impl Mission {
             .search
             .acceptance_radius_m
             .clamp(0.0, cell / 2.0);
+        // Toward the low edge, toward the high edge, or both in an area one cell across.
         let outward = |v: f64, low: f64, size: f64| {
-            let mut v2 = v;
-            if v - low < cell {
-                v2 -= shift;
-            }
-            if low + size - v < cell {
-                v2 += shift;
-            }
-            v2
+            let toward_low = if v - low < cell { shift } else { 0.0 };
+            let toward_high = if low + size - v < cell { shift } else { 0.0 };
+            v - toward_low + toward_high
         };
         Vec2::new(
             outward(target.x, origin.x, self.grid.width_m()),
