@@ -102,7 +102,7 @@ fn main() {
     let restart = Duration::from_secs_f64(restart_sec());
     let mut daemon = service.start();
     // Airborne and patrolling (its status over iceoryx2), then streaming.
-    let node = sarpilot::ipc::node().expect("iceoryx2 node");
+    let node = sarpilot::ipc::node("").expect("iceoryx2 node");
     let status = sarpilot::ipc::status_subscriber(&node, &name).expect("status");
     let patrol = sarpilot::mission::Phase::Patrol.code();
     let deadline = Instant::now() + Duration::from_secs(60);

@@ -6,6 +6,8 @@
 //!
 //! `cargo run --example ipc_publisher -- LAT LON HEADING` sends one observer report to the
 //! daemon's `sarpilot/observer-reports`; `... -- LAT LON detect` sends a detection instead.
+//! On a drone with the package, iceoryx2 keeps its files in the daemon's `[ipc] directory`:
+//! run it as user sarpilot with `SARPILOT_IPC_DIRECTORY=/run/sarpilot/iceoryx2`.
 
 use iceoryx2::prelude::*;
 use sarpilot::ipc::Shared;
@@ -21,7 +23,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let (lat_e7, lon_e7) = (degrees_e7(lat)?, degrees_e7(lon)?);
     set_log_level(LogLevel::Error);
-    let node = NodeBuilder::new().create::<ipc::Service>()?;
+    // The same root path as the daemon's, or iceoryx2's default.
+    let mut config = Config::global_config().clone();
+    if let Ok(directory) = std::env::var("SARPILOT_IPC_DIRECTORY") {
+        let root = format!("{}/", directory.trim_end_matches('/'));
+        config.global.set_root_path(&Path::new(root.as_bytes())?);
+    }
+    let node = NodeBuilder::new().config(&config).create::<ipc::Service>()?;
     let now = utc_now_us();
     // The daemon connects to new publishers once a second, just before it publishes its
     // status: a one-shot publisher waits for a status sample before sending.

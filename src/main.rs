@@ -4,14 +4,22 @@
 
 mod commands;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
 #[command(
     name = "sarpilot",
     version,
-    about = "On-board survivor search for PX4 and ArduPilot drones"
+    about = "On-board survivor search for PX4 and ArduPilot drones",
+    long_about = "On-board survivor search for PX4 and ArduPilot drones.\n\n\
+        On an observer's report of a survivor (over iceoryx2 on board, or MAVLink from the \
+        ground) the daemon, `sarpilot run`, breaks off its lawn-mower patrol and searches \
+        around the report in priority order, streaming position setpoints to the flight \
+        controller, with a failsafe return home. The service reads \
+        /etc/sarpilot/sarpilot.toml (`sarpilot check-config` validates it) and logs to the \
+        journal (`journalctl -u sarpilot`). `sarpilot demo` flies the whole system on the \
+        built-in simulated vehicle."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -34,6 +42,11 @@ enum Command {
     Run(commands::run::RunArgs),
     /// A simulated PX4 or ArduPilot autopilot speaking MAVLink, for the demo and tests.
     VehicleSim(commands::vehicle_sim::VehicleSimArgs),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions(commands::manuals::CompletionsArgs),
+    /// Write the man pages into a folder (the package ships them).
+    #[command(hide = true)]
+    ManPages(commands::manuals::ManPagesArgs),
 }
 
 fn main() -> ExitCode {
@@ -54,6 +67,8 @@ fn main() -> ExitCode {
             commands::check_config::run(&args).map_err(anyhow::Error::from)
         }
         Command::VehicleSim(args) => commands::vehicle_sim::run(&args),
+        Command::Completions(args) => commands::manuals::completions(Cli::command(), &args),
+        Command::ManPages(args) => commands::manuals::man_pages(Cli::command(), &args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -113,7 +113,7 @@ service_root = "{ipc_root}"
                 let _ = daemon::run(config, RunOptions::default()).await;
             });
         });
-        let node = sarpilot::ipc::node().expect("iceoryx2 node");
+        let node = sarpilot::ipc::node("").expect("iceoryx2 node");
         let status = sarpilot::ipc::status_subscriber(&node, &ipc_root).expect("status");
         let bench = Self {
             ground_port,

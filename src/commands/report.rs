@@ -57,6 +57,9 @@ pub struct ReportArgs {
     /// iceoryx2 service root of the daemon (`[ipc] service_root`).
     #[arg(long, default_value = "sarpilot")]
     ipc_root: String,
+    /// iceoryx2's directory (`[ipc] directory`; the package's is `/run/sarpilot/iceoryx2`).
+    #[arg(long, default_value = "")]
+    ipc_directory: String,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -72,7 +75,7 @@ const GROUND_COMPONENT_ID: u8 = 190;
 pub fn run(args: &ReportArgs) -> Result<()> {
     let report = build(args)?;
     if args.via == "ipc" {
-        return send_ipc(&args.ipc_root, report);
+        return send_ipc(&args.ipc_directory, &args.ipc_root, report);
     }
     mavlink::ConnectionAddress::parse_address(&args.via)
         .map_err(|e| anyhow::anyhow!("--via {:?}: {e}", args.via))?;
@@ -111,8 +114,8 @@ fn build(args: &ReportArgs) -> Result<ObserverReport> {
 
 /// Sends over iceoryx2 as a one-shot publisher must (see `sarpilot::ipc`): once the daemon's
 /// status shows it has connected, and then until the status counts the report.
-fn send_ipc(root: &str, report: ObserverReport) -> Result<()> {
-    let node = ipc::node()?;
+fn send_ipc(directory: &str, root: &str, report: ObserverReport) -> Result<()> {
+    let node = ipc::node(directory)?;
     // The publisher first: any status after it means the daemon has connected to it.
     let sender = ipc::Sender::<ObserverReport>::open(&node, root, ipc::REPORTS)?;
     let status = ipc::status_subscriber(&node, root)?;

@@ -117,6 +117,9 @@ pub struct IpcConfig {
     pub enabled: bool,
     /// Services are `<root>/observer-reports`, `<root>/detections` and `<root>/status`.
     pub service_root: String,
+    /// Where iceoryx2 keeps its files; empty: its default, `/tmp/iceoryx2`.
+    #[serde(default)]
+    pub directory: String,
 }
 
 impl Default for IpcConfig {
@@ -124,6 +127,7 @@ impl Default for IpcConfig {
         Self {
             enabled: true,
             service_root: "sarpilot".into(),
+            directory: String::new(),
         }
     }
 }
@@ -466,6 +470,12 @@ impl DaemonConfig {
             return Err(invalid(
                 "ipc.service_root",
                 "not a valid iceoryx2 service name",
+            ));
+        }
+        if !(self.ipc.directory.is_empty() || self.ipc.directory.starts_with('/')) {
+            return Err(invalid(
+                "ipc.directory",
+                "must be an absolute path, or empty",
             ));
         }
         let r = &self.reports;

@@ -217,7 +217,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
             gate: gate.clone(),
             status: status_updates,
         });
-        match crate::ipc::Bridge::start(&config.ipc.service_root, sink) {
+        match crate::ipc::Bridge::start(&config.ipc.directory, &config.ipc.service_root, sink) {
             Ok(bridge) => {
                 log::info!(
                     "iceoryx2: listening on {root}/{}, {root}/{}; status on {root}/{}",

@@ -87,14 +87,31 @@ pub fn service_name(root: &str, name: &str) -> Result<ServiceName, IpcError> {
     ServiceName::new(&full).map_err(|e| error(format!("service name {full:?}"))(e.to_string()))
 }
 
-/// A node that leaves signals (SIGTERM, SIGINT) to its host process.
-pub fn node() -> Result<Node<ipc::Service>, IpcError> {
+/// A node that leaves signals (SIGTERM, SIGINT) to its host process, with its files under
+/// `directory` (`[ipc] directory`; empty: iceoryx2's own default, `/tmp/iceoryx2`). Every
+/// process that talks to the daemon must use the same directory.
+pub fn node(directory: &str) -> Result<Node<ipc::Service>, IpcError> {
     // iceoryx2 prints its own log to the console; only its errors belong in ours.
     set_log_level(LogLevel::Error);
-    NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
+    let mut builder = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled);
+    if !directory.is_empty() {
+        let mut config = Config::global_config().clone();
+        config.global.set_root_path(&root_path(directory)?);
+        builder = builder.config(&config);
+    }
+    builder
         .create::<ipc::Service>()
         .map_err(|e| error("node")(e.to_string()))
+}
+
+/// iceoryx2's root path: absolute, ending in a separator.
+fn root_path(directory: &str) -> Result<Path, IpcError> {
+    if !directory.starts_with('/') {
+        return Err(error("directory")(format!("{directory:?} is not absolute")));
+    }
+    let with_separator = format!("{}/", directory.trim_end_matches('/'));
+    Path::new(with_separator.as_bytes())
+        .map_err(|e| error(format!("directory {directory:?}"))(e.to_string()))
 }
 
 /// One input: samples and the event that announces them.
@@ -259,17 +276,21 @@ pub struct Bridge {
 
 impl Bridge {
     /// Opens the services and starts the thread; fails if the services cannot be opened.
-    pub fn start(root: &str, sink: std::sync::Arc<dyn Sink>) -> Result<Self, IpcError> {
+    pub fn start(
+        directory: &str,
+        root: &str,
+        sink: std::sync::Arc<dyn Sink>,
+    ) -> Result<Self, IpcError> {
         use std::sync::atomic::{AtomicBool, Ordering};
         let stop = std::sync::Arc::new(AtomicBool::new(false));
         let (opened, started) = std::sync::mpsc::channel();
-        let root = root.to_string();
+        let (directory, root) = (directory.to_string(), root.to_string());
         let stopping = stop.clone();
         let thread = std::thread::Builder::new()
             .name("sarpilot-ipc".into())
             .spawn(move || {
                 let setup = (|| {
-                    let node = node()?;
+                    let node = node(&directory)?;
                     let reports = Input::<ObserverReport>::open(&node, &root, REPORTS)?;
                     let detections = Input::<Detection>::open(&node, &root, DETECTIONS)?;
                     let status = status_publisher(&node, &root)?;

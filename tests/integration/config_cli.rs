@@ -69,6 +69,7 @@ type BadConfig<'a> = (&'a str, &'a [(&'a str, &'a str)], &'a str);
 fn bad_configs_fail_with_ex_config_and_name_the_key() {
     let cases: &[BadConfig] = &[
         ("[search]\ncolour = 3\n", &[], "colour"),
+        ("[ipc]\ndirectory = \"run/here\"\n", &[], "ipc.directory"),
         ("[serach]\nwidth_m = 3\n", &[], "serach"),
         ("[search]\nwidth_m = \"wide\"\n", &[], "search.width_m"),
         ("[search]\nwidth_m = -600.0\n", &[], "search.width_m"),

@@ -215,6 +215,8 @@ resume = \"search\"
             "ipc",
             "--ipc-root",
             &daemon.ipc_root,
+            "--ipc-directory",
+            &daemon.ipc_directory,
             "--observer",
             "77",
             "--lat",

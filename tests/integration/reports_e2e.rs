@@ -82,10 +82,17 @@ fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
     let _running = Running(daemon.spawn());
     daemon.wait_for_phase("patrol");
 
-    let root = daemon.ipc_root.clone();
+    let (root, directory) = (daemon.ipc_root.clone(), daemon.ipc_directory.clone());
     let out = report_at(
         "ipc",
-        &["--ipc-root", &root, "--observer", "3"],
+        &[
+            "--ipc-root",
+            &root,
+            "--ipc-directory",
+            &directory,
+            "--observer",
+            "3",
+        ],
         50.0,
         40.0,
         90.0,
@@ -108,7 +115,14 @@ fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
     // A report the validation refuses is answered as such and changes nothing.
     let out = report_at(
         "ipc",
-        &["--ipc-root", &root, "--observer", "4"],
+        &[
+            "--ipc-root",
+            &root,
+            "--ipc-directory",
+            &directory,
+            "--observer",
+            "4",
+        ],
         5000.0,
         0.0,
         90.0,
@@ -122,7 +136,7 @@ fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
     assert_eq!(sightings(&daemon), 1);
 
     // The status service shows it, for local tools.
-    let node = sarpilot::ipc::node().expect("node");
+    let node = sarpilot::ipc::node(&directory).expect("node");
     let status = sarpilot::ipc::status_subscriber(&node, &root).expect("status subscriber");
     let deadline = Instant::now() + Duration::from_secs(5);
     let seen = loop {
@@ -139,6 +153,12 @@ fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
     let searched = global(50.0, 40.0);
     assert!((f64::from(seen.search_lat_e7) * 1e-7 - searched.lat_deg).abs() < 1e-5);
     assert!(seen.lat_e7 != sarpilot::report::UNKNOWN_E7);
+    // iceoryx2 keeps the services in the configured directory (the package's is the unit's
+    // runtime directory, so /tmp can be private).
+    let services = std::fs::read_dir(std::path::Path::new(&directory).join("services"))
+        .map(|entries| entries.count())
+        .unwrap_or(0);
+    assert!(services >= 3, "{services} service files under {directory}");
 
     // The vision pipeline's detection ends the search.
     let detections =

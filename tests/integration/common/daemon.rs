@@ -53,6 +53,8 @@ pub struct Daemon {
     pub dir: PathBuf,
     pub config: PathBuf,
     pub ipc_root: String,
+    /// iceoryx2's files, as the package keeps them under the unit's runtime directory.
+    pub ipc_directory: String,
 }
 
 impl Daemon {
@@ -64,10 +66,11 @@ impl Daemon {
         let config = dir.join("sarpilot.toml");
         // Each test its own iceoryx2 services: tests run side by side.
         let ipc_root = format!("sarpilot-test-{name}-{}", std::process::id());
+        let ipc_directory = dir.join("iceoryx2").display().to_string();
         let text = base_config(
             sim.port,
             &dir.join("state"),
-            &format!("service_root = \"{ipc_root}\""),
+            &format!("service_root = \"{ipc_root}\"\ndirectory = \"{ipc_directory}\""),
             sections,
         );
         std::fs::write(&config, text).unwrap();
@@ -75,6 +78,7 @@ impl Daemon {
             dir,
             config,
             ipc_root,
+            ipc_directory,
         }
     }
 
