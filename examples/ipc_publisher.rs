@@ -29,7 +29,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let root = format!("{}/", directory.trim_end_matches('/'));
         config.global.set_root_path(&Path::new(root.as_bytes())?);
     }
-    let node = NodeBuilder::new().config(&config).create::<ipc::Service>()?;
+    let node = NodeBuilder::new()
+        .config(&config)
+        .create::<ipc::Service>()?;
     let now = utc_now_us();
     // The daemon connects to new publishers once a second, just before it publishes its
     // status: a one-shot publisher waits for a status sample before sending.

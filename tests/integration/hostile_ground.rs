@@ -10,7 +10,6 @@ use crate::common::ground::GroundStation;
 use mavlink::MavHeader;
 use mavlink_core::MAVLinkV2MessageRaw;
 use sarpilot::dialect::*;
-use sarpilot::geo::{LatLon, MissionFrame, Vec2};
 use sarpilot::report::{to_e7, utc_now_us};
 use sarpilot::vehicle::{Message, ONBOARD_COMPONENT_ID};
 use std::os::unix::fs::PermissionsExt;
@@ -18,15 +17,9 @@ use std::time::{Duration, Instant};
 
 const KEY: [u8; 32] = [42; 32];
 
-/// vehicle-sim's home.
-const HOME: LatLon = LatLon {
-    lat_deg: 47.397_742,
-    lon_deg: 8.545_594,
-};
-
 /// MAV_CMD_USER_1 from `observer` at (`east`, `north`) of home, heading east, no sequence.
 fn report(observer: u32, east: f64, north: f64) -> Message {
-    let at = MissionFrame::new(HOME, Vec2::ZERO).to_global(Vec2::new(east, north));
+    let at = crate::common::near_home(east, north);
     Message::COMMAND_INT(COMMAND_INT_DATA {
         param1: 90.0,
         param2: f32::NAN,

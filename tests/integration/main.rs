@@ -11,6 +11,7 @@ mod config_cli;
 mod daemon_e2e;
 mod demo_cli;
 mod hostile_ground;
+mod mavproxy_module;
 mod mission_pair;
 mod plan_cli;
 mod planner_properties;

@@ -120,14 +120,7 @@ fn pymavlink_signed_reports_pass_and_unsigned_ones_are_rejected() {
 
     let outdir = daemon.dir.join("pymavlink");
     std::fs::create_dir_all(&outdir).unwrap();
-    let at = sarpilot::geo::MissionFrame::new(
-        sarpilot::geo::LatLon {
-            lat_deg: 47.397_742,
-            lon_deg: 8.545_594,
-        },
-        sarpilot::geo::Vec2::ZERO,
-    )
-    .to_global(sarpilot::geo::Vec2::new(-30.0, 45.0));
+    let at = crate::common::near_home(-30.0, 45.0);
     let seen = run_python(&[
         python_script("signed_ground_station.py"),
         format!("{}/mavlink/sarpilot.xml", env!("CARGO_MANIFEST_DIR")),

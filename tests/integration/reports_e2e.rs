@@ -4,21 +4,11 @@
 
 use crate::common::daemon::{BIN, Daemon, Running, SMALL_AREA, VehicleSim};
 use crate::common::ground::GroundStation;
+use crate::common::near_home;
 use sarpilot::dialect::*;
-use sarpilot::geo::{LatLon, MissionFrame, Vec2};
 use sarpilot::vehicle::{Message, ONBOARD_COMPONENT_ID};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
-
-/// vehicle-sim's home.
-const HOME: LatLon = LatLon {
-    lat_deg: 47.397_742,
-    lon_deg: 8.545_594,
-};
-
-fn global(east: f64, north: f64) -> LatLon {
-    MissionFrame::new(HOME, Vec2::ZERO).to_global(Vec2::new(east, north))
-}
 
 fn report(args: &[&str]) -> Output {
     Command::new(BIN)
@@ -29,7 +19,7 @@ fn report(args: &[&str]) -> Output {
 }
 
 fn report_at(via: &str, extra: &[&str], east: f64, north: f64, heading: f64) -> Output {
-    let at = global(east, north);
+    let at = near_home(east, north);
     let (lat, lon, heading) = (
         at.lat_deg.to_string(),
         at.lon_deg.to_string(),
@@ -150,7 +140,7 @@ fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
         std::thread::sleep(Duration::from_millis(50));
     };
     assert_eq!(seen.reports_accepted, 1);
-    let searched = global(50.0, 40.0);
+    let searched = near_home(50.0, 40.0);
     assert!((f64::from(seen.search_lat_e7) * 1e-7 - searched.lat_deg).abs() < 1e-5);
     assert!(seen.lat_e7 != sarpilot::report::UNKNOWN_E7);
     // iceoryx2 keeps the services in the configured directory (the package's is the unit's
@@ -164,7 +154,7 @@ fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
     let detections =
         sarpilot::ipc::Sender::<sarpilot::report::Detection>::open(&node, &root, "detections")
             .expect("detections publisher");
-    let at = global(50.0, 40.0);
+    let at = near_home(50.0, 40.0);
     let detection = sarpilot::report::Detection {
         time_usec: sarpilot::report::utc_now_us(),
         detector_id: 1,
@@ -317,7 +307,7 @@ fn a_report_routed_by_the_autopilot_reaches_the_daemon() {
     daemon.wait_for_phase("patrol");
 
     let station = GroundStation::connect(telemetry_port);
-    let at = global(30.0, 30.0);
+    let at = near_home(30.0, 30.0);
     station.send(&Message::COMMAND_INT(COMMAND_INT_DATA {
         param1: 270.0,
         param2: f32::NAN,

@@ -10,6 +10,12 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
 
+/// The point `east`, `north` metres from vehicle-sim's home.
+pub fn near_home(east: f64, north: f64) -> sarpilot::geo::LatLon {
+    sarpilot::geo::MissionFrame::new(sarpilot::sitl::DEFAULT_HOME, sarpilot::geo::Vec2::ZERO)
+        .to_global(sarpilot::geo::Vec2::new(east, north))
+}
+
 /// Runs the sarpilot binary with `args` to completion.
 pub fn sarpilot(args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_sarpilot"))

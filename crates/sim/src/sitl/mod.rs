@@ -52,16 +52,18 @@ pub enum Happening {
     Reboot,
 }
 
+/// A field near Zurich, PX4 SITL's default home.
+pub const DEFAULT_HOME: LatLon = LatLon {
+    lat_deg: 47.397_742,
+    lon_deg: 8.545_594,
+};
+
 impl SitlConfig {
     pub fn new(listen: impl Into<String>, autopilot: Autopilot) -> Self {
         Self {
             listen: listen.into(),
             autopilot,
-            // A field near Zurich, PX4 SITL's default home.
-            home: LatLon {
-                lat_deg: 47.397_742,
-                lon_deg: 8.545_594,
-            },
+            home: DEFAULT_HOME,
             speedup: 1.0,
             system_id: 1,
             params: VehicleParams {

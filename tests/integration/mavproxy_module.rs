@@ -1,0 +1,168 @@
+//! MAVProxy (from PyPI, installed by `.ci/setup`) with the package's `sarpilot` module,
+//! headless, as an operator's ground station on the drone's own radio link: MAVProxy's own
+//! signing, reports typed at its prompt (coordinates, and `here` after a map click), an
+//! abort, and the phase changes the module prints from SEARCH_STATUS.
+
+use crate::common::daemon::{Daemon, Running, SMALL_AREA, VehicleSim};
+use std::io::{BufRead, BufReader, Write};
+use std::process::{ChildStdin, Command, Stdio};
+use std::sync::mpsc::{Receiver, channel};
+use std::time::{Duration, Instant};
+
+const MODULE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/deploy/mavproxy");
+// One word: MAVProxy splits its commands at spaces.
+const PASSPHRASE: &str = "flood-search-team-7";
+
+/// MAVProxy's console, line by line, and its prompt.
+struct Console {
+    stdin: ChildStdin,
+    lines: Receiver<String>,
+    seen: Vec<String>,
+}
+
+impl Console {
+    fn type_line(&mut self, line: &str) {
+        writeln!(self.stdin, "{line}").expect("MAVProxy reads its prompt");
+    }
+
+    /// Waits for a console line containing `text`; returns it.
+    fn wait_for(&mut self, text: &str, log: &dyn Fn() -> String) -> String {
+        let deadline = Instant::now() + Duration::from_secs(40);
+        while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+            match self.lines.recv_timeout(left) {
+                Ok(line) => {
+                    self.seen.push(line.clone());
+                    if line.contains(text) {
+                        return line;
+                    }
+                }
+                Err(_) => break,
+            }
+        }
+        panic!(
+            "MAVProxy never printed {text:?}; it printed:\n{}\ndaemon log:\n{}",
+            self.seen.join("\n"),
+            log()
+        );
+    }
+}
+
+#[test]
+fn mavproxy_sends_signed_reports_and_an_abort_and_shows_the_phases() {
+    let sim = VehicleSim::start("px4", &[]);
+    let ground_port = crate::common::free_udp_port();
+    let probe = Daemon::new("mavproxy", &sim, "");
+    // MAVProxy's key is sha256 of the passphrase; the drone's key file holds it in hex.
+    let key_file = probe.dir.join("ground.key");
+    let hashed = Command::new("python3")
+        .args([
+            "-c",
+            "import hashlib, sys; print(hashlib.sha256(sys.argv[1].encode()).hexdigest())",
+            PASSPHRASE,
+        ])
+        .output()
+        .expect("python3 runs");
+    std::fs::write(&key_file, &hashed.stdout).unwrap();
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&key_file, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
+    let config = std::fs::read_to_string(&probe.config).unwrap();
+    std::fs::write(
+        &probe.config,
+        format!(
+            "{config}\n{SMALL_AREA}\n[ground]\nurl = \"udpin:127.0.0.1:{ground_port}\"\n\
+             signing_key_file = \"{}\"\nrequire_signing = true\n",
+            key_file.display()
+        ),
+    )
+    .unwrap();
+    let daemon = probe;
+    let _running = Running(daemon.spawn());
+    daemon.wait_for_phase("patrol");
+
+    let mut mavproxy = Command::new("python3")
+        .args([
+            "-m",
+            "MAVProxy.mavproxy",
+            &format!("--master=udpout:127.0.0.1:{ground_port}"),
+            "--mav20",
+            "--state-basedir",
+            daemon.dir.join("mavproxy").to_str().unwrap(),
+            "--default-modules=signing",
+            "--cmd",
+            &format!("signing key {PASSPHRASE}; module load sarpilot"),
+        ])
+        .env("PYTHONPATH", MODULE_DIR)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("MAVProxy runs (bash .ci/setup installs it)");
+    let stdout = mavproxy.stdout.take().expect("stdout");
+    let stdin = mavproxy.stdin.take().expect("stdin");
+    let _mavproxy = Running(mavproxy);
+    let (sender, lines) = channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            // The prompt shares the line with what follows it.
+            if sender.send(line.replace("MAV> ", "")).is_err() {
+                break;
+            }
+        }
+    });
+    let mut console = Console {
+        stdin,
+        lines,
+        seen: Vec::new(),
+    };
+    let log = || daemon.log();
+
+    console.wait_for("sarpilot status: patrol", &log);
+    let first = crate::common::near_home(50.0, 40.0);
+    console.type_line(&format!(
+        "sar report {} {} 90 0.5",
+        first.lat_deg, first.lon_deg
+    ));
+    console.wait_for("heading 90: accepted", &log);
+    let dash = console.wait_for("sarpilot status: dash", &log);
+    assert!(dash.contains("reports 1 accepted 0 rejected"), "{dash}");
+
+    // One the drone refuses (5 km outside the area) is answered as refused.
+    let far = crate::common::near_home(5000.0, 0.0);
+    console.type_line(&format!("sar report {} {} 270", far.lat_deg, far.lon_deg));
+    let refused = console.wait_for("heading 270: ", &log);
+    assert!(!refused.contains("accepted"), "{refused}");
+
+    // At the map's last click, as an operator would after clicking where the observer points.
+    let second = crate::common::near_home(-40.0, 30.0);
+    console.type_line(&format!("click {} {}", second.lat_deg, second.lon_deg));
+    console.type_line("sar report here 180");
+    console.wait_for("heading 180: accepted", &log);
+
+    console.type_line("sar abort");
+    console.wait_for("operator abort: accepted", &log);
+    let returning = console.wait_for("sarpilot status: returning", &log);
+    assert!(
+        returning.contains("reports 2 accepted 1 rejected"),
+        "{returning}"
+    );
+
+    let daemon_log = daemon.log();
+    assert_eq!(
+        daemon_log.matches("via ground-link accepted").count(),
+        2,
+        "{daemon_log}"
+    );
+    assert!(
+        !daemon_log.contains("REJECT_REASON=unsigned"),
+        "{daemon_log}"
+    );
+    let record = daemon.record().expect("a record");
+    let sightings = record["sightings"].as_array().expect("sightings");
+    assert_eq!(sightings.len(), 2);
+    let y = sightings[1]["sighting"]["position"]["y"]
+        .as_f64()
+        .expect("y");
+    assert!((y - 30.0).abs() < 0.5, "{}", sightings[1]);
+}
