@@ -46,6 +46,30 @@ pub const BUILT_IN: &[(&str, &str)] = &[
         "far-start-b-v2.0",
         include_str!("../../../scenarios/far-start-b-v2.0.toml"),
     ),
+    (
+        "drift-to-centre-v2.0",
+        include_str!("../../../scenarios/drift-to-centre-v2.0.toml"),
+    ),
+    (
+        "strong-wandering-v0.6",
+        include_str!("../../../scenarios/strong-wandering-v0.6.toml"),
+    ),
+    (
+        "stranded-v0.0",
+        include_str!("../../../scenarios/stranded-v0.0.toml"),
+    ),
+    (
+        "large-errors-v2.0",
+        include_str!("../../../scenarios/large-errors-v2.0.toml"),
+    ),
+    (
+        "few-observers-v0.6",
+        include_str!("../../../scenarios/few-observers-v0.6.toml"),
+    ),
+    (
+        "large-area-v2.0",
+        include_str!("../../../scenarios/large-area-v2.0.toml"),
+    ),
 ];
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

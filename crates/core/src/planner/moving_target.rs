@@ -1,15 +1,44 @@
 //! The moving-target planner: a particle belief over where the survivor is *now*, seeded from
-//! the report with its uncertainty and propagated with the survivor model (straight on, stop
-//! at the area's edge); every look that finds nobody lowers the belief under the footprint;
-//! the next waypoint is the cell with the most probability of detection per second of flight,
-//! judged at the time the drone would get there (an intercept, not a chase).
+//! the report with its uncertainty and propagated with a mixture of ways of moving (straight
+//! on to the area's edge, straight on to an unknown goal short of it, wandering, not moving);
+//! every look that finds nobody lowers the belief under the footprint, and with it the weight
+//! of the hypotheses that put the survivor there, so the plan hedges while the evidence is
+//! thin and commits as it grows. The next waypoint is the cell with the most probability of
+//! detection per second of flight, judged at the time the drone would get there (an
+//! intercept, not a chase).
 
 use super::strategy::{Context, SearchPlanner, Sighting};
-use super::{Grid, PlanError};
+use super::{Grid, PlanError, weight_based_plan};
 use crate::geo::{Vec2, normalize_bearing_deg};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
+
+/// The survivor's ways of moving the belief hedges between, as shares of its particles. No
+/// one model is bet on: a report says where and which way, not how the survivor goes on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionMix {
+    /// Straight on the heading until the area's edge stops them (the paper's survivor).
+    pub straight: f64,
+    /// Straight on the heading to a goal short of the edge (dry land), unknown how far, and
+    /// stopping there.
+    pub to_unknown_goal: f64,
+    /// The heading wanders: a correlated random walk, its persistence unknown.
+    pub wandering: f64,
+    /// Not moving (stranded), whatever heading was reported.
+    pub stopped: f64,
+}
+
+impl Default for MotionMix {
+    fn default() -> Self {
+        Self {
+            straight: 0.35,
+            to_unknown_goal: 0.2,
+            wandering: 0.3,
+            stopped: 0.15,
+        }
+    }
+}
 
 /// How the report's uncertainty is modelled when the observer does not say.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,6 +50,16 @@ pub struct BeliefParams {
     pub heading_sigma_deg: f64,
     /// Unknown speed: uniform in this range, m/s.
     pub speed_range_mps: (f64, f64),
+    /// Wandering: the heading's random walk, degrees per square root of a second, uniform
+    /// in this range.
+    pub wander_noise_range_deg: (f64, f64),
+    pub mix: MotionMix,
+    /// Prior chance that the survivor is none of the mix's hypotheses: anywhere in the area,
+    /// moving anyhow. Searched like a patrol (a cell's share comes back, over
+    /// `background_recovery_s`, after a look), it keeps the plan from betting the whole flight
+    /// on a model, and takes over as looks rule the hypotheses out.
+    pub background_share: f64,
+    pub background_recovery_s: f64,
     /// Chance that a look at the survivor sees them.
     pub detection_probability: f64,
     /// Prediction horizons, seconds ahead, at which the belief is binned into cells.
@@ -34,28 +73,92 @@ impl Default for BeliefParams {
             position_sigma_m: 8.0,
             heading_sigma_deg: 25.0,
             speed_range_mps: (0.2, 2.5),
+            wander_noise_range_deg: (5.0, 45.0),
+            mix: MotionMix::default(),
+            background_share: 0.15,
+            background_recovery_s: 300.0,
             detection_probability: 0.9,
             horizons_s: [0.0, 10.0, 20.0, 40.0, 70.0, 110.0, 160.0, 240.0],
         }
     }
 }
 
-/// One hypothesis: where the survivor was at `t0`, where they walk, how fast, and how far
-/// they can walk before the area's edge stops them.
+/// The search area's bounds: survivors stay inside (the paper's stop at the edge).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Area {
+    lo: Vec2,
+    hi: Vec2,
+}
+
+impl Area {
+    fn of(grid: &Grid) -> Self {
+        let lo = grid.origin();
+        Self {
+            lo,
+            hi: lo + Vec2::new(grid.width_m(), grid.height_m()),
+        }
+    }
+
+    fn clamp(&self, p: Vec2) -> Vec2 {
+        Vec2::new(
+            p.x.clamp(self.lo.x, self.hi.x),
+            p.y.clamp(self.lo.y, self.hi.y),
+        )
+    }
+
+    /// Distance from `origin` along the unit `direction` to the edge.
+    fn reach(&self, origin: Vec2, direction: Vec2) -> f64 {
+        let along = |p: f64, d: f64, lo: f64, hi: f64| {
+            if d > 1e-12 {
+                (hi - p) / d
+            } else if d < -1e-12 {
+                (lo - p) / d
+            } else {
+                f64::INFINITY
+            }
+        };
+        along(origin.x, direction.x, self.lo.x, self.hi.x)
+            .min(along(origin.y, direction.y, self.lo.y, self.hi.y))
+            .max(0.0)
+    }
+}
+
+/// One hypothesis: where the survivor was at `t0`, which way and how fast they go, and how.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Particle {
     origin: Vec2,
     direction: Vec2,
     speed: f64,
+    /// How long the heading keeps its direction (a correlated random walk's time constant);
+    /// infinite for a survivor who goes straight.
+    persistence_s: f64,
+    /// A standard-normal draw placing this hypothesis within a wanderer's spread, fixed so
+    /// that its track is one smooth path.
+    spread: Vec2,
     t0: f64,
+    /// Going straight: how far before they stop (the edge, or a goal short of it).
     reach: f64,
     weight: f64,
 }
 
 impl Particle {
-    fn position(&self, t: f64) -> Vec2 {
-        let walked = (self.speed * (t - self.t0).max(0.0)).min(self.reach);
-        self.origin + self.direction * walked
+    /// Where this hypothesis puts the survivor at `t`. A wanderer is placed by the mean and
+    /// spread of a correlated random walk (persistence tau, speed v, after dt = x tau: mean
+    /// v tau (1 - e^-x) along the heading, mean square displacement 2 (v tau)^2 (x - 1 + e^-x)),
+    /// which is ballistic for dt << tau and diffusive for dt >> tau.
+    fn position(&self, t: f64, area: &Area) -> Vec2 {
+        let dt = (t - self.t0).max(0.0);
+        if self.persistence_s.is_infinite() {
+            let walked = (self.speed * dt).min(self.reach);
+            return self.origin + self.direction * walked;
+        }
+        let tau = self.persistence_s;
+        let x = dt / tau;
+        let decay = -(-x).exp_m1();
+        let mean = self.speed * tau * decay;
+        let square = 2.0 * (self.speed * tau).powi(2) * (x - decay);
+        let sd = ((square - mean * mean).max(0.0) / 2.0).sqrt();
+        area.clamp(self.origin + self.direction * mean + self.spread * sd)
     }
 }
 
@@ -63,25 +166,8 @@ impl Particle {
 #[derive(Debug, Clone)]
 pub struct Belief {
     params: BeliefParams,
+    area: Area,
     particles: Vec<Particle>,
-}
-
-/// Distance from `origin` along the unit `direction` to the edge of `grid`'s area.
-fn reach_to_edge(grid: &Grid, origin: Vec2, direction: Vec2) -> f64 {
-    let lo = grid.origin();
-    let hi = lo + Vec2::new(grid.width_m(), grid.height_m());
-    let along = |p: f64, d: f64, lo: f64, hi: f64| {
-        if d > 1e-12 {
-            (hi - p) / d
-        } else if d < -1e-12 {
-            (lo - p) / d
-        } else {
-            f64::INFINITY
-        }
-    };
-    along(origin.x, direction.x, lo.x, hi.x)
-        .min(along(origin.y, direction.y, lo.y, hi.y))
-        .max(0.0)
 }
 
 /// A reproducible seed from a sighting, so the same report gives the same belief.
@@ -93,8 +179,34 @@ fn seed_of(s: &Sighting) -> u64 {
         })
 }
 
+/// The way of moving of particle `i` of `n`: stratified over the mix, so every way gets its
+/// share exactly.
+fn motion_of(i: usize, n: usize, mix: &MotionMix) -> usize {
+    let shares = [
+        mix.straight,
+        mix.to_unknown_goal,
+        mix.wandering,
+        mix.stopped,
+    ]
+    .map(|v| if v.is_finite() { v.max(0.0) } else { 0.0 });
+    let total: f64 = shares.iter().sum();
+    if total <= 0.0 {
+        return 0;
+    }
+    let u = (i as f64 + 0.5) / n.max(1) as f64 * total;
+    let mut cumulative = 0.0;
+    for (k, share) in shares.iter().enumerate() {
+        cumulative += share;
+        if u < cumulative {
+            return k;
+        }
+    }
+    0
+}
+
 impl Belief {
-    /// Particles spread around the report: position, heading and speed uncertainty.
+    /// Particles spread around the report: position, heading and speed uncertainty, and the
+    /// ways of moving of the mix.
     pub fn from_sighting(grid: &Grid, s: &Sighting, params: BeliefParams) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed_of(s));
         // The report's own uncertainty, when it states one, widens (never narrows) the prior.
@@ -107,20 +219,17 @@ impl Belief {
             }),
             ..params
         };
+        let area = Area::of(grid);
         let position = Normal::new(0.0, params.position_sigma_m.max(1e-6)).ok();
         let heading = Normal::new(0.0, params.heading_sigma_deg.max(1e-6)).ok();
-        let weight = 1.0 / params.particles.max(1) as f64;
-        let origin_lo = grid.origin();
-        let origin_hi = origin_lo + Vec2::new(grid.width_m(), grid.height_m());
-        let particles = (0..params.particles)
-            .map(|_| {
+        let n = params.particles.max(1);
+        let weight = 1.0 / n as f64;
+        let (noise_lo, noise_hi) = params.wander_noise_range_deg;
+        let particles = (0..n)
+            .map(|i| {
                 let mut draw = |n: &Option<Normal<f64>>| n.map_or(0.0, |n| n.sample(&mut rng));
                 let offset = Vec2::new(draw(&position), draw(&position));
-                let origin = s.position + offset;
-                let origin = Vec2::new(
-                    origin.x.clamp(origin_lo.x, origin_hi.x),
-                    origin.y.clamp(origin_lo.y, origin_hi.y),
-                );
+                let origin = area.clamp(s.position + offset);
                 let bearing = normalize_bearing_deg(s.heading_deg + draw(&heading));
                 let direction = Vec2::from_bearing_deg(bearing);
                 let speed = match s.speed_mps.filter(|v| v.is_finite() && *v >= 0.0) {
@@ -129,17 +238,61 @@ impl Belief {
                     .max(0.0),
                     None => rng.random_range(params.speed_range_mps.0..=params.speed_range_mps.1),
                 };
+                let spread = Vec2::new(
+                    rng.sample(rand_distr::StandardNormal),
+                    rng.sample(rand_distr::StandardNormal),
+                );
+                let edge = area.reach(origin, direction);
+                let (speed, persistence_s, reach) = match motion_of(i, n, &params.mix) {
+                    1 => (speed, f64::INFINITY, edge * rng.random::<f64>()),
+                    2 => {
+                        let noise = rng
+                            .random_range(noise_lo.min(noise_hi)..=noise_hi.max(noise_lo))
+                            .max(0.1)
+                            .to_radians();
+                        // A heading random walk of sigma per sqrt(s) forgets its direction
+                        // in 2 / sigma^2 seconds.
+                        (speed, 2.0 / (noise * noise), edge)
+                    }
+                    3 => (0.0, f64::INFINITY, 0.0),
+                    _ => (speed, f64::INFINITY, edge),
+                };
                 Particle {
                     origin,
                     direction,
                     speed,
+                    persistence_s,
+                    spread,
                     t0: s.time_s,
-                    reach: reach_to_edge(grid, origin, direction),
+                    reach,
                     weight,
                 }
             })
             .collect();
-        Self { params, particles }
+        Self {
+            params,
+            area,
+            particles,
+        }
+    }
+
+    /// The share of the belief each way of moving holds (straight, to an unknown goal,
+    /// wandering, stopped): what the looks and reports have made of the mix.
+    pub fn motion_shares(&self) -> [f64; 4] {
+        let mut shares = [0.0; 4];
+        for p in &self.particles {
+            let k = if p.speed == 0.0 {
+                3
+            } else if p.persistence_s.is_finite() {
+                2
+            } else if p.reach < self.area.reach(p.origin, p.direction) - 1e-9 {
+                1
+            } else {
+                0
+            };
+            shares[k] += p.weight;
+        }
+        shares
     }
 
     pub fn total(&self) -> f64 {
@@ -153,7 +306,7 @@ impl Belief {
         self.particles
             .iter()
             .filter(|p| {
-                let d = p.position(t) - centre;
+                let d = p.position(t, &self.area) - centre;
                 d.x.abs() <= half && d.y.abs() <= half
             })
             .map(|p| p.weight)
@@ -161,17 +314,21 @@ impl Belief {
     }
 
     /// A look at the square of side `side` around `centre` at time `t` saw nobody (Bayes with
-    /// the detection probability), then renormalised.
-    pub fn looked(&mut self, centre: Vec2, side: f64, t: f64) {
+    /// the detection probability), then renormalised. Returns the chance the look had, under
+    /// the belief before it, of finding them.
+    pub fn looked(&mut self, centre: Vec2, side: f64, t: f64) -> f64 {
         let half = side / 2.0;
-        let miss = 1.0 - self.params.detection_probability;
+        let detect = self.params.detection_probability;
+        let mut chance = 0.0;
         for p in &mut self.particles {
-            let d = p.position(t) - centre;
+            let d = p.position(t, &self.area) - centre;
             if d.x.abs() <= half && d.y.abs() <= half {
-                p.weight *= miss;
+                chance += p.weight * detect;
+                p.weight *= 1.0 - detect;
             }
         }
         self.normalise();
+        chance
     }
 
     /// A second report: weight each hypothesis by how well it explains it (position within
@@ -181,7 +338,7 @@ impl Belief {
         let sigma = self.params.position_sigma_m.max(1.0) * 2.0;
         let kappa = 1.0 / self.params.heading_sigma_deg.max(1.0).to_radians().powi(2);
         for p in &mut self.particles {
-            let d = p.position(s.time_s).distance(s.position);
+            let d = p.position(s.time_s, &self.area).distance(s.position);
             let heading_fit = (kappa
                 * (p.direction.bearing_deg() - s.heading_deg)
                     .to_radians()
@@ -212,11 +369,17 @@ impl Belief {
         while resampled.len() < keep {
             let Some(p) = current else { break };
             if cumulative + p.weight >= u {
-                let at = p.position(s.time_s);
+                let at = p.position(s.time_s, &self.area);
+                // On from where they are now; going straight, as far as they had left to go.
+                let reach = if p.persistence_s.is_infinite() {
+                    (p.reach - at.distance(p.origin)).max(0.0)
+                } else {
+                    self.area.reach(at, p.direction)
+                };
                 resampled.push(Particle {
                     origin: at,
                     t0: s.time_s,
-                    reach: reach_to_edge(grid, at, p.direction),
+                    reach,
                     ..p
                 });
                 u += step;
@@ -246,12 +409,27 @@ impl Belief {
     fn bin(&self, grid: &Grid, t: f64, out: &mut [f64]) {
         out.iter_mut().for_each(|v| *v = 0.0);
         for p in &self.particles {
-            let at = p.position(t);
+            let at = p.position(t, &self.area);
             if grid.contains(at) {
                 out[grid.index(grid.nearest_cell(at))] += p.weight;
             }
         }
     }
+}
+
+/// Below this evidence for the hypotheses, the weight-based order takes over.
+const FALLBACK_EVIDENCE: f64 = 0.1;
+
+/// The shortest time between two looks at one cell.
+const MIN_REVISIT_S: f64 = 15.0;
+
+/// The index of the horizon nearest `t` seconds ahead.
+fn nearest_horizon(horizons: &[f64], t: f64) -> usize {
+    horizons
+        .iter()
+        .enumerate()
+        .min_by(|a, b| (a.1 - t).abs().total_cmp(&(b.1 - t).abs()))
+        .map_or(0, |(k, _)| k)
 }
 
 /// The planner: picks the cell with the most detection probability per second, at the
@@ -260,16 +438,47 @@ impl Belief {
 pub(super) struct MovingTargetPlanner {
     belief: Option<Belief>,
     params: BeliefParams,
+    /// Chance that the survivor is one of the belief's hypotheses, against the background,
+    /// relative to the prior: every empty look lowers it by the chance it had.
+    evidence: f64,
+    /// When each cell was last looked at (row-major), for the background.
+    last_look_s: Vec<f64>,
+    /// The paper's weight-based order around the latest report: flown, past the cells looked
+    /// at lately, once the looks have all but ruled the hypotheses out, so that the plan
+    /// ends as a systematic search instead of a greedy one over a flat belief.
+    fallback: Vec<Vec2>,
+    fallback_next: usize,
     /// Scratch: one binned belief per horizon.
     bins: Vec<Vec<f64>>,
 }
 
 impl MovingTargetPlanner {
     pub(super) fn new() -> Self {
+        Self::with_params(BeliefParams::default())
+    }
+
+    pub(super) fn with_params(params: BeliefParams) -> Self {
         Self {
             belief: None,
-            params: BeliefParams::default(),
+            params,
+            evidence: 1.0,
+            last_look_s: Vec::new(),
+            fallback: Vec::new(),
+            fallback_next: 0,
             bins: Vec::new(),
+        }
+    }
+
+    /// The background's probability in cell `index` at time `t`, per cell of a uniform
+    /// prior: all of it where no look has been, less right after one.
+    fn background(&self, index: usize, t: f64) -> f64 {
+        match self.last_look_s.get(index) {
+            Some(&seen) if seen.is_finite() => {
+                let since = (t - seen).max(0.0);
+                1.0 - self.params.detection_probability
+                    * (-since / self.params.background_recovery_s.max(1.0)).exp()
+            }
+            _ => 1.0,
         }
     }
 }
@@ -287,10 +496,29 @@ impl SearchPlanner for MovingTargetPlanner {
             Some(belief) => belief.update(grid, sighting),
             None => self.belief = Some(Belief::from_sighting(grid, sighting, self.params)),
         }
+        // A report is fresh evidence for the hypotheses it seeds.
+        self.evidence = 1.0;
+        self.fallback = weight_based_plan(grid, sighting.position, sighting.heading_deg)?
+            .waypoints
+            .iter()
+            .map(|w| w.position())
+            .collect();
+        self.fallback_next = 0;
+        self.last_look_s
+            .resize(grid.cell_count(), f64::NEG_INFINITY);
         Ok(())
     }
 
     fn next(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
+        if self.evidence < FALLBACK_EVIDENCE {
+            while let Some(&point) = self.fallback.get(self.fallback_next) {
+                self.fallback_next += 1;
+                let index = grid.index(grid.nearest_cell(point));
+                if self.background(index, ctx.now_s) > 0.5 {
+                    return Some(point);
+                }
+            }
+        }
         let belief = self.belief.as_ref()?;
         let horizons = self.params.horizons_s;
         self.bins.resize_with(horizons.len(), Vec::new);
@@ -305,12 +533,25 @@ impl SearchPlanner for MovingTargetPlanner {
         for index in 0..grid.cell_count() {
             let centre = grid.center(grid.cell_at_index(index));
             let arrival = centre.distance(ctx.uav) / speed;
-            // The horizon just past the arrival: the belief where they will be by then.
-            let k = horizons
-                .iter()
-                .position(|h| *h >= arrival)
-                .unwrap_or(horizons.len() - 1);
-            let mass = self.bins[k][index];
+            // The horizon nearest the arrival: the belief where they will be by then. (The
+            // one just past it would keep the drone waiting on a cell it has just looked at,
+            // for hypotheses due there a horizon later.)
+            let k = nearest_horizon(&horizons, arrival);
+            // Not back to a cell just looked at: hypotheses that keep flowing into it (the
+            // spreading wanderers) would hold the drone there, looking again and again.
+            if ctx.now_s
+                - self
+                    .last_look_s
+                    .get(index)
+                    .copied()
+                    .unwrap_or(f64::NEG_INFINITY)
+                < MIN_REVISIT_S
+            {
+                continue;
+            }
+            let share = self.params.background_share.clamp(0.0, 1.0);
+            let mass = (1.0 - share) * self.evidence * self.bins[k][index]
+                + share / grid.cell_count() as f64 * self.background(index, ctx.now_s + arrival);
             if mass <= 0.0 {
                 continue;
             }
@@ -324,7 +565,14 @@ impl SearchPlanner for MovingTargetPlanner {
 
     fn looked(&mut self, grid: &Grid, centre: Vec2, ctx: &Context) {
         if let Some(belief) = &mut self.belief {
-            belief.looked(centre, grid.cell_m(), ctx.now_s);
+            self.evidence *= 1.0 - belief.looked(centre, grid.cell_m(), ctx.now_s);
+        }
+        if grid.contains(centre)
+            && let Some(seen) = self
+                .last_look_s
+                .get_mut(grid.index(grid.nearest_cell(centre)))
+        {
+            *seen = ctx.now_s;
         }
     }
 }
@@ -348,9 +596,22 @@ mod tests {
         }
     }
 
+    /// The paper's survivor alone: straight on to the edge.
+    fn straight_only() -> BeliefParams {
+        BeliefParams {
+            mix: MotionMix {
+                straight: 1.0,
+                to_unknown_goal: 0.0,
+                wandering: 0.0,
+                stopped: 0.0,
+            },
+            ..BeliefParams::default()
+        }
+    }
+
     #[test]
     fn the_belief_starts_at_the_report_and_moves_along_the_heading() {
-        let b = Belief::from_sighting(&grid(), &sighting(), BeliefParams::default());
+        let b = Belief::from_sighting(&grid(), &sighting(), straight_only());
         assert!((b.total() - 1.0).abs() < 1e-9);
         assert!(b.mass_in(Vec2::new(300.0, 300.0), 54.0, 100.0) > 0.9);
         // 100 s later, most of it is east of the report, none far west.
@@ -360,11 +621,101 @@ mod tests {
     }
 
     #[test]
+    fn the_mixture_keeps_the_stranded_and_the_wanderers_in_view() {
+        let b = Belief::from_sighting(&grid(), &sighting(), BeliefParams::default());
+        let shares = b.motion_shares();
+        let mix = MotionMix::default();
+        for (share, expected) in shares.iter().zip([
+            mix.straight,
+            mix.to_unknown_goal,
+            mix.wandering,
+            mix.stopped,
+        ]) {
+            assert!((share - expected).abs() < 1e-3, "{shares:?}");
+        }
+        // 200 s on, the stranded are still at the report; a straight walker at 0.2-2.5 m/s
+        // would be 40-500 m east.
+        let at_report = b.mass_in(Vec2::new(300.0, 300.0), 36.0, 300.0);
+        assert!(at_report >= mix.stopped, "{at_report}");
+        // The wanderers spread both ways along the heading and across it.
+        let west = b.mass_in(Vec2::new(200.0, 300.0), 120.0, 300.0);
+        let north = b.mass_in(Vec2::new(300.0, 420.0), 120.0, 300.0);
+        assert!(west > 0.01 && north > 0.01, "west {west} north {north}");
+    }
+
+    #[test]
+    fn empty_looks_where_a_straight_walker_would_be_shift_the_mix_away_from_straight() {
+        let mut b = Belief::from_sighting(&grid(), &sighting(), BeliefParams::default());
+        let before = b.motion_shares();
+        for t in [130.0, 160.0, 190.0, 220.0] {
+            // East of the report, clear of the stranded around it.
+            for x in (336..=600).step_by(18) {
+                for y in (210..=390).step_by(18) {
+                    b.looked(Vec2::new(f64::from(x), f64::from(y)), 18.0, t);
+                }
+            }
+        }
+        let after = b.motion_shares();
+        assert!(after[0] < before[0] * 0.7, "{before:?} -> {after:?}");
+        assert!(after[3] > before[3], "{before:?} -> {after:?}");
+        assert!((b.total() - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn it_does_not_hover_over_the_cell_it_just_looked_at() {
+        // A wanderer's spread flows into every cell around the report, so a greedy pick by
+        // probability per second would look at the drone's own cell again and again.
+        let g = grid();
+        let mut ctx = Context {
+            now_s: 100.0,
+            uav: Vec2::new(297.0, 297.0),
+            cruise_speed_mps: 12.0,
+        };
+        let mut p = MovingTargetPlanner::new();
+        p.begin(&g, &sighting(), &ctx).unwrap();
+        for _ in 0..20 {
+            let target = p.next(&g, &ctx).unwrap();
+            ctx.now_s += 2.0;
+            ctx.uav = target;
+            p.looked(&g, target, &ctx);
+            let again = p.next(&g, &ctx).unwrap();
+            assert_ne!(again, target, "at {:.0} s", ctx.now_s);
+        }
+    }
+
+    #[test]
+    fn once_the_looks_rule_the_hypotheses_out_it_flies_the_weight_based_order() {
+        let g = grid();
+        let ctx = Context {
+            now_s: 100.0,
+            uav: Vec2::new(0.0, 0.0),
+            cruise_speed_mps: 12.0,
+        };
+        let mut p = MovingTargetPlanner::new();
+        p.begin(&g, &sighting(), &ctx).unwrap();
+        let order: Vec<Vec2> = weight_based_plan(&g, Vec2::new(300.0, 300.0), 90.0)
+            .unwrap()
+            .waypoints
+            .iter()
+            .map(|w| w.position())
+            .collect();
+        // Its first choice is its own, not the weight-based start.
+        p.evidence = FALLBACK_EVIDENCE / 2.0;
+        // The first two weight-based cells were looked at a moment ago: skipped.
+        for point in &order[..2] {
+            p.looked(&g, *point, &ctx);
+        }
+        assert_eq!(p.next(&g, &ctx), Some(order[2]));
+        assert_eq!(p.next(&g, &ctx), Some(order[3]));
+    }
+
+    #[test]
     fn particles_stop_at_the_edge() {
         let b = Belief::from_sighting(&grid(), &sighting(), BeliefParams::default());
         let g = grid();
         for p in &b.particles {
-            assert!(g.contains(p.position(1e6)), "{:?}", p.position(1e6));
+            let at = p.position(1e6, &b.area);
+            assert!(g.contains(at), "{at:?}");
         }
     }
 
@@ -462,7 +813,7 @@ mod tests {
             uav: Vec2::new(0.0, 300.0),
             cruise_speed_mps: 12.0,
         };
-        let mut p = MovingTargetPlanner::new();
+        let mut p = MovingTargetPlanner::with_params(straight_only());
         let fast = Sighting {
             speed_mps: Some(2.0),
             ..sighting()
