@@ -56,7 +56,7 @@ fn decisions(c: &mut Criterion) {
         StrategyKind::ProbabilityBased,
         StrategyKind::MovingTarget,
     ] {
-        let mut strategy = kind.build(grid.clone());
+        let mut strategy = kind.build(grid.clone(), &[]);
         strategy.on_sighting(&sighting, &ctx).unwrap();
         group.bench_function(BenchmarkId::new("next-target", kind.name()), |b| {
             b.iter(|| black_box(strategy.next_target(black_box(&ctx))))

@@ -86,7 +86,9 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         StrategyKind::WeightedLawnMower => {
             weighted_lawn_mower_plan(&grid, args.start, args.survivor, args.heading)
         }
-        StrategyKind::ProbabilityBased | StrategyKind::MovingTarget => bail!(
+        StrategyKind::ProbabilityBased
+        | StrategyKind::MovingTarget
+        | StrategyKind::MovingTargetPatrol => bail!(
             "--strategy {} decides in flight from what it has seen; try it with `sarpilot sim`",
             args.strategy.name()
         ),

@@ -389,6 +389,22 @@ impl DaemonConfig {
         )?;
         within("search.turn_accel_mps2", s.turn_accel_mps2, 0.1, 20.0)?;
         within("search.found_hover_s", s.found_hover_s, 0.0, 3_600.0)?;
+        if s.observers.len() > crate::mission::MAX_OBSERVERS {
+            return Err(invalid("search.observers", "lists more than 256 observers"));
+        }
+        for o in &s.observers {
+            if !o
+                .position_m
+                .iter()
+                .all(|v| v.is_finite() && v.abs() <= 100_000.0)
+            {
+                return Err(invalid(
+                    "search.observers",
+                    "a position_m is not within 100 km of home",
+                ));
+            }
+            within("search.observers", o.radius_m, 1.0, 10_000.0)?;
+        }
         s.grid().map_err(|e| ConfigError::Invalid {
             key: "search",
             reason: e.to_string(),

@@ -6,6 +6,7 @@ use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sarpilot_core::geo::Vec2;
+use sarpilot_core::mission::ObserverConfig;
 use sarpilot_core::planner::{Grid, StrategyKind};
 use serde::Serialize;
 
@@ -127,7 +128,21 @@ pub fn run_once(
         observers,
         pending: Vec::new(),
     };
-    let mut pair = Pair::new(scenario, grid, kind);
+    // The mission knows where the observers stand, as a team's configuration would list them.
+    let home = Vec2::new(scenario.uav.start_m[0], scenario.uav.start_m[1]);
+    let mut config = crate::pair::mission_config(scenario, grid, kind);
+    config.search.observers = ground
+        .observers
+        .iter()
+        .map(|o| ObserverConfig {
+            position_m: [o.position.x - home.x, o.position.y - home.y],
+            radius_m: o.radius_m,
+        })
+        .collect();
+    let mut pair = match Pair::with_config(scenario, config) {
+        Ok(pair) => pair,
+        Err(e) => unreachable!("a valid scenario makes a valid mission: {e}"),
+    };
     pair.keep_notes = recording.is_some();
     if let Some(r) = recording.as_deref_mut() {
         let home = pair.position();

@@ -1,7 +1,7 @@
 //! What the mission needs to know: the search area, the flight, the failsafe limits.
 
 use crate::geo::Vec2;
-use crate::planner::{Grid, PlanError, StrategyKind};
+use crate::planner::{Grid, ObserverPost, PlanError, StrategyKind};
 use serde::{Deserialize, Serialize};
 
 /// The search: an area relative to home, flown at one altitude with one strategy.
@@ -30,7 +30,22 @@ pub struct SearchConfig {
     pub turn_accel_mps2: f64,
     /// After a detection, hover over the survivor this long before returning.
     pub found_hover_s: f64,
+    /// The on-ground observers the team has posted, where known: the moving-target planner
+    /// reads their silence as evidence.
+    pub observers: Vec<ObserverConfig>,
 }
+
+/// One observer's post, metres east and north of home, and how far they see.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverConfig {
+    #[serde(deserialize_with = "crate::geo::exactly_two")]
+    pub position_m: [f64; 2],
+    pub radius_m: f64,
+}
+
+/// Observer posts a configuration may list at most.
+pub const MAX_OBSERVERS: usize = 256;
 
 impl Default for SearchConfig {
     fn default() -> Self {
@@ -46,11 +61,23 @@ impl Default for SearchConfig {
             feed_forward: true,
             turn_accel_mps2: 2.5,
             found_hover_s: 10.0,
+            observers: Vec::new(),
         }
     }
 }
 
 impl SearchConfig {
+    /// The observers in the mission's frame.
+    pub fn observer_posts(&self) -> Vec<ObserverPost> {
+        self.observers
+            .iter()
+            .map(|o| ObserverPost {
+                position: Vec2::new(o.position_m[0], o.position_m[1]),
+                radius_m: o.radius_m,
+            })
+            .collect()
+    }
+
     pub fn grid(&self) -> Result<Grid, PlanError> {
         Grid::new(
             Vec2::new(self.origin_m[0], self.origin_m[1]),

@@ -7,7 +7,7 @@ mod flight_mode;
 mod record;
 mod return_profile;
 
-pub use config::{FailsafeConfig, MissionConfig, SearchConfig};
+pub use config::{FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig};
 pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
 pub use return_profile::ReturnProfile;
@@ -346,7 +346,10 @@ pub const MAX_SIGHTINGS: usize = 32;
 impl Mission {
     pub fn new(config: MissionConfig, auto_start: bool) -> Result<Self, PlanError> {
         let grid = config.search.grid()?;
-        let strategy = config.search.strategy.build(grid.clone());
+        let strategy = config
+            .search
+            .strategy
+            .build(grid.clone(), &config.search.observer_posts());
         let flight_altitude_m = config.search.altitude_m;
         Ok(Self {
             config,
@@ -979,7 +982,11 @@ impl Mission {
     ) {
         if !view.in_air {
             // The previous flight is over: forget its sightings and plan.
-            self.strategy = self.config.search.strategy.build(self.grid.clone());
+            self.strategy = self
+                .config
+                .search
+                .strategy
+                .build(self.grid.clone(), &self.config.search.observer_posts());
             self.sightings.clear();
             self.searched.clear();
             self.searched_before_restart.clear();
@@ -1008,7 +1015,11 @@ impl Mission {
                 ),
                 vec![],
             );
-            self.strategy = self.config.search.strategy.build(self.grid.clone());
+            self.strategy = self
+                .config
+                .search
+                .strategy
+                .build(self.grid.clone(), &self.config.search.observer_posts());
             self.sightings.clear();
             self.searched.clear();
             self.searched_before_restart.clear();

@@ -14,7 +14,7 @@ pub use lawn_mower::{
     CellRect, boustrophedon, lawn_mower_plan, quadrant_rect, weighted_lawn_mower_plan,
 };
 pub use moving_target::{Belief, BeliefParams};
-pub use strategy::{Context, Sighting, Strategy, StrategyKind};
+pub use strategy::{Context, ObserverPost, Sighting, Strategy, StrategyKind};
 pub use weight_based::{WeightField, weight_based_plan};
 pub use weights::{Quadrant, QuadrantPriority, Weights};
 

@@ -7,8 +7,8 @@
 //! detection per second of flight, judged at the time the drone would get there (an
 //! intercept, not a chase).
 
-use super::strategy::{Context, SearchPlanner, Sighting};
-use super::{Grid, PlanError, weight_based_plan};
+use super::strategy::{Context, ObserverPost, SearchPlanner, Sighting};
+use super::{CellRect, Grid, PlanError, boustrophedon, weight_based_plan};
 use crate::geo::{Vec2, normalize_bearing_deg};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -223,8 +223,6 @@ impl Belief {
         let position = Normal::new(0.0, params.position_sigma_m.max(1e-6)).ok();
         let heading = Normal::new(0.0, params.heading_sigma_deg.max(1e-6)).ok();
         let n = params.particles.max(1);
-        let weight = 1.0 / n as f64;
-        let (noise_lo, noise_hi) = params.wander_noise_range_deg;
         let particles = (0..n)
             .map(|i| {
                 let mut draw = |n: &Option<Normal<f64>>| n.map_or(0.0, |n| n.sample(&mut rng));
@@ -238,35 +236,9 @@ impl Belief {
                     .max(0.0),
                     None => rng.random_range(params.speed_range_mps.0..=params.speed_range_mps.1),
                 };
-                let spread = Vec2::new(
-                    rng.sample(rand_distr::StandardNormal),
-                    rng.sample(rand_distr::StandardNormal),
-                );
-                let edge = area.reach(origin, direction);
-                let (speed, persistence_s, reach) = match motion_of(i, n, &params.mix) {
-                    1 => (speed, f64::INFINITY, edge * rng.random::<f64>()),
-                    2 => {
-                        let noise = rng
-                            .random_range(noise_lo.min(noise_hi)..=noise_hi.max(noise_lo))
-                            .max(0.1)
-                            .to_radians();
-                        // A heading random walk of sigma per sqrt(s) forgets its direction
-                        // in 2 / sigma^2 seconds.
-                        (speed, 2.0 / (noise * noise), edge)
-                    }
-                    3 => (0.0, f64::INFINITY, 0.0),
-                    _ => (speed, f64::INFINITY, edge),
-                };
-                Particle {
-                    origin,
-                    direction,
-                    speed,
-                    persistence_s,
-                    spread,
-                    t0: s.time_s,
-                    reach,
-                    weight,
-                }
+                Self::particle(
+                    i, n, &params, &area, origin, direction, speed, s.time_s, &mut rng,
+                )
             })
             .collect();
         Self {
@@ -274,6 +246,88 @@ impl Belief {
             area,
             particles,
         }
+    }
+
+    /// Before any report: anywhere in the area, any heading, any way of moving, from `t0`.
+    pub fn prior(grid: &Grid, params: BeliefParams, t0: f64) -> Self {
+        let area = Area::of(grid);
+        let mut rng = ChaCha8Rng::seed_from_u64(0x0005_eed0_fa11_a4ea);
+        let n = params.particles.max(1);
+        let size = area.hi - area.lo;
+        let particles = (0..n)
+            .map(|i| {
+                let origin =
+                    area.lo + Vec2::new(size.x * rng.random::<f64>(), size.y * rng.random::<f64>());
+                let direction = Vec2::from_bearing_deg(rng.random_range(0.0..360.0));
+                let speed = rng.random_range(params.speed_range_mps.0..=params.speed_range_mps.1);
+                Self::particle(i, n, &params, &area, origin, direction, speed, t0, &mut rng)
+            })
+            .collect();
+        Self {
+            params,
+            area,
+            particles,
+        }
+    }
+
+    /// Hypothesis `i` of `n`, its way of moving from the mix.
+    #[allow(clippy::too_many_arguments)]
+    fn particle(
+        i: usize,
+        n: usize,
+        params: &BeliefParams,
+        area: &Area,
+        origin: Vec2,
+        direction: Vec2,
+        speed: f64,
+        t0: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Particle {
+        let spread = Vec2::new(
+            rng.sample(rand_distr::StandardNormal),
+            rng.sample(rand_distr::StandardNormal),
+        );
+        let edge = area.reach(origin, direction);
+        let (noise_lo, noise_hi) = params.wander_noise_range_deg;
+        let (speed, persistence_s, reach) = match motion_of(i, n, &params.mix) {
+            1 => (speed, f64::INFINITY, edge * rng.random::<f64>()),
+            2 => {
+                let noise = rng
+                    .random_range(noise_lo.min(noise_hi)..=noise_hi.max(noise_lo))
+                    .max(0.1)
+                    .to_radians();
+                // A heading random walk of sigma per sqrt(s) forgets its direction in
+                // 2 / sigma^2 seconds.
+                (speed, 2.0 / (noise * noise), edge)
+            }
+            3 => (0.0, f64::INFINITY, 0.0),
+            _ => (speed, f64::INFINITY, edge),
+        };
+        Particle {
+            origin,
+            direction,
+            speed,
+            persistence_s,
+            spread,
+            t0,
+            reach,
+            weight: 1.0 / n as f64,
+        }
+    }
+
+    /// Observers watched `posts` until `t` and reported nothing: each hypothesis in a circle
+    /// is kept with the chance `1 - noticed` that they missed the survivor.
+    pub fn silent(&mut self, posts: &[ObserverPost], t: f64, noticed: f64) {
+        if posts.is_empty() {
+            return;
+        }
+        for p in &mut self.particles {
+            let at = p.position(t, &self.area);
+            if posts.iter().any(|o| at.distance(o.position) <= o.radius_m) {
+                p.weight *= 1.0 - noticed;
+            }
+        }
+        self.normalise();
     }
 
     /// The share of the belief each way of moving holds (straight, to an unknown goal,
@@ -420,6 +474,16 @@ impl Belief {
 /// Below this evidence for the hypotheses, the weight-based order takes over.
 const FALLBACK_EVIDENCE: f64 = 0.1;
 
+/// The patrol keeps to its lawn-mower lap unless the belief scores a cell more than
+/// 1 / LANE_SHARE times higher.
+const LANE_SHARE: f64 = 0.25;
+
+/// How often the observers' silence is counted, seconds.
+const SILENCE_STEP_S: f64 = 2.0;
+/// The chance an observer notices a survivor in their circle within one step: they look
+/// elsewhere, or the survivor is hidden, the rest of the time.
+const SILENT_NOTICE: f64 = 0.5;
+
 /// The shortest time between two looks at one cell.
 const MIN_REVISIT_S: f64 = 15.0;
 
@@ -448,6 +512,20 @@ pub(super) struct MovingTargetPlanner {
     /// ends as a systematic search instead of a greedy one over a flat belief.
     fallback: Vec<Vec2>,
     fallback_next: usize,
+    /// Where the observers stand, and whether each is still silent (has reported nothing).
+    observers: Vec<(ObserverPost, bool)>,
+    /// When the observers' silence was last counted.
+    silence_at_s: f64,
+    /// It patrols by its belief too, before any report (else the lawn-mower patrols).
+    patrols: bool,
+    /// The belief holds only the prior (no report yet): the patrol's.
+    prior_only: bool,
+    /// The patrol's lawn-mower lap (cell indices) and the next in it.
+    lanes: Vec<usize>,
+    lane_next: usize,
+    /// On a lane, the next point is promised one ahead (`peek`), so that the mission passes
+    /// lane points at speed instead of stopping on each.
+    promised: Option<Vec2>,
     /// Scratch: one binned belief per horizon.
     bins: Vec<Vec<f64>>,
 }
@@ -465,7 +543,122 @@ impl MovingTargetPlanner {
             last_look_s: Vec::new(),
             fallback: Vec::new(),
             fallback_next: 0,
+            observers: Vec::new(),
+            silence_at_s: f64::NEG_INFINITY,
+            patrols: false,
+            prior_only: false,
+            lanes: Vec::new(),
+            lane_next: 0,
+            promised: None,
             bins: Vec::new(),
+        }
+    }
+
+    /// Patrols by its belief before any report: toward where walkers stop, away from the
+    /// silent observers, on a lawn-mower lap where the belief is flat.
+    pub(super) fn patrolling(mut self) -> Self {
+        self.patrols = true;
+        self
+    }
+
+    pub(super) fn with_observers(mut self, observers: &[ObserverPost]) -> Self {
+        self.observers = observers
+            .iter()
+            .filter(|o| o.position.is_finite() && o.radius_m.is_finite() && o.radius_m > 0.0)
+            .map(|o| (*o, true))
+            .collect();
+        self
+    }
+
+    /// Bins the belief at every horizon from `ctx.now_s`, for `score`.
+    fn bin_horizons(&mut self, grid: &Grid, ctx: &Context) -> bool {
+        let Some(belief) = self.belief.as_ref() else {
+            return false;
+        };
+        let horizons = self.params.horizons_s;
+        self.bins.resize_with(horizons.len(), Vec::new);
+        for (bin, h) in self.bins.iter_mut().zip(horizons) {
+            bin.resize(grid.cell_count(), 0.0);
+            belief.bin(grid, ctx.now_s + h, bin);
+        }
+        true
+    }
+
+    /// Probability of detection per second of flight for cell `index` (after `bin_horizons`);
+    /// `None` for a cell looked at too lately or holding nothing.
+    fn score(&self, grid: &Grid, ctx: &Context, index: usize) -> Option<f64> {
+        // Not back to a cell just looked at: hypotheses that keep flowing into it (the
+        // spreading wanderers) would hold the drone there, looking again and again.
+        let seen = self
+            .last_look_s
+            .get(index)
+            .copied()
+            .unwrap_or(f64::NEG_INFINITY);
+        if ctx.now_s - seen < MIN_REVISIT_S {
+            return None;
+        }
+        let speed = ctx.cruise_speed_mps.max(0.1);
+        // A look takes about the time to cross one cell.
+        let look_s = grid.cell_m() / speed;
+        let arrival = grid.center(grid.cell_at_index(index)).distance(ctx.uav) / speed;
+        // The horizon nearest the arrival: the belief where they will be by then. (The one
+        // just past it would keep the drone waiting on a cell it has just looked at, for
+        // hypotheses due there a horizon later.)
+        let k = nearest_horizon(&self.params.horizons_s, arrival);
+        let share = self.params.background_share.clamp(0.0, 1.0);
+        let mass = (1.0 - share) * self.evidence * self.bins.get(k)?.get(index)?
+            + share / grid.cell_count() as f64 * self.background(index, ctx.now_s + arrival);
+        (mass > 0.0).then(|| mass / (arrival + look_s))
+    }
+
+    /// The cell with the most detection per second, and its score.
+    fn greedy(&mut self, grid: &Grid, ctx: &Context) -> Option<(usize, f64)> {
+        if !self.bin_horizons(grid, ctx) {
+            return None;
+        }
+        let mut best: Option<(usize, f64)> = None;
+        for index in 0..grid.cell_count() {
+            if let Some(score) = self.score(grid, ctx, index)
+                && best.is_none_or(|(_, s)| score > s)
+            {
+                best = Some((index, score));
+            }
+        }
+        best
+    }
+
+    /// The lawn-mower's next cell not looked at lately, from where the drone is when a lap
+    /// begins.
+    fn next_lane(&mut self, grid: &Grid, ctx: &Context) -> Option<usize> {
+        for _ in 0..2 {
+            while let Some(&index) = self.lanes.get(self.lane_next) {
+                if self.background(index, ctx.now_s) > 0.5 {
+                    return Some(index);
+                }
+                self.lane_next += 1;
+            }
+            self.lanes = boustrophedon(grid, CellRect::whole(grid), ctx.uav)
+                .map(|cell| grid.index(cell))
+                .collect();
+            self.lane_next = 0;
+        }
+        None
+    }
+
+    /// Counts the silent observers' evidence up to `now`, every `SILENCE_STEP_S`.
+    fn hear_silence(&mut self, now: f64) {
+        if now - self.silence_at_s < SILENCE_STEP_S {
+            return;
+        }
+        self.silence_at_s = now;
+        let silent: Vec<ObserverPost> = self
+            .observers
+            .iter()
+            .filter(|(_, silent)| *silent)
+            .map(|(o, _)| *o)
+            .collect();
+        if let Some(belief) = &mut self.belief {
+            belief.silent(&silent, now, SILENT_NOTICE);
         }
     }
 
@@ -493,8 +686,21 @@ impl SearchPlanner for MovingTargetPlanner {
         }
         grid.cell_of(sighting.position)?;
         match &mut self.belief {
-            Some(belief) => belief.update(grid, sighting),
-            None => self.belief = Some(Belief::from_sighting(grid, sighting, self.params)),
+            Some(belief) if !self.prior_only => belief.update(grid, sighting),
+            // The report says far more than the patrol's prior: it starts the belief afresh.
+            _ => self.belief = Some(Belief::from_sighting(grid, sighting, self.params)),
+        }
+        self.prior_only = false;
+        self.promised = None;
+        // Whoever reported has spoken: their silence from now on says nothing.
+        let sigma = sighting
+            .position_sigma_m
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .unwrap_or(self.params.position_sigma_m);
+        for (o, silent) in &mut self.observers {
+            if sighting.position.distance(o.position) <= o.radius_m + 2.0 * sigma {
+                *silent = false;
+            }
         }
         // A report is fresh evidence for the hypotheses it seeds.
         self.evidence = 1.0;
@@ -509,7 +715,56 @@ impl SearchPlanner for MovingTargetPlanner {
         Ok(())
     }
 
+    fn patrol(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
+        if !self.patrols {
+            return None;
+        }
+        if self.belief.is_none() {
+            self.belief = Some(Belief::prior(grid, self.params, ctx.now_s));
+            self.prior_only = true;
+            self.last_look_s
+                .resize(grid.cell_count(), f64::NEG_INFINITY);
+        }
+        self.hear_silence(ctx.now_s);
+        let (best, best_score) = self.greedy(grid, ctx)?;
+        let lane_wins = |planner: &mut Self, lane: usize| {
+            planner
+                .score(grid, ctx, lane)
+                .is_some_and(|score| score >= best_score * LANE_SHARE)
+        };
+        // The lawn-mower's next cell unless the belief is markedly surer elsewhere: where it
+        // is flat (stranded survivors, say, who pile up nowhere) a sweep covers the area and a
+        // greedy choice leaves holes.
+        let on_lane = match self.promised.take() {
+            Some(point) => Some(point),
+            None => match self.next_lane(grid, ctx) {
+                Some(lane) if lane_wins(self, lane) => {
+                    self.lane_next += 1;
+                    Some(grid.center(grid.cell_at_index(lane)))
+                }
+                _ => None,
+            },
+        };
+        let Some(point) = on_lane else {
+            return Some(grid.center(grid.cell_at_index(best)));
+        };
+        // Still on the lane after this point? Then say so now, for the mission to pass this
+        // one at speed.
+        if let Some(&next) = self.lanes.get(self.lane_next)
+            && lane_wins(self, next)
+        {
+            self.lane_next += 1;
+            self.promised = Some(grid.center(grid.cell_at_index(next)));
+        }
+        Some(point)
+    }
+
+    fn peek(&self) -> Option<Vec2> {
+        self.promised
+    }
+
     fn next(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
+        self.hear_silence(ctx.now_s);
         if self.evidence < FALLBACK_EVIDENCE {
             while let Some(&point) = self.fallback.get(self.fallback_next) {
                 self.fallback_next += 1;
@@ -519,48 +774,8 @@ impl SearchPlanner for MovingTargetPlanner {
                 }
             }
         }
-        let belief = self.belief.as_ref()?;
-        let horizons = self.params.horizons_s;
-        self.bins.resize_with(horizons.len(), Vec::new);
-        for (bin, h) in self.bins.iter_mut().zip(horizons) {
-            bin.resize(grid.cell_count(), 0.0);
-            belief.bin(grid, ctx.now_s + h, bin);
-        }
-        let speed = ctx.cruise_speed_mps.max(0.1);
-        // A look takes about the time to cross one cell.
-        let look_s = grid.cell_m() / speed;
-        let mut best: Option<(usize, f64)> = None;
-        for index in 0..grid.cell_count() {
-            let centre = grid.center(grid.cell_at_index(index));
-            let arrival = centre.distance(ctx.uav) / speed;
-            // The horizon nearest the arrival: the belief where they will be by then. (The
-            // one just past it would keep the drone waiting on a cell it has just looked at,
-            // for hypotheses due there a horizon later.)
-            let k = nearest_horizon(&horizons, arrival);
-            // Not back to a cell just looked at: hypotheses that keep flowing into it (the
-            // spreading wanderers) would hold the drone there, looking again and again.
-            if ctx.now_s
-                - self
-                    .last_look_s
-                    .get(index)
-                    .copied()
-                    .unwrap_or(f64::NEG_INFINITY)
-                < MIN_REVISIT_S
-            {
-                continue;
-            }
-            let share = self.params.background_share.clamp(0.0, 1.0);
-            let mass = (1.0 - share) * self.evidence * self.bins[k][index]
-                + share / grid.cell_count() as f64 * self.background(index, ctx.now_s + arrival);
-            if mass <= 0.0 {
-                continue;
-            }
-            let score = mass / (arrival + look_s);
-            if best.is_none_or(|(_, s)| score > s) {
-                best = Some((index, score));
-            }
-        }
-        best.map(|(index, _)| grid.center(grid.cell_at_index(index)))
+        self.greedy(grid, ctx)
+            .map(|(index, _)| grid.center(grid.cell_at_index(index)))
     }
 
     fn looked(&mut self, grid: &Grid, centre: Vec2, ctx: &Context) {
@@ -681,6 +896,62 @@ mod tests {
             let again = p.next(&g, &ctx).unwrap();
             assert_ne!(again, target, "at {:.0} s", ctx.now_s);
         }
+    }
+
+    #[test]
+    fn an_observers_silence_empties_their_circle() {
+        let g = grid();
+        let mut b = Belief::prior(&g, BeliefParams::default(), 0.0);
+        let post = ObserverPost {
+            position: Vec2::new(300.0, 300.0),
+            radius_m: 60.0,
+        };
+        let inside = |b: &Belief| b.mass_in(post.position, 80.0, 10.0);
+        let before = inside(&b);
+        assert!(before > 0.01, "{before}");
+        for t in [2.0, 4.0, 6.0, 8.0, 10.0] {
+            b.silent(&[post], t, SILENT_NOTICE);
+        }
+        let after = inside(&b);
+        assert!(after < before * 0.1, "{before} -> {after}");
+        assert!((b.total() - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn before_a_report_it_patrols_outside_the_silent_observers_circles() {
+        let g = grid();
+        let post = ObserverPost {
+            position: Vec2::new(150.0, 300.0),
+            radius_m: 200.0,
+        };
+        let mut p = MovingTargetPlanner::new()
+            .with_observers(&[post])
+            .patrolling();
+        let mut ctx = Context {
+            now_s: 60.0,
+            uav: post.position,
+            cruise_speed_mps: 12.0,
+        };
+        // The drone starts in the middle of the observer's circle; the gap is east.
+        let mut outside = 0;
+        for _ in 0..10 {
+            let target = p.patrol(&g, &ctx).unwrap();
+            outside += usize::from(target.distance(post.position) > post.radius_m);
+            ctx.now_s += 3.0;
+            ctx.uav = target;
+            p.looked(&g, target, &ctx);
+        }
+        assert!(
+            outside >= 8,
+            "{outside} of 10 patrol points outside the circle"
+        );
+        // And a report (from that observer) replaces the prior.
+        p.begin(&g, &sighting(), &ctx).unwrap();
+        assert!(!p.prior_only);
+        assert!(
+            !p.observers[0].1,
+            "the reporting observer is no longer silent"
+        );
     }
 
     #[test]

@@ -26,6 +26,14 @@ pub struct Sighting {
     pub heading_sigma_deg: Option<f64>,
 }
 
+/// An on-ground observer the mission knows of: where they stand and how far they see. One
+/// who has watched a place without reporting is evidence the survivor is not there.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ObserverPost {
+    pub position: Vec2,
+    pub radius_m: f64,
+}
+
 /// What a strategy may know when it decides.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Context {
@@ -72,15 +80,19 @@ pub enum StrategyKind {
     /// A particle belief of where the survivor is now, with negative information, searched
     /// by detection probability per second at the predicted arrival time.
     MovingTarget,
+    /// Moving-target, and before the first report its belief patrols too: toward where
+    /// walkers stop, away from the observers who have seen nothing.
+    MovingTargetPatrol,
 }
 
 impl StrategyKind {
-    pub const ALL: [StrategyKind; 5] = [
+    pub const ALL: [StrategyKind; 6] = [
         StrategyKind::LawnMower,
         StrategyKind::WeightBased,
         StrategyKind::WeightedLawnMower,
         StrategyKind::ProbabilityBased,
         StrategyKind::MovingTarget,
+        StrategyKind::MovingTargetPatrol,
     ];
 
     pub fn name(self) -> &'static str {
@@ -90,6 +102,7 @@ impl StrategyKind {
             StrategyKind::WeightedLawnMower => "weighted-lawn-mower",
             StrategyKind::ProbabilityBased => "probability-based",
             StrategyKind::MovingTarget => "moving-target",
+            StrategyKind::MovingTargetPatrol => "moving-target-patrol",
         }
     }
 
@@ -97,7 +110,9 @@ impl StrategyKind {
         Self::ALL.into_iter().find(|k| k.name() == name)
     }
 
-    pub fn build(self, grid: Grid) -> Box<dyn Strategy> {
+    /// The strategy over `grid`, told where the observers stand (the moving-target planner
+    /// uses them; the paper's strategies do not).
+    pub fn build(self, grid: Grid, observers: &[ObserverPost]) -> Box<dyn Strategy> {
         let search: Box<dyn SearchPlanner> = match self {
             StrategyKind::LawnMower => return Box::new(Patrolling::new(self, grid, None)),
             StrategyKind::WeightBased => Box::new(RoutePlanner::new(weight_based_route)),
@@ -105,7 +120,14 @@ impl StrategyKind {
                 Box::new(RoutePlanner::new(weighted_lawn_mower_route))
             }
             StrategyKind::ProbabilityBased => Box::new(ProbabilityPlanner::default()),
-            StrategyKind::MovingTarget => Box::new(MovingTargetPlanner::new()),
+            StrategyKind::MovingTarget => {
+                Box::new(MovingTargetPlanner::new().with_observers(observers))
+            }
+            StrategyKind::MovingTargetPatrol => Box::new(
+                MovingTargetPlanner::new()
+                    .with_observers(observers)
+                    .patrolling(),
+            ),
         };
         Box::new(Patrolling::new(self, grid, Some(search)))
     }
@@ -123,6 +145,11 @@ pub(super) trait SearchPlanner: Send {
     fn peek(&self) -> Option<Vec2> {
         None
     }
+    /// The patrol's next point before any report, for a planner that patrols by its own
+    /// lights; `None`: the lawn-mower patrol.
+    fn patrol(&mut self, _grid: &Grid, _ctx: &Context) -> Option<Vec2> {
+        None
+    }
 }
 
 /// Lawn-mower patrol until a sighting, the search planner after it, patrol again when the
@@ -134,6 +161,8 @@ struct Patrolling {
     patrol_next: usize,
     search: Option<Box<dyn SearchPlanner>>,
     searching: bool,
+    /// The search planner patrols too (it gave a patrol point).
+    planner_patrols: bool,
 }
 
 impl Patrolling {
@@ -145,10 +174,15 @@ impl Patrolling {
             patrol_next: 0,
             search,
             searching: false,
+            planner_patrols: false,
         }
     }
 
     fn next_patrol_point(&mut self, ctx: &Context) -> Option<Vec2> {
+        if let Some(point) = self.search.as_mut().and_then(|s| s.patrol(&self.grid, ctx)) {
+            self.planner_patrols = true;
+            return Some(point);
+        }
         if self.patrol_next >= self.patrol.len() {
             // A patrol repeats for as long as the flight lasts, from the nearest corner.
             self.patrol = boustrophedon(&self.grid, CellRect::whole(&self.grid), ctx.uav)
@@ -187,13 +221,13 @@ impl Strategy for Patrolling {
     }
 
     fn on_looked(&mut self, centre: Vec2, ctx: &Context) {
-        if let (true, Some(search)) = (self.searching, &mut self.search) {
+        if let (true, Some(search)) = (self.searching || self.planner_patrols, &mut self.search) {
             search.looked(&self.grid, centre, ctx);
         }
     }
 
     fn peek_target(&self) -> Option<Vec2> {
-        if self.searching {
+        if self.searching || self.planner_patrols {
             self.search.as_ref().and_then(|s| s.peek())
         } else {
             self.patrol.get(self.patrol_next).copied()

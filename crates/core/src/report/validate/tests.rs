@@ -175,7 +175,7 @@ fn a_report_just_inside_the_margin_passes_and_just_outside_fails() {
         near.position
     );
     let grid = v.area().clone();
-    let mut planner = crate::planner::StrategyKind::WeightBased.build(grid);
+    let mut planner = crate::planner::StrategyKind::WeightBased.build(grid, &[]);
     let sighting = crate::planner::Sighting {
         position: near.position,
         heading_deg: 90.0,
