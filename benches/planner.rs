@@ -3,7 +3,7 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use sarpilot::geo::Vec2;
 use sarpilot::planner::{
-    Context, Grid, Sighting, StrategyKind, lawn_mower_plan, weight_based_plan,
+    Context, Grid, ObserverPost, Sighting, StrategyKind, lawn_mower_plan, weight_based_plan,
 };
 use std::hint::black_box;
 use std::time::Duration;
@@ -65,6 +65,29 @@ fn decisions(c: &mut Criterion) {
             b.iter(|| strategy.on_looked(black_box(Vec2::new(400.0, 260.0)), &ctx))
         });
     }
+    // Before any report: moving-target-patrol's belief patrol, 30 observers of Table 1.1.
+    let observers: Vec<ObserverPost> = (0..30u32)
+        .map(|i| ObserverPost {
+            position: Vec2::new(
+                f64::from((i * 211 + 37) % 600),
+                f64::from((i * 127 + 91) % 600),
+            ),
+            radius_m: 30.0,
+        })
+        .collect();
+    let mut patrol = StrategyKind::MovingTargetPatrol.build(grid.clone(), &observers);
+    let mut now = 60.0;
+    group.bench_function(
+        BenchmarkId::new("patrol", StrategyKind::MovingTargetPatrol.name()),
+        |b| {
+            b.iter(|| {
+                // A new decision each time: the silence is counted every 2 s of mission time.
+                now += 2.0;
+                let ctx = Context { now_s: now, ..ctx };
+                black_box(patrol.next_target(black_box(&ctx)))
+            })
+        },
+    );
     group.finish();
 }
 
