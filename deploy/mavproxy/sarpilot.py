@@ -16,7 +16,8 @@ Commands:
     sar set system N                     the drone's system id (default: the first heard)
 
 Reports go as COMMAND_INT MAV_CMD_USER_1 to component 191 and are repeated until the drone
-acknowledges them (it answers a repeat as it answered the first). Signing is MAVProxy's own
+acknowledges them (it answers a repeat as it answered the first), and again a second after a
+TEMPORARILY_REJECTED (the drone's rate limit: one report per observer a second). Signing is MAVProxy's own
 (`signing key PASSPHRASE`): the drone's key file holds sha256(PASSPHRASE) in hex.
 
 The status comes from SEARCH_STATUS (the drone's own radio link, sarpilot's dialect, generated
@@ -224,6 +225,12 @@ class SarpilotModule(mp_module.MPModule):
         elif kind == "COMMAND_ACK" and self.pending is not None and m.command == self.pending["command"]:
             result = mavutil.mavlink.enums["MAV_RESULT"].get(m.result)
             name = result.name.replace("MAV_RESULT_", "").lower() if result else str(m.result)
+            if m.result == mavutil.mavlink.MAV_RESULT_TEMPORARILY_REJECTED and self.pending["sends"] < MAX_SENDS:
+                # Too soon after this observer's last report, say: the drone decides afresh
+                # on the next send.
+                print(f"sarpilot: {self.pending['what']}: {name}, sending again")
+                self.pending["last"] = time.monotonic()
+                return
             print(f"sarpilot: {self.pending['what']}: {name}")
             self.pending = None
 

@@ -143,10 +143,9 @@ fn mavproxy_sends_signed_reports_and_an_abort_and_shows_the_phases() {
     console.type_line("sar abort");
     console.wait_for("operator abort: accepted", &log);
     let returning = console.wait_for("sarpilot status: returning", &log);
-    assert!(
-        returning.contains("reports 2 accepted 1 rejected"),
-        "{returning}"
-    );
+    // Two accepted; the far one refused, and maybe a "too soon" the module sent again.
+    assert!(returning.contains("reports 2 accepted"), "{returning}");
+    assert!(!returning.contains("0 rejected"), "{returning}");
 
     let daemon_log = daemon.log();
     assert_eq!(
