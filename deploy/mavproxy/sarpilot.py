@@ -122,6 +122,7 @@ class SarpilotModule(mp_module.MPModule):
         self.search = {}
         self.phase_names = {}
         self.pending = None
+        self.queue = []
         self.dialect = None
         xml = dialect_file()
         if xml is None:
@@ -180,9 +181,17 @@ class SarpilotModule(mp_module.MPModule):
         if self.sar_settings.system == 0:
             print(f"sarpilot: {what}: no sarpilot heard yet (or `sar set system N`)")
             return
-        self.pending = {"what": what, "command": command, "params": params, "x": x, "y": y,
-                        "sends": 0, "last": 0.0}
-        self.send_pending()
+        # One command in flight at a time (their answers are told apart by command id only);
+        # the rest wait their turn, in the order typed.
+        self.queue.append({"what": what, "command": command, "params": params, "x": x, "y": y,
+                           "sends": 0, "last": 0.0})
+        if self.pending is None:
+            self.send_next()
+
+    def send_next(self):
+        self.pending = self.queue.pop(0) if self.queue else None
+        if self.pending is not None:
+            self.send_pending()
 
     def send_pending(self):
         p = self.pending
@@ -198,7 +207,7 @@ class SarpilotModule(mp_module.MPModule):
             return
         if p["sends"] >= MAX_SENDS:
             print(f"sarpilot: {p['what']}: no answer from the drone")
-            self.pending = None
+            self.send_next()
         else:
             self.send_pending()
 
@@ -232,7 +241,7 @@ class SarpilotModule(mp_module.MPModule):
                 self.pending["last"] = time.monotonic()
                 return
             print(f"sarpilot: {self.pending['what']}: {name}")
-            self.pending = None
+            self.send_next()
 
     def update_status(self, **values):
         before = self.search.get("phase")

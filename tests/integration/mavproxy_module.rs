@@ -128,16 +128,16 @@ fn mavproxy_sends_signed_reports_and_an_abort_and_shows_the_phases() {
     let dash = console.wait_for("sarpilot status: dash", &log);
     assert!(dash.contains("reports 1 accepted 0 rejected"), "{dash}");
 
-    // One the drone refuses (5 km outside the area) is answered as refused.
+    // One the drone refuses (5 km outside the area), and at once, as a quick operator types
+    // it, one at the map's last click: the module sends them in turn, and the second again if
+    // the drone says it came too soon after the first (one report per observer a second).
     let far = crate::common::near_home(5000.0, 0.0);
-    console.type_line(&format!("sar report {} {} 270", far.lat_deg, far.lon_deg));
-    let refused = console.wait_for("heading 270: ", &log);
-    assert!(!refused.contains("accepted"), "{refused}");
-
-    // At the map's last click, as an operator would after clicking where the observer points.
     let second = crate::common::near_home(-40.0, 30.0);
+    console.type_line(&format!("sar report {} {} 270", far.lat_deg, far.lon_deg));
     console.type_line(&format!("click {} {}", second.lat_deg, second.lon_deg));
     console.type_line("sar report here 180");
+    let refused = console.wait_for("heading 270: ", &log);
+    assert!(!refused.contains("accepted"), "{refused}");
     console.wait_for("heading 180: accepted", &log);
 
     console.type_line("sar abort");
