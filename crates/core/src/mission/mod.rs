@@ -1525,9 +1525,13 @@ impl Mission {
             ));
         }
         // A silent autopilot is the link-loss failsafe's business; a talking one whose position
-        // does not update is a stale estimate.
-        let talking = now - self.vehicle_heard_at <= f.position_timeout_s;
-        if talking && now - self.position_at > f.position_timeout_s {
+        // does not update is a stale estimate. Talking means heard since the position went
+        // stale: a frozen autopilot's last messages, a little after its last position, are
+        // not a stale estimate but the start of a link loss.
+        let stale_since = self.position_at + f.position_timeout_s;
+        let talking = now - self.vehicle_heard_at <= f.position_timeout_s
+            && self.vehicle_heard_at > stale_since;
+        if talking && now > stale_since {
             return Some((
                 "stale-position",
                 format!("no position for {:.1} s", now - self.position_at),

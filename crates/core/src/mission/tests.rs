@@ -343,6 +343,20 @@ fn failsafe_stale_and_invalid_position() {
     let a = m.handle(Event::Vehicle(old), now + 1.6);
     returned_for(&m, &a, "stale-position");
 
+    // ...nor is one that froze: its last message came a little after its last position
+    // (CI caught the stale-position failsafe beating the link-loss one so).
+    let (mut m, now) = patrolling();
+    m.handle(Event::Vehicle(view(0.0, 0.0)), now);
+    let last = VehicleView {
+        position_age_s: 0.3,
+        ..view(0.0, 0.0)
+    };
+    m.handle(Event::Vehicle(last), now + 0.3);
+    run_until(&mut m, now + 1.1);
+    // The host wakes the mission whenever it likes (its beat, another input).
+    m.handle_timeout(now + 1.2);
+    assert_eq!(m.phase(), Phase::Patrol);
+
     let (mut m, now) = patrolling();
     let a = m.handle(Event::Vehicle(view(f64::NAN, 0.0)), now + 0.1);
     returned_for(&m, &a, "invalid-position");
