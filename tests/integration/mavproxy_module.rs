@@ -3,7 +3,7 @@
 //! signing, reports typed at its prompt (coordinates, and `here` after a map click), an
 //! abort, and the phase changes the module prints from SEARCH_STATUS.
 
-use crate::common::daemon::{Daemon, Running, SMALL_AREA, VehicleSim};
+use crate::common::daemon::{Daemon, Running, VehicleSim};
 use std::io::{BufRead, BufReader, Write};
 use std::process::{ChildStdin, Command, Stdio};
 use std::sync::mpsc::{Receiver, channel};
@@ -50,10 +50,7 @@ impl Console {
 #[test]
 fn mavproxy_sends_signed_reports_and_an_abort_and_shows_the_phases() {
     let sim = VehicleSim::start("px4", &[]);
-    let ground_port = crate::common::free_udp_port();
-    let probe = Daemon::new("mavproxy", &sim, "");
     // MAVProxy's key is sha256 of the passphrase; the drone's key file holds it in hex.
-    let key_file = probe.dir.join("ground.key");
     let hashed = Command::new("python3")
         .args([
             "-c",
@@ -62,22 +59,8 @@ fn mavproxy_sends_signed_reports_and_an_abort_and_shows_the_phases() {
         ])
         .output()
         .expect("python3 runs");
-    std::fs::write(&key_file, &hashed.stdout).unwrap();
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&key_file, std::fs::Permissions::from_mode(0o600)).unwrap();
-    }
-    let config = std::fs::read_to_string(&probe.config).unwrap();
-    std::fs::write(
-        &probe.config,
-        format!(
-            "{config}\n{SMALL_AREA}\n[ground]\nurl = \"udpin:127.0.0.1:{ground_port}\"\n\
-             signing_key_file = \"{}\"\nrequire_signing = true\n",
-            key_file.display()
-        ),
-    )
-    .unwrap();
-    let daemon = probe;
+    let key_hex = String::from_utf8_lossy(&hashed.stdout).trim().to_string();
+    let (daemon, ground_port) = Daemon::with_signed_ground("mavproxy", &sim, &key_hex);
     let _running = Running(daemon.spawn());
     daemon.wait_for_phase("patrol");
 

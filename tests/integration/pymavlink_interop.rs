@@ -95,26 +95,10 @@ fn pymavlink_ground_station_arms_vehicle_sim_and_reads_telemetry() {
 /// ones are rejected, and pymavlink accepts the daemon's signed SEARCH_STATUS.
 #[test]
 fn pymavlink_signed_reports_pass_and_unsigned_ones_are_rejected() {
-    use crate::common::daemon::{Daemon, SMALL_AREA, VehicleSim};
-    use std::os::unix::fs::PermissionsExt;
+    use crate::common::daemon::{Daemon, VehicleSim};
     let sim = VehicleSim::start("px4", &[]);
-    let ground_port = crate::common::free_udp_port();
     let key_hex = "5a".repeat(16) + &"c3".repeat(16);
-    let probe = Daemon::new("signed", &sim, "");
-    let key_file = probe.dir.join("ground.key");
-    std::fs::write(&key_file, &key_hex).unwrap();
-    std::fs::set_permissions(&key_file, std::fs::Permissions::from_mode(0o600)).unwrap();
-    let config = std::fs::read_to_string(&probe.config).unwrap();
-    std::fs::write(
-        &probe.config,
-        format!(
-            "{config}\n{SMALL_AREA}\n[ground]\nurl = \"udpin:127.0.0.1:{ground_port}\"\n\
-             signing_key_file = \"{}\"\nrequire_signing = true\n",
-            key_file.display()
-        ),
-    )
-    .unwrap();
-    let daemon = probe;
+    let (daemon, ground_port) = Daemon::with_signed_ground("signed", &sim, &key_hex);
     let _running = crate::common::daemon::Running(daemon.spawn());
     daemon.wait_for_phase("patrol");
 

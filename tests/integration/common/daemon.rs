@@ -82,6 +82,29 @@ impl Daemon {
         }
     }
 
+    /// A daemon over `SMALL_AREA` whose ground link listens on a free port and requires
+    /// frames signed with `key_hex` (its key file, mode 0600, in the test's folder). Returns
+    /// the daemon and the ground port.
+    pub fn with_signed_ground(name: &str, sim: &VehicleSim, key_hex: &str) -> (Self, u16) {
+        use std::os::unix::fs::PermissionsExt;
+        let ground_port = super::free_udp_port();
+        let daemon = Self::new(name, sim, "");
+        let key_file = daemon.dir.join("ground.key");
+        std::fs::write(&key_file, key_hex).unwrap();
+        std::fs::set_permissions(&key_file, std::fs::Permissions::from_mode(0o600)).unwrap();
+        let config = std::fs::read_to_string(&daemon.config).unwrap();
+        std::fs::write(
+            &daemon.config,
+            format!(
+                "{config}\n{SMALL_AREA}\n[ground]\nurl = \"udpin:127.0.0.1:{ground_port}\"\n\
+                 signing_key_file = \"{}\"\nrequire_signing = true\n",
+                key_file.display()
+            ),
+        )
+        .unwrap();
+        (daemon, ground_port)
+    }
+
     /// Starts `sarpilot run`; its log goes to a file (appended across restarts), which never
     /// fills up and blocks the daemon as an unread pipe would.
     pub fn spawn(&self) -> Child {

@@ -315,15 +315,19 @@ impl Belief {
         }
     }
 
-    /// Observers watched `posts` until `t` and reported nothing: each hypothesis in a circle
-    /// is kept with the chance `1 - noticed` that they missed the survivor.
-    pub fn silent(&mut self, posts: &[ObserverPost], t: f64, noticed: f64) {
-        if posts.is_empty() {
+    /// The observers flagged silent watched their posts until `t` and reported nothing: each
+    /// hypothesis in such a circle is kept with the chance `1 - noticed` that they missed the
+    /// survivor.
+    pub fn silent(&mut self, posts: &[(ObserverPost, bool)], t: f64, noticed: f64) {
+        if !posts.iter().any(|(_, silent)| *silent) {
             return;
         }
         for p in &mut self.particles {
             let at = p.position(t, &self.area);
-            if posts.iter().any(|o| at.distance(o.position) <= o.radius_m) {
+            if posts
+                .iter()
+                .any(|(o, silent)| *silent && at.distance(o.position) <= o.radius_m)
+            {
                 p.weight *= 1.0 - noticed;
             }
         }
@@ -651,14 +655,8 @@ impl MovingTargetPlanner {
             return;
         }
         self.silence_at_s = now;
-        let silent: Vec<ObserverPost> = self
-            .observers
-            .iter()
-            .filter(|(_, silent)| *silent)
-            .map(|(o, _)| *o)
-            .collect();
         if let Some(belief) = &mut self.belief {
-            belief.silent(&silent, now, SILENT_NOTICE);
+            belief.silent(&self.observers, now, SILENT_NOTICE);
         }
     }
 
@@ -910,7 +908,7 @@ mod tests {
         let before = inside(&b);
         assert!(before > 0.01, "{before}");
         for t in [2.0, 4.0, 6.0, 8.0, 10.0] {
-            b.silent(&[post], t, SILENT_NOTICE);
+            b.silent(&[(post, true)], t, SILENT_NOTICE);
         }
         let after = inside(&b);
         assert!(after < before * 0.1, "{before} -> {after}");
