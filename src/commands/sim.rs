@@ -35,9 +35,34 @@ pub struct SimArgs {
     /// The run whose timeline --trace prints and whose trajectories --out draws.
     #[arg(long, default_value_t = 0)]
     run: u64,
+    /// Drones searching together, each a mission with the fleet's allocation, over a
+    /// simulated fleet bus.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
+    drones: u16,
+    /// The fleet bus's delay from send to delivery, seconds.
+    #[arg(long, default_value_t = 0.2)]
+    bus_delay: f64,
+    /// The chance the fleet bus loses a message to one drone.
+    #[arg(long, default_value_t = 0.0)]
+    bus_loss: f64,
     /// List the built-in scenarios and exit.
     #[arg(long)]
     list: bool,
+}
+
+impl SimArgs {
+    fn fleet(&self) -> Result<sim::FleetSim> {
+        if !(self.bus_delay.is_finite() && self.bus_delay >= 0.0) {
+            anyhow::bail!("--bus-delay must be a number of seconds, 0 or more");
+        }
+        if !(0.0..=1.0).contains(&self.bus_loss) {
+            anyhow::bail!("--bus-loss must be between 0 and 1");
+        }
+        let mut fleet = sim::FleetSim::of(usize::from(self.drones));
+        fleet.bus.delay_s = self.bus_delay;
+        fleet.bus.loss = self.bus_loss;
+        Ok(fleet)
+    }
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -58,13 +83,15 @@ pub fn run(args: &SimArgs) -> Result<()> {
     let scenario =
         Scenario::load(&args.scenario).with_context(|| format!("--scenario {}", args.scenario))?;
     let grid = scenario.grid()?;
+    let fleet = args.fleet()?;
     if args.trace {
         for &kind in &args.strategies {
             let mut recording = Recording::default();
-            let outcome = sim::run_once(
+            let outcome = sim::run_fleet_once(
                 &scenario,
                 &grid,
                 kind,
+                &fleet,
                 args.seed,
                 args.run,
                 Some(&mut recording),
@@ -97,9 +124,14 @@ pub fn run(args: &SimArgs) -> Result<()> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar.set_message(scenario.name.clone());
-    let comparison = sim::compare(&scenario, &args.strategies, args.runs, args.seed, &|| {
-        bar.inc(1)
-    })?;
+    let comparison = sim::compare_fleet(
+        &scenario,
+        &args.strategies,
+        &fleet,
+        args.runs,
+        args.seed,
+        &|| bar.inc(1),
+    )?;
     bar.finish_and_clear();
 
     let stdout = std::io::stdout();
@@ -125,12 +157,12 @@ fn seconds(v: Option<f64>) -> String {
 fn write_table(out: &mut impl Write, c: &Comparison) -> Result<()> {
     writeln!(
         out,
-        "scenario {}: {} runs, seed {}",
-        c.scenario, c.runs, c.seed
+        "scenario {}: {} runs, seed {}, {} drone(s)",
+        c.scenario, c.runs, c.seed, c.drones
     )?;
     writeln!(
         out,
-        "{:20} {:>16} {:>8} {:>6} {:>6} {:>10} {:>10} {:>10} {:>8} {:>9} {:>9}",
+        "{:20} {:>16} {:>8} {:>6} {:>6} {:>10} {:>10} {:>10} {:>8} {:>7} {:>9} {:>9}",
         "strategy",
         "found (95% CI)",
         "reported",
@@ -140,6 +172,7 @@ fn write_table(out: &mut impl Write, c: &Comparison) -> Result<()> {
         "p90 aft s",
         "med dist m",
         "med iter",
+        "again %",
         "handle us",
         "max ms"
     )?;
@@ -151,14 +184,14 @@ fn write_table(out: &mut impl Write, c: &Comparison) -> Result<()> {
     }
     writeln!(
         out,
-        "times: Kaplan-Meier over all runs (after: over the runs with a report), a run not found counting as not found within the flight; - = not reached. dist, iter: found runs. handle: one Mission::handle call, mean and max"
+        "times: Kaplan-Meier over all runs (after: over the runs with a report), a run not found counting as not found within the flight; - = not reached. dist (all drones), iter: found runs. again: looks at a cell looked at since the latest report within the staleness window. handle: one Mission::handle call, mean and max"
     )?;
     Ok(())
 }
 
 fn table_row(name: &str, s: &StrategySummary) -> String {
     format!(
-        "{:20} {:>5.1}% {:>4.1}-{:<4.1} {:>7.1}% {:>6} {:>6} {:>10} {:>10} {:>10} {:>8} {:>9.1} {:>9.2}",
+        "{:20} {:>5.1}% {:>4.1}-{:<4.1} {:>7.1}% {:>6} {:>6} {:>10} {:>10} {:>10} {:>8} {:>7.2} {:>9.1} {:>9.2}",
         name,
         s.success_rate * 100.0,
         s.success_rate_ci95[0] * 100.0,
@@ -170,6 +203,7 @@ fn table_row(name: &str, s: &StrategySummary) -> String {
         seconds(s.p90_time_after_report_s),
         seconds(s.median_distance_flown_m),
         seconds(s.median_iterations),
+        s.repeat_look_share * 100.0,
         s.mean_decision_time_us,
         s.max_decision_time_us / 1e3,
     )

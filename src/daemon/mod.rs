@@ -536,6 +536,8 @@ impl Host {
                 });
             }
             Action::Persist(record) => self.store.save(record),
+            // The daemon joins no fleet yet.
+            Action::Fleet(_) => {}
         }
     }
 }

@@ -4,6 +4,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod bus;
 pub mod models;
 pub mod pair;
 pub mod run;
@@ -11,7 +12,10 @@ pub mod scenario;
 pub mod sitl;
 pub mod stats;
 
-pub use run::{Recording, RunOutcome, TraceEvent, World, run_once, world};
+pub use bus::BusParams;
+pub use run::{
+    FleetSim, Recording, RunOutcome, TraceEvent, World, run_fleet_once, run_once, world,
+};
 pub use scenario::{BUILT_IN, Scenario, ScenarioError};
 pub use stats::StrategySummary;
 
@@ -26,6 +30,7 @@ pub struct Comparison {
     pub scenario: String,
     pub runs: u64,
     pub seed: u64,
+    pub drones: usize,
     pub strategies: BTreeMap<&'static str, StrategySummary>,
     #[serde(skip)]
     pub order: Vec<&'static str>,
@@ -42,13 +47,32 @@ pub fn compare(
     seed: u64,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Comparison, ScenarioError> {
+    compare_fleet(
+        scenario,
+        strategies,
+        &FleetSim::alone(),
+        runs,
+        seed,
+        progress,
+    )
+}
+
+/// As [`compare`], each run flown by `fleet.drones` drones together.
+pub fn compare_fleet(
+    scenario: &Scenario,
+    strategies: &[StrategyKind],
+    fleet: &FleetSim,
+    runs: u64,
+    seed: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Comparison, ScenarioError> {
     let grid: Grid = scenario.grid()?;
     let outcomes: Vec<RunOutcome> = (0..runs)
         .into_par_iter()
         .flat_map_iter(|run| {
             let row: Vec<RunOutcome> = strategies
                 .iter()
-                .map(|&kind| run_once(scenario, &grid, kind, seed, run, None))
+                .map(|&kind| run_fleet_once(scenario, &grid, kind, fleet, seed, run, None))
                 .collect();
             progress();
             row
@@ -66,6 +90,7 @@ pub fn compare(
         scenario: scenario.name.clone(),
         runs,
         seed,
+        drones: fleet.drones,
         strategies: summaries,
         order: strategies.iter().map(|k| k.name()).collect(),
         outcomes,

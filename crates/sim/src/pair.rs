@@ -115,6 +115,8 @@ pub struct Pair {
     link_up: bool,
     /// The mission's configuration, for a restart.
     config: MissionConfig,
+    /// What the mission told the fleet since the host last took it.
+    pub fleet_out: Vec<sarpilot_core::fleet::FleetNews>,
 }
 
 impl Pair {
@@ -154,6 +156,7 @@ impl Pair {
             keep_notes: false,
             link_up: true,
             config,
+            fleet_out: Vec::new(),
         })
     }
 
@@ -253,6 +256,11 @@ impl Pair {
     pub fn sighting(&mut self, mut sighting: sarpilot_core::planner::Sighting, now: f64) {
         sighting.position = sighting.position - self.home;
         self.handle(Event::Sighting(sighting), now);
+    }
+
+    /// News from another drone, in this mission's frame (the fleet's drones share a home).
+    pub fn fleet_message(&mut self, message: sarpilot_core::fleet::FleetMessage, now: f64) {
+        self.handle(Event::Fleet(message), now);
     }
 
     /// The camera saw the survivor at `at` (scenario frame).
@@ -382,6 +390,7 @@ impl Pair {
                 }
             }
             Action::Persist(_) => {}
+            Action::Fleet(news) => self.fleet_out.push(news),
         }
     }
 

@@ -30,6 +30,9 @@ pub struct StrategySummary {
     /// Among the runs that found the survivor.
     pub median_distance_flown_m: Option<f64>,
     pub median_iterations: Option<f64>,
+    /// Of all the fleet's looks, the share at a cell looked at within the staleness window
+    /// since the latest report.
+    pub repeat_look_share: f64,
     /// Time of one `Mission::handle` call (the whole decision: looks, replanning, failsafes).
     pub mean_decision_time_us: f64,
     pub max_decision_time_us: f64,
@@ -75,6 +78,10 @@ impl StrategySummary {
             reported_share: ratio(reported_runs, runs),
             median_distance_flown_m: quantile(&distance, 0.5),
             median_iterations: quantile(&iterations, 0.5),
+            repeat_look_share: ratio(
+                outcomes.iter().map(|o| o.repeat_looks as usize).sum(),
+                outcomes.iter().map(|o| o.looks as usize).sum(),
+            ),
             mean_decision_time_us: if decisions == 0 {
                 0.0
             } else {

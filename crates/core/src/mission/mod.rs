@@ -12,6 +12,7 @@ pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
 pub use return_profile::ReturnProfile;
 
+use crate::fleet::{FleetMessage, FleetNews, FleetSettings, FleetState, MemberStatus, Verdict};
 use crate::geo::Vec2;
 use crate::kinematics::{corner_speed, turn_angle};
 use crate::planner::{Cell, Context, Grid, PlanError, Sighting, Strategy};
@@ -192,6 +193,8 @@ pub enum Event {
     Shutdown {
         hold: bool,
     },
+    /// News from another drone of the fleet (after [`Mission::join_fleet`]).
+    Fleet(FleetMessage),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -236,6 +239,8 @@ pub enum Action {
     Log(LogRecord),
     /// Write this record to the state directory (atomically).
     Persist(MissionRecord),
+    /// Tell the fleet (after [`Mission::join_fleet`]).
+    Fleet(FleetNews),
 }
 
 /// How a restarted daemon treats a mission it finds in flight.
@@ -310,6 +315,8 @@ pub struct Mission {
     persisted_at: f64,
     /// Preflight has said it will not take off outside the geofence.
     fence_refusal_logged: bool,
+    /// The fleet this drone searches with, if any.
+    fleet: Option<FleetState>,
 }
 
 /// A deadline that belongs to one phase.
@@ -389,7 +396,29 @@ impl Mission {
             keep_record: false,
             fence_refusal_logged: false,
             persisted_at: f64::NEG_INFINITY,
+            fleet: None,
         })
+    }
+
+    /// Searches as one drone of a fleet: the mission tells the others what it does
+    /// (`Action::Fleet`), hears what they do (`Event::Fleet`) and flies its share.
+    pub fn join_fleet(&mut self, settings: FleetSettings) {
+        self.fleet = Some(FleetState::new(settings));
+    }
+
+    pub fn fleet(&self) -> Option<&FleetState> {
+        self.fleet.as_ref()
+    }
+
+    /// What this drone tells the fleet of itself.
+    pub fn member_status(&self) -> MemberStatus {
+        MemberStatus {
+            phase: self.phase,
+            position: self.position(),
+            battery_percent: self.vehicle.and_then(|v| v.battery_percent),
+            target: self.target,
+            cells_searched: u32::try_from(self.searched.len()).unwrap_or(u32::MAX),
+        }
     }
 
     /// What to do with a vehicle found flying at start without a usable record: `Return`
@@ -500,6 +529,7 @@ impl Mission {
                 self.return_home(&format!("internal fault: {reason}"), now, &mut out)
             }
             Event::Shutdown { hold } => self.on_shutdown(hold, now, &mut out),
+            Event::Fleet(message) => self.on_fleet(message, now, &mut out),
             Event::ReturnProfile(profile) => self.on_return_profile(profile, &mut out),
             Event::FailsafeLimits(limits) => {
                 self.config.failsafe = limits;
@@ -535,6 +565,7 @@ impl Mission {
                 .then_some(self.position_at + f.position_timeout_s),
             (flying && f.ground_link_timeout_s > 0.0)
                 .then_some(self.last_ground_heard + f.ground_link_timeout_s),
+            self.fleet.as_ref().map(FleetState::status_due_at),
         ];
         candidates
             .into_iter()
@@ -548,6 +579,17 @@ impl Mission {
         let mut out = Vec::new();
         self.timeouts_handled_at = self.timeouts_handled_at.max(now);
         self.on_timeout(now, &mut out);
+        if self
+            .fleet
+            .as_ref()
+            .is_some_and(|f| f.status_due_at() <= now)
+        {
+            let status = self.member_status();
+            if let Some(fleet) = &mut self.fleet {
+                fleet.status_sent(now);
+            }
+            out.push(Action::Fleet(FleetNews::Status(status)));
+        }
         out
     }
 
@@ -686,25 +728,57 @@ impl Mission {
         leg * (speed / length)
     }
 
-    /// The strategy's next target, skipping once each cell a previous life searched.
+    /// The strategy's next target, skipping once each cell a previous life searched, and in
+    /// a fleet the cells that are another drone's to fly; a cell of a drone gone silent that
+    /// was skipped comes first.
     fn advance(&mut self, now: f64, out: &mut Vec<Action>) {
         let ctx = self.context(now);
-        // Bounded: each skip uses up one remembered cell.
-        loop {
+        let searching = matches!(self.phase, Phase::Dash | Phase::Search);
+        if searching && let Some(cell) = self.fleet.as_mut().and_then(|f| f.take_over(now)) {
+            let centre = self.grid.center(cell);
+            self.fly_to_look(centre, out);
+            return;
+        }
+        let split = self.config.search.strategy.follows_route();
+        // Bounded: a route is consumed by skips, a greedy strategy hears of each skipped cell
+        // as looked at; a fleet that owns nothing of the patrol still flies the last offer.
+        let mut offers = self.grid.cell_count() + self.searched_before_restart.len() + 1;
+        let mut last = None;
+        while offers > 0 {
+            offers -= 1;
             let Some(next) = self.strategy.next_target(&ctx) else {
-                self.target = None;
-                return;
+                break;
             };
             let cell = self.grid.nearest_cell(next);
-            if matches!(self.phase, Phase::Dash | Phase::Search)
-                && self.searched_before_restart.remove(&cell)
-            {
+            if searching && self.searched_before_restart.remove(&cell) {
                 continue;
             }
-            let look_from = self.look_point(next);
-            let velocity = self.pass_velocity(look_from);
-            self.fly_to(look_from, velocity, out);
-            return;
+            last = Some(next);
+            let verdict = match &mut self.fleet {
+                Some(fleet) => fleet.verdict(&self.grid, cell, searching, split, now),
+                None => Verdict::Fly,
+            };
+            if verdict == Verdict::Fly {
+                self.fly_to_look(next, out);
+                return;
+            }
+            if !split {
+                self.strategy.on_looked(next, &ctx);
+            }
+        }
+        match last.filter(|_| offers == 0) {
+            Some(next) => self.fly_to_look(next, out),
+            None => self.target = None,
+        }
+    }
+
+    /// Fly to look at the cell centred on `centre`; a fleet hears this drone claim it.
+    fn fly_to_look(&mut self, centre: Vec2, out: &mut Vec<Action>) {
+        let look_from = self.look_point(centre);
+        let velocity = self.pass_velocity(look_from);
+        self.fly_to(look_from, velocity, out);
+        if self.fleet.is_some() {
+            out.push(Action::Fleet(FleetNews::Claim { centre }));
         }
     }
 
@@ -1205,6 +1279,10 @@ impl Mission {
         if matches!(self.phase, Phase::Dash | Phase::Search) {
             self.searched.insert(self.grid.nearest_cell(target));
         }
+        if self.fleet.is_some() {
+            let centre = self.grid.center(self.grid.nearest_cell(target));
+            out.push(Action::Fleet(FleetNews::Looked { centre }));
+        }
         if self.phase == Phase::Dash {
             self.set_phase(Phase::Search, "at the reported position", now, out);
         }
@@ -1231,7 +1309,15 @@ impl Mission {
         along >= 0.0 && across <= self.grid.cell_m() / 2.0
     }
 
+    /// A report from the ground or a local process: the fleet hears of it once accepted.
     fn on_sighting(&mut self, sighting: Sighting, now: f64, out: &mut Vec<Action>) {
+        if self.accept_sighting(sighting, now, out) && self.fleet.is_some() {
+            out.push(Action::Fleet(FleetNews::Report(sighting)));
+        }
+    }
+
+    /// Plans from a sighting; true if it was accepted.
+    fn accept_sighting(&mut self, sighting: Sighting, now: f64, out: &mut Vec<Action>) -> bool {
         let ctx = self.context(now);
         let fields = vec![
             ("REPORT_X", format!("{:.1}", sighting.position.x)),
@@ -1253,7 +1339,7 @@ impl Mission {
                 format!("report kept, not acted on in phase {}", self.phase),
                 fields,
             );
-            return;
+            return false;
         }
         let duplicate = self.sightings.iter().any(|known| {
             known.sighting.position.distance(sighting.position) < 1.0
@@ -1271,7 +1357,7 @@ impl Mission {
                 "report repeats a known sighting; plan kept".into(),
                 fields,
             );
-            return;
+            return false;
         }
         if let Err(error) = self.strategy.on_sighting(&sighting, &ctx) {
             let mut fields = fields;
@@ -1282,7 +1368,7 @@ impl Mission {
                 format!("report rejected by the planner: {error}"),
                 fields,
             );
-            return;
+            return false;
         }
         self.sightings.push(SightingRecord {
             sighting,
@@ -1296,6 +1382,9 @@ impl Mission {
         }
         self.searched.clear();
         self.searched_before_restart.clear();
+        if let Some(fleet) = &mut self.fleet {
+            fleet.begin_search(&self.grid, sighting.position, sighting.time_s, ctx.uav, now);
+        }
         self.log(
             out,
             Level::Info,
@@ -1308,6 +1397,7 @@ impl Mission {
         }
         // Written whatever the phase: a second report during a dash changes no phase.
         self.persist(now, out);
+        true
     }
 
     fn on_detection(&mut self, at: Vec2, now: f64, out: &mut Vec<Action>) {
@@ -1324,10 +1414,68 @@ impl Mission {
             ],
         );
         self.goto(at, out);
+        if self.fleet.is_some() {
+            out.push(Action::Fleet(FleetNews::Detection { at }));
+        }
         self.set_phase(Phase::Found, "detection", now, out);
         self.phase_timer = Some(PhaseTimer::HoverUntil {
             at: now + self.config.search.found_hover_s,
         });
+    }
+
+    fn on_fleet(&mut self, message: FleetMessage, now: f64, out: &mut Vec<Action>) {
+        let Some(fleet) = &mut self.fleet else {
+            return;
+        };
+        if !fleet.hear(&self.grid, &message, now) {
+            self.log(
+                out,
+                Level::Warn,
+                format!("fleet message bearing this drone's own id {}", message.from),
+                vec![("FLEET_FROM", message.from.to_string())],
+            );
+            return;
+        }
+        let from = message.from;
+        match message.news {
+            FleetNews::Report(sighting) => {
+                self.log(
+                    out,
+                    Level::Info,
+                    format!("report from drone {from} of the fleet"),
+                    vec![("FLEET_FROM", from.to_string())],
+                );
+                self.accept_sighting(sighting, now, out);
+            }
+            FleetNews::Detection { at } if self.phase.is_searching() && at.is_finite() => {
+                self.log(
+                    out,
+                    Level::Info,
+                    format!(
+                        "drone {from} found the survivor at ({:.1}, {:.1})",
+                        at.x, at.y
+                    ),
+                    vec![("FLEET_FROM", from.to_string())],
+                );
+                self.return_home(&format!("drone {from} found the survivor"), now, out);
+            }
+            FleetNews::Claim { centre } if self.phase.is_searching() => {
+                // Two drones chose the same cell at once: the higher id gives way.
+                let cell = self.grid.nearest_cell(centre);
+                let mine = self.target.map(|t| self.grid.nearest_cell(t)) == Some(cell);
+                if mine && self.fleet.as_ref().is_some_and(|f| f.yields(cell, now)) {
+                    self.advance(now, out);
+                }
+            }
+            FleetNews::Looked { centre }
+                if self.phase.is_searching() && !self.config.search.strategy.follows_route() =>
+            {
+                // A greedy planner's belief hears the others' empty looks as its own.
+                let ctx = self.context(now);
+                self.strategy.on_looked(centre, &ctx);
+            }
+            _ => {}
+        }
     }
 
     fn on_operator(&mut self, command: OperatorCommand, now: f64, out: &mut Vec<Action>) {

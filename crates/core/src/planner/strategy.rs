@@ -106,6 +106,16 @@ impl StrategyKind {
         }
     }
 
+    /// A strategy that flies a route planned whole at the report (and the lawn-mower): a
+    /// fleet splits its cells between the drones. A greedy one decides at each step and
+    /// hears the others' looks instead.
+    pub fn follows_route(self) -> bool {
+        matches!(
+            self,
+            StrategyKind::LawnMower | StrategyKind::WeightBased | StrategyKind::WeightedLawnMower
+        )
+    }
+
     pub fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|k| k.name() == name)
     }

@@ -1,0 +1,78 @@
+//! Several drones, one search: what a mission shares with the fleet and what it knows of the
+//! others, sans-IO. The mission publishes its news ([`FleetNews`], as
+//! `Action::Fleet`) and hears the others' ([`FleetMessage`], as `Event::Fleet`); the host
+//! carries them (the daemon over Zenoh, the simulator on a simulated bus) and converts
+//! positions and times into each mission's own frame and clock.
+
+pub mod allocation;
+mod state;
+
+pub use allocation::DroneId;
+pub use state::{FleetState, Verdict};
+
+use crate::geo::Vec2;
+use crate::mission::Phase;
+use crate::planner::Sighting;
+
+/// How a mission takes part in a fleet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FleetSettings {
+    pub drone_id: DroneId,
+    /// A member not heard for this long is gone: the others take over its cells.
+    pub silence_timeout_s: f64,
+    /// A look this old says nothing about a moving survivor: its cell may be flown again.
+    pub look_staleness_s: f64,
+    /// The mission's status goes out this often.
+    pub status_interval_s: f64,
+}
+
+impl FleetSettings {
+    pub fn new(drone_id: DroneId) -> Self {
+        Self {
+            drone_id,
+            silence_timeout_s: 5.0,
+            look_staleness_s: 120.0,
+            status_interval_s: 1.0,
+        }
+    }
+}
+
+/// A drone's state, as it tells the fleet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemberStatus {
+    pub phase: Phase,
+    pub position: Option<Vec2>,
+    pub battery_percent: Option<f64>,
+    pub target: Option<Vec2>,
+    /// Cells searched since the latest report.
+    pub cells_searched: u32,
+}
+
+/// What one mission tells the others.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FleetNews {
+    Status(MemberStatus),
+    /// An observer report this drone accepted from the ground or a local process.
+    Report(Sighting),
+    /// The camera looked at the cell centred here and saw nobody.
+    Looked {
+        centre: Vec2,
+    },
+    /// This drone flies to look at the cell centred here next.
+    Claim {
+        centre: Vec2,
+    },
+    /// This drone found the survivor here.
+    Detection {
+        at: Vec2,
+    },
+}
+
+/// News from another member, in the receiving mission's frame and clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FleetMessage {
+    pub from: DroneId,
+    /// When the sender sent it, on the receiver's clock.
+    pub sent_s: f64,
+    pub news: FleetNews,
+}
