@@ -38,6 +38,10 @@ pub struct DemoArgs {
     /// Draw the flown trajectory and the survivor's to a .png or .svg file.
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// Drones searching together: one daemon and one simulated autopilot each, a fleet
+    /// over Zenoh on loopback; the observer reports to drone 1.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=8))]
+    drones: u16,
 }
 
 pub fn run(args: &DemoArgs) -> Result<()> {
@@ -50,7 +54,165 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         .worker_threads(2)
         .enable_all()
         .build()?;
+    if args.drones > 1 {
+        return runtime.block_on(fleet_demo(args, scenario));
+    }
     runtime.block_on(demo(args, scenario))
+}
+
+/// A free loopback port of `kind` (the OS picks, the socket is closed again).
+fn free_port(tcp: bool) -> Result<u16> {
+    Ok(if tcp {
+        std::net::TcpListener::bind("127.0.0.1:0")?
+            .local_addr()?
+            .port()
+    } else {
+        std::net::UdpSocket::bind("127.0.0.1:0")?
+            .local_addr()?
+            .port()
+    })
+}
+
+/// Several daemons over Zenoh on loopback, each flying its own simulated autopilot from the
+/// same take-off point, one survivor: prints the fleet's timeline and who searched what.
+async fn fleet_demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
+    let drones = usize::from(args.drones);
+    let zenoh_ports: Vec<u16> = (0..drones)
+        .map(|_| free_port(true))
+        .collect::<Result<_>>()?;
+    let fleet_name = format!("demo-{}", std::process::id());
+    println!(
+        "sarpilot demo: {} drones over Zenoh on loopback (fleet {fleet_name}), {} on {}, {} simulated {:?} autopilots at {}x speed",
+        drones,
+        args.strategy.name(),
+        scenario.name,
+        drones,
+        args.flavour,
+        args.speedup
+    );
+    println!(
+        "the observer reports to drone 1 at {:.0} s; times: each vehicle's clock
+",
+        args.report_after
+    );
+    let (follower, mut events) = tokio::sync::mpsc::unbounded_channel::<(u16, HostEvent)>();
+    let wall = Instant::now();
+    let mut tasks = Vec::new();
+    let mut state_dirs = Vec::new();
+    for index in 0..drones {
+        let id = u16::try_from(index + 1).unwrap_or(u16::MAX);
+        let port = free_port(false)?;
+        let state_dir =
+            std::env::temp_dir().join(format!("sarpilot-demo-{}-{id}", std::process::id()));
+        state_dirs.push(state_dir.clone());
+        let mut plan = plan(args, &scenario, port, state_dir)?;
+        if let Some(survivor) = &mut plan.config.virtual_survivor
+            && index > 0
+        {
+            // One observer, who calls drone 1: the fleet tells the others.
+            survivor.report_at_s = None;
+        }
+        plan.config.vehicle.system_id = u8::try_from(id).unwrap_or(u8::MAX);
+        plan.config.fleet = sarpilot::fleet::FleetConfig {
+            enabled: true,
+            name: fleet_name.clone(),
+            drone_id: id,
+            listen: vec![format!("tcp/127.0.0.1:{}", zenoh_ports[index])],
+            connect: zenoh_ports
+                .iter()
+                .enumerate()
+                .filter(|&(other, _)| other != index)
+                .map(|(_, port)| format!("tcp/127.0.0.1:{port}"))
+                .collect(),
+            ..Default::default()
+        };
+        plan.config.validate()?;
+        let mut sitl_config = SitlConfig::new(format!("udpin:127.0.0.1:{port}"), args.flavour);
+        sitl_config.speedup = args.speedup;
+        sitl_config.params = sim::pair::vehicle_params(&scenario, args.flavour);
+        let sitl = Sitl::start(sitl_config)
+            .await
+            .context("starting a simulated autopilot")?;
+        let (own_follower, mut own_events) = tokio::sync::mpsc::unbounded_channel::<HostEvent>();
+        let relay = follower.clone();
+        tokio::spawn(async move {
+            while let Some(event) = own_events.recv().await {
+                let _ = relay.send((id, event));
+            }
+        });
+        let options = RunOptions {
+            exit_when_landed: true,
+            events: Some(own_follower),
+            clock: Some(Clock::Source(sitl.clock())),
+            time_scale: args.speedup,
+            config_path: None,
+        };
+        let config = plan.config.clone();
+        tasks.push((
+            id,
+            plan.home,
+            sitl,
+            tokio::spawn(daemon::run(config, options)),
+        ));
+    }
+    drop(follower);
+    println!("{:>8}  {:>5}  {:<22} event", "sim s", "drone", "phase");
+    let mut phases = vec![sarpilot::mission::Phase::WaitingForVehicle; drones];
+    let interesting = |message: &str| {
+        ["phase ", "report", "found", "fleet", "survivor", "failsafe"]
+            .iter()
+            .any(|w| message.contains(w))
+    };
+    let timeout = tokio::time::sleep(Duration::from_secs(300));
+    tokio::pin!(timeout);
+    loop {
+        tokio::select! {
+            event = events.recv() => match event {
+                Some((id, HostEvent::Log { time_s, record })) if interesting(&record.message) => {
+                    let phase = phases[usize::from(id) - 1];
+                    println!("{time_s:>8.1}  {id:>5}  {:<22} {}", phase.name(), record.message);
+                }
+                Some((id, HostEvent::Phase { phase, .. })) => phases[usize::from(id) - 1] = phase,
+                Some(_) => {}
+                None => break,
+            },
+            () = &mut timeout => bail!("the fleet demo did not finish in 5 minutes of wall time"),
+        }
+        if tasks.iter().all(|(_, _, _, task)| task.is_finished()) {
+            break;
+        }
+    }
+    println!();
+    let mut found = None;
+    for (id, home, _sitl, task) in tasks {
+        let summary = task.await.context("a daemon task")??;
+        println!(
+            "drone {id}: {} cells searched after the report, {:.0} s flown, ended {}{}",
+            summary.cells_searched,
+            summary.flight_time_s,
+            summary.phase,
+            summary
+                .return_reason
+                .as_deref()
+                .map_or(String::new(), |r| format!(" ({r})"))
+        );
+        if let Some((t, at)) = summary.found {
+            found = Some((id, t, home + at));
+        }
+    }
+    for dir in state_dirs {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+    match found {
+        Some((id, t, at)) => println!(
+            "result: survivor FOUND by drone {id} at ({:.0}, {:.0}) m after {t:.0} s simulated ({} s wall)",
+            at.x,
+            at.y,
+            wall.elapsed().as_secs()
+        ),
+        None => bail!("result: survivor not found"),
+    }
+    Ok(())
 }
 
 struct Plan {
@@ -118,6 +280,7 @@ fn plan(args: &DemoArgs, scenario: &Scenario, port: u16, state_dir: PathBuf) -> 
             ..Default::default()
         },
         ground: Default::default(),
+        fleet: Default::default(),
         reports: Default::default(),
     };
     config.validate()?;

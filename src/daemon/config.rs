@@ -208,6 +208,9 @@ pub struct DaemonConfig {
     pub ipc: IpcConfig,
     #[serde(default)]
     pub reports: ValidationConfig,
+    /// Searching with other drones over Zenoh; off by default.
+    #[serde(default)]
+    pub fleet: crate::fleet::FleetConfig,
     pub virtual_survivor: Option<VirtualSurvivorConfig>,
 }
 
@@ -550,6 +553,14 @@ impl DaemonConfig {
             if !(vs.speed_mps.is_finite() && vs.speed_mps >= 0.0) {
                 return Err(invalid("virtual_survivor.speed_mps", "must be >= 0"));
             }
+        }
+        if self.fleet.enabled {
+            self.fleet
+                .validate()
+                .map_err(|reason| ConfigError::Invalid {
+                    key: "fleet",
+                    reason,
+                })?;
         }
         Ok(())
     }

@@ -132,6 +132,19 @@ impl InputGate {
 
     /// Validates a report and, if it passes, gives it to the mission.
     pub fn report(&self, report: &ObserverReport, source: Source) -> Result<(), Rejection> {
+        let sighting = self.check_report(report, source)?;
+        let _ = self.events.send(Event::Sighting(sighting));
+        Ok(())
+    }
+
+    /// Validates, counts and logs a report as [`InputGate::report`] does, and returns its
+    /// sighting for the caller to deliver (a fleet member's report, which the mission must
+    /// not pass on again).
+    pub fn check_report(
+        &self,
+        report: &ObserverReport,
+        source: Source,
+    ) -> Result<Sighting, Rejection> {
         let frame = self.link.snapshot().mission_frame();
         let now_us = utc_now_us();
         let checked = self
@@ -165,8 +178,7 @@ impl InputGate {
             position_sigma_m: accepted.position_sigma_m,
             heading_sigma_deg: accepted.heading_sigma_deg,
         };
-        let _ = self.events.send(Event::Sighting(sighting));
-        Ok(())
+        Ok(sighting)
     }
 
     pub fn detection(&self, detection: &Detection, source: Source) -> Result<(), Rejection> {

@@ -4,7 +4,7 @@
 
 mod clock;
 mod config;
-mod inputs;
+pub(crate) mod inputs;
 mod state_store;
 mod virtual_survivor;
 
@@ -77,6 +77,8 @@ pub struct RunSummary {
     pub found: Option<(f64, Vec2)>,
     pub return_reason: Option<String>,
     pub flight_time_s: f64,
+    /// The cells searched since the latest report.
+    pub cells_searched: usize,
 }
 
 /// Setpoint for a mission position (metres east/north of home) at an altitude above home,
@@ -183,6 +185,9 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         }
     };
     mission.set_resume_policy(config.state.resume);
+    if config.fleet.enabled {
+        mission.join_fleet(config.fleet.settings());
+    }
 
     let v = &config.vehicle;
     let mut link_config = LinkConfig::new(v.url.clone());
@@ -203,6 +208,15 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         events.clone(),
         clock.clone(),
     ));
+    let fleet = if config.fleet.enabled {
+        let fleet = Arc::new(
+            crate::fleet::FleetLink::open(&config.fleet, link.clone(), clock.clone()).await?,
+        );
+        tasks.spawn(fleet.clone().receive(gate.clone(), events.clone()));
+        Some(fleet)
+    } else {
+        None
+    };
     let (status, status_updates) = watch::channel(SearchStatus::default());
     let ground = start_ground(&config, &link, &gate, &mut tasks)?;
     tasks.spawn(send_search_status(
@@ -274,6 +288,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         found: None,
         operations: tokio::task::JoinSet::new(),
         take_off: None,
+        fleet,
     };
     let mission_task = tokio::spawn(host.serve(inbox));
     let outcome = mission_task.await;
@@ -325,6 +340,8 @@ struct Host {
     /// The take-off, stopped if the mission returns, lands or holds meanwhile (it would hand
     /// control to our setpoints at its end).
     take_off: Option<tokio::task::AbortHandle>,
+    /// The fleet bus, when the drone searches with others.
+    fleet: Option<Arc<crate::fleet::FleetLink>>,
 }
 
 impl Host {
@@ -418,6 +435,7 @@ impl Host {
             found: self.found,
             return_reason: self.mission.return_reason().map(str::to_string),
             flight_time_s: self.mission.flight_time_s(now),
+            cells_searched: self.mission.searched_cells().len(),
         })
     }
 
@@ -536,8 +554,11 @@ impl Host {
                 });
             }
             Action::Persist(record) => self.store.save(record),
-            // The daemon joins no fleet yet.
-            Action::Fleet(_) => {}
+            Action::Fleet(news) => {
+                if let Some(fleet) = &self.fleet {
+                    fleet.publish(&news).await;
+                }
+            }
         }
     }
 }

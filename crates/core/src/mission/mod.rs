@@ -739,7 +739,13 @@ impl Mission {
             self.fly_to_look(centre, out);
             return;
         }
-        let split = self.config.search.strategy.follows_route();
+        // The patrol is the lawn-mower's but for a planner that patrols by its own lights.
+        let kind = self.config.search.strategy;
+        let split = if searching {
+            kind.follows_route()
+        } else {
+            kind != crate::planner::StrategyKind::MovingTargetPatrol
+        };
         // Bounded: a route is consumed by skips, a greedy strategy hears of each skipped cell
         // as looked at; a fleet that owns nothing of the patrol still flies the last offer.
         let mut offers = self.grid.cell_count() + self.searched_before_restart.len() + 1;

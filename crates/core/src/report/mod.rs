@@ -62,6 +62,8 @@ pub enum Source {
     GroundLink,
     /// A ground message the autopilot routed to us over the vehicle link.
     VehicleLink,
+    /// The fleet bus (Zenoh): another drone, or a ground station on it.
+    Fleet,
 }
 
 impl Source {
@@ -70,6 +72,7 @@ impl Source {
             Source::Ipc => "ipc",
             Source::GroundLink => "ground-link",
             Source::VehicleLink => "vehicle-link",
+            Source::Fleet => "fleet",
         }
     }
 }

@@ -1,0 +1,493 @@
+//! The fleet's messages on the wire: JSON under `sarpilot/<fleet>/...`, versioned, with
+//! positions in WGS84 and times in UNIX seconds, so any Zenoh client (a Python ground
+//! station, a ROS 2 bridge) reads and writes them. A signed fleet puts the HMAC-SHA256 of
+//! the payload, in hex, in the Zenoh attachment.
+//!
+//! Key expressions: `sarpilot/<fleet>/drone/<id>/<kind>` for a drone's news (`kind`: status,
+//! report, looked, claim, detection) and `sarpilot/<fleet>/ground/<name>/report` for a
+//! ground station's report.
+
+use crate::fleet::{DroneId, FleetNews, MemberStatus};
+use crate::geo::{LatLon, MissionFrame};
+use crate::mission::Phase;
+use crate::report::ObserverReport;
+use hmac::{KeyInit, Mac};
+use serde::{Deserialize, Serialize};
+
+pub const WIRE_VERSION: u16 = 1;
+/// A fleet message is small; anything larger is refused before it is parsed.
+pub const MAX_PAYLOAD: usize = 4096;
+/// The first part of every key expression.
+pub const KEY_ROOT: &str = "sarpilot";
+
+type HmacSha256 = hmac::Hmac<sha2::Sha256>;
+
+/// One message of the fleet bus.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Envelope {
+    pub version: u16,
+    pub fleet: String,
+    pub from: Sender,
+    /// Increases with every message of this sender (duplicates and replays are dropped).
+    pub seq: u64,
+    /// For tools and logs; receivers time a message by its arrival, so the drones' clocks
+    /// need not agree.
+    pub sent_unix_s: f64,
+    pub body: Body,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Sender {
+    Drone(DroneId),
+    Ground(String),
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Body {
+    Status(WireStatus),
+    Report(WireReport),
+    Looked(LatLon),
+    Claim(LatLon),
+    Detection(LatLon),
+}
+
+impl Body {
+    /// The last part of the key expression it is published under.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Body::Status(_) => "status",
+            Body::Report(_) => "report",
+            Body::Looked(_) => "looked",
+            Body::Claim(_) => "claim",
+            Body::Detection(_) => "detection",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WireStatus {
+    pub phase: Phase,
+    pub position: Option<LatLon>,
+    pub battery_percent: Option<f64>,
+    pub target: Option<LatLon>,
+    pub cells_searched: u32,
+    /// Fleet messages this drone has rejected (bad signature, malformed, ...).
+    #[serde(default)]
+    pub rejected: u64,
+}
+
+/// An observer report, as on the radio and over iceoryx2 (`ObserverReport`), with unknown
+/// values as `null`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WireReport {
+    pub time_unix_s: f64,
+    pub observer_id: u32,
+    pub sequence: u32,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub heading_deg: f64,
+    pub speed_mps: Option<f64>,
+    pub position_sigma_m: Option<f64>,
+    pub heading_sigma_deg: Option<f64>,
+}
+
+impl WireReport {
+    /// The report for the input gate, which checks it as any other.
+    pub fn to_observer_report(&self) -> Result<ObserverReport, WireError> {
+        let e7 = |deg: f64, name: &'static str| -> Result<i32, WireError> {
+            let v = (deg * 1e7).round();
+            if v.is_finite() && v >= f64::from(i32::MIN) && v <= f64::from(i32::MAX) {
+                Ok(v as i32)
+            } else {
+                Err(WireError::Invalid(name))
+            }
+        };
+        if !(self.time_unix_s.is_finite() && self.time_unix_s >= 0.0) {
+            return Err(WireError::Invalid("time_unix_s"));
+        }
+        let unknown = |v: Option<f64>| v.map_or(f32::NAN, |v| v as f32);
+        Ok(ObserverReport {
+            time_usec: (self.time_unix_s * 1e6) as u64,
+            observer_id: self.observer_id,
+            sequence: self.sequence,
+            lat_e7: e7(self.lat_deg, "lat_deg")?,
+            lon_e7: e7(self.lon_deg, "lon_deg")?,
+            heading_deg: self.heading_deg as f32,
+            speed_mps: unknown(self.speed_mps),
+            position_sigma_m: unknown(self.position_sigma_m),
+            heading_sigma_deg: unknown(self.heading_sigma_deg),
+        })
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum WireError {
+    #[error("payload of {0} bytes, the limit is {MAX_PAYLOAD}")]
+    TooLarge(usize),
+    #[error("not a fleet message: {0}")]
+    Malformed(String),
+    #[error("wire version {0}, this drone speaks {WIRE_VERSION}")]
+    Version(u16),
+    #[error("for fleet {0:?}")]
+    OtherFleet(String),
+    #[error("published under {key}, which is not where its sender publishes")]
+    WrongKey { key: String },
+    #[error("unsigned, and this fleet requires signing")]
+    Unsigned,
+    #[error("bad signature")]
+    BadSignature,
+    #[error("invalid {0}")]
+    Invalid(&'static str),
+}
+
+impl WireError {
+    /// A short name for counters and logs.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            WireError::TooLarge(_) => "too-large",
+            WireError::Malformed(_) => "malformed",
+            WireError::Version(_) => "version",
+            WireError::OtherFleet(_) => "other-fleet",
+            WireError::WrongKey { .. } => "wrong-key-expression",
+            WireError::Unsigned => "unsigned",
+            WireError::BadSignature => "bad-signature",
+            WireError::Invalid(_) => "invalid",
+        }
+    }
+}
+
+/// The key expression a sender publishes a body under.
+pub fn key_expr(fleet: &str, from: &Sender, kind: &str) -> String {
+    match from {
+        Sender::Drone(id) => format!("{KEY_ROOT}/{fleet}/drone/{id}/{kind}"),
+        Sender::Ground(name) => format!("{KEY_ROOT}/{fleet}/ground/{name}/{kind}"),
+    }
+}
+
+/// Everything of one fleet.
+pub fn fleet_key_expr(fleet: &str) -> String {
+    format!("{KEY_ROOT}/{fleet}/**")
+}
+
+/// A fleet or ground-station name: one key-expression chunk of letters, digits, `-` and `_`.
+pub fn valid_name(name: &str) -> bool {
+    !name.is_empty()
+        && name.len() <= 64
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+}
+
+/// The HMAC of a payload, as the attachment carries it.
+pub fn sign(key: &[u8; 32], payload: &[u8]) -> String {
+    let Some(mut mac) = keyed(key) else {
+        return String::new();
+    };
+    mac.update(payload);
+    hex::encode(mac.finalize().into_bytes())
+}
+
+/// HMAC takes a key of any length, so this is always `Some`.
+fn keyed(key: &[u8; 32]) -> Option<HmacSha256> {
+    HmacSha256::new_from_slice(key).ok()
+}
+
+fn verify(key: &[u8; 32], payload: &[u8], attachment: &[u8]) -> bool {
+    let Ok(tag) = hex::decode(attachment) else {
+        return false;
+    };
+    let Some(mut mac) = keyed(key) else {
+        return false;
+    };
+    mac.update(payload);
+    // Constant time.
+    mac.verify_slice(&tag).is_ok()
+}
+
+/// How a receiver checks what arrives.
+pub struct Checks<'a> {
+    pub fleet: &'a str,
+    pub key: Option<&'a [u8; 32]>,
+    pub require_signing: bool,
+}
+
+/// Parses and checks one message: its size, signature, version, fleet, and that its sender
+/// publishes where it arrived.
+pub fn decode(
+    key_expr_received: &str,
+    payload: &[u8],
+    attachment: Option<&[u8]>,
+    checks: &Checks<'_>,
+) -> Result<Envelope, WireError> {
+    if payload.len() > MAX_PAYLOAD {
+        return Err(WireError::TooLarge(payload.len()));
+    }
+    match (checks.key, attachment) {
+        (Some(key), Some(tag)) if !verify(key, payload, tag) => {
+            return Err(WireError::BadSignature);
+        }
+        (Some(_), None) if checks.require_signing => return Err(WireError::Unsigned),
+        (None, _) if checks.require_signing => return Err(WireError::Unsigned),
+        _ => {}
+    }
+    let envelope: Envelope =
+        serde_json::from_slice(payload).map_err(|e| WireError::Malformed(e.to_string()))?;
+    if envelope.version != WIRE_VERSION {
+        return Err(WireError::Version(envelope.version));
+    }
+    if envelope.fleet != checks.fleet {
+        return Err(WireError::OtherFleet(envelope.fleet));
+    }
+    if key_expr(&envelope.fleet, &envelope.from, envelope.body.kind()) != key_expr_received {
+        return Err(WireError::WrongKey {
+            key: key_expr_received.to_string(),
+        });
+    }
+    if let Sender::Ground(name) = &envelope.from
+        && !(valid_name(name) && matches!(envelope.body, Body::Report(_)))
+    {
+        return Err(WireError::Invalid("ground message"));
+    }
+    Ok(envelope)
+}
+
+/// Serialises a message, and its signature when a key is given.
+pub fn encode(envelope: &Envelope, key: Option<&[u8; 32]>) -> (Vec<u8>, Option<String>) {
+    // Serialising plain data with finite or null numbers cannot fail; an empty payload
+    // would be refused by every receiver.
+    let payload = serde_json::to_vec(envelope).unwrap_or_default();
+    let signature = key.map(|k| sign(k, &payload));
+    (payload, signature)
+}
+
+fn point(frame: &MissionFrame, at: crate::geo::Vec2) -> Option<LatLon> {
+    at.is_finite().then(|| frame.to_global(at))
+}
+
+/// A mission's news as a wire body, in WGS84 (`frame`: this drone's home); `None` for a
+/// position that is not a number.
+pub fn body_of(news: &FleetNews, frame: &MissionFrame, report: Option<WireReport>) -> Option<Body> {
+    Some(match *news {
+        FleetNews::Status(s) => Body::Status(WireStatus {
+            phase: s.phase,
+            position: s.position.and_then(|p| point(frame, p)),
+            battery_percent: s.battery_percent.filter(|b| b.is_finite()),
+            target: s.target.and_then(|p| point(frame, p)),
+            cells_searched: s.cells_searched,
+            rejected: 0,
+        }),
+        FleetNews::Report(_) => Body::Report(report?),
+        FleetNews::Looked { centre } => Body::Looked(point(frame, centre)?),
+        FleetNews::Claim { centre } => Body::Claim(point(frame, centre)?),
+        FleetNews::Detection { at } => Body::Detection(point(frame, at)?),
+    })
+}
+
+/// A wire body as news in this drone's frame; reports go through the input gate instead.
+pub fn news_of(body: &Body, frame: &MissionFrame) -> Result<Option<FleetNews>, WireError> {
+    let local = |p: &LatLon, name: &'static str| {
+        if p.is_valid() {
+            Ok(frame.to_mission(*p))
+        } else {
+            Err(WireError::Invalid(name))
+        }
+    };
+    Ok(Some(match body {
+        Body::Status(s) => FleetNews::Status(MemberStatus {
+            phase: s.phase,
+            position: s
+                .position
+                .as_ref()
+                .map(|p| local(p, "position"))
+                .transpose()?,
+            battery_percent: s.battery_percent.filter(|b| b.is_finite()),
+            target: s.target.as_ref().map(|p| local(p, "target")).transpose()?,
+            cells_searched: s.cells_searched,
+        }),
+        Body::Looked(p) => FleetNews::Looked {
+            centre: local(p, "looked")?,
+        },
+        Body::Claim(p) => FleetNews::Claim {
+            centre: local(p, "claim")?,
+        },
+        Body::Detection(p) => FleetNews::Detection {
+            at: local(p, "detection")?,
+        },
+        Body::Report(_) => return Ok(None),
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geo::Vec2;
+
+    const KEY: [u8; 32] = [7; 32];
+
+    fn envelope(body: Body) -> Envelope {
+        Envelope {
+            version: WIRE_VERSION,
+            fleet: "alpha".into(),
+            from: Sender::Drone(2),
+            seq: 5,
+            sent_unix_s: 1.7e9,
+            body,
+        }
+    }
+
+    fn checks(key: Option<&[u8; 32]>, require_signing: bool) -> Checks<'_> {
+        Checks {
+            fleet: "alpha",
+            key,
+            require_signing,
+        }
+    }
+
+    fn looked() -> Body {
+        Body::Looked(LatLon {
+            lat_deg: 47.4,
+            lon_deg: 8.5,
+        })
+    }
+
+    #[test]
+    fn a_signed_message_round_trips_and_a_wrong_key_is_refused() {
+        let e = envelope(looked());
+        let (payload, tag) = encode(&e, Some(&KEY));
+        let tag = tag.unwrap_or_default();
+        let key = key_expr("alpha", &e.from, "looked");
+        assert_eq!(key, "sarpilot/alpha/drone/2/looked");
+        let got = decode(
+            &key,
+            &payload,
+            Some(tag.as_bytes()),
+            &checks(Some(&KEY), true),
+        );
+        assert_eq!(got, Ok(e.clone()));
+        let other = [8u8; 32];
+        let (_, wrong) = encode(&e, Some(&other));
+        let got = decode(
+            &key,
+            &payload,
+            wrong.as_deref().map(str::as_bytes),
+            &checks(Some(&KEY), true),
+        );
+        assert_eq!(got, Err(WireError::BadSignature));
+        assert_eq!(
+            decode(&key, &payload, None, &checks(Some(&KEY), true)),
+            Err(WireError::Unsigned)
+        );
+        // A tampered payload under a good tag.
+        let mut tampered = payload.clone();
+        if let Some(b) = tampered.iter_mut().find(|b| **b == b'5') {
+            *b = b'6';
+        }
+        assert_eq!(
+            decode(
+                &key,
+                &tampered,
+                Some(tag.as_bytes()),
+                &checks(Some(&KEY), true)
+            ),
+            Err(WireError::BadSignature)
+        );
+    }
+
+    #[test]
+    fn hostile_messages_get_a_named_rejection() {
+        let key = "sarpilot/alpha/drone/2/looked";
+        let c = checks(None, false);
+        let cases: Vec<(Vec<u8>, &str)> = vec![
+            (vec![b' '; MAX_PAYLOAD + 1], "too-large"),
+            (b"{not json".to_vec(), "malformed"),
+            (b"{\"version\":1}".to_vec(), "malformed"),
+            (
+                encode(&Envelope { version: 9, ..envelope(looked()) }, None).0,
+                "version",
+            ),
+            (
+                encode(&Envelope { fleet: "beta".into(), ..envelope(looked()) }, None).0,
+                "other-fleet",
+            ),
+            // Drone 3 cannot speak for drone 2.
+            (
+                encode(&Envelope { from: Sender::Drone(3), ..envelope(looked()) }, None).0,
+                "wrong-key-expression",
+            ),
+            (
+                br#"{"version":1,"fleet":"alpha","from":{"drone":2},"seq":1,"sent_unix_s":0,"body":{"looked":{"lat_deg":1e999,"lon_deg":0}}}"#.to_vec(),
+                "malformed",
+            ),
+        ];
+        for (payload, kind) in cases {
+            let got = decode(key, &payload, None, &c);
+            assert_eq!(got.map_err(|e| e.kind()), Err(kind));
+        }
+        // A position out of range is caught when it is placed.
+        let frame = MissionFrame::new(
+            LatLon {
+                lat_deg: 47.0,
+                lon_deg: 8.0,
+            },
+            Vec2::ZERO,
+        );
+        let bad = Body::Looked(LatLon {
+            lat_deg: 91.0,
+            lon_deg: 0.0,
+        });
+        assert_eq!(news_of(&bad, &frame), Err(WireError::Invalid("looked")));
+    }
+
+    #[test]
+    fn news_round_trips_through_two_homes() {
+        // Two drones with homes 100 m apart agree on where a cell is.
+        let a = MissionFrame::new(
+            LatLon {
+                lat_deg: 47.0,
+                lon_deg: 8.0,
+            },
+            Vec2::ZERO,
+        );
+        let b_home = a.to_global(Vec2::new(100.0, 0.0));
+        let b = MissionFrame::new(b_home, Vec2::ZERO);
+        let news = FleetNews::Looked {
+            centre: Vec2::new(150.0, 40.0),
+        };
+        let body = body_of(&news, &a, None);
+        let got = body.as_ref().map(|body| news_of(body, &b));
+        let Some(Ok(Some(FleetNews::Looked { centre }))) = got else {
+            panic!("{got:?}");
+        };
+        assert!(centre.distance(Vec2::new(50.0, 40.0)) < 0.05, "{centre:?}");
+    }
+
+    #[test]
+    fn a_wire_report_becomes_an_observer_report() {
+        let r = WireReport {
+            time_unix_s: 1_700_000_000.5,
+            observer_id: 4,
+            sequence: 9,
+            lat_deg: 47.1234567,
+            lon_deg: 8.7654321,
+            heading_deg: 90.0,
+            speed_mps: None,
+            position_sigma_m: Some(5.0),
+            heading_sigma_deg: None,
+        };
+        let o = r.to_observer_report();
+        let Ok(o) = o else { panic!("{o:?}") };
+        assert_eq!((o.lat_e7, o.lon_e7), (471_234_567, 87_654_321));
+        assert_eq!(o.time_usec, 1_700_000_000_500_000);
+        assert!(o.speed_mps.is_nan() && o.position_sigma_m == 5.0);
+        let bad = WireReport {
+            lat_deg: 1e300,
+            ..r
+        };
+        assert_eq!(bad.to_observer_report(), Err(WireError::Invalid("lat_deg")));
+    }
+}

@@ -1,0 +1,181 @@
+//! Three daemons, three simulated autopilots and one survivor, as a fleet over Zenoh on
+//! loopback, with a ground station on the fleet bus written in Python (eclipse-zenoh): the
+//! wire format is usable from outside Rust, and what the drones tell each other is read
+//! by an independent client. A report to drone 1 reaches the others, drone 3 is killed
+//! mid-search, the survivor is still found, no cell is looked at by two drones, and a
+//! report signed with a wrong key is refused and counted.
+
+use crate::common::daemon::{Daemon, Running, VehicleSim};
+use crate::common::near_home;
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const KEY_HEX: &str = "5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a";
+
+fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free TCP port")
+}
+
+#[test]
+fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
+    use std::os::unix::fs::PermissionsExt;
+    let fleet = format!("e2e{}", std::process::id());
+    let ports: Vec<u16> = (0..4).map(|_| free_tcp_port()).collect();
+    let sims: Vec<VehicleSim> = (0..3).map(|_| VehicleSim::start("px4", &[])).collect();
+    let mut daemons = Vec::new();
+    for (index, sim) in sims.iter().enumerate() {
+        let id = index + 1;
+        let connect: Vec<String> = ports
+            .iter()
+            .enumerate()
+            .filter(|&(other, _)| other != index)
+            .map(|(_, port)| format!("\"tcp/127.0.0.1:{port}\""))
+            .collect();
+        // Only drone 1's observer reports: the fleet tells the others.
+        let report_at = if id == 1 { "report_at_s = 1.0" } else { "" };
+        let daemon = Daemon::new(
+            &format!("fleet{id}"),
+            sim,
+            &format!(
+                "{}\n[virtual_survivor]\nstart_m = [45.0, -40.0]\nheading_deg = 135.0\nspeed_mps = 0.0\n\
+                 time_scale = 5.0\n{report_at}\n\n[fleet]\nenabled = true\nname = \"{fleet}\"\n\
+                 drone_id = {id}\nlisten = [\"tcp/127.0.0.1:{}\"]\nconnect = [{}]\n\
+                 silence_timeout_s = 3.0\nrequire_signing = true\nsigning_key_file = \"KEYFILE\"\n",
+                crate::common::daemon::SMALL_AREA,
+                ports[index],
+                connect.join(", ")
+            ),
+        );
+        let key_file = daemon.dir.join("fleet.key");
+        std::fs::write(&key_file, KEY_HEX).unwrap();
+        std::fs::set_permissions(&key_file, std::fs::Permissions::from_mode(0o600)).unwrap();
+        let text = std::fs::read_to_string(&daemon.config).unwrap();
+        std::fs::write(
+            &daemon.config,
+            text.replace("KEYFILE", &key_file.display().to_string()),
+        )
+        .unwrap();
+        daemons.push(daemon);
+    }
+    // The ground station listens where the drones connect to (the fourth port).
+    let report = near_home(45.0, -40.0);
+    let mut ground = Running(
+        Command::new("python3")
+            .arg(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/tests/python/fleet_ground.py"
+            ))
+            .args([
+                &fleet,
+                KEY_HEX,
+                &format!("tcp/127.0.0.1:{}", ports[3]),
+                &report.lat_deg.to_string(),
+                &report.lon_deg.to_string(),
+                "135",
+                "3",
+            ])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("python3 runs (bash .ci/setup installs eclipse-zenoh)"),
+    );
+    let mut children: Vec<Option<Running>> =
+        daemons.iter().map(|d| Some(Running(d.spawn()))).collect();
+    let stdout = ground.0.stdout.take().expect("piped");
+    let mut lines = BufReader::new(stdout).lines();
+
+    let deadline = Instant::now() + Duration::from_secs(150);
+    let mut killed_at: Option<Instant> = None;
+    let mut phases: BTreeMap<u64, String> = BTreeMap::new();
+    let mut looks: Vec<(u64, (i64, i64), bool)> = Vec::new();
+    let mut detection_by = None;
+    let mut rejected_seen = 0;
+    while detection_by.is_none() {
+        assert!(
+            Instant::now() < deadline,
+            "no detection in time; drone 1 log:\n{}",
+            daemons[0].log()
+        );
+        let Some(Ok(line)) = lines.next() else {
+            panic!(
+                "the ground station ended early; drone 1 log:\n{}",
+                daemons[0].log()
+            );
+        };
+        if line == "sent" {
+            continue;
+        }
+        let v: serde_json::Value = serde_json::from_str(&line).expect("JSON from the ground");
+        let m = &v["message"];
+        let Some(from) = m["from"]["drone"].as_u64() else {
+            continue;
+        };
+        let body = &m["body"];
+        if let Some(status) = body.get("status") {
+            phases.insert(from, status["phase"].as_str().unwrap_or("").to_string());
+            rejected_seen = rejected_seen.max(status["rejected"].as_u64().unwrap_or(0));
+        }
+        if let Some(at) = body.get("looked") {
+            // Cell centres, the same point for every drone (one home): to about a metre.
+            let cell = (
+                (at["lat_deg"].as_f64().unwrap() * 1e5).round() as i64,
+                (at["lon_deg"].as_f64().unwrap() * 1e5).round() as i64,
+            );
+            looks.push((from, cell, killed_at.is_some()));
+        }
+        if body.get("detection").is_some() {
+            detection_by = Some(from);
+        }
+        // Drone 3 dies by kill -9 once the search is on.
+        let searching = |p: Option<&String>| p.is_some_and(|p| p == "dash" || p == "search");
+        if killed_at.is_none() && searching(phases.get(&3)) && searching(phases.get(&1)) {
+            children[2] = None;
+            killed_at = Some(Instant::now());
+        }
+    }
+    let found_by = detection_by.unwrap();
+    assert!(killed_at.is_some(), "drone 3 was never seen searching");
+    assert_ne!(found_by, 3, "the dead drone cannot find anyone");
+    // A report to drone 1 reached the others.
+    for daemon in &daemons[1..] {
+        let log = daemon.log();
+        assert!(log.contains("report from drone 1 of the fleet"), "{log}");
+    }
+    // The report signed with the wrong key was refused, and counted in a status.
+    let log = daemons[0].log();
+    assert!(log.contains("bad signature"), "{log}");
+    assert!(rejected_seen >= 1, "no status counted the rejection");
+    // The ground's good report passed the drones' input gate.
+    assert!(log.contains("report 2 of observer 7 via fleet"), "{log}");
+    // No cell looked at by two drones.
+    let mut by_cell: BTreeMap<(i64, i64), BTreeSet<u64>> = BTreeMap::new();
+    for (from, cell, _) in &looks {
+        by_cell.entry(*cell).or_default().insert(*from);
+    }
+    let shared: Vec<_> = by_cell.iter().filter(|(_, who)| who.len() > 1).collect();
+    assert!(
+        shared.is_empty(),
+        "cells looked at by two drones: {shared:?}"
+    );
+    assert!(
+        looks.iter().any(|(from, _, _)| *from == 3),
+        "drone 3 looked at nothing before it died"
+    );
+    // The others carry on: drone 1 and 2 return home after the find and land.
+    for (daemon, child) in daemons.iter().zip(children.iter_mut()).take(2) {
+        let Some(Running(child)) = child.as_mut() else {
+            continue;
+        };
+        assert!(
+            crate::common::daemon::wait_with_timeout(child, Duration::from_secs(90)),
+            "did not land:\n{}",
+            daemon.log()
+        );
+    }
+    drop(ground);
+}
