@@ -1,14 +1,14 @@
 //! Three daemons, three simulated autopilots and one survivor, as a fleet over Zenoh on
 //! loopback, with a ground station on the fleet bus written in Python (eclipse-zenoh): the
 //! wire format is usable from outside Rust, and what the drones tell each other is read
-//! by an independent client. A report to drone 1 reaches the others, drone 3 is killed
-//! mid-search, the survivor is still found, no cell is looked at by two drones, and a
+//! by an independent client. A report by radio to drone 1 reaches the others, drone 3 is
+//! killed mid-search, the survivor is still found, no cell is looked at by two drones, and a
 //! report signed with a wrong key is refused and counted.
 
 use crate::common::daemon::{Daemon, Running, VehicleSim};
 use crate::common::near_home;
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Write};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -26,6 +26,7 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
     use std::os::unix::fs::PermissionsExt;
     let fleet = format!("e2e{}", std::process::id());
     let ports: Vec<u16> = (0..4).map(|_| free_tcp_port()).collect();
+    let radio = crate::common::free_udp_port();
     let sims: Vec<VehicleSim> = (0..3).map(|_| VehicleSim::start("px4", &[])).collect();
     let mut daemons = Vec::new();
     for (index, sim) in sims.iter().enumerate() {
@@ -36,14 +37,18 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
             .filter(|&(other, _)| other != index)
             .map(|(_, port)| format!("\"tcp/127.0.0.1:{port}\""))
             .collect();
-        // Only drone 1's observer reports: the fleet tells the others.
-        let report_at = if id == 1 { "report_at_s = 1.0" } else { "" };
+        // Only drone 1 has a radio to the ground: the fleet tells the others.
+        let ground = if id == 1 {
+            format!("[ground]\nurl = \"udpin:127.0.0.1:{radio}\"\n")
+        } else {
+            String::new()
+        };
         let daemon = Daemon::new(
             &format!("fleet{id}"),
             sim,
             &format!(
-                "{}\n[virtual_survivor]\nstart_m = [45.0, -40.0]\nheading_deg = 135.0\nspeed_mps = 0.0\n\
-                 time_scale = 5.0\n{report_at}\n\n[fleet]\nenabled = true\nname = \"{fleet}\"\n\
+                "{}\n{ground}\n[virtual_survivor]\nstart_m = [50.0, -50.0]\nheading_deg = 135.0\n\
+                 speed_mps = 0.0\ntime_scale = 5.0\n\n[fleet]\nenabled = true\nname = \"{fleet}\"\n\
                  drone_id = {id}\nlisten = [\"tcp/127.0.0.1:{}\"]\nconnect = [{}]\n\
                  silence_timeout_s = 3.0\nrequire_signing = true\nsigning_key_file = \"KEYFILE\"\n",
                 crate::common::daemon::SMALL_AREA,
@@ -62,8 +67,9 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         .unwrap();
         daemons.push(daemon);
     }
-    // The ground station listens where the drones connect to (the fourth port).
-    let report = near_home(45.0, -40.0);
+    // The ground station listens where the drones connect to (the fourth port). The report
+    // puts the survivor 130 m from where they stand, heading their way.
+    let report = near_home(-40.0, 40.0);
     let mut ground = Running(
         Command::new("python3")
             .arg(concat!(
@@ -79,6 +85,7 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
                 "135",
                 "3",
             ])
+            .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
@@ -87,7 +94,36 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
     let mut children: Vec<Option<Running>> =
         daemons.iter().map(|d| Some(Running(d.spawn()))).collect();
     let stdout = ground.0.stdout.take().expect("piped");
+    let mut to_ground = ground.0.stdin.take().expect("piped");
     let mut lines = BufReader::new(stdout).lines();
+    let mut next_line = || match lines.next() {
+        Some(Ok(line)) => line,
+        _ => panic!("the ground station ended early"),
+    };
+    // Every drone is heard on the fleet bus: the observer calls drone 1 by radio.
+    while next_line() != "ready" {}
+    crate::common::sarpilot_ok(&[
+        "report",
+        "--via",
+        &format!("udpout:127.0.0.1:{radio}"),
+        "--lat",
+        &report.lat_deg.to_string(),
+        "--lon",
+        &report.lon_deg.to_string(),
+        "--heading",
+        "135",
+    ]);
+    // Then the Python ground station's own reports on the bus: one with a wrong key, one
+    // good (the same sighting again).
+    let reached = Instant::now() + Duration::from_secs(30);
+    while !daemons[1..]
+        .iter()
+        .all(|d| d.log().contains("report from drone 1 of the fleet"))
+    {
+        assert!(Instant::now() < reached, "the report did not reach the fleet:\n{}", daemons[1].log());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    writeln!(to_ground, "go").expect("the ground station reads");
 
     let deadline = Instant::now() + Duration::from_secs(150);
     let mut killed_at: Option<Instant> = None;
@@ -131,9 +167,9 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         if body.get("detection").is_some() {
             detection_by = Some(from);
         }
-        // Drone 3 dies by kill -9 once the search is on.
-        let searching = |p: Option<&String>| p.is_some_and(|p| p == "dash" || p == "search");
-        if killed_at.is_none() && searching(phases.get(&3)) && searching(phases.get(&1)) {
+        // Drone 3 dies by kill -9 once it has searched a cell.
+        let searching = phases.get(&3).is_some_and(|p| p == "search");
+        if killed_at.is_none() && searching && looks.iter().any(|(from, _, _)| *from == 3) {
             children[2] = None;
             killed_at = Some(Instant::now());
         }
@@ -141,11 +177,6 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
     let found_by = detection_by.unwrap();
     assert!(killed_at.is_some(), "drone 3 was never seen searching");
     assert_ne!(found_by, 3, "the dead drone cannot find anyone");
-    // A report to drone 1 reached the others.
-    for daemon in &daemons[1..] {
-        let log = daemon.log();
-        assert!(log.contains("report from drone 1 of the fleet"), "{log}");
-    }
     // The report signed with the wrong key was refused, and counted in a status.
     let log = daemons[0].log();
     assert!(log.contains("bad signature"), "{log}");

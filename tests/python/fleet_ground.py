@@ -3,8 +3,9 @@ messages and sends them an observer report, signed as the fleet's key asks, plus
 signed with a wrong key that every drone must refuse.
 
 Usage: fleet_ground.py FLEET KEY_HEX LISTEN_ENDPOINT LAT LON HEADING DRONES
-Prints one JSON line per message heard ({"key": ..., "message": ...}), "sent" once the
-reports are out, and exits after a drone's detection (or after 120 s).
+Prints one JSON line per message heard ({"key": ..., "message": ...}) and "ready" once
+every drone's status has been heard; sends the reports when a line arrives on stdin, then
+prints "sent"; exits after a drone's detection (or after 120 s).
 """
 
 import hashlib
@@ -48,6 +49,9 @@ subscriber = session.declare_subscriber(f"sarpilot/{fleet}/**", on_sample)
 deadline = time.time() + 60
 while len(heard) < drones and time.time() < deadline:
     time.sleep(0.1)
+with lock:
+    print("ready", flush=True)
+sys.stdin.readline()
 
 
 def put_report(sign_with, seq):
