@@ -38,6 +38,8 @@ enum Command {
     CheckConfig(commands::check_config::CheckConfigArgs),
     /// Send an observer report to the daemon (iceoryx2 on board, MAVLink from the ground).
     Report(commands::report::ReportArgs),
+    /// The ground's view of a fleet of drones on the Zenoh bus.
+    Fleet(commands::fleet::FleetArgs),
     /// The on-board daemon: flies the search on the vehicle.
     Run(commands::run::RunArgs),
     /// A simulated PX4 or ArduPilot autopilot speaking MAVLink, for the demo and tests.
@@ -63,6 +65,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => commands::sim::run(&args),
         Command::Run(args) => commands::run::run(&args),
         Command::Report(args) => commands::report::run(&args),
+        Command::Fleet(args) => commands::fleet::run(&args),
         Command::CheckConfig(args) => {
             commands::check_config::run(&args).map_err(anyhow::Error::from)
         }

@@ -2,6 +2,7 @@
 
 pub mod check_config;
 pub mod demo;
+pub mod fleet;
 pub mod manuals;
 pub mod plan;
 pub mod report;

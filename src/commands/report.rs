@@ -14,8 +14,8 @@ use std::time::Duration;
 
 #[derive(Args)]
 pub struct ReportArgs {
-    /// `ipc` (iceoryx2, on board) or a MAVLink address: `udpout:HOST:PORT`,
-    /// `serial:/dev/ttyUSB0:57600`, `tcpout:HOST:PORT`.
+    /// `ipc` (iceoryx2, on board), `zenoh` (the fleet bus: every drone hears it) or a
+    /// MAVLink address: `udpout:HOST:PORT`, `serial:/dev/ttyUSB0:57600`, `tcpout:HOST:PORT`.
     #[arg(long)]
     via: String,
     /// Survivor latitude, degrees (WGS84).
@@ -60,6 +60,12 @@ pub struct ReportArgs {
     /// iceoryx2's directory (`[ipc] directory`; the package's is `/run/sarpilot/iceoryx2`).
     #[arg(long, default_value = "")]
     ipc_directory: String,
+    /// With `--via zenoh`: the bus to join.
+    #[command(flatten)]
+    bus: sarpilot::fleet::ground::BusArgs,
+    /// With `--via zenoh`: this ground station's name on the bus.
+    #[arg(long, default_value = "ground")]
+    ground_name: String,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -76,6 +82,13 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let report = build(args)?;
     if args.via == "ipc" {
         return send_ipc(&args.ipc_directory, &args.ipc_root, report);
+    }
+    if args.via == "zenoh" {
+        return tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()?
+            .block_on(send_zenoh(args, report));
     }
     mavlink::ConnectionAddress::parse_address(&args.via)
         .map_err(|e| anyhow::anyhow!("--via {:?}: {e}", args.via))?;
@@ -139,6 +152,60 @@ fn send_ipc(directory: &str, root: &str, report: ObserverReport) -> Result<()> {
         Ok(())
     } else {
         bail!("report rejected by the daemon (its log gives the reason)")
+    }
+}
+
+/// Puts the report on the fleet bus, then waits for a drone to pass it on to the others (its
+/// sign of acceptance: a rejected report, or a repeat of a known sighting, is not).
+async fn send_zenoh(args: &ReportArgs, report: ObserverReport) -> Result<()> {
+    use sarpilot::fleet::wire::{Body, Sender, WireReport};
+    let bus = sarpilot::fleet::ground::GroundBus::open(&args.bus).await?;
+    if !bus.connected(Duration::from_secs(10)).await {
+        bail!("no drone or router reached on the fleet bus in 10 s");
+    }
+    let unknown = |v: f32| v.is_finite().then_some(f64::from(v));
+    let wire = WireReport {
+        time_unix_s: report.time_usec as f64 / 1e6,
+        observer_id: report.observer_id,
+        sequence: report.sequence,
+        lat_deg: f64::from(report.lat_e7) / 1e7,
+        lon_deg: f64::from(report.lon_e7) / 1e7,
+        heading_deg: f64::from(report.heading_deg),
+        speed_mps: unknown(report.speed_mps),
+        position_sigma_m: unknown(report.position_sigma_m),
+        heading_sigma_deg: unknown(report.heading_sigma_deg),
+    };
+    let mut accepted_by = None;
+    let listening = bus.listen(Duration::from_secs(5), |envelope, _| {
+        if let (Sender::Drone(id), Body::Report(r)) = (&envelope.from, &envelope.body)
+            && r.heading_deg == wire.heading_deg
+        {
+            accepted_by = Some(*id);
+            return false;
+        }
+        true
+    });
+    let seq = utc_now_us();
+    let (listened, sent) = tokio::join!(listening, async {
+        // The subscriber first, so the drone's answer is not missed.
+        tokio::time::sleep(Duration::from_millis(200)).await;
+        bus.report(&args.ground_name, seq, wire.clone()).await
+    });
+    listened?;
+    sent?;
+    let _ = bus.session.close().await;
+    match accepted_by {
+        Some(id) => {
+            println!(
+                "report {} of observer {} accepted by drone {id} of fleet {}",
+                report.sequence, report.observer_id, args.bus.fleet
+            );
+            Ok(())
+        }
+        None => bail!(
+            "report sent to fleet {}, but no drone passed it on within 5 s: rejected (the drones' logs say why) or a repeat of a sighting they know",
+            args.bus.fleet
+        ),
     }
 }
 

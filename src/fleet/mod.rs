@@ -2,6 +2,7 @@
 //! `Event::Fleet`, from `sarpilot_core::fleet`) and the Zenoh bus. Everything the drones
 //! decide together is in the core; this edge converts frames, signs, checks and counts.
 
+pub mod ground;
 pub mod wire;
 
 pub use sarpilot_core::fleet::*;

@@ -120,7 +120,11 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         .iter()
         .all(|d| d.log().contains("report from drone 1 of the fleet"))
     {
-        assert!(Instant::now() < reached, "the report did not reach the fleet:\n{}", daemons[1].log());
+        assert!(
+            Instant::now() < reached,
+            "the report did not reach the fleet:\n{}",
+            daemons[1].log()
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     writeln!(to_ground, "go").expect("the ground station reads");

@@ -10,6 +10,7 @@ mod ardupilot_script;
 mod config_cli;
 mod daemon_e2e;
 mod demo_cli;
+mod fleet_cli;
 mod fleet_e2e;
 mod hostile_ground;
 mod mavproxy_module;

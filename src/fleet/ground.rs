@@ -1,0 +1,167 @@
+//! The ground station's end of the fleet bus: a Zenoh session that reads the drones' news
+//! and puts observer reports on the bus (`sarpilot fleet status`, `sarpilot report --via
+//! zenoh`).
+
+use super::wire::{self, Body, Checks, Envelope, Sender, WIRE_VERSION, WireReport};
+use super::{ZenohMode, zenoh_config};
+use anyhow::{Context as _, Result, bail};
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// Where and how the ground station joins the bus.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BusArgs {
+    /// The fleet's name (`[fleet] name` on the drones).
+    #[arg(long, default_value = "sarpilot")]
+    pub fleet: String,
+    /// Zenoh endpoints to connect to: a drone's `listen` or the router, e.g.
+    /// `tcp/10.0.0.2:7447`.
+    #[arg(long = "zenoh-connect")]
+    pub connect: Vec<String>,
+    /// Zenoh endpoints to listen on (the drones connect here).
+    #[arg(long = "zenoh-listen")]
+    pub listen: Vec<String>,
+    /// `client` of a zenohd router, or a `peer` of the drones.
+    #[arg(long = "zenoh-mode", value_enum, default_value = "peer")]
+    pub mode: BusMode,
+    /// The fleet's key file (32 bytes, raw or hex, mode 0600): messages are signed and
+    /// only signed ones are read.
+    #[arg(long = "fleet-key")]
+    pub key: Option<std::path::PathBuf>,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum BusMode {
+    Peer,
+    Client,
+}
+
+/// An open ground session.
+pub struct GroundBus {
+    pub session: zenoh::Session,
+    pub fleet: String,
+    key: Option<[u8; 32]>,
+}
+
+impl GroundBus {
+    pub async fn open(args: &BusArgs) -> Result<Self> {
+        if !wire::valid_name(&args.fleet) {
+            bail!("--fleet: 1-64 letters, digits, - or _");
+        }
+        if args.connect.is_empty() && args.listen.is_empty() {
+            bail!("give --zenoh-connect (a drone or the router) or --zenoh-listen");
+        }
+        let key = args
+            .key
+            .as_deref()
+            .map(crate::vehicle::load_key)
+            .transpose()
+            .context("--fleet-key")?;
+        let mode = match args.mode {
+            BusMode::Peer => ZenohMode::Peer,
+            BusMode::Client => ZenohMode::Client,
+        };
+        let session = zenoh::open(zenoh_config(mode, &args.listen, &args.connect, false)?)
+            .await
+            .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?;
+        Ok(Self {
+            session,
+            fleet: args.fleet.clone(),
+            key,
+        })
+    }
+
+    /// Reads the fleet's messages for `window`, each checked as a drone checks them.
+    pub async fn listen(
+        &self,
+        window: Duration,
+        mut each: impl FnMut(Envelope, Instant) -> bool,
+    ) -> Result<()> {
+        let subscriber = self
+            .session
+            .declare_subscriber(wire::fleet_key_expr(&self.fleet))
+            .await
+            .map_err(|e| anyhow::anyhow!("zenoh subscribe: {e}"))?;
+        let checks = Checks {
+            fleet: &self.fleet,
+            key: self.key.as_ref(),
+            require_signing: self.key.is_some(),
+        };
+        let deadline = tokio::time::Instant::now() + window;
+        while let Ok(Ok(sample)) = tokio::time::timeout_at(deadline, subscriber.recv_async()).await
+        {
+            let payload = sample.payload().to_bytes();
+            let attachment = sample.attachment().map(|a| a.to_bytes());
+            let key = sample.key_expr().as_str().to_string();
+            match wire::decode(&key, &payload, attachment.as_deref(), &checks) {
+                Ok(envelope) => {
+                    if !each(envelope, Instant::now()) {
+                        break;
+                    }
+                }
+                Err(e) => log::warn!("{key}: {e}"),
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits until the session has a peer or a router, for `timeout`.
+    pub async fn connected(&self, timeout: Duration) -> bool {
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            let info = self.session.info();
+            if info.peers_zid().await.next().is_some() || info.routers_zid().await.next().is_some()
+            {
+                return true;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        false
+    }
+
+    /// Puts an observer report on the bus as ground station `name`.
+    pub async fn report(&self, name: &str, seq: u64, report: WireReport) -> Result<()> {
+        if !wire::valid_name(name) {
+            bail!("the ground station's name: 1-64 letters, digits, - or _");
+        }
+        let envelope = Envelope {
+            version: WIRE_VERSION,
+            fleet: self.fleet.clone(),
+            from: Sender::Ground(name.to_string()),
+            seq,
+            sent_unix_s: crate::report::utc_now_us() as f64 / 1e6,
+            body: Body::Report(report),
+        };
+        super::put(&self.session, &envelope, self.key.as_ref()).await
+    }
+}
+
+/// One drone's line in `fleet status`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DroneRow {
+    pub status: wire::WireStatus,
+    pub heard: Instant,
+}
+
+/// The latest status of each drone heard.
+pub fn status_table(rows: &BTreeMap<u16, DroneRow>, now: Instant) -> String {
+    let mut out = format!(
+        "{:>5}  {:<22} {:>11} {:>12} {:>8} {:>6} {:>8} {:>10}\n",
+        "drone", "phase", "lat", "lon", "battery", "cells", "rejected", "last heard"
+    );
+    for (id, row) in rows {
+        let s = &row.status;
+        let (lat, lon) = s.position.map_or(("-".into(), "-".into()), |p| {
+            (format!("{:.6}", p.lat_deg), format!("{:.6}", p.lon_deg))
+        });
+        out.push_str(&format!(
+            "{id:>5}  {:<22} {lat:>11} {lon:>12} {:>8} {:>6} {:>8} {:>8.1} s\n",
+            s.phase.name(),
+            s.battery_percent.map_or("-".into(), |b| format!("{b:.0}%")),
+            s.cells_searched,
+            s.rejected,
+            now.saturating_duration_since(row.heard).as_secs_f64(),
+        ));
+    }
+    out
+}

@@ -1,0 +1,179 @@
+//! The ground's tools on the fleet bus against a real daemon over Zenoh: `sarpilot fleet
+//! status` shows it, `sarpilot report --via zenoh` reaches it and is confirmed, and a flood
+//! of reports on the bus is held in bounded memory while the drone keeps talking.
+
+use crate::common::daemon::{Daemon, Running, SMALL_AREA, VehicleSim};
+use crate::common::{near_home, sarpilot};
+use std::time::{Duration, Instant};
+
+fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free TCP port")
+}
+
+fn rss_kb(pid: u32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+        })
+        .unwrap_or(0)
+}
+
+#[test]
+fn the_ground_sees_the_fleet_reports_to_it_and_a_flood_is_held() {
+    let fleet = format!("cli{}", std::process::id());
+    let port = free_tcp_port();
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new(
+        "fleetcli",
+        &sim,
+        &format!(
+            "{SMALL_AREA}\n[fleet]\nenabled = true\nname = \"{fleet}\"\ndrone_id = 4\n\
+             listen = [\"tcp/127.0.0.1:{port}\"]\n"
+        ),
+    );
+    let child = Running(daemon.spawn());
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let bus = ["--fleet", &fleet, "--zenoh-connect", &endpoint];
+
+    // The status table, once the drone has a home and says so.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let table = loop {
+        let out = sarpilot(&[&["fleet", "status", "--seconds", "1.5"][..], &bus[..]].concat());
+        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        if out.status.success() && text.contains("patrol") {
+            break text;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no patrol in the table: {text}\n{}",
+            daemon.log()
+        );
+    };
+    let row = table
+        .lines()
+        .find(|l| l.trim_start().starts_with('4'))
+        .unwrap_or("");
+    assert!(row.contains("patrol") && row.contains('%'), "{table}");
+
+    // A report on the bus: the drone takes it and passes it on, which the tool confirms.
+    let at = near_home(30.0, 30.0);
+    let (lat, lon) = (at.lat_deg.to_string(), at.lon_deg.to_string());
+    let report = |heading: &str, observer: &str| {
+        sarpilot(
+            &[
+                &[
+                    "report",
+                    "--via",
+                    "zenoh",
+                    "--lat",
+                    &lat,
+                    "--lon",
+                    &lon,
+                    "--heading",
+                    heading,
+                    "--observer",
+                    observer,
+                ][..],
+                &bus[..],
+            ]
+            .concat(),
+        )
+    };
+    let out = report("45", "3");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("accepted by drone 4"), "{stdout}");
+    assert!(daemon.log().contains("via fleet accepted"));
+    // Out of the area: refused, and the tool says it was not confirmed.
+    let far = near_home(5000.0, 0.0);
+    let out = sarpilot(
+        &[
+            &[
+                "report",
+                "--via",
+                "zenoh",
+                "--lat",
+                &far.lat_deg.to_string(),
+                "--lon",
+                &far.lon_deg.to_string(),
+                "--heading",
+                "10",
+                "--observer",
+                "5",
+            ][..],
+            &bus[..],
+        ]
+        .concat(),
+    );
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no drone passed it on"));
+
+    // 100 reports a second for 3 s from one hostile ground station.
+    let before = rss_kb(child.0.id());
+    let flood = std::thread::spawn({
+        let fleet = fleet.clone();
+        let endpoint = endpoint.clone();
+        move || {
+            let runtime = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(1)
+                .enable_all()
+                .build()
+                .unwrap();
+            runtime.block_on(async {
+                let args = sarpilot::fleet::ground::BusArgs {
+                    fleet,
+                    connect: vec![endpoint],
+                    listen: vec![],
+                    mode: sarpilot::fleet::ground::BusMode::Peer,
+                    key: None,
+                };
+                let bus = sarpilot::fleet::ground::GroundBus::open(&args)
+                    .await
+                    .unwrap();
+                assert!(bus.connected(Duration::from_secs(10)).await);
+                let mut tick = tokio::time::interval(Duration::from_millis(10));
+                for seq in 0..300u32 {
+                    tick.tick().await;
+                    let report = sarpilot::fleet::wire::WireReport {
+                        time_unix_s: sarpilot::report::utc_now_us() as f64 / 1e6,
+                        observer_id: 9,
+                        sequence: seq,
+                        lat_deg: at.lat_deg,
+                        lon_deg: at.lon_deg,
+                        heading_deg: f64::from(seq % 360),
+                        speed_mps: None,
+                        position_sigma_m: None,
+                        heading_sigma_deg: None,
+                    };
+                    bus.report("flood", u64::from(seq), report).await.unwrap();
+                }
+            });
+        }
+    });
+    flood.join().unwrap();
+    // Still talking on the bus, memory bounded, and the flood throttled by the gate.
+    let out = sarpilot(&[&["fleet", "status", "--seconds", "1.5"][..], &bus[..]].concat());
+    assert!(out.status.success(), "{}", daemon.log());
+    let after = rss_kb(child.0.id());
+    assert!(
+        after < before + 20_000,
+        "RSS grew from {before} kB to {after} kB"
+    );
+    let log = daemon.log();
+    let accepted = log.matches("of observer 9 via fleet accepted").count();
+    assert!(
+        (1..=10).contains(&accepted),
+        "{accepted} of 300 flood reports accepted"
+    );
+    drop(child);
+}
