@@ -1,8 +1,8 @@
 //! Who flies which cell: a split every drone computes alike from the same shared state, so
 //! the fleet needs no leader. Pure functions of the grid, the report and the drones alive.
 //!
-//! - **Patrol**: the lawn-mower's lanes are cut into one band of whole lanes per drone, in
-//!   drone-id order, so each drone mows its own strip.
+//! - **Patrol**: the area is cut into one block per drone (2 x 2 for four), in drone-id
+//!   order, and each drone mows the lanes of its own block.
 //! - **Search** (a route strategy): every quadrant around the survivor's cell is cut into one
 //!   wedge per drone along its L-shaped rings, so each drone searches the same quadrant in
 //!   the same priority order, ring by ring, on its own arc: the fleet widens the search
@@ -16,19 +16,29 @@ use crate::planner::{Cell, Grid, Quadrant};
 /// A drone of the fleet: its id, unique in the fleet.
 pub type DroneId = u16;
 
-/// The band of `cell` in a patrol split between `drones` (0..drones): lanes run along the
-/// longer side, as the lawn-mower flies them, and each band holds whole lanes.
+/// The block of `cell` in a patrol split between `drones` (0..drones): the area is cut
+/// into `across x along` blocks (as square as `drones` allows: 2 x 2 for four), across the
+/// lanes and along them, as the lawn-mower flies its lanes along the longer side. A drone
+/// then mows the part of each lane in its block, and is never far from a report in it.
 pub fn patrol_band(grid: &Grid, cell: Cell, drones: usize) -> usize {
     if drones <= 1 {
         return 0;
     }
     let lanes_along_x = grid.cols() >= grid.rows();
-    let (lane, lanes) = if lanes_along_x {
-        (cell.row, grid.rows())
+    let (lane, lanes, at, lane_len) = if lanes_along_x {
+        (cell.row, grid.rows(), cell.col, grid.cols())
     } else {
-        (cell.col, grid.cols())
+        (cell.col, grid.cols(), cell.row, grid.rows())
     };
-    band_of(lane as usize, lanes as usize, drones)
+    // The largest divisor of `drones` up to its square root cuts along the lanes.
+    let along = (1..=drones)
+        .take_while(|d| d * d <= drones)
+        .filter(|d| drones % d == 0)
+        .last()
+        .unwrap_or(1);
+    let across = drones / along;
+    band_of(lane as usize, lanes as usize, across) * along
+        + band_of(at as usize, lane_len as usize, along)
 }
 
 /// The wedge of `cell` around the survivor's cell `survivor` in a search split between
@@ -127,23 +137,37 @@ mod tests {
     }
 
     #[test]
-    fn patrol_bands_are_whole_lanes_of_near_equal_count() {
+    fn patrol_blocks_are_near_equal_rectangles() {
         // 12 columns x 8 rows: lanes run along x, one per row.
         let g = grid(12, 8);
         for drones in 1..=8 {
-            let mut per_band = vec![0usize; drones];
+            let mut per_block = vec![0usize; drones];
+            let mut extent: BTreeMap<usize, (u32, u32, u32, u32)> = BTreeMap::new();
             for cell in cells(&g) {
-                let band = patrol_band(&g, cell, drones);
-                per_band[band] += 1;
-                // Whole lanes: the band depends on the row only.
-                assert_eq!(band, patrol_band(&g, Cell { col: 0, ..cell }, drones));
+                let block = patrol_band(&g, cell, drones);
+                per_block[block] += 1;
+                let e = extent.entry(block).or_insert((u32::MAX, 0, u32::MAX, 0));
+                *e = (
+                    e.0.min(cell.col),
+                    e.1.max(cell.col),
+                    e.2.min(cell.row),
+                    e.3.max(cell.row),
+                );
             }
-            let (min, max) = (per_band.iter().min(), per_band.iter().max());
+            // Each block is a rectangle: its bounding box holds only its own cells.
+            for (block, &(c0, c1, r0, r1)) in &extent {
+                assert_eq!(((c1 - c0 + 1) * (r1 - r0 + 1)) as usize, per_block[*block]);
+            }
+            let (min, max) = (per_block.iter().min(), per_block.iter().max());
             assert!(
                 max.zip(min).is_some_and(|(a, b)| a - b <= 12),
-                "{drones}: {per_band:?}"
+                "{drones}: {per_block:?}"
             );
         }
+        // Four drones: two blocks across the lanes, two along them.
+        assert_eq!(patrol_band(&g, Cell { col: 0, row: 0 }, 4), 0);
+        assert_eq!(patrol_band(&g, Cell { col: 11, row: 0 }, 4), 1);
+        assert_eq!(patrol_band(&g, Cell { col: 0, row: 7 }, 4), 2);
     }
 
     #[test]

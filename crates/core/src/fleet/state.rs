@@ -34,6 +34,8 @@ struct SearchSplit {
     distance: BTreeMap<DroneId, f64>,
 }
 
+/// The latest report is repeated with every this many statuses (10 s at 1 Hz).
+const REANNOUNCE_EVERY: u64 = 10;
 /// Deferred cells kept at most: a grid's worth would do, this bounds a huge one.
 const MAX_DEFERRED: usize = 65_536;
 
@@ -47,6 +49,7 @@ pub struct FleetState {
     /// Cells of this search another drone owned when offered, in the order offered.
     deferred: Vec<Cell>,
     status_sent_at: f64,
+    statuses_sent: u64,
     /// Messages bearing this drone's own id from elsewhere: a misconfigured fleet.
     pub id_clashes: u64,
 }
@@ -60,6 +63,7 @@ impl FleetState {
             split: None,
             deferred: Vec::new(),
             status_sent_at: f64::NEG_INFINITY,
+            statuses_sent: 0,
             id_clashes: 0,
         }
     }
@@ -255,8 +259,12 @@ impl FleetState {
         self.status_sent_at + self.settings.status_interval_s
     }
 
-    pub fn status_sent(&mut self, now: f64) {
+    /// The status went out now. Returns true every `REANNOUNCE_EVERY` statuses: time to
+    /// repeat the latest report.
+    pub fn status_sent(&mut self, now: f64) -> bool {
         self.status_sent_at = now;
+        self.statuses_sent += 1;
+        self.statuses_sent % REANNOUNCE_EVERY == 0
     }
 
     /// Another alive member with a lower id flies to `cell` too: this drone gives way.

@@ -347,6 +347,9 @@ const CONTROL_CONFIRM_S: f64 = 2.0;
 const RETRY_TAKE_OFF_AFTER_S: f64 = 5.0;
 /// The record is written at least this often in flight, for its flight time.
 const PERSIST_EVERY_S: f64 = 5.0;
+/// A fleet member repeats its latest report to the others for this long after the sighting
+/// (well inside the input gate's default report age limit of 600 s).
+const REANNOUNCE_REPORT_FOR_S: f64 = 300.0;
 /// Sightings kept (and written) at most.
 pub const MAX_SIGHTINGS: usize = 32;
 
@@ -585,10 +588,20 @@ impl Mission {
             .is_some_and(|f| f.status_due_at() <= now)
         {
             let status = self.member_status();
+            let mut announce = false;
             if let Some(fleet) = &mut self.fleet {
-                fleet.status_sent(now);
+                announce = fleet.status_sent(now);
             }
             out.push(Action::Fleet(FleetNews::Status(status)));
+            // The latest report again now and then, while it is fresh: a drone that was cut
+            // off when it came (a partition, a lost message) learns it when the link heals.
+            if let Some(latest) = self.sightings.last().map(|s| s.sighting)
+                && announce
+                && self.phase.is_searching()
+                && now - latest.time_s <= REANNOUNCE_REPORT_FOR_S
+            {
+                out.push(Action::Fleet(FleetNews::Report(latest)));
+            }
         }
         out
     }
@@ -1322,6 +1335,19 @@ impl Mission {
         }
     }
 
+    /// A sighting already planned from (the same place and heading).
+    fn knows(&self, sighting: &Sighting) -> bool {
+        self.sightings.iter().any(|known| {
+            known.sighting.position.distance(sighting.position) < 1.0
+                && crate::geo::bearing_difference_deg(
+                    known.sighting.heading_deg,
+                    sighting.heading_deg,
+                )
+                .abs()
+                    < 1.0
+        })
+    }
+
     /// Plans from a sighting; true if it was accepted.
     fn accept_sighting(&mut self, sighting: Sighting, now: f64, out: &mut Vec<Action>) -> bool {
         let ctx = self.context(now);
@@ -1347,16 +1373,7 @@ impl Mission {
             );
             return false;
         }
-        let duplicate = self.sightings.iter().any(|known| {
-            known.sighting.position.distance(sighting.position) < 1.0
-                && crate::geo::bearing_difference_deg(
-                    known.sighting.heading_deg,
-                    sighting.heading_deg,
-                )
-                .abs()
-                    < 1.0
-        });
-        if duplicate {
+        if self.knows(&sighting) {
             self.log(
                 out,
                 Level::Info,
@@ -1444,6 +1461,7 @@ impl Mission {
         }
         let from = message.from;
         match message.news {
+            FleetNews::Report(sighting) if self.knows(&sighting) => {}
             FleetNews::Report(sighting) => {
                 self.log(
                     out,
