@@ -36,9 +36,14 @@ pub struct SimArgs {
     #[arg(long, default_value_t = 0)]
     run: u64,
     /// Drones searching together, each a mission with the fleet's allocation, over a
-    /// simulated fleet bus.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
-    drones: u16,
+    /// simulated fleet bus; several (`1,2,4`) compare fleet sizes.
+    #[arg(
+        long,
+        default_value = "1",
+        value_delimiter = ',',
+        value_parser = clap::value_parser!(u16).range(1..=64)
+    )]
+    drones: Vec<u16>,
     /// The fleet bus's delay from send to delivery, seconds.
     #[arg(long, default_value_t = 0.2)]
     bus_delay: f64,
@@ -51,14 +56,14 @@ pub struct SimArgs {
 }
 
 impl SimArgs {
-    fn fleet(&self) -> Result<sim::FleetSim> {
+    fn fleet(&self, drones: u16) -> Result<sim::FleetSim> {
         if !(self.bus_delay.is_finite() && self.bus_delay >= 0.0) {
             anyhow::bail!("--bus-delay must be a number of seconds, 0 or more");
         }
         if !(0.0..=1.0).contains(&self.bus_loss) {
             anyhow::bail!("--bus-loss must be between 0 and 1");
         }
-        let mut fleet = sim::FleetSim::of(usize::from(self.drones));
+        let mut fleet = sim::FleetSim::of(usize::from(drones));
         fleet.bus.delay_s = self.bus_delay;
         fleet.bus.loss = self.bus_loss;
         Ok(fleet)
@@ -83,7 +88,10 @@ pub fn run(args: &SimArgs) -> Result<()> {
     let scenario =
         Scenario::load(&args.scenario).with_context(|| format!("--scenario {}", args.scenario))?;
     let grid = scenario.grid()?;
-    let fleet = args.fleet()?;
+    let fleet = args.fleet(args.drones.first().copied().unwrap_or(1))?;
+    if args.drones.len() > 1 {
+        return compare_fleet_sizes(args, &scenario);
+    }
     if args.trace {
         for &kind in &args.strategies {
             let mut recording = Recording::default();
@@ -147,6 +155,94 @@ pub fn run(args: &SimArgs) -> Result<()> {
     if let Some(dir) = &args.out {
         write_out_dir(dir, &scenario, &comparison, args)?;
     }
+    Ok(())
+}
+
+/// `--drones 1,2,4`: the same worlds flown by each fleet size, a table for each, and with
+/// `--out` the time to find after the report per strategy and fleet size.
+fn compare_fleet_sizes(args: &SimArgs, scenario: &Scenario) -> Result<()> {
+    let mut comparisons = Vec::new();
+    for &drones in &args.drones {
+        let fleet = args.fleet(drones)?;
+        let bar = ProgressBar::new(args.runs);
+        bar.set_message(format!("{} x{drones}", scenario.name));
+        let c = sim::compare_fleet(
+            scenario,
+            &args.strategies,
+            &fleet,
+            args.runs,
+            args.seed,
+            &|| bar.inc(1),
+        )?;
+        bar.finish_and_clear();
+        comparisons.push(c);
+    }
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    match args.format {
+        Format::Table => {
+            for c in &comparisons {
+                write_table(&mut out, c)?;
+                writeln!(out)?;
+            }
+        }
+        Format::Json => {
+            serde_json::to_writer_pretty(&mut out, &comparisons)?;
+            writeln!(out)?;
+        }
+        Format::Csv => {
+            let mut writer = csv::Writer::from_writer(&mut out);
+            for outcome in comparisons.iter().flat_map(|c| &c.outcomes) {
+                writer.serialize(outcome)?;
+            }
+            writer.flush()?;
+        }
+    }
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("--out {}", dir.display()))?;
+        let path = dir.join("summary.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&comparisons)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+        fleet_plot(dir, scenario, &comparisons)?;
+    }
+    Ok(())
+}
+
+#[cfg(feature = "plot")]
+fn fleet_plot(dir: &Path, scenario: &Scenario, comparisons: &[Comparison]) -> Result<()> {
+    let series: Vec<(String, Vec<f64>, usize)> = comparisons
+        .iter()
+        .flat_map(|c| {
+            c.order.iter().map(move |name| {
+                let mine = c
+                    .outcomes
+                    .iter()
+                    .filter(|o| o.strategy == *name && o.first_report_s.is_some());
+                let times = mine.clone().filter_map(|o| o.time_after_report_s).collect();
+                (
+                    format!("{name}, {} drone(s)", c.drones),
+                    times,
+                    mine.count(),
+                )
+            })
+        })
+        .collect();
+    for ext in ["png", "svg"] {
+        sarpilot::plot::plot_cdf(
+            &dir.join(format!("fleet-cdf-time-after-report.{ext}")),
+            &format!(
+                "{}: time to find after the first report, by fleet size",
+                scenario.name
+            ),
+            "time from the first report (s)",
+            &series,
+        )?;
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "plot"))]
+fn fleet_plot(_: &Path, _: &Scenario, _: &[Comparison]) -> Result<()> {
     Ok(())
 }
 

@@ -258,7 +258,8 @@ pub fn run_fleet_once(
         r.events.push(TraceEvent {
             time_s: 0.0,
             what: format!(
-                "{drones} drone(s) on the ground at ({:.1}, {:.1}), {}; the mission's own lines place things from there (east, north)",
+                "{} on the ground at ({:.1}, {:.1}), {}; the mission's own lines place things from there (east, north)",
+                if drones > 1 { format!("{drones} drones") } else { "drone".to_string() },
                 home.x,
                 home.y,
                 kind.name()
@@ -384,9 +385,13 @@ pub fn run_fleet_once(
                 outcome.found_by = Some(index);
                 outcome.time_to_find_s = Some(now);
                 outcome.time_after_report_s = outcome.first_report_s.map(|r| now - r);
+                let who = if drones > 1 {
+                    format!("drone {} ", Bus::id_of(index))
+                } else {
+                    String::new()
+                };
                 end = format!(
-                    "drone {} found the survivor at ({:.1}, {:.1}), at ({:.1}, {:.1}); {:.0} m flown",
-                    Bus::id_of(index),
+                    "{who}found the survivor at ({:.1}, {:.1}); drone at ({:.1}, {:.1}), {:.0} m flown",
                     ground.survivor.position.x,
                     ground.survivor.position.y,
                     position.x,

@@ -33,7 +33,7 @@ pub fn patrol_band(grid: &Grid, cell: Cell, drones: usize) -> usize {
     // The largest divisor of `drones` up to its square root cuts along the lanes.
     let along = (1..=drones)
         .take_while(|d| d * d <= drones)
-        .filter(|d| drones % d == 0)
+        .filter(|d| drones.is_multiple_of(*d))
         .last()
         .unwrap_or(1);
     let across = drones / along;

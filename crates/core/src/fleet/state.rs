@@ -234,9 +234,7 @@ impl FleetState {
     /// A deferred cell that is now this drone's (its owner went silent or home) and that
     /// nobody has looked at since, earliest first.
     pub fn take_over(&mut self, now: f64) -> Option<Cell> {
-        let Some(survivor) = self.split.as_ref().map(|s| s.survivor) else {
-            return None;
-        };
+        let survivor = self.split.as_ref().map(|s| s.survivor)?;
         let order = self.search_order(now);
         let mut taken = None;
         let mut keep = Vec::with_capacity(self.deferred.len());
@@ -264,7 +262,7 @@ impl FleetState {
     pub fn status_sent(&mut self, now: f64) -> bool {
         self.status_sent_at = now;
         self.statuses_sent += 1;
-        self.statuses_sent % REANNOUNCE_EVERY == 0
+        self.statuses_sent.is_multiple_of(REANNOUNCE_EVERY)
     }
 
     /// Another alive member with a lower id flies to `cell` too: this drone gives way.
