@@ -187,7 +187,8 @@ async fn fleet_demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
     for (id, home, _sitl, task) in tasks {
         let summary = task.await.context("a daemon task")??;
         println!(
-            "drone {id}: {} cells searched after the report, {:.0} s flown, ended {}{}",
+            "drone {id}: looked at {} cells ({} after the report), {:.0} s flown, ended {}{}",
+            summary.cells_looked,
             summary.cells_searched,
             summary.flight_time_s,
             summary.phase,

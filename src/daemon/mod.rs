@@ -79,6 +79,8 @@ pub struct RunSummary {
     pub flight_time_s: f64,
     /// The cells searched since the latest report.
     pub cells_searched: usize,
+    /// The cells the camera was flown to, patrol included.
+    pub cells_looked: u64,
 }
 
 /// Setpoint for a mission position (metres east/north of home) at an altitude above home,
@@ -436,6 +438,7 @@ impl Host {
             return_reason: self.mission.return_reason().map(str::to_string),
             flight_time_s: self.mission.flight_time_s(now),
             cells_searched: self.mission.searched_cells().len(),
+            cells_looked: self.mission.cells_looked(),
         })
     }
 

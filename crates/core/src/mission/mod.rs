@@ -317,6 +317,8 @@ pub struct Mission {
     fence_refusal_logged: bool,
     /// The fleet this drone searches with, if any.
     fleet: Option<FleetState>,
+    /// Cells the camera was flown to in this life, patrol included.
+    cells_looked: u64,
 }
 
 /// A deadline that belongs to one phase.
@@ -400,6 +402,7 @@ impl Mission {
             fence_refusal_logged: false,
             persisted_at: f64::NEG_INFINITY,
             fleet: None,
+            cells_looked: 0,
         })
     }
 
@@ -407,6 +410,11 @@ impl Mission {
     /// (`Action::Fleet`), hears what they do (`Event::Fleet`) and flies its share.
     pub fn join_fleet(&mut self, settings: FleetSettings) {
         self.fleet = Some(FleetState::new(settings));
+    }
+
+    /// Cells the camera was flown to since the daemon started, patrol and search.
+    pub fn cells_looked(&self) -> u64 {
+        self.cells_looked
     }
 
     pub fn fleet(&self) -> Option<&FleetState> {
@@ -1295,6 +1303,7 @@ impl Mission {
         }
         let ctx = self.context(now);
         self.strategy.on_looked(target, &ctx);
+        self.cells_looked += 1;
         if matches!(self.phase, Phase::Dash | Phase::Search) {
             self.searched.insert(self.grid.nearest_cell(target));
         }
