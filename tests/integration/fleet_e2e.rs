@@ -2,7 +2,7 @@
 //! loopback, with a ground station on the fleet bus written in Python (eclipse-zenoh): the
 //! wire format is usable from outside Rust, and what the drones tell each other is read
 //! by an independent client. A report by radio to drone 1 reaches the others, drone 3 is
-//! killed mid-search, the survivor is still found, no cell is looked at by two drones, and a
+//! killed once the search is on, the survivor is still found, no cell is looked at by two drones, and a
 //! report signed with a wrong key is refused and counted.
 
 use crate::common::daemon::{Daemon, Running, VehicleSim};
@@ -171,9 +171,10 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         if body.get("detection").is_some() {
             detection_by = Some(from);
         }
-        // Drone 3 dies by kill -9 once it has searched a cell.
-        let searching = phases.get(&3).is_some_and(|p| p == "search");
-        if killed_at.is_none() && searching && looks.iter().any(|(from, _, _)| *from == 3) {
+        // Drone 3 dies by kill -9 once the search is on: it has its share, which the others
+        // must take over.
+        let searching = phases.get(&3).is_some_and(|p| p == "dash" || p == "search");
+        if killed_at.is_none() && searching {
             children[2] = None;
             killed_at = Some(Instant::now());
         }

@@ -32,6 +32,9 @@ struct SearchSplit {
     report: Vec2,
     since_s: f64,
     distance: BTreeMap<DroneId, f64>,
+    /// Distances are compared in whole cells: drones as near as each other within a cell
+    /// (all at the launch point, say) go by id, whatever age of status each drone saw.
+    bucket_m: f64,
 }
 
 /// The latest report is repeated with every this many statuses (10 s at 1 Hz).
@@ -146,6 +149,7 @@ impl FleetState {
             report,
             since_s,
             distance,
+            bucket_m: grid.cell_m(),
         });
         self.deferred.clear();
     }
@@ -175,8 +179,9 @@ impl FleetState {
                     .distance
                     .entry(id)
                     .or_insert_with(|| at.map_or(f64::MAX, |p| p.distance(split.report)));
-                // search_order sorts by distance from the report: the distance stands for it.
-                (id, Vec2::new(d, 0.0))
+                // search_order sorts by distance from the report: the distance in whole
+                // cells stands for it.
+                (id, Vec2::new((d / split.bucket_m).floor(), 0.0))
             })
             .collect();
         allocation::search_order(&order, Vec2::ZERO)
@@ -405,6 +410,29 @@ mod tests {
             count += 1;
         }
         assert!(count > 20, "{count}");
+    }
+
+    #[test]
+    fn drones_within_a_cell_of_each_other_are_ordered_by_id() {
+        // What each drone saw of the others' positions differs by a few metres (statuses of
+        // different ages): the order must not.
+        let g = grid();
+        let report = Vec2::new(150.0, 150.0);
+        let orders: Vec<Vec<DroneId>> = [(0.0, 3.0), (3.0, 0.0)]
+            .into_iter()
+            .map(|(a, b)| {
+                let mut fleet = FleetState::new(FleetSettings::new(1));
+                fleet.hear(
+                    &g,
+                    &message(2, 0.0, status(Vec2::new(10.0 + a, 10.0), Phase::Patrol)),
+                    0.0,
+                );
+                fleet.begin_search(&g, report, 0.0, Vec2::new(10.0 + b, 10.0), 0.0);
+                fleet.search_order(0.0)
+            })
+            .collect();
+        assert_eq!(orders[0], vec![1, 2]);
+        assert_eq!(orders[0], orders[1]);
     }
 
     #[test]
