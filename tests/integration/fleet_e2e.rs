@@ -47,7 +47,7 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
             &format!("fleet{id}"),
             sim,
             &format!(
-                "{}\n{ground}\n[virtual_survivor]\nstart_m = [50.0, -50.0]\nheading_deg = 135.0\n\
+                "{}\n{ground}\n[virtual_survivor]\nstart_m = [60.0, 70.0]\nheading_deg = 45.0\n\
                  speed_mps = 0.0\ntime_scale = 5.0\n\n[fleet]\nenabled = true\nname = \"{fleet}\"\n\
                  drone_id = {id}\nlisten = [\"tcp/127.0.0.1:{}\"]\nconnect = [{}]\n\
                  silence_timeout_s = 3.0\nrequire_signing = true\nsigning_key_file = \"KEYFILE\"\n",
@@ -68,8 +68,9 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         daemons.push(daemon);
     }
     // The ground station listens where the drones connect to (the fourth port). The report
-    // puts the survivor 130 m from where they stand, heading their way.
-    let report = near_home(-40.0, 40.0);
+    // puts the survivor 57 m south-west of where the drones stand, heading north-east; the
+    // survivor stands 150 m further on, at (60, 70).
+    let report = near_home(-40.0, -40.0);
     let mut ground = Running(
         Command::new("python3")
             .arg(concat!(
@@ -82,7 +83,7 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
                 &format!("tcp/127.0.0.1:{}", ports[3]),
                 &report.lat_deg.to_string(),
                 &report.lon_deg.to_string(),
-                "135",
+                "45",
                 "3",
             ])
             .stdin(Stdio::piped())
@@ -111,7 +112,7 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         "--lon",
         &report.lon_deg.to_string(),
         "--heading",
-        "135",
+        "45",
     ]);
     // Then the Python ground station's own reports on the bus: one with a wrong key, one
     // good (the same sighting again).
@@ -198,10 +199,8 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         shared.is_empty(),
         "cells looked at by two drones: {shared:?}"
     );
-    assert!(
-        looks.iter().any(|(from, _, _)| *from == 3),
-        "drone 3 looked at nothing before it died"
-    );
+    // The two left searched on after drone 3 died.
+    assert!(looks.iter().any(|(from, _, after)| *after && *from != 3));
     // The others carry on: drone 1 and 2 return home after the find and land.
     for (daemon, child) in daemons.iter().zip(children.iter_mut()).take(2) {
         let Some(Running(child)) = child.as_mut() else {
