@@ -187,9 +187,6 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         }
     };
     mission.set_resume_policy(config.state.resume);
-    if config.fleet.enabled {
-        mission.join_fleet(config.fleet.settings());
-    }
 
     let v = &config.vehicle;
     let mut link_config = LinkConfig::new(v.url.clone());
@@ -211,11 +208,19 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         clock.clone(),
     ));
     let fleet = if config.fleet.enabled {
-        let fleet = Arc::new(
-            crate::fleet::FleetLink::open(&config.fleet, link.clone(), clock.clone()).await?,
-        );
-        tasks.spawn(fleet.clone().receive(gate.clone(), events.clone()));
-        Some(fleet)
+        match crate::fleet::FleetLink::open(&config.fleet, link.clone(), clock.clone()).await {
+            Ok(fleet) => {
+                let fleet = Arc::new(fleet);
+                tasks.spawn(fleet.clone().receive(gate.clone(), events.clone()));
+                mission.join_fleet(config.fleet.settings());
+                Some(fleet)
+            }
+            // A drone without its fleet still searches, alone, as one that lost the mesh.
+            Err(e) => {
+                log::error!("fleet unavailable, searching alone: {e:#}");
+                None
+            }
+        }
     } else {
         None
     };

@@ -177,3 +177,24 @@ fn the_ground_sees_the_fleet_reports_to_it_and_a_flood_is_held() {
     );
     drop(child);
 }
+
+#[test]
+fn a_drone_whose_fleet_cannot_open_searches_alone() {
+    // Something else holds the port the fleet would listen on.
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port();
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new(
+        "fleetdown",
+        &sim,
+        &format!(
+            "{SMALL_AREA}\n[virtual_survivor]\nstart_m = [20.0, 20.0]\nheading_deg = 90.0\n\
+             speed_mps = 0.0\nobserver_m = [20.0, 20.0]\n\n[fleet]\nenabled = true\n\
+             listen = [\"tcp/127.0.0.1:{port}\"]\n"
+        ),
+    );
+    let log = daemon.run(Duration::from_secs(90));
+    assert!(log.contains("fleet unavailable, searching alone"), "{log}");
+    assert!(log.contains("survivor found"), "{log}");
+    drop(taken);
+}
