@@ -47,12 +47,16 @@ async fn show_status(args: &StatusArgs) -> Result<()> {
     let bus = GroundBus::open(&args.bus).await?;
     let mut rows: BTreeMap<u16, DroneRow> = BTreeMap::new();
     loop {
-        bus.listen(Duration::from_secs_f64(args.seconds), |envelope, heard| {
-            if let (Sender::Drone(id), Body::Status(status)) = (envelope.from, envelope.body) {
-                rows.insert(id, DroneRow { status, heard });
-            }
-            true
-        })
+        bus.listen(
+            Duration::from_secs_f64(args.seconds),
+            async { Ok(()) },
+            |envelope, heard| {
+                if let (Sender::Drone(id), Body::Status(status)) = (envelope.from, envelope.body) {
+                    rows.insert(id, DroneRow { status, heard });
+                }
+                true
+            },
+        )
         .await?;
         if rows.is_empty() {
             println!(

@@ -176,7 +176,8 @@ async fn send_zenoh(args: &ReportArgs, report: ObserverReport) -> Result<()> {
         heading_sigma_deg: unknown(report.heading_sigma_deg),
     };
     let mut accepted_by = None;
-    let listening = bus.listen(Duration::from_secs(5), |envelope, _| {
+    let send = bus.report(&args.ground_name, utc_now_us(), wire.clone());
+    bus.listen(Duration::from_secs(5), send, |envelope, _| {
         if let (Sender::Drone(id), Body::Report(r)) = (&envelope.from, &envelope.body)
             && r.heading_deg == wire.heading_deg
         {
@@ -184,15 +185,8 @@ async fn send_zenoh(args: &ReportArgs, report: ObserverReport) -> Result<()> {
             return false;
         }
         true
-    });
-    let seq = utc_now_us();
-    let (listened, sent) = tokio::join!(listening, async {
-        // The subscriber first, so the drone's answer is not missed.
-        tokio::time::sleep(Duration::from_millis(200)).await;
-        bus.report(&args.ground_name, seq, wire.clone()).await
-    });
-    listened?;
-    sent?;
+    })
+    .await?;
     let _ = bus.session.close().await;
     match accepted_by {
         Some(id) => {

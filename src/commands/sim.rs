@@ -126,21 +126,7 @@ pub fn run(args: &SimArgs) -> Result<()> {
         return Ok(());
     }
 
-    let bar = ProgressBar::new(args.runs);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} runs, {eta} left")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar.set_message(scenario.name.clone());
-    let comparison = sim::compare_fleet(
-        &scenario,
-        &args.strategies,
-        &fleet,
-        args.runs,
-        args.seed,
-        &|| bar.inc(1),
-    )?;
-    bar.finish_and_clear();
+    let comparison = compare_with_progress(args, &scenario, &fleet, scenario.name.clone())?;
 
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
@@ -158,24 +144,39 @@ pub fn run(args: &SimArgs) -> Result<()> {
     Ok(())
 }
 
+/// The Monte-Carlo comparison of `args.strategies` flown by `fleet`, with a progress bar.
+fn compare_with_progress(
+    args: &SimArgs,
+    scenario: &Scenario,
+    fleet: &sim::FleetSim,
+    message: String,
+) -> Result<Comparison> {
+    let bar = ProgressBar::new(args.runs);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} runs, {eta} left")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message(message);
+    let comparison = sim::compare_fleet(
+        scenario,
+        &args.strategies,
+        fleet,
+        args.runs,
+        args.seed,
+        &|| bar.inc(1),
+    )?;
+    bar.finish_and_clear();
+    Ok(comparison)
+}
+
 /// `--drones 1,2,4`: the same worlds flown by each fleet size, a table for each, and with
 /// `--out` the time to find after the report per strategy and fleet size.
 fn compare_fleet_sizes(args: &SimArgs, scenario: &Scenario) -> Result<()> {
     let mut comparisons = Vec::new();
     for &drones in &args.drones {
         let fleet = args.fleet(drones)?;
-        let bar = ProgressBar::new(args.runs);
-        bar.set_message(format!("{} x{drones}", scenario.name));
-        let c = sim::compare_fleet(
-            scenario,
-            &args.strategies,
-            &fleet,
-            args.runs,
-            args.seed,
-            &|| bar.inc(1),
-        )?;
-        bar.finish_and_clear();
-        comparisons.push(c);
+        let message = format!("{} x{drones}", scenario.name);
+        comparisons.push(compare_with_progress(args, scenario, &fleet, message)?);
     }
     let stdout = std::io::stdout();
     let mut out = stdout.lock();

@@ -71,10 +71,13 @@ impl GroundBus {
         })
     }
 
-    /// Reads the fleet's messages for `window`, each checked as a drone checks them.
+    /// Subscribes, runs `first` (a put whose answer must not be missed), then reads the
+    /// fleet's messages for `window`, each checked as a drone checks them, until `each`
+    /// returns false.
     pub async fn listen(
         &self,
         window: Duration,
+        first: impl std::future::Future<Output = Result<()>>,
         mut each: impl FnMut(Envelope, Instant) -> bool,
     ) -> Result<()> {
         let subscriber = self
@@ -82,6 +85,7 @@ impl GroundBus {
             .declare_subscriber(wire::fleet_key_expr(&self.fleet))
             .await
             .map_err(|e| anyhow::anyhow!("zenoh subscribe: {e}"))?;
+        first.await?;
         let checks = Checks {
             fleet: &self.fleet,
             key: self.key.as_ref(),

@@ -3,15 +3,8 @@
 //! of reports on the bus is held in bounded memory while the drone keeps talking.
 
 use crate::common::daemon::{Daemon, Running, SMALL_AREA, VehicleSim};
-use crate::common::{near_home, sarpilot};
+use crate::common::{free_tcp_port, near_home, sarpilot};
 use std::time::{Duration, Instant};
-
-fn free_tcp_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free TCP port")
-}
 
 fn rss_kb(pid: u32) -> u64 {
     std::fs::read_to_string(format!("/proc/{pid}/status"))

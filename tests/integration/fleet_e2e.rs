@@ -6,20 +6,13 @@
 //! report signed with a wrong key is refused and counted.
 
 use crate::common::daemon::{Daemon, Running, VehicleSim};
-use crate::common::near_home;
+use crate::common::{free_tcp_port, near_home};
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const KEY_HEX: &str = "5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a";
-
-fn free_tcp_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free TCP port")
-}
 
 #[test]
 fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {

@@ -42,6 +42,14 @@ pub fn free_udp_port() -> u16 {
         .expect("a free port")
 }
 
+/// A free loopback TCP port (for Zenoh endpoints).
+pub fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free TCP port")
+}
+
 pub fn encode(system: u8, component: u8, message: &Message) -> Vec<u8> {
     let mut bytes = Vec::new();
     let header = MavHeader {
