@@ -4,6 +4,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod area;
 pub mod fleet;
 pub mod geo;
 pub mod kinematics;

@@ -1,8 +1,9 @@
-//! The search area: a rectangle in the local frame cut into square cells.
+//! The search grid: a rectangle cut into square cells, turned and masked for a polygon.
 
 use super::PlanError;
-use crate::geo::Vec2;
+use crate::geo::{Vec2, normalize_bearing_deg};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// The most cells a grid may have; keeps a plan within memory on a Raspberry Pi
 /// (25 M cells, i.e. 5000 x 5000) and the paper's weights far inside 64 bits.
@@ -33,9 +34,18 @@ pub fn camera_footprint_m(altitude_m: f64, fov_deg: f64) -> Result<f64, PlanErro
     Ok(2.0 * altitude_m * (fov_deg.to_radians() / 2.0).tan())
 }
 
-/// A rectangular search area in the local frame, cut into square cells of side `cell_m`.
-/// A last row or column that does not fill a whole cell is a narrower cell.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// The most cells a masked grid (a polygon's) may have: its look points are kept per cell.
+pub const MAX_MASKED_CELLS: usize = 1_000_000;
+
+/// A rectangular search area cut into square cells of side `cell_m`. A last row or column
+/// that does not fill a whole cell is a narrower cell.
+///
+/// The grid has its own frame: metres along its column axis (x, "width") and its row axis (y,
+/// "height") from `origin`, the outer corner of cell (0, 0). Today's grids have the column axis
+/// east and the row axis north; a polygon's grid is turned so that its columns run along the
+/// polygon's longest side. A polygon's grid is also masked: only the cells the area covers are
+/// searchable, each with the point it is looked at from.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
     origin: Vec2,
     width_m: f64,
@@ -43,13 +53,42 @@ pub struct Grid {
     cell_m: f64,
     cols: u32,
     rows: u32,
+    /// Compass bearing of the column axis: 90 (east) unless turned.
+    axis_bearing_deg: f64,
+    /// Unit vectors of the column and row axes in the mission frame.
+    axis_x: Vec2,
+    axis_y: Vec2,
+    mask: Option<Arc<Mask>>,
+}
+
+/// The searchable cells of a masked grid and their look points (row-major; NaN: not searchable).
+#[derive(Debug, PartialEq)]
+struct Mask {
+    look: Vec<Vec2>,
+    searchable: usize,
 }
 
 impl Grid {
     /// An area of `width_m` x `height_m` whose south-west corner is `origin`.
     pub fn new(origin: Vec2, width_m: f64, height_m: f64, cell_m: f64) -> Result<Self, PlanError> {
+        Self::oriented(origin, 90.0, width_m, height_m, cell_m)
+    }
+
+    /// A grid whose column axis points at compass bearing `axis_bearing_deg` (90: east, as
+    /// [`Grid::new`]), its rows along the axis 90 degrees counter-clockwise of it; `origin` is
+    /// the outer corner of cell (0, 0) in the mission frame.
+    pub fn oriented(
+        origin: Vec2,
+        axis_bearing_deg: f64,
+        width_m: f64,
+        height_m: f64,
+        cell_m: f64,
+    ) -> Result<Self, PlanError> {
         if !origin.is_finite() {
             return Err(PlanError::invalid("origin", "must be finite"));
+        }
+        if !axis_bearing_deg.is_finite() {
+            return Err(PlanError::invalid("axis bearing", "must be finite"));
         }
         for (name, value) in [("width", width_m), ("height", height_m), ("cell", cell_m)] {
             if !(value.is_finite() && value > 0.0) {
@@ -64,6 +103,14 @@ impl Grid {
                 limit: MAX_CELLS,
             });
         }
+        let axis_bearing_deg = normalize_bearing_deg(axis_bearing_deg);
+        // Exact axes for the unturned grid, so that today's plans are bit for bit today's.
+        let (axis_x, axis_y) = if axis_bearing_deg == 90.0 {
+            (Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0))
+        } else {
+            let x = Vec2::from_bearing_deg(axis_bearing_deg);
+            (x, Vec2::new(-x.y, x.x))
+        };
         Ok(Self {
             origin,
             width_m,
@@ -71,7 +118,44 @@ impl Grid {
             cell_m,
             cols: cols as u32,
             rows: rows as u32,
+            axis_bearing_deg,
+            axis_x,
+            axis_y,
+            mask: None,
         })
+    }
+
+    /// Keeps searchable the cells `look` gives a look point for (called with each cell and its
+    /// geometric centre, row-major); the others are not searched. A grid above
+    /// [`MAX_MASKED_CELLS`] cannot be masked.
+    pub fn with_mask(
+        mut self,
+        mut look: impl FnMut(Cell, Vec2) -> Option<Vec2>,
+    ) -> Result<Self, PlanError> {
+        let count = self.cell_count();
+        if count > MAX_MASKED_CELLS {
+            return Err(PlanError::TooLarge {
+                cells: count as f64,
+                limit: MAX_MASKED_CELLS as u64,
+            });
+        }
+        let mut points = Vec::with_capacity(count);
+        let mut searchable = 0;
+        for index in 0..count {
+            let cell = self.cell_at_index(index);
+            match look(cell, self.geometric_center(cell)).filter(|p| p.is_finite()) {
+                Some(point) => {
+                    searchable += 1;
+                    points.push(point);
+                }
+                None => points.push(Vec2::new(f64::NAN, f64::NAN)),
+            }
+        }
+        self.mask = Some(Arc::new(Mask {
+            look: points,
+            searchable,
+        }));
+        Ok(self)
     }
 
     pub fn origin(&self) -> Vec2 {
@@ -95,6 +179,61 @@ impl Grid {
     pub fn cell_count(&self) -> usize {
         self.cols as usize * self.rows as usize
     }
+    pub fn axis_bearing_deg(&self) -> f64 {
+        self.axis_bearing_deg
+    }
+    /// Turned away from east/north: positions must go through the grid frame.
+    pub fn is_turned(&self) -> bool {
+        self.axis_bearing_deg != 90.0
+    }
+    pub fn is_masked(&self) -> bool {
+        self.mask.is_some()
+    }
+
+    /// Whether the cell is searched: every cell of an unmasked grid.
+    pub fn is_searchable(&self, cell: Cell) -> bool {
+        match &self.mask {
+            None => cell.col < self.cols && cell.row < self.rows,
+            Some(mask) => mask
+                .look
+                .get(self.index(cell))
+                .is_some_and(|p| p.is_finite()),
+        }
+    }
+
+    /// The cells searched.
+    pub fn searchable_count(&self) -> usize {
+        self.mask
+            .as_ref()
+            .map_or(self.cell_count(), |mask| mask.searchable)
+    }
+
+    /// The searchable cells, row-major.
+    pub fn searchable_cells(&self) -> impl Iterator<Item = Cell> + '_ {
+        (0..self.cell_count())
+            .map(|index| self.cell_at_index(index))
+            .filter(|&cell| self.is_searchable(cell))
+    }
+
+    /// Mission frame to the grid's: metres along the column and row axes from `origin`.
+    pub fn to_grid_frame(&self, p: Vec2) -> Vec2 {
+        let d = p - self.origin;
+        Vec2::new(
+            d.x * self.axis_x.x + d.y * self.axis_x.y,
+            d.x * self.axis_y.x + d.y * self.axis_y.y,
+        )
+    }
+
+    /// The grid's frame to the mission frame.
+    pub fn from_grid_frame(&self, q: Vec2) -> Vec2 {
+        self.origin + self.axis_x * q.x + self.axis_y * q.y
+    }
+
+    /// A compass heading as a bearing in the grid's frame, where the row axis is "north":
+    /// the paper's quadrants are then the grid's.
+    pub fn heading_in_grid_deg(&self, heading_deg: f64) -> f64 {
+        normalize_bearing_deg(heading_deg - (self.axis_bearing_deg - 90.0))
+    }
 
     /// Row-major index of a cell, for dense per-cell arrays.
     pub fn index(&self, cell: Cell) -> usize {
@@ -109,11 +248,41 @@ impl Grid {
         }
     }
 
+    /// Inside the grid's rectangle (a masked grid's area may be smaller: see its `Area`).
     pub fn contains(&self, point: Vec2) -> bool {
-        let local = point - self.origin;
+        let local = self.to_grid_frame(point);
         local.is_finite()
             && (0.0..=self.width_m).contains(&local.x)
             && (0.0..=self.height_m).contains(&local.y)
+    }
+
+    /// The nearest point of the grid's rectangle.
+    pub fn clamp(&self, point: Vec2) -> Vec2 {
+        let local = self.to_grid_frame(point);
+        self.from_grid_frame(Vec2::new(
+            local.x.clamp(0.0, self.width_m),
+            local.y.clamp(0.0, self.height_m),
+        ))
+    }
+
+    /// How far `point` is outside the grid's rectangle; 0 inside.
+    pub fn distance_outside(&self, point: Vec2) -> f64 {
+        let local = self.to_grid_frame(point);
+        let dx = (-local.x).max(local.x - self.width_m).max(0.0);
+        let dy = (-local.y).max(local.y - self.height_m).max(0.0);
+        dx.hypot(dy)
+    }
+
+    /// How far `point` is inside the rectangle from its nearest edge, along each axis: (from
+    /// the low edge, from the high edge) for columns, then rows, in metres.
+    pub fn edge_distances(&self, point: Vec2) -> [f64; 4] {
+        let local = self.to_grid_frame(point);
+        [
+            local.x,
+            self.width_m - local.x,
+            local.y,
+            self.height_m - local.y,
+        ]
     }
 
     /// The cell holding `point`; a point on the far edge belongs to the last cell.
@@ -129,7 +298,7 @@ impl Grid {
                 height: self.height_m,
             });
         }
-        let local = point - self.origin;
+        let local = self.to_grid_frame(point);
         let col = ((local.x / self.cell_m) as u32).min(self.cols - 1);
         let row = ((local.y / self.cell_m) as u32).min(self.rows - 1);
         Ok(Cell { col, row })
@@ -137,7 +306,7 @@ impl Grid {
 
     /// The cell nearest `point`, clamping points outside the area onto its edge.
     pub fn nearest_cell(&self, point: Vec2) -> Cell {
-        let local = point - self.origin;
+        let local = self.to_grid_frame(point);
         let clamp = |v: f64, n: u32| {
             if v.is_finite() {
                 ((v / self.cell_m).max(0.0) as u32).min(n - 1)
@@ -151,14 +320,57 @@ impl Grid {
         }
     }
 
-    /// Centre of a cell (of its narrower part, for a partial last cell).
+    /// The searchable cell nearest `point` (by look point), if any cell is searchable.
+    pub fn nearest_searchable(&self, point: Vec2) -> Option<Cell> {
+        let cell = self.nearest_cell(point);
+        if self.is_searchable(cell) {
+            return Some(cell);
+        }
+        self.searchable_cells().min_by(|a, b| {
+            self.center(*a)
+                .distance(point)
+                .total_cmp(&self.center(*b).distance(point))
+        })
+    }
+
+    /// Where a cell is looked at from: a masked cell's look point, else its geometric centre.
     pub fn center(&self, cell: Cell) -> Vec2 {
+        match self
+            .mask
+            .as_ref()
+            .and_then(|m| m.look.get(self.index(cell)))
+        {
+            Some(point) if point.is_finite() => *point,
+            _ => self.geometric_center(cell),
+        }
+    }
+
+    /// Centre of a cell (of its narrower part, for a partial last cell).
+    pub fn geometric_center(&self, cell: Cell) -> Vec2 {
         let axis = |index: u32, extent: f64| {
             let low = f64::from(index) * self.cell_m;
             let high = (low + self.cell_m).min(extent);
             (low + high) / 2.0
         };
-        self.origin + Vec2::new(axis(cell.col, self.width_m), axis(cell.row, self.height_m))
+        self.from_grid_frame(Vec2::new(
+            axis(cell.col, self.width_m),
+            axis(cell.row, self.height_m),
+        ))
+    }
+
+    /// The four corners of a cell's footprint (its part inside the rectangle), in the mission
+    /// frame, counter-clockwise.
+    pub fn footprint(&self, cell: Cell) -> [Vec2; 4] {
+        let low_x = f64::from(cell.col) * self.cell_m;
+        let low_y = f64::from(cell.row) * self.cell_m;
+        let high_x = (low_x + self.cell_m).min(self.width_m);
+        let high_y = (low_y + self.cell_m).min(self.height_m);
+        [
+            self.from_grid_frame(Vec2::new(low_x, low_y)),
+            self.from_grid_frame(Vec2::new(high_x, low_y)),
+            self.from_grid_frame(Vec2::new(high_x, high_y)),
+            self.from_grid_frame(Vec2::new(low_x, high_y)),
+        ]
     }
 
     /// The four corner cells, south-west, south-east, north-west, north-east.
@@ -222,6 +434,45 @@ mod tests {
     fn exact_multiples_do_not_gain_a_sliver() {
         let grid = Grid::new(Vec2::ZERO, 600.0, 600.0, 18.75).unwrap();
         assert_eq!(grid.cols(), 32);
+    }
+
+    #[test]
+    fn a_turned_grid_maps_through_its_frame() {
+        // Columns along north-east: cell (0, 0) spans 10 m toward 45 deg from the origin.
+        let grid = Grid::oriented(Vec2::new(5.0, 5.0), 45.0, 30.0, 20.0, 10.0).unwrap();
+        assert!(grid.is_turned());
+        let c = grid.geometric_center(Cell { col: 0, row: 0 });
+        let expected = Vec2::new(5.0, 5.0)
+            + Vec2::from_bearing_deg(45.0) * 5.0
+            + Vec2::from_bearing_deg(315.0) * 5.0;
+        assert!(c.distance(expected) < 1e-9, "{c:?}");
+        assert_eq!(grid.cell_of(c).unwrap(), Cell { col: 0, row: 0 });
+        let p = Vec2::new(17.0, -3.0);
+        assert!(grid.from_grid_frame(grid.to_grid_frame(p)).distance(p) < 1e-9);
+        // A heading along the columns is "east" in the grid's frame.
+        assert!((grid.heading_in_grid_deg(45.0) - 90.0).abs() < 1e-9);
+        assert_eq!(
+            Grid::new(Vec2::ZERO, 10.0, 10.0, 1.0)
+                .unwrap()
+                .heading_in_grid_deg(33.0),
+            33.0
+        );
+    }
+
+    #[test]
+    fn a_mask_keeps_the_cells_given_a_look_point() {
+        let grid = Grid::new(Vec2::ZERO, 30.0, 10.0, 10.0)
+            .unwrap()
+            .with_mask(|cell, centre| (cell.col != 1).then_some(centre + Vec2::new(1.0, 0.0)))
+            .unwrap();
+        assert_eq!(grid.searchable_count(), 2);
+        assert!(!grid.is_searchable(Cell { col: 1, row: 0 }));
+        assert_eq!(grid.center(Cell { col: 2, row: 0 }), Vec2::new(26.0, 5.0));
+        assert_eq!(
+            grid.nearest_searchable(Vec2::new(15.0, 5.0)),
+            Some(Cell { col: 0, row: 0 })
+        );
+        assert_eq!(grid.searchable_cells().count(), 2);
     }
 
     #[test]

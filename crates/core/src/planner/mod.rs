@@ -9,7 +9,7 @@ mod strategy;
 mod weight_based;
 mod weights;
 
-pub use grid::{Cell, Grid, MAX_CELLS, camera_footprint_m};
+pub use grid::{Cell, Grid, MAX_CELLS, MAX_MASKED_CELLS, camera_footprint_m};
 pub use lawn_mower::{
     CellRect, boustrophedon, lawn_mower_plan, quadrant_rect, weighted_lawn_mower_plan,
 };
