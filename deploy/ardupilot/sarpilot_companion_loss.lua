@@ -12,6 +12,7 @@
 -- new heartbeat from the companion arms it again. Before the companion has been heard at all
 -- since boot it does nothing, so GUIDED flights without sarpilot are left alone.
 --
+-- For ArduCopter 4.5 to 4.7: every binding and parameter it uses exists in those releases.
 -- Install: SCR_ENABLE 1, copy this file into the scripts folder of the SD card (APM/scripts),
 -- reboot; the SARC_ parameters appear after the first boot with the script.
 
@@ -52,6 +53,19 @@ local function get(name)
     return param:get(PARAM_TABLE_PREFIX .. name) or 0
 end
 
+-- This vehicle's MAVLink system id. ArduPilot 4.7 moved SYSID_THISMAV to MAV_SYSID and left
+-- no alias: on 4.7 the old name reads as nil, on 4.5 and 4.6 the new one does.
+local SYSID_PARAMETERS = { "MAV_SYSID", "SYSID_THISMAV" }
+local function own_sysid()
+    for _, name in ipairs(SYSID_PARAMETERS) do
+        local sysid = param:get(name)
+        if sysid ~= nil then
+            return sysid
+        end
+    end
+    return nil
+end
+
 mavlink:init(RX_QUEUE_DEPTH, 1)
 mavlink:register_rx_msgid(HEARTBEAT_MSGID)
 
@@ -77,7 +91,7 @@ local function is_companion_heartbeat(message)
     local sysid, compid, msgid = decode_header(message)
     return msgid == HEARTBEAT_MSGID
         and compid == get("COMPID")
-        and sysid == param:get("SYSID_THISMAV")
+        and sysid == own_sysid()
 end
 
 local function receive_heartbeats(now_ms)
@@ -160,5 +174,10 @@ local function protected_update()
     return protected_update, PERIOD_MS
 end
 
-gcs:send_text(SEVERITY_INFO, "sarpilot: companion-loss failsafe loaded")
+if own_sysid() == nil then
+    -- without its own system id the script cannot recognise the companion: say so, loudly
+    gcs:send_text(SEVERITY_CRITICAL, "sarpilot: no MAV_SYSID/SYSID_THISMAV, failsafe off")
+else
+    gcs:send_text(SEVERITY_INFO, "sarpilot: companion-loss failsafe loaded")
+end
 return protected_update, PERIOD_MS

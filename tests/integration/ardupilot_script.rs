@@ -1,6 +1,7 @@
 //! The ArduPilot companion-loss script (`deploy/ardupilot/sarpilot_companion_loss.lua`) under
-//! the distribution's Lua 5.4 with the ArduPilot bindings stubbed
-//! (`tests/ardupilot/companion_loss.lua`), fed the heartbeat sarpilot really sends.
+//! the distribution's Lua 5.4, with the scripting engines of ArduPilot 4.5, 4.6 and 4.7 stubbed
+//! as strictly as their sources define them (`tests/ardupilot/companion_loss.lua`), fed the
+//! heartbeat sarpilot really sends.
 
 use sarpilot::vehicle::{LinkConfig, VehicleLink};
 use std::process::Command;
@@ -47,10 +48,12 @@ async fn the_companion_loss_script_passes_its_tests_under_lua() {
         "{stdout}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // The suite ran all its cases, this one among them.
-    assert!(
-        stdout.contains("ok     sarpilot's own heartbeat"),
-        "{stdout}"
-    );
+    // The suite ran all its cases against each release's engine, this one among them.
+    for release in ["4.5", "4.6", "4.7"] {
+        assert!(
+            stdout.contains(&format!("ok     {release} sarpilot's own heartbeat")),
+            "{stdout}"
+        );
+    }
     assert!(stdout.contains(" 0 failed"), "{stdout}");
 }
