@@ -318,13 +318,6 @@ impl DaemonConfig {
             key,
             reason: reason.to_string(),
         };
-        let positive = |key, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(invalid(key, "must be a finite number above 0"))
-            }
-        };
         // A plausible physical range for each quantity: past it a value is a typo or an
         // attack on the configuration, and would overflow a timer or fly off the map.
         let within = |key, v: f64, lo: f64, hi: f64| {
@@ -348,7 +341,7 @@ impl DaemonConfig {
         if v.system_id == 0 {
             return Err(invalid(
                 "vehicle.system_id",
-                "must be 1 to 255 (0 is broadcast)",
+                "must be between 1 and 255 (0 is broadcast)",
             ));
         }
         if !(5.0..=50.0).contains(&v.setpoint_rate_hz) {
@@ -357,18 +350,16 @@ impl DaemonConfig {
                 "must be between 5 and 50",
             ));
         }
-        positive("vehicle.heartbeat_timeout_s", v.heartbeat_timeout_s)?;
-        positive("vehicle.command_timeout_s", v.command_timeout_s)?;
+        within(
+            "vehicle.command_retries",
+            f64::from(v.command_retries),
+            0.0,
+            10.0,
+        )?;
         if let Err(reason) = check_link_url(&v.url) {
             return Err(invalid("vehicle.url", &reason));
         }
         let s = &self.search;
-        positive("search.width_m", s.width_m)?;
-        positive("search.height_m", s.height_m)?;
-        positive("search.cell_m", s.cell_m)?;
-        positive("search.altitude_m", s.altitude_m)?;
-        positive("search.cruise_speed_mps", s.cruise_speed_mps)?;
-        positive("search.acceptance_radius_m", s.acceptance_radius_m)?;
         if !s
             .origin_m
             .iter()
@@ -413,7 +404,6 @@ impl DaemonConfig {
             reason: e.to_string(),
         })?;
         let f = &self.failsafe;
-        positive("failsafe.flight_time_limit_s", f.flight_time_limit_s)?;
         within(
             "failsafe.flight_time_limit_s",
             f.flight_time_limit_s,
@@ -426,10 +416,12 @@ impl DaemonConfig {
             0.1,
             60.0,
         )?;
-        positive("failsafe.position_timeout_s", f.position_timeout_s)?;
-        if !(f.geofence_margin_m.is_finite() && f.geofence_margin_m >= 0.0) {
-            return Err(invalid("failsafe.geofence_margin_m", "must be >= 0"));
-        }
+        within(
+            "failsafe.geofence_margin_m",
+            f.geofence_margin_m,
+            0.0,
+            10_000.0,
+        )?;
         if !(0.0..100.0).contains(&f.battery_reserve_percent) {
             return Err(invalid(
                 "failsafe.battery_reserve_percent",
@@ -445,21 +437,25 @@ impl DaemonConfig {
                 "must be error, warn, info, debug or trace",
             ));
         }
-        if !(f.link_regained_grace_s.is_finite() && f.link_regained_grace_s >= 0.0) {
-            return Err(invalid("failsafe.link_regained_grace_s", "must be >= 0"));
-        }
-        if !(f.ground_link_timeout_s.is_finite() && f.ground_link_timeout_s >= 0.0) {
-            return Err(invalid(
-                "failsafe.ground_link_timeout_s",
-                "must be >= 0 (0 disables it)",
-            ));
-        }
-        if !(f.battery_drain_percent_per_min.is_finite() && f.battery_drain_percent_per_min > 0.0) {
-            return Err(invalid(
-                "failsafe.battery_drain_percent_per_min",
-                "must be above 0",
-            ));
-        }
+        within(
+            "failsafe.link_regained_grace_s",
+            f.link_regained_grace_s,
+            0.0,
+            600.0,
+        )?;
+        // 0 disables it.
+        within(
+            "failsafe.ground_link_timeout_s",
+            f.ground_link_timeout_s,
+            0.0,
+            3_600.0,
+        )?;
+        within(
+            "failsafe.battery_drain_percent_per_min",
+            f.battery_drain_percent_per_min,
+            0.1,
+            100.0,
+        )?;
         let g = &self.ground;
         if !g.url.is_empty()
             && let Err(reason) = check_link_url(&g.url)
@@ -498,26 +494,27 @@ impl DaemonConfig {
             ));
         }
         let r = &self.reports;
-        positive("reports.max_age_s", r.max_age_s)?;
-        for (key, value) in [
-            ("reports.area_margin_m", r.area_margin_m),
-            ("reports.max_future_s", r.max_future_s),
-            ("reports.min_interval_s", r.min_interval_s),
-            ("reports.max_speed_mps", r.max_speed_mps),
+        for (key, value, lo, hi) in [
+            ("reports.area_margin_m", r.area_margin_m, 0.0, 10_000.0),
+            ("reports.max_future_s", r.max_future_s, 0.0, 60.0),
+            ("reports.max_age_s", r.max_age_s, 1.0, 86_400.0),
+            ("reports.min_interval_s", r.min_interval_s, 0.0, 600.0),
+            ("reports.max_speed_mps", r.max_speed_mps, 0.0, 50.0),
         ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(invalid(key, "must be a finite number >= 0"));
-            }
+            within(key, value, lo, hi)?;
         }
         if !(0.0..=1.0).contains(&r.min_detection_confidence) {
             return Err(invalid(
                 "reports.min_detection_confidence",
-                "must be in [0, 1]",
+                "must be between 0 and 1",
             ));
         }
         // A full table is searched for the sender silent longest on every new one.
         if !(1..=65_536).contains(&r.max_senders) {
-            return Err(invalid("reports.max_senders", "must be in 1..=65536"));
+            return Err(invalid(
+                "reports.max_senders",
+                "must be between 1 and 65536",
+            ));
         }
         if let Some(vs) = &self.virtual_survivor {
             for (key, [east, north]) in [
@@ -526,6 +523,7 @@ impl DaemonConfig {
                     "virtual_survivor.observer_m",
                     vs.observer_m.unwrap_or_default(),
                 ),
+                ("virtual_survivor.goal_m", vs.goal_m.unwrap_or_default()),
             ] {
                 within(key, east, -100_000.0, 100_000.0)?;
                 within(key, north, -100_000.0, 100_000.0)?;
@@ -548,11 +546,6 @@ impl DaemonConfig {
                 0.0,
                 180.0,
             )?;
-            positive("virtual_survivor.time_scale", vs.time_scale)?;
-            positive("virtual_survivor.observer_radius_m", vs.observer_radius_m)?;
-            if !(vs.speed_mps.is_finite() && vs.speed_mps >= 0.0) {
-                return Err(invalid("virtual_survivor.speed_mps", "must be >= 0"));
-            }
         }
         if self.fleet.enabled {
             self.fleet

@@ -280,3 +280,198 @@ fn a_reload_checks_the_file_before_it_signals_the_daemon() {
     assert_eq!(bad.status.code(), Some(78));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A numeric key's range: section, key, lowest and highest accepted value, whether it is an
+/// integer, and other lines the section needs for the key to be checked at all.
+struct Range {
+    section: &'static str,
+    key: &'static str,
+    low: f64,
+    high: f64,
+    integer: bool,
+    context: &'static str,
+}
+
+const fn range(section: &'static str, key: &'static str, low: f64, high: f64) -> Range {
+    Range {
+        section,
+        key,
+        low,
+        high,
+        integer: false,
+        context: "",
+    }
+}
+
+const SURVIVOR: &str = "start_m = [0.0, 0.0]\nheading_deg = 90.0\nspeed_mps = 1.0\n";
+const FLEET: &str = "enabled = true\n";
+
+/// Every numeric key with a range of its own (the search area's size and cells, the observers
+/// and the battery reserve's open bound are tested above).
+const RANGES: &[Range] = &[
+    range("vehicle", "setpoint_rate_hz", 5.0, 50.0),
+    range("vehicle", "heartbeat_timeout_s", 0.5, 60.0),
+    range("vehicle", "command_timeout_s", 0.05, 30.0),
+    Range {
+        integer: true,
+        ..range("vehicle", "command_retries", 0.0, 10.0)
+    },
+    Range {
+        integer: true,
+        ..range("vehicle", "system_id", 1.0, 255.0)
+    },
+    range("search", "altitude_m", 1.0, 500.0),
+    range("search", "cruise_speed_mps", 0.5, 40.0),
+    range("search", "acceptance_radius_m", 0.1, 50.0),
+    range("search", "turn_accel_mps2", 0.1, 20.0),
+    range("search", "found_hover_s", 0.0, 3600.0),
+    range("failsafe", "flight_time_limit_s", 1.0, 86_400.0),
+    range("failsafe", "geofence_margin_m", 0.0, 10_000.0),
+    range("failsafe", "battery_drain_percent_per_min", 0.1, 100.0),
+    range("failsafe", "position_timeout_s", 0.1, 60.0),
+    range("failsafe", "ground_link_timeout_s", 0.0, 3600.0),
+    range("failsafe", "link_regained_grace_s", 0.0, 600.0),
+    range("ground", "status_rate_hz", 0.1, 10.0),
+    Range {
+        context: "enabled = true\nstatus_interval_s = 0.1\n",
+        ..range("fleet", "silence_timeout_s", 0.5, 600.0)
+    },
+    Range {
+        context: FLEET,
+        ..range("fleet", "look_staleness_s", 1.0, 3600.0)
+    },
+    Range {
+        context: "enabled = true\nsilence_timeout_s = 600.0\n",
+        ..range("fleet", "status_interval_s", 0.1, 60.0)
+    },
+    range("reports", "area_margin_m", 0.0, 10_000.0),
+    range("reports", "max_future_s", 0.0, 60.0),
+    range("reports", "max_age_s", 1.0, 86_400.0),
+    range("reports", "min_interval_s", 0.0, 600.0),
+    range("reports", "max_speed_mps", 0.0, 50.0),
+    range("reports", "min_detection_confidence", 0.0, 1.0),
+    Range {
+        integer: true,
+        ..range("reports", "max_senders", 1.0, 65_536.0)
+    },
+    Range {
+        context: SURVIVOR,
+        ..range("virtual_survivor", "heading_deg", 0.0, 360.0)
+    },
+    Range {
+        context: SURVIVOR,
+        ..range("virtual_survivor", "speed_mps", 0.0, 50.0)
+    },
+    Range {
+        context: SURVIVOR,
+        ..range("virtual_survivor", "observer_radius_m", 0.1, 100_000.0)
+    },
+    Range {
+        context: SURVIVOR,
+        ..range("virtual_survivor", "report_at_s", 0.0, 86_400.0)
+    },
+    Range {
+        context: SURVIVOR,
+        ..range("virtual_survivor", "time_scale", 0.01, 1000.0)
+    },
+    Range {
+        context: SURVIVOR,
+        ..range("virtual_survivor", "heading_noise_deg", 0.0, 180.0)
+    },
+];
+
+fn parse_with(r: &Range, value: f64) -> Result<(), String> {
+    let value = if r.integer {
+        format!("{}", value as i64)
+    } else if value.is_nan() {
+        "nan".to_string()
+    } else {
+        format!("{value:?}")
+    };
+    // The context without the key itself (a key given twice is a TOML error).
+    let context: String = r
+        .context
+        .lines()
+        .filter(|l| !l.starts_with(&format!("{} = ", r.key)))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let text = format!("[{}]\n{context}{} = {value}\n", r.section, r.key);
+    sarpilot::daemon::DaemonConfig::parse(&text)
+        .map(drop)
+        .map_err(|e| e.to_string())
+}
+
+/// Each key's comment in the shipped file: the comment lines above it and any after it.
+fn documentation(shipped: &str, section: &str, key: &str) -> String {
+    let lines: Vec<&str> = shipped.lines().collect();
+    let start = lines
+        .iter()
+        .position(|l| l.trim_start_matches(['#', ' ']) == format!("[{section}]"))
+        .unwrap_or_else(|| panic!("no [{section}] in deploy/sarpilot.toml"));
+    let at = (start + 1..lines.len())
+        .find(|&i| {
+            lines[i]
+                .trim_start_matches(['#', ' '])
+                .starts_with(&format!("{key} = "))
+        })
+        .unwrap_or_else(|| panic!("no {section}.{key} in deploy/sarpilot.toml"));
+    let mut text: Vec<&str> = lines[start + 1..at]
+        .iter()
+        .rev()
+        .take_while(|l| l.starts_with('#') && !l.contains(" = "))
+        .map(|l| l.trim_start_matches(['#', ' ']))
+        .collect();
+    text.reverse();
+    let line = lines[at].trim_start_matches(['#', ' ']);
+    text.extend(line.split_once('#').map(|(_, comment)| comment.trim()));
+    text.join(" ")
+}
+
+/// Each key accepts its range's ends and refuses what lies past them (1e300 among it) with a
+/// message naming the key and the range; deploy/sarpilot.toml states the same range.
+#[test]
+fn every_numeric_key_is_bounded_and_its_range_documented() {
+    let shipped = std::fs::read_to_string(SHIPPED).unwrap();
+    for r in RANGES {
+        let name = format!("{}.{}", r.section, r.key);
+        let stated = format!("{} to {}", r.low, r.high);
+        let doc = documentation(&shipped, r.section, r.key);
+        assert!(
+            doc.contains(&stated),
+            "deploy/sarpilot.toml does not give {name} the range {stated}: {doc:?}"
+        );
+        for value in [r.low, r.high] {
+            if let Err(e) = parse_with(r, value) {
+                panic!("{name} = {value} is in range, refused: {e}");
+            }
+        }
+        let step = if r.integer {
+            1.0
+        } else {
+            ((r.high - r.low) * 0.01).max(0.001)
+        };
+        let mut outside = vec![r.high + step];
+        if !r.integer {
+            outside.extend([1e300, f64::NAN]);
+        }
+        // Below an unsigned integer's 0 is a type error, named by the parser.
+        if !(r.integer && r.low == 0.0) {
+            outside.push(r.low - step);
+        }
+        // Above a u8's 255 is a type error too.
+        if r.key == "system_id" {
+            outside.retain(|&v| v < 256.0);
+        }
+        for value in outside {
+            let error = match parse_with(r, value) {
+                Ok(()) => panic!("{name} = {value} is out of range, accepted"),
+                Err(e) => e,
+            };
+            let range = format!("between {} and {}", r.low, r.high);
+            assert!(
+                error.contains(&name) && error.contains(&range),
+                "{name} = {value}: {error:?} does not name the key and the range {range}"
+            );
+        }
+    }
+}
