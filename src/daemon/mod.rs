@@ -460,7 +460,8 @@ impl Host {
                             .await?;
                         if climb.stalled {
                             log::warn!(
-                                "climb stalled at {:.1} m of {altitude_m:.1} m: taking control there",
+                                "climb stalled at {:.1} m of {altitude_m:.1} m: \
+                                 taking control there",
                                 climb.altitude_m
                             );
                         }
@@ -472,14 +473,14 @@ impl Host {
                                 east: 0.0,
                                 down: -altitude_m as f32,
                                 velocity: None,
- yaw_rad: None,
+                                yaw_rad: None,
                             },
                             |l| Setpoint {
                                 north: l.x,
                                 east: l.y,
                                 down: l.z,
                                 velocity: None,
- yaw_rad: None,
+                                yaw_rad: None,
                             },
                         );
                         flight.start_external_control(hold).await?;
