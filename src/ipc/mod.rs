@@ -390,3 +390,31 @@ fn serve(
         .map_err(|e| error("waitset")(format!("{e:?}")))?;
     failure.map_or(Ok(()), Err)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{align_of, size_of};
+
+    /// A C or C++ program maps the core type itself (its layout is tested next to it, in
+    /// `report`): the wrapper adds no byte and no alignment, and each type travels under the
+    /// name other languages' definitions give it.
+    fn carried_as<T: Plain>(name: &str) {
+        assert_eq!(size_of::<Shared<T>>(), size_of::<T>(), "{name}: size");
+        assert_eq!(
+            align_of::<Shared<T>>(),
+            align_of::<T>(),
+            "{name}: alignment"
+        );
+        assert_eq!(T::TYPE_NAME, name);
+        // SAFETY: `type_name` only returns the name; it reads and writes nothing.
+        assert_eq!(unsafe { <Shared<T> as ZeroCopySend>::type_name() }, name);
+    }
+
+    #[test]
+    fn shared_types_have_the_core_layouts_and_the_c_names() {
+        carried_as::<ObserverReport>("sarpilot::ObserverReport");
+        carried_as::<Detection>("sarpilot::Detection");
+        carried_as::<SearchStatus>("sarpilot::SearchStatus");
+    }
+}

@@ -3,6 +3,8 @@
 //! them. The types are `#[repr(C)]` plain numbers so other on-board processes, in Rust, C or
 //! C++, publish them over iceoryx2 without a copy (the daemon's `ipc` module carries them).
 
+#[cfg(test)]
+mod layout_tests;
 mod status;
 mod validate;
 
