@@ -140,7 +140,9 @@ fn sighup_reloads_the_failsafe_limits_in_flight() {
     let _ = Command::new("kill")
         .args(["-HUP", &child.id().to_string()])
         .status();
-    std::thread::sleep(Duration::from_millis(500));
+    // The second edit only once the first has been read: two SIGHUPs close together
+    // could be handled as one, and the bad file never seen.
+    daemon.wait_for_log("rejected, keeping the running configuration");
     std::fs::write(
         &daemon.config,
         format!("{good}\n[failsafe]\nflight_time_limit_s = 1.0\n"),

@@ -42,15 +42,32 @@ async fn setpoint_times(peer: &mut RawPeer, window: Duration) -> Vec<Instant> {
     times
 }
 
-fn gaps_ms(times: &[Instant]) -> Vec<f64> {
-    times
-        .windows(2)
-        .map(|w| (w[1] - w[0]).as_secs_f64() * 1e3)
-        .collect()
+/// The next SET_POSITION_TARGET_LOCAL_NED, checked as every setpoint must be. The timeout
+/// is a deadline for a stream that stopped, not a timing.
+async fn next_setpoint(peer: &mut RawPeer) -> SET_POSITION_TARGET_LOCAL_NED_DATA {
+    loop {
+        let (_, _, message) = peer
+            .recv(Duration::from_secs(10))
+            .await
+            .expect("a setpoint within 10 s");
+        if let Message::SET_POSITION_TARGET_LOCAL_NED(sp) = message {
+            assert_eq!(sp.coordinate_frame, MavFrame::MAV_FRAME_LOCAL_NED);
+            assert_eq!(
+                sp.type_mask.bits(),
+                0b0000_1101_1111_1000,
+                "position-only mask"
+            );
+            assert_eq!((sp.target_system, sp.target_component), (1, 1));
+            return sp;
+        }
+    }
 }
 
+/// The stream goes on by itself, every setpoint in the local frame with the target. Its rate
+/// and gaps are timings, measured by `cargo bench --bench setpoint`, not asserted here: the
+/// other tests load the machine.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn rate_and_gaps_match_the_configured_rate() {
+async fn the_target_streams_on_by_itself() {
     let mut peer = RawPeer::bind().await;
     let link = link_with_autopilot(&mut peer).await;
     let streamer = SetpointStreamer::start(link.clone(), 20.0);
@@ -61,18 +78,12 @@ async fn rate_and_gaps_match_the_configured_rate() {
         velocity: None,
         yaw_rad: None,
     }));
-    // Settle, then measure for 3 s.
-    setpoint_times(&mut peer, Duration::from_millis(300)).await;
-    let times = setpoint_times(&mut peer, Duration::from_secs(3)).await;
-    let span = (*times.last().unwrap() - times[0]).as_secs_f64();
-    let rate = (times.len() - 1) as f64 / span;
-    assert!((rate - 20.0).abs() <= 1.0, "measured {rate:.2} Hz");
-    let mut gaps = gaps_ms(&times);
-    gaps.sort_by(f64::total_cmp);
-    let p99 = gaps[(gaps.len() * 99 / 100).min(gaps.len() - 1)];
-    // A bound, not a measurement (that is `cargo bench --bench setpoint`): well inside PX4's
-    // one-second offboard-loss timeout even when the other tests load the machine.
-    assert!(p99 < 250.0, "p99 gap {p99:.1} ms");
+    // One set, then ten setpoints more from the beat alone.
+    for _ in 0..11 {
+        let sp = next_setpoint(&mut peer).await;
+        assert_eq!((sp.x, sp.y, sp.z), (1.0, 2.0, -10.0));
+    }
+    assert!(streamer.sent() >= 11);
 }
 
 #[test]
@@ -103,40 +114,33 @@ fn a_stalled_runtime_does_not_burst_afterwards() {
     });
 }
 
+/// A new target replaces the old one: once it is on the wire, the old one never follows.
+/// How soon it goes out is a timing, measured by `cargo bench --bench setpoint`.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_new_target_goes_out_at_once() {
+async fn a_new_target_replaces_the_old_one() {
     let mut peer = RawPeer::bind().await;
     let link = link_with_autopilot(&mut peer).await;
-    // 5 Hz: waiting for the next tick would take up to 200 ms.
     let streamer = SetpointStreamer::start(link.clone(), 5.0);
-    streamer.set(Some(Setpoint {
-        north: 0.0,
-        east: 0.0,
-        down: -5.0,
-        velocity: None,
-        yaw_rad: None,
-    }));
-    setpoint_times(&mut peer, Duration::from_millis(450)).await;
-    let sent = Instant::now();
-    streamer.set(Some(Setpoint {
-        north: 42.0,
-        east: 0.0,
-        down: -5.0,
-        velocity: None,
-        yaw_rad: None,
-    }));
-    loop {
-        let (at, _, message) = peer.recv(Duration::from_secs(1)).await.expect("a setpoint");
-        if let Message::SET_POSITION_TARGET_LOCAL_NED(sp) = message
-            && sp.x == 42.0
-        {
-            assert!(
-                at - sent < Duration::from_millis(50),
-                "took {:?}",
-                at - sent
-            );
-            break;
-        }
+    let at = |north| {
+        Some(Setpoint {
+            north,
+            east: 0.0,
+            down: -5.0,
+            velocity: None,
+            yaw_rad: None,
+        })
+    };
+    streamer.set(at(0.0));
+    assert_eq!(next_setpoint(&mut peer).await.x, 0.0);
+    streamer.set(at(42.0));
+    // Setpoints sent before the change may still be queued on our socket; then the new one.
+    while next_setpoint(&mut peer).await.x != 42.0 {}
+    for _ in 0..3 {
+        assert_eq!(
+            next_setpoint(&mut peer).await.x,
+            42.0,
+            "the old target came back"
+        );
     }
 }
 

@@ -166,6 +166,19 @@ impl Daemon {
         }
     }
 
+    /// Waits until the daemon has logged `text`.
+    pub fn wait_for_log(&self, text: &str) {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while !self.log().contains(text) {
+            assert!(
+                Instant::now() < deadline,
+                "never logged {text:?}; log:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
     pub fn record(&self) -> Option<serde_json::Value> {
         let text = std::fs::read_to_string(self.dir.join("state/mission.json")).ok()?;
         serde_json::from_str(&text).ok()

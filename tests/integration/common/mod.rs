@@ -35,19 +35,48 @@ pub fn sarpilot_ok(args: &[&str]) -> Vec<u8> {
     out.stdout
 }
 
+/// A loopback port, free for UDP and TCP, for a process the test starts to bind.
+///
+/// The kernel's own choice (bind to port 0) is no good here: the test must let the port go
+/// before the child binds it, and meanwhile the kernel may give the same port to any socket
+/// of any process (an outgoing `udpout` link, a connect). So the ports come from below the
+/// kernel's ephemeral range, which it never allocates from, and each at most once per test
+/// process (tests run side by side); where in that range a process starts depends on its id,
+/// so that test runs side by side rarely try the same ports.
 pub fn free_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
+    reserve_port()
 }
 
-/// A free loopback TCP port (for Zenoh endpoints).
+/// A free loopback TCP port (for Zenoh endpoints); see [`free_udp_port`].
 pub fn free_tcp_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free TCP port")
+    reserve_port()
+}
+
+fn reserve_port() -> u16 {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    const LOWEST: u32 = 10_000;
+    // Linux's default ephemeral range starts at 32768.
+    let ephemeral_start = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
+        .ok()
+        .and_then(|text| text.split_whitespace().next()?.parse::<u32>().ok())
+        .unwrap_or(32_768);
+    assert!(
+        ephemeral_start > LOWEST + 1_000,
+        "an ephemeral range from {ephemeral_start}"
+    );
+    let span = ephemeral_start - LOWEST;
+    let start = std::process::id().wrapping_mul(7_919) % span;
+    for _ in 0..span {
+        let port = LOWEST + (start + NEXT.fetch_add(1, Ordering::Relaxed)) % span;
+        let port = u16::try_from(port).expect("below 65536");
+        let free = std::net::UdpSocket::bind(("127.0.0.1", port)).is_ok()
+            && std::net::TcpListener::bind(("127.0.0.1", port)).is_ok();
+        if free {
+            return port;
+        }
+    }
+    panic!("no free loopback port below {ephemeral_start}");
 }
 
 pub fn encode(system: u8, component: u8, message: &Message) -> Vec<u8> {
