@@ -28,6 +28,7 @@
       <entry value="1" name="SARPILOT_OPERATOR_START"><description>Start the mission (take off and patrol).</description></entry>
       <entry value="2" name="SARPILOT_OPERATOR_ABORT"><description>Abort the search and return home.</description></entry>
       <entry value="3" name="SARPILOT_OPERATOR_RESUME"><description>Resume the search after the autopilot link came back, or after a takeover.</description></entry>
+      <entry value="4" name="SARPILOT_OPERATOR_RELOAD_AREA"><description>Read the search area again: the autopilot's geofence (area = "fence") or the area file (area = "file"). A changed area is replanned in flight.</description></entry>
     </enum>
   </enums>
   <messages>

@@ -9,11 +9,12 @@
 // `unsafe` only where iceoryx2's API asks for it: `ipc::Shared`.
 #![deny(unsafe_code)]
 
-pub use sarpilot_core::{geo, kinematics, mission, planner, report};
+pub use sarpilot_core::{area, geo, kinematics, mission, planner, report};
 pub use sarpilot_mavlink::{dialect, ground, status, vehicle};
 pub use sarpilot_sim as sim;
 pub use sarpilot_sim::sitl;
 
+pub mod area_file;
 pub mod daemon;
 pub mod fleet;
 #[allow(unsafe_code)]

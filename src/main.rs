@@ -32,6 +32,8 @@ enum Command {
     Demo(commands::demo::DemoArgs),
     /// Print the search plan for one observer report.
     Plan(commands::plan::PlanArgs),
+    /// The search area as the daemon flies it: show the configured one, check a GeoJSON file.
+    Area(commands::area::AreaArgs),
     /// Monte-Carlo comparison of search strategies on a scenario.
     Sim(commands::sim::SimArgs),
     /// Validate the configuration and print the effective one (exit 78 if invalid).
@@ -62,6 +64,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Demo(args) => commands::demo::run(&args),
         Command::Plan(args) => commands::plan::run(&args),
+        Command::Area(args) => commands::area::run(&args).map_err(anyhow::Error::from),
         Command::Sim(args) => commands::sim::run(&args),
         Command::Run(args) => commands::run::run(&args),
         Command::Report(args) => commands::report::run(&args),

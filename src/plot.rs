@@ -1,6 +1,7 @@
 //! Pictures: the weight map and visiting order of a plan, trajectories, CDFs. PNG or SVG by
 //! the file's extension. Text uses an embedded DejaVu font, so no system fonts are needed.
 
+use crate::area::Area;
 use crate::geo::Vec2;
 use crate::planner::{Grid, Plan};
 use anyhow::{Context as _, Result, bail};
@@ -184,16 +185,26 @@ impl Figure for TracksFigure<'_> {
             tracks,
             markers,
         } = *self;
-        let origin = grid.origin();
+        // The grid's rectangle, turned or not: its corners' bounding box.
+        let corners = [
+            Vec2::ZERO,
+            Vec2::new(grid.width_m(), 0.0),
+            Vec2::new(0.0, grid.height_m()),
+            Vec2::new(grid.width_m(), grid.height_m()),
+        ]
+        .map(|q| grid.from_grid_frame(q));
+        let low = corners.iter().fold(Vec2::new(f64::MAX, f64::MAX), |a, p| {
+            Vec2::new(a.x.min(p.x), a.y.min(p.y))
+        });
+        let high = corners.iter().fold(Vec2::new(f64::MIN, f64::MIN), |a, p| {
+            Vec2::new(a.x.max(p.x), a.y.max(p.y))
+        });
         let mut chart = ChartBuilder::on(root)
             .caption(title, (FONT, 20))
             .margin(15)
             .x_label_area_size(35)
             .y_label_area_size(50)
-            .build_cartesian_2d(
-                origin.x..origin.x + grid.width_m(),
-                origin.y..origin.y + grid.height_m(),
-            )?;
+            .build_cartesian_2d(low.x..high.x, low.y..high.y)?;
         chart
             .configure_mesh()
             .x_desc("x east (m)")
@@ -230,6 +241,89 @@ impl Figure for TracksFigure<'_> {
             .border_style(BLACK)
             .label_font((FONT, 14))
             .draw()?;
+        Ok(())
+    }
+}
+
+/// A search area: the polygon, its no-fly zones, the searchable cells' look points, and a
+/// path through them (the patrol), with home.
+pub fn plot_area(path: &Path, area: &Area, grid: &Grid, route: &[Vec2]) -> Result<()> {
+    save(path, (900, 900), &AreaFigure { area, grid, route })
+}
+
+struct AreaFigure<'a> {
+    area: &'a Area,
+    grid: &'a Grid,
+    route: &'a [Vec2],
+}
+
+impl Figure for AreaFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let AreaFigure { area, grid, route } = *self;
+        // Square axes around the area and home, so the shapes are not stretched.
+        let points = area.inclusion().iter().copied().chain([Vec2::ZERO]);
+        let (mut low, mut high) = (Vec2::new(f64::MAX, f64::MAX), Vec2::new(f64::MIN, f64::MIN));
+        for p in points {
+            low = Vec2::new(low.x.min(p.x), low.y.min(p.y));
+            high = Vec2::new(high.x.max(p.x), high.y.max(p.y));
+        }
+        let side = (high.x - low.x).max(high.y - low.y) * 1.05 + 1.0;
+        let centre = (low + high) * 0.5;
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!(
+                    "search area: {:.2} km2, {} cells, {} no-fly zones",
+                    area.area_m2() / 1e6,
+                    grid.searchable_count(),
+                    area.exclusions().len()
+                ),
+                (FONT, 20),
+            )
+            .margin(15)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d(
+                centre.x - side / 2.0..centre.x + side / 2.0,
+                centre.y - side / 2.0..centre.y + side / 2.0,
+            )?;
+        chart
+            .configure_mesh()
+            .x_desc("x east of home (m)")
+            .y_desc("y north of home (m)")
+            .label_style((FONT, 13))
+            .draw()?;
+        let closed = |ring: &[Vec2]| -> Vec<(f64, f64)> {
+            ring.iter().chain(ring.first()).map(|p| (p.x, p.y)).collect()
+        };
+        chart.draw_series(std::iter::once(Polygon::new(
+            closed(area.inclusion()),
+            BLUE.mix(0.08).filled(),
+        )))?;
+        chart.draw_series(std::iter::once(PathElement::new(
+            closed(area.inclusion()),
+            BLUE.stroke_width(2),
+        )))?;
+        for zone in area.exclusions() {
+            let ring = zone.outline(32);
+            chart.draw_series(std::iter::once(Polygon::new(
+                closed(&ring),
+                RED.mix(0.3).filled(),
+            )))?;
+        }
+        chart.draw_series(
+            grid.searchable_cells()
+                .map(|c| grid.center(c))
+                .map(|p| Circle::new((p.x, p.y), 2, BLACK.mix(0.5).filled())),
+        )?;
+        chart.draw_series(LineSeries::new(
+            route.iter().map(|p| (p.x, p.y)),
+            GREEN.mix(0.8).stroke_width(1),
+        ))?;
+        chart.draw_series(std::iter::once(Circle::new((0.0, 0.0), 6, BLACK.filled())))?;
+        chart.draw_series(std::iter::once(Text::new("home", (0.0, 0.0), (FONT, 15))))?;
         Ok(())
     }
 }

@@ -24,6 +24,7 @@ pub fn load(path: &std::path::Path) -> Result<DaemonConfig, super::Exit> {
     let config = DaemonConfig::load(Some(path)).map_err(invalid)?;
     config.signing().map_err(invalid)?;
     config.check_state_dir().map_err(invalid)?;
+    super::area::check_configured_file(&config.search)?;
     Ok(config)
 }
 

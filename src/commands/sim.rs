@@ -141,6 +141,19 @@ pub fn run(args: &SimArgs) -> Result<()> {
     if let Some(dir) = &args.out {
         write_out_dir(dir, &scenario, &comparison, args)?;
     }
+    check_inside(&comparison)
+}
+
+/// A polygon's runs: no strategy may set a target outside the area or in a no-fly zone.
+fn check_inside(c: &Comparison) -> Result<()> {
+    for (name, s) in &c.strategies {
+        if s.targets_outside > 0 {
+            anyhow::bail!(
+                "{name} set {} targets outside the area or in a no-fly zone",
+                s.targets_outside
+            );
+        }
+    }
     Ok(())
 }
 
@@ -206,7 +219,7 @@ fn compare_fleet_sizes(args: &SimArgs, scenario: &Scenario) -> Result<()> {
             .with_context(|| format!("writing {}", path.display()))?;
         fleet_plot(dir, scenario, &comparisons)?;
     }
-    Ok(())
+    comparisons.iter().try_for_each(check_inside)
 }
 
 #[cfg(feature = "plot")]

@@ -360,6 +360,15 @@ impl DaemonConfig {
             return Err(invalid("vehicle.url", &reason));
         }
         let s = &self.search;
+        within("search.max_area_km2", s.max_area_km2, 0.001, 1000.0)?;
+        within("search.max_transit_m", s.max_transit_m, 0.0, 50_000.0)?;
+        within("search.no_fly_margin_m", s.no_fly_margin_m, 0.0, 200.0)?;
+        if s.area == crate::mission::AreaSource::File && s.area_file.trim().is_empty() {
+            return Err(invalid(
+                "search.area_file",
+                "must name the GeoJSON file when area = \"file\"",
+            ));
+        }
         if !s
             .origin_m
             .iter()

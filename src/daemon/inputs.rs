@@ -118,6 +118,11 @@ impl InputGate {
         }
     }
 
+    /// A new search area for the reports' checks (the mission took a new one).
+    pub fn set_area(&self, area: crate::area::Area) {
+        self.validator().set_area(area);
+    }
+
     /// The validator; its state stays consistent even if a holder panicked (each check
     /// updates it last, in one step).
     fn validator(&self) -> std::sync::MutexGuard<'_, Validator> {

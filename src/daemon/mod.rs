@@ -2,6 +2,7 @@
 //! the setpoint streamer together as tokio tasks, and turns the mission's actions into
 //! MAVLink. The mission itself is `crate::mission`, the same code the tests drive by hand.
 
+mod area;
 mod clock;
 mod config;
 pub(crate) mod inputs;
@@ -200,7 +201,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     let (events, inbox) = mpsc::unbounded_channel::<Event>();
     let clock = options.clock.clone().unwrap_or_else(Clock::system);
     let mut tasks = tokio::task::JoinSet::new();
-    let validator = Validator::new(config.reports.clone(), config.search.grid()?);
+    let validator = Validator::new(config.reports.clone(), mission.area().clone());
     let gate = Arc::new(InputGate::new(
         validator,
         link.clone(),
@@ -258,6 +259,19 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     } else {
         None
     };
+    let area_reload = Arc::new(tokio::sync::Notify::new());
+    if config.search.area != crate::mission::AreaSource::Rectangle {
+        tasks.spawn(
+            area::AreaKeeper {
+                source: config.search.area,
+                file: config.search.area_file.clone().into(),
+                link: link.clone(),
+                events: events.clone(),
+                reload: area_reload.clone(),
+            }
+            .run(),
+        );
+    }
     tasks.spawn(forward_vehicle_state(link.clone(), events.clone()));
     tasks.spawn(forward_link_status(link.clone(), events.clone()));
     tasks.spawn(forward_return_profile(link.clone(), events.clone()));
@@ -296,6 +310,8 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         operations: tokio::task::JoinSet::new(),
         take_off: None,
         fleet,
+        area_reload,
+        area_fingerprint: None,
     };
     let mission_task = tokio::spawn(host.serve(inbox));
     let outcome = mission_task.await;
@@ -349,6 +365,10 @@ struct Host {
     take_off: Option<tokio::task::AbortHandle>,
     /// The fleet bus, when the drone searches with others.
     fleet: Option<Arc<crate::fleet::FleetLink>>,
+    /// Poked on the operator's "reload area": the area keeper reads it again.
+    area_reload: Arc<tokio::sync::Notify>,
+    /// The area the input gate checks reports against, once the mission has one.
+    area_fingerprint: Option<u64>,
 }
 
 impl Host {
@@ -402,10 +422,20 @@ impl Host {
                 self.found = Some((now, at));
                 self.tell(HostEvent::Found { time_s: now, at });
             }
+            if let Some(Event::Operator(crate::mission::OperatorCommand::ReloadArea)) = event {
+                self.area_reload.notify_one();
+            }
             let actions = match event {
                 Some(event) => self.mission.handle(event, now),
                 None => self.mission.handle_timeout(now),
             };
+            // Reports are checked against the area flown.
+            if self.mission.area_ready()
+                && self.area_fingerprint != Some(self.mission.area_fingerprint())
+            {
+                self.area_fingerprint = Some(self.mission.area_fingerprint());
+                self.gate.set_area(self.mission.area().clone());
+            }
             for action in actions {
                 self.execute(action, now).await;
             }

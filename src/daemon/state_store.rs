@@ -201,6 +201,7 @@ mod tests {
             target: None,
             flight_time_s: 12.5,
             return_reason: None,
+            area_fingerprint: None,
         }
     }
 

@@ -24,7 +24,8 @@ pub async fn play(
     follower: Option<mpsc::UnboundedSender<HostEvent>>,
     time_scale: f64,
 ) {
-    let Ok(grid) = search.grid() else { return };
+    // The configured rectangle: the virtual survivor plays the demo's and the tests' world.
+    let Ok(area) = search.rectangle() else { return };
     let point = |p: [f64; 2]| Vec2::new(p[0], p[1]);
     let mut survivor = Survivor::moving(
         point(config.start_m),
@@ -51,7 +52,7 @@ pub async fn play(
         let dt = (now - last).max(0.0) * config.time_scale;
         last = now;
         if dt > 0.0 {
-            survivor.step(&grid, dt, &mut rng);
+            survivor.step(&area, dt, &mut rng);
         }
         if now >= next_track {
             next_track = now + 1.0;

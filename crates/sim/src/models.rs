@@ -4,7 +4,8 @@ use crate::scenario::{Motion, Scenario};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use sarpilot_core::geo::{Vec2, normalize_bearing_deg};
-use sarpilot_core::planner::{Grid, Sighting};
+use sarpilot_core::area::Area;
+use sarpilot_core::planner::Sighting;
 
 /// The survivor: moves on a heading (with optional heading noise) or toward a goal, and stops
 /// at the area's edge.
@@ -57,7 +58,7 @@ impl Survivor {
         }
     }
 
-    pub fn step(&mut self, grid: &Grid, dt: f64, rng: &mut impl Rng) {
+    pub fn step(&mut self, area: &Area, dt: f64, rng: &mut impl Rng) {
         if self.stopped {
             return;
         }
@@ -77,16 +78,15 @@ impl Survivor {
             }
             _ => self.position + Vec2::from_bearing_deg(self.heading_deg) * step,
         };
-        if grid.contains(next) {
-            self.position = next;
-        } else {
+        if area.distance_outside(next) > 0.0 {
             // The paper's survivor stops at the edge of the environment.
-            let origin = grid.origin();
-            self.position = Vec2::new(
-                next.x.clamp(origin.x, origin.x + grid.width_m()),
-                next.y.clamp(origin.y, origin.y + grid.height_m()),
-            );
+            self.position = area.clamp(next);
             self.stopped = true;
+        } else if area.no_fly_zone_at(next).is_some() && area.no_fly_zone_at(self.position).is_none() {
+            // Nor do they walk into what the team fenced off (a mast, a river's deep channel).
+            self.stopped = true;
+        } else {
+            self.position = next;
         }
     }
 }
@@ -113,7 +113,7 @@ pub fn observe(
     survivor: &Survivor,
     now_s: f64,
     scenario: &Scenario,
-    grid: &Grid,
+    area: &Area,
     rng: &mut impl Rng,
     out: &mut Vec<PendingReport>,
 ) {
@@ -129,11 +129,7 @@ pub fn observe(
                 gaussian(rng, config.position_error_m),
             );
         // A report is always of a point in the area: observers know where the area is.
-        let origin = grid.origin();
-        let position = Vec2::new(
-            position.x.clamp(origin.x, origin.x + grid.width_m()),
-            position.y.clamp(origin.y, origin.y + grid.height_m()),
-        );
+        let position = area.clamp(position);
         let heading_deg =
             normalize_bearing_deg(survivor.heading_deg + gaussian(rng, config.heading_error_deg));
         out.push(PendingReport {
@@ -196,11 +192,11 @@ mod tests {
     #[test]
     fn straight_survivor_walks_then_stops_at_the_edge() {
         let s = scenario();
-        let grid = s.grid().unwrap();
+        let area = s.area().unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut survivor = Survivor::new(&s, Vec2::new(590.0, 100.0), 90.0);
         for _ in 0..100 {
-            survivor.step(&grid, 0.1, &mut rng);
+            survivor.step(&area, 0.1, &mut rng);
         }
         // 10 s at 0.6 m/s east: 6 m.
         assert!(
@@ -209,7 +205,7 @@ mod tests {
             survivor.position
         );
         for _ in 0..1000 {
-            survivor.step(&grid, 0.1, &mut rng);
+            survivor.step(&area, 0.1, &mut rng);
         }
         assert_eq!(survivor.position, Vec2::new(600.0, 100.0));
     }
@@ -219,12 +215,12 @@ mod tests {
         let mut s = scenario();
         s.survivor.motion = Motion::Drifting;
         s.survivor.goal_m = Some([100.0, 100.0]);
-        let grid = s.grid().unwrap();
+        let area = s.area().unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut survivor = Survivor::new(&s, Vec2::new(100.0, 94.0), 0.0);
         assert!((survivor.heading_deg - 0.0).abs() < 1e-9);
         for _ in 0..200 {
-            survivor.step(&grid, 0.1, &mut rng);
+            survivor.step(&area, 0.1, &mut rng);
         }
         assert_eq!(survivor.position, Vec2::new(100.0, 100.0));
     }
@@ -241,7 +237,7 @@ mod tests {
     #[test]
     fn observer_reports_once_inside_its_circle() {
         let s = scenario();
-        let grid = s.grid().unwrap();
+        let area = s.area().unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let mut observers = vec![Observer {
             position: Vec2::new(50.0, 50.0),
@@ -250,11 +246,11 @@ mod tests {
         }];
         let mut out = Vec::new();
         let far = Survivor::new(&s, Vec2::new(90.0, 50.0), 270.0);
-        observe(&mut observers, &far, 1.0, &s, &grid, &mut rng, &mut out);
+        observe(&mut observers, &far, 1.0, &s, &area, &mut rng, &mut out);
         assert!(out.is_empty());
         let near = Survivor::new(&s, Vec2::new(70.0, 50.0), 270.0);
-        observe(&mut observers, &near, 2.0, &s, &grid, &mut rng, &mut out);
-        observe(&mut observers, &near, 3.0, &s, &grid, &mut rng, &mut out);
+        observe(&mut observers, &near, 2.0, &s, &area, &mut rng, &mut out);
+        observe(&mut observers, &near, 3.0, &s, &area, &mut rng, &mut out);
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].sighting.position, Vec2::new(70.0, 50.0));
         assert_eq!(out[0].sighting.heading_deg, 270.0);

@@ -9,6 +9,7 @@
 use crate::models::{Observer, PendingReport, Survivor, observe};
 use crate::scenario::Scenario;
 use crate::sitl::{Autopilot, SimVehicle, VehicleParams};
+use sarpilot_core::area::Area;
 use sarpilot_core::geo::Vec2;
 use sarpilot_core::mission::{
     Action, Event, FailsafeConfig, Mission, MissionConfig, Operation, Phase, SearchConfig,
@@ -34,6 +35,12 @@ pub fn mission_config(scenario: &Scenario, grid: &Grid, kind: StrategyKind) -> M
     let origin = grid.origin() - home;
     MissionConfig {
         search: SearchConfig {
+            // A polygon comes as a file's area would: given once home is known.
+            area: if scenario.has_polygon() {
+                AreaSource::File
+            } else {
+                AreaSource::Rectangle
+            },
             origin_m: [origin.x, origin.y],
             width_m: grid.width_m(),
             height_m: grid.height_m(),
@@ -117,6 +124,12 @@ pub struct Pair {
     config: MissionConfig,
     /// What the mission told the fleet since the host last took it.
     pub fleet_out: Vec<sarpilot_core::fleet::FleetNews>,
+    /// A polygon scenario's area in the mission's frame, given to the mission as the daemon's
+    /// host gives a file's or a fence's.
+    area: Option<Area>,
+    /// Targets the mission set outside the area while searching, or in a no-fly zone: none,
+    /// ever, is the rule.
+    pub targets_outside: u64,
 }
 
 impl Pair {
@@ -139,8 +152,13 @@ impl Pair {
         let mut params = vehicle_params(scenario, Autopilot::Px4);
         // The EKF origin at home: the mission's frame and the vehicle's differ only in axes.
         params.home_ned = [0.0, 0.0];
+        let area = scenario
+            .has_polygon()
+            .then(|| scenario.area_from(home))
+            .transpose()
+            .map_err(|e| sarpilot_core::planner::PlanError::Area(e.to_string()))?;
         let mission = Mission::new(config.clone(), true)?;
-        Ok(Self {
+        let mut pair = Self {
             mission,
             vehicle: SimVehicle::new(params),
             flavour: Flavour::Px4,
@@ -157,7 +175,26 @@ impl Pair {
             link_up: true,
             config,
             fleet_out: Vec::new(),
-        })
+            area,
+            targets_outside: 0,
+        };
+        pair.give_area(0.0);
+        Ok(pair)
+    }
+
+    /// A polygon's area to the mission, as the daemon's area keeper gives it.
+    fn give_area(&mut self, now: f64) {
+        if let Some(area) = self.area.clone() {
+            let fingerprint = area.fingerprint();
+            self.handle(
+                Event::Area(AreaUpdate {
+                    area,
+                    fingerprint,
+                    source: "file",
+                }),
+                now,
+            );
+        }
     }
 
     /// The autopilot link goes down (`false`) or comes back (`true`); the mission hears of it.
@@ -204,6 +241,7 @@ impl Pair {
         };
         self.streaming = None;
         self.pending = Pending::Nothing;
+        self.give_area(now);
         self.link_came_up(now);
         Ok(())
     }
@@ -353,6 +391,14 @@ impl Pair {
                 velocity,
             } => {
                 self.gotos += 1;
+                if let Some(area) = &self.area {
+                    let searching = self.mission.phase().is_searching();
+                    if area.in_no_fly(position, 0.0)
+                        || (searching && area.distance_outside(position) > 1e-6)
+                    {
+                        self.targets_outside += 1;
+                    }
+                }
                 self.streaming = Some([position.y, position.x, -altitude_m]);
                 self.feed_forward = [velocity.y, velocity.x];
             }
@@ -453,7 +499,8 @@ impl Pair {
 /// Steps the survivor and observers, and delivers due reports to the pair.
 pub struct Ground<'a> {
     pub scenario: &'a Scenario,
-    pub grid: &'a Grid,
+    /// The area in the scenario's frame: where the survivor walks and observers report.
+    pub area: Area,
     pub survivor: Survivor,
     pub observers: Vec<Observer>,
     pub pending: Vec<PendingReport>,
@@ -462,13 +509,13 @@ pub struct Ground<'a> {
 impl Ground<'_> {
     /// One step of the world; returns the reports due now.
     pub fn step(&mut self, now: f64, dt: f64, rng: &mut impl rand::Rng) -> Vec<PendingReport> {
-        self.survivor.step(self.grid, dt, rng);
+        self.survivor.step(&self.area, dt, rng);
         observe(
             &mut self.observers,
             &self.survivor,
             now,
             self.scenario,
-            self.grid,
+            &self.area,
             rng,
             &mut self.pending,
         );

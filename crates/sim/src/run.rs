@@ -45,6 +45,9 @@ pub struct RunOutcome {
     pub decisions: u64,
     #[serde(skip)]
     pub decision_max_s: f64,
+    /// Targets set outside the area while searching, or in a no-fly zone (a polygon
+    /// scenario's); must be 0.
+    pub targets_outside: u64,
 }
 
 /// A timeline entry for `--trace`.
@@ -76,6 +79,15 @@ pub fn world(scenario: &Scenario, seed: u64, run: u64) -> World {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(run);
     let (w, h) = (scenario.area.width_m, scenario.area.height_m);
+    let area = scenario.area().ok().filter(|_| scenario.has_polygon());
+    // Uniform in the area: in the rectangle, or drawn again until inside the polygon (and
+    // outside its no-fly zones). A rectangle takes its first draw, as it always did.
+    let mut random_point = |rng: &mut ChaCha8Rng| loop {
+        let p = Vec2::new(rng.random_range(0.0..=w), rng.random_range(0.0..=h));
+        if area.as_ref().is_none_or(|a| a.contains(p)) {
+            return p;
+        }
+    };
     let radius_m = scenario.observers.radius_m;
     let mut observers: Vec<Observer> = scenario
         .observers
@@ -89,7 +101,7 @@ pub fn world(scenario: &Scenario, seed: u64, run: u64) -> World {
         .collect();
     for _ in 0..scenario.observers.count {
         observers.push(Observer {
-            position: Vec2::new(rng.random_range(0.0..=w), rng.random_range(0.0..=h)),
+            position: random_point(&mut rng),
             radius_m,
             reported: false,
         });
@@ -98,7 +110,7 @@ pub fn world(scenario: &Scenario, seed: u64, run: u64) -> World {
     let start = match (s.start_m, s.start_at_observer, observers.first()) {
         (Some(p), _, _) => Vec2::new(p[0], p[1]),
         (None, true, Some(first)) => first.position,
-        _ => Vec2::new(rng.random_range(0.0..=w), rng.random_range(0.0..=h)),
+        _ => random_point(&mut rng),
     };
     let heading = s
         .heading_deg
@@ -210,9 +222,13 @@ pub fn run_fleet_once(
     if let Some(r) = recording.as_deref_mut() {
         r.observers = observers.iter().map(|o| o.position).collect();
     }
+    let area = match scenario.area() {
+        Ok(area) => area,
+        Err(e) => unreachable!("a valid scenario has a valid area: {e}"),
+    };
     let mut ground = Ground {
         scenario,
-        grid,
+        area,
         survivor,
         observers,
         pending: Vec::new(),
@@ -293,6 +309,7 @@ pub fn run_fleet_once(
         decision_time_s: 0.0,
         decisions: 0,
         decision_max_s: 0.0,
+        targets_outside: 0,
     };
     let gotos = |pairs: &[Pair]| pairs.iter().map(|p| p.gotos).sum::<u64>();
     let mut gotos_at_report = 0;
@@ -423,6 +440,7 @@ pub fn run_fleet_once(
     outcome.decision_time_s = pairs.iter().map(|p| p.handle_time_s).sum();
     outcome.decisions = pairs.iter().map(|p| p.handle_calls).sum();
     outcome.decision_max_s = pairs.iter().map(|p| p.handle_max_s).fold(0.0, f64::max);
+    outcome.targets_outside = pairs.iter().map(|p| p.targets_outside).sum();
     if let Some(r) = recording {
         for (index, pair) in pairs.iter_mut().enumerate() {
             let who = if drones > 1 {

@@ -1,5 +1,6 @@
 //! Scenario files: TOML, every key checked, errors name the key and the reason.
 
+use sarpilot_core::area::{Area, Zone};
 use sarpilot_core::geo::Vec2;
 use sarpilot_core::planner::{Grid, camera_footprint_m};
 use serde::{Deserialize, Serialize};
@@ -70,6 +71,18 @@ pub const BUILT_IN: &[(&str, &str)] = &[
         "large-area-v2.0",
         include_str!("../../../scenarios/large-area-v2.0.toml"),
     ),
+    (
+        "river-bank-l-v1.0",
+        include_str!("../../../scenarios/river-bank-l-v1.0.toml"),
+    ),
+    (
+        "river-corridor-2km-v1.0",
+        include_str!("../../../scenarios/river-corridor-2km-v1.0.toml"),
+    ),
+    (
+        "no-fly-centre-v2.0",
+        include_str!("../../../scenarios/no-fly-centre-v2.0.toml"),
+    ),
 ];
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -103,11 +116,36 @@ pub struct Scenario {
     pub sim: SimConfig,
 }
 
+/// The area: a rectangle `width_m` x `height_m` from (0, 0), or a polygon inside it with
+/// no-fly zones, in metres from the rectangle's south-west corner.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AreaConfig {
     pub width_m: f64,
     pub height_m: f64,
+    /// The polygon searched, inside the rectangle; the whole rectangle when absent.
+    #[serde(default)]
+    pub polygon_m: Option<Vec<[f64; 2]>>,
+    /// Where the drone must not fly.
+    #[serde(default)]
+    pub no_fly: Vec<NoFlyConfig>,
+}
+
+/// A no-fly zone: a polygon, or a circle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoFlyConfig {
+    #[serde(default)]
+    pub polygon_m: Option<Vec<[f64; 2]>>,
+    #[serde(default)]
+    pub centre_m: Option<[f64; 2]>,
+    #[serde(default)]
+    pub radius_m: Option<f64>,
+}
+
+/// How far the drone's legs keep from a no-fly zone in the simulator: the daemon's default.
+pub fn no_fly_margin_m() -> f64 {
+    sarpilot_core::mission::SearchConfig::default().no_fly_margin_m
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -246,8 +284,61 @@ impl Scenario {
             .unwrap_or(self.footprint_m() / 2.0)
     }
 
-    /// The search grid: one cell per camera footprint.
+    /// Whether the area is a polygon (with or without no-fly zones) rather than the rectangle.
+    pub fn has_polygon(&self) -> bool {
+        self.area.polygon_m.is_some() || !self.area.no_fly.is_empty()
+    }
+
+    /// The area in the scenario's frame (metres from the rectangle's south-west corner).
+    pub fn area(&self) -> Result<Area, ScenarioError> {
+        self.area_from(Vec2::ZERO)
+    }
+
+    /// The area in a frame whose origin is `origin` in the scenario's (the mission's frame,
+    /// for `origin` = home).
+    pub fn area_from(&self, origin: Vec2) -> Result<Area, ScenarioError> {
+        let a = &self.area;
+        let point = |p: &[f64; 2]| Vec2::new(p[0], p[1]) - origin;
+        if !self.has_polygon() {
+            return Area::rectangle(Vec2::ZERO - origin, a.width_m, a.height_m)
+                .map_err(|e| invalid("area", e.to_string()));
+        }
+        let inclusion = match &a.polygon_m {
+            Some(points) => points.iter().map(point).collect(),
+            None => vec![
+                point(&[0.0, 0.0]),
+                point(&[a.width_m, 0.0]),
+                point(&[a.width_m, a.height_m]),
+                point(&[0.0, a.height_m]),
+            ],
+        };
+        let zones = a
+            .no_fly
+            .iter()
+            .map(|zone| match (&zone.polygon_m, zone.centre_m, zone.radius_m) {
+                (Some(points), None, None) => Ok(Zone::Polygon(points.iter().map(point).collect())),
+                (None, Some(centre), Some(radius_m)) => Ok(Zone::Circle {
+                    centre: point(&centre),
+                    radius_m,
+                }),
+                _ => Err(invalid(
+                    "area.no_fly",
+                    "each zone is either polygon_m, or centre_m with radius_m",
+                )),
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Area::new(inclusion, zones, None).map_err(|e| invalid("area", e.to_string()))
+    }
+
+    /// The search grid: one cell per camera footprint; a polygon's grid along its longest side,
+    /// masked to it.
     pub fn grid(&self) -> Result<Grid, ScenarioError> {
+        if self.has_polygon() {
+            return self
+                .area()?
+                .grid(self.footprint_m(), no_fly_margin_m())
+                .map_err(|e| invalid("area", e.to_string()));
+        }
         Grid::new(
             Vec2::ZERO,
             self.area.width_m,
@@ -296,6 +387,23 @@ impl Scenario {
         };
         positive("area.width_m", self.area.width_m)?;
         positive("area.height_m", self.area.height_m)?;
+        if let Some(points) = &self.area.polygon_m {
+            for &p in points {
+                inside("area.polygon_m", p)?;
+            }
+        }
+        let area = self.area()?;
+        let in_area = |key: &'static str, p: [f64; 2]| {
+            // A rectangle's edge is its own: the checks above hold it.
+            if !self.has_polygon() || area.contains(Vec2::new(p[0], p[1])) {
+                Ok(())
+            } else {
+                Err(invalid(
+                    key,
+                    format!("[{}, {}] is outside the area's polygon or in a no-fly zone", p[0], p[1]),
+                ))
+            }
+        };
         let u = &self.uav;
         inside("uav.start_m", u.start_m)?;
         positive("uav.max_speed_mps", u.max_speed_mps)?;
@@ -318,6 +426,7 @@ impl Scenario {
         let s = &self.survivor;
         if let Some(p) = s.start_m {
             inside("survivor.start_m", p)?;
+            in_area("survivor.start_m", p)?;
             if s.start_at_observer {
                 return Err(invalid(
                     "survivor.start_at_observer",
@@ -339,12 +448,16 @@ impl Scenario {
                     "is required with motion = \"drifting\"",
                 ));
             }
-            (_, Some(goal)) => inside("survivor.goal_m", goal)?,
+            (_, Some(goal)) => {
+                inside("survivor.goal_m", goal)?;
+                in_area("survivor.goal_m", goal)?;
+            }
             _ => {}
         }
         let o = &self.observers;
         for &p in &o.positions_m {
             inside("observers.positions_m", p)?;
+            in_area("observers.positions_m", p)?;
         }
         if s.start_at_observer && o.positions_m.is_empty() {
             return Err(invalid(

@@ -36,6 +36,8 @@ pub struct StrategySummary {
     /// Time of one `Mission::handle` call (the whole decision: looks, replanning, failsafes).
     pub mean_decision_time_us: f64,
     pub max_decision_time_us: f64,
+    /// Targets set outside the area while searching or inside a no-fly zone, over all runs.
+    pub targets_outside: u64,
 }
 
 impl StrategySummary {
@@ -91,6 +93,7 @@ impl StrategySummary {
                 .iter()
                 .map(|o| o.decision_max_s * 1e6)
                 .fold(0.0, f64::max),
+            targets_outside: outcomes.iter().map(|o| o.targets_outside).sum(),
         }
     }
 }

@@ -1,13 +1,46 @@
 //! What the mission needs to know: the search area, the flight, the failsafe limits.
 
+use crate::area::{Area, AreaError, AreaLimits};
 use crate::geo::Vec2;
 use crate::planner::{Grid, ObserverPost, PlanError, StrategyKind};
 use serde::{Deserialize, Serialize};
+
+/// Where the search area comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AreaSource {
+    /// `origin_m`, `width_m` and `height_m`: a rectangle in metres from home.
+    Rectangle,
+    /// The autopilot's geofence, as a ground station's geofence editor uploads it.
+    Fence,
+    /// A GeoJSON file (`area_file`).
+    File,
+}
+
+impl AreaSource {
+    pub fn name(self) -> &'static str {
+        match self {
+            AreaSource::Rectangle => "rectangle",
+            AreaSource::Fence => "fence",
+            AreaSource::File => "file",
+        }
+    }
+}
 
 /// The search: an area relative to home, flown at one altitude with one strategy.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SearchConfig {
+    /// Where the area comes from: the rectangle below, the autopilot's fence, or a file.
+    pub area: AreaSource,
+    /// The GeoJSON file of `area = "file"`.
+    pub area_file: String,
+    /// The largest area accepted, km^2 (a polygon drawn at the wrong scale is refused).
+    pub max_area_km2: f64,
+    /// The farthest home may be from the area, metres (a fence from another site is refused).
+    pub max_transit_m: f64,
+    /// How far every leg keeps from a no-fly zone, metres.
+    pub no_fly_margin_m: f64,
     /// South-west corner of the search area, metres east and north of home.
     #[serde(deserialize_with = "crate::geo::exactly_two")]
     pub origin_m: [f64; 2],
@@ -50,6 +83,11 @@ pub const MAX_OBSERVERS: usize = 256;
 impl Default for SearchConfig {
     fn default() -> Self {
         Self {
+            area: AreaSource::Rectangle,
+            area_file: String::new(),
+            max_area_km2: 10.0,
+            max_transit_m: 2000.0,
+            no_fly_margin_m: 10.0,
             origin_m: [-300.0, -300.0],
             width_m: 600.0,
             height_m: 600.0,
@@ -76,6 +114,22 @@ impl SearchConfig {
                 radius_m: o.radius_m,
             })
             .collect()
+    }
+
+    /// The configured rectangle (`area = "rectangle"`).
+    pub fn rectangle(&self) -> Result<Area, AreaError> {
+        Area::rectangle(
+            Vec2::new(self.origin_m[0], self.origin_m[1]),
+            self.width_m,
+            self.height_m,
+        )
+    }
+
+    pub fn area_limits(&self) -> AreaLimits {
+        AreaLimits {
+            max_area_m2: self.max_area_km2 * 1e6,
+            max_transit_m: self.max_transit_m,
+        }
     }
 
     pub fn grid(&self) -> Result<Grid, PlanError> {

@@ -2,12 +2,14 @@
 //! daemon, the demo and the tests drive the same code; it never touches a socket, a clock or
 //! a file. Positions are local ENU metres from home (x east, y north).
 
+mod area;
 mod config;
 mod flight_mode;
 mod record;
 mod return_profile;
 
-pub use config::{FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig};
+pub use area::{AreaUpdate, rectangle_fingerprint};
+pub use config::{AreaSource, FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig};
 pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
 pub use return_profile::ReturnProfile;
@@ -153,6 +155,8 @@ pub enum OperatorCommand {
     Start,
     Abort,
     Resume,
+    /// Read the search area again (the autopilot's fence, or the area file).
+    ReloadArea,
 }
 
 /// A host operation that can fail, for `Event::CommandFailed`.
@@ -195,6 +199,10 @@ pub enum Event {
     },
     /// News from another drone of the fleet (after [`Mission::join_fleet`]).
     Fleet(FleetMessage),
+    /// The search area, read by the host (the autopilot's fence, a file) or changed in flight.
+    Area(AreaUpdate),
+    /// The host could not read or convert the area from `source` ("fence", "file").
+    AreaRefused { source: &'static str, reason: String },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -319,6 +327,16 @@ pub struct Mission {
     fleet: Option<FleetState>,
     /// Cells the camera was flown to in this life, patrol included.
     cells_looked: u64,
+    /// The area flown and its paths around the no-fly zones.
+    flown: area::FlownArea,
+    /// The area is known: a rectangle from the start, a fence or a file once the host read it.
+    area_ready: bool,
+    /// Preflight has said it waits for the area.
+    area_wait_logged: bool,
+    /// The leg flown: corners around the no-fly zones, then its end.
+    leg: area::Leg,
+    /// A restored record's area fingerprint, until the area is known to compare it with.
+    record_area: Option<Option<u64>>,
 }
 
 /// A deadline that belongs to one phase.
@@ -358,6 +376,17 @@ pub const MAX_SIGHTINGS: usize = 32;
 impl Mission {
     pub fn new(config: MissionConfig, auto_start: bool) -> Result<Self, PlanError> {
         let grid = config.search.grid()?;
+        // Until the host has read a fence or a file, the rectangle stands in, never flown.
+        let rectangle = config.search.rectangle().map_err(area::area_error)?;
+        let area_ready = config.search.area == AreaSource::Rectangle;
+        let fingerprint =
+            rectangle_fingerprint(grid.origin(), grid.width_m(), grid.height_m());
+        let flown = area::FlownArea::new(
+            rectangle,
+            &grid,
+            config.search.no_fly_margin_m,
+            fingerprint,
+        );
         let strategy = config
             .search
             .strategy
@@ -403,6 +432,11 @@ impl Mission {
             persisted_at: f64::NEG_INFINITY,
             fleet: None,
             cells_looked: 0,
+            flown,
+            area_ready,
+            area_wait_logged: false,
+            leg: area::Leg::default(),
+            record_area: None,
         })
     }
 
@@ -470,6 +504,7 @@ impl Mission {
         mission.sightings = record.sightings.clone();
         mission.searched = record.searched.iter().copied().collect();
         mission.searched_before_restart = mission.searched.clone();
+        mission.record_area = Some(record.area_fingerprint);
         mission.restored = Some((record, policy));
         Ok(mission)
     }
@@ -517,6 +552,7 @@ impl Mission {
             target: self.target,
             flight_time_s: self.flight_time_s(now),
             return_reason: self.return_reason.clone(),
+            area_fingerprint: self.area_ready.then_some(self.flown.fingerprint),
         }
     }
 
@@ -541,6 +577,10 @@ impl Mission {
             }
             Event::Shutdown { hold } => self.on_shutdown(hold, now, &mut out),
             Event::Fleet(message) => self.on_fleet(message, now, &mut out),
+            Event::Area(update) => self.on_area(update, now, &mut out),
+            Event::AreaRefused { source, reason } => {
+                self.on_area_refused(source, reason, &mut out)
+            }
             Event::ReturnProfile(profile) => self.on_return_profile(profile, &mut out),
             Event::FailsafeLimits(limits) => {
                 self.config.failsafe = limits;
@@ -694,16 +734,6 @@ impl Mission {
         }
     }
 
-    /// Inside the search area plus the geofence margin.
-    fn inside_fence(&self, position: Vec2) -> bool {
-        let origin = self.grid.origin();
-        let m = self.config.failsafe.geofence_margin_m;
-        position.x >= origin.x - m
-            && position.x <= origin.x + self.grid.width_m() + m
-            && position.y >= origin.y - m
-            && position.y <= origin.y + self.grid.height_m() + m
-    }
-
     /// Fly to `position` and stop there.
     fn goto(&mut self, position: Vec2, out: &mut Vec<Action>) {
         self.fly_to(position, Vec2::ZERO, out);
@@ -753,6 +783,11 @@ impl Mission {
     /// a fleet the cells that are another drone's to fly; a cell of a drone gone silent that
     /// was skipped comes first.
     fn advance(&mut self, now: f64, out: &mut Vec<Action>) {
+        if !self.area_ready {
+            self.target = None;
+            return;
+        }
+        self.leg = area::Leg::default();
         let ctx = self.context(now);
         let searching = matches!(self.phase, Phase::Dash | Phase::Search);
         if searching && let Some(cell) = self.fleet.as_mut().and_then(|f| f.take_over(now)) {
@@ -803,7 +838,7 @@ impl Mission {
     fn fly_to_look(&mut self, centre: Vec2, out: &mut Vec<Action>) {
         let look_from = self.look_point(centre);
         let velocity = self.pass_velocity(look_from);
-        self.fly_to(look_from, velocity, out);
+        self.fly_leg(look_from, velocity, out);
         if self.fleet.is_some() {
             out.push(Action::Fleet(FleetNews::Claim { centre }));
         }
@@ -814,6 +849,10 @@ impl Mission {
     /// is when the mission counts it as arrived, the footprint (one cell) then reaches the
     /// area's edge, where survivors who walk until they stop at the boundary end up.
     fn look_point(&self, target: Vec2) -> Vec2 {
+        // A polygon's grid gives each cell its look point, inside the area.
+        if self.grid.is_masked() {
+            return target;
+        }
         let (origin, cell) = (self.grid.origin(), self.grid.cell_m());
         let shift = self
             .config
@@ -874,6 +913,12 @@ impl Mission {
                 self.failsafes(now, out);
             }
             Phase::ReturningBySetpoints => {
+                if let (Some(p), Some(target)) = (view.position, self.target)
+                    && self.reached(p, target)
+                    && self.corner_reached(out)
+                {
+                    return;
+                }
                 if let Some(p) = view.position
                     && p.length() <= self.config.search.acceptance_radius_m
                 {
@@ -1058,7 +1103,7 @@ impl Mission {
         };
         self.set_phase(phase, reason, now, out);
         match (phase, self.target) {
-            (Phase::ReturningBySetpoints, _) => self.goto(Vec2::ZERO, out),
+            (Phase::ReturningBySetpoints, _) => self.fly_home(out),
             (_, Some(t)) => self.goto(t, out),
             (_, None) => self.advance(now, out),
         }
@@ -1127,6 +1172,15 @@ impl Mission {
             self.enter(Phase::WaitingForVehicle);
             self.adopt_flying(view, now, out);
             return;
+        }
+        if self.area_ready
+            && let Some(fingerprint) = self.record_area.take()
+            && fingerprint != Some(self.flown.fingerprint)
+            && !self.searched.is_empty()
+        {
+            self.searched.clear();
+            self.searched_before_restart.clear();
+            self.log_area_mismatch(out);
         }
         self.flight_time_before_s = record.flight_time_s;
         self.airborne_since = Some(now);
@@ -1204,6 +1258,9 @@ impl Mission {
     fn preflight(&mut self, now: f64, out: &mut Vec<Action>) {
         let Some(v) = self.vehicle else { return };
         if !(self.auto_start || self.start_requested) {
+            return;
+        }
+        if !self.area_preflight(out) {
             return;
         }
         if self
@@ -1299,6 +1356,10 @@ impl Mission {
             return;
         };
         if !self.reached(position, target) {
+            return;
+        }
+        // A corner on the way around a no-fly zone is no look.
+        if self.corner_reached(out) {
             return;
         }
         let ctx = self.context(now);
@@ -1541,6 +1602,16 @@ impl Mission {
                     }
                 }
             }
+            // The host reads the area again; the mission hears the result as `Event::Area`.
+            OperatorCommand::ReloadArea => self.log(
+                out,
+                Level::Info,
+                format!(
+                    "operator asked to read the search area again ({})",
+                    self.config.search.area.name()
+                ),
+                vec![],
+            ),
         }
     }
 
@@ -1610,7 +1681,7 @@ impl Mission {
                     now,
                     out,
                 );
-                self.goto(Vec2::ZERO, out);
+                self.fly_home(out);
             }
             Operation::Land | Operation::Hold => {}
         }
@@ -1782,14 +1853,12 @@ impl Mission {
             return;
         }
         self.return_profile = profile;
-        let (o, w, h) = (
-            self.grid.origin(),
-            self.grid.width_m(),
-            self.grid.height_m(),
-        );
-        let reach = [(0.0, 0.0), (w, 0.0), (0.0, h), (w, h)]
-            .map(|(dx, dy)| Vec2::new(o.x + dx, o.y + dy).length())
-            .into_iter()
+        let reach = self
+            .flown
+            .area
+            .inclusion()
+            .iter()
+            .map(|vertex| vertex.length())
             .fold(0.0, f64::max);
         self.log(
             out,
@@ -1827,8 +1896,23 @@ impl Mission {
             return;
         }
         self.return_reason = Some(reason.to_string());
-        self.lose_control();
         self.takeover = None;
+        // The autopilot's return flies straight home: around a no-fly zone, we fly home.
+        if matches!(
+            self.phase,
+            Phase::Patrol | Phase::Dash | Phase::Search | Phase::Found
+        ) && self.straight_home_blocked()
+        {
+            self.set_phase(
+                Phase::ReturningBySetpoints,
+                &format!("{reason}; home around the no-fly zones"),
+                now,
+                out,
+            );
+            self.fly_home(out);
+            return;
+        }
+        self.lose_control();
         out.push(Action::ReturnToLaunch);
         self.target = None;
         self.set_phase(Phase::Returning, reason, now, out);

@@ -27,4 +27,8 @@ pub struct MissionRecord {
     pub target: Option<Vec2>,
     pub flight_time_s: f64,
     pub return_reason: Option<String>,
+    /// The fingerprint of the area searched: a restart over another area does not trust
+    /// `searched`. Absent in records written before areas had one.
+    #[serde(default)]
+    pub area_fingerprint: Option<u64>,
 }

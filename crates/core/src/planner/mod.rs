@@ -42,6 +42,8 @@ pub enum PlanError {
     TooLarge { cells: f64, limit: u64 },
     #[error("area too large: N = {n} rings overflows the 64-bit weights")]
     WeightOverflow { n: u64 },
+    #[error("invalid search area: {0}")]
+    Area(String),
 }
 
 impl PlanError {

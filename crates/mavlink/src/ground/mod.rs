@@ -236,6 +236,7 @@ impl GroundHandler {
             1.0 => OperatorCommand::Start,
             2.0 => OperatorCommand::Abort,
             3.0 => OperatorCommand::Resume,
+            4.0 => OperatorCommand::ReloadArea,
             other => {
                 let rejection = Rejection::UnknownCommand(other);
                 self.gate.rejected(&rejection, source, "MAV_CMD_USER_2");

@@ -1,0 +1,341 @@
+//! The search area in flight: the one flown, its grid and the paths around its no-fly zones,
+//! and a new area (the autopilot's fence changed, a file reloaded) taken in flight.
+
+use super::{Action, Level, Mission};
+use crate::area::{Area, Router};
+use crate::geo::Vec2;
+use crate::planner::{Cell, Grid, PlanError};
+use std::collections::BTreeSet;
+
+/// A search area the host has read and put in the mission's frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AreaUpdate {
+    pub area: Area,
+    /// The area's fingerprint as drawn (`GeoArea::fingerprint`): the same area on every drone
+    /// of a fleet and across restarts, whatever the home.
+    pub fingerprint: u64,
+    /// Where it came from, for the log: "fence", "file".
+    pub source: &'static str,
+}
+
+/// The area flown, with what is built from it once.
+pub(super) struct FlownArea {
+    pub area: Area,
+    pub router: Router,
+    pub fingerprint: u64,
+    /// Searchable cells from which the straight line home crosses a no-fly zone: the
+    /// autopilot's own return flies that line.
+    pub straight_home_blocked: usize,
+}
+
+impl FlownArea {
+    pub fn new(area: Area, grid: &Grid, margin_m: f64, fingerprint: u64) -> Self {
+        let router = area.router(margin_m);
+        let straight_home_blocked = if area.exclusions().is_empty() {
+            0
+        } else {
+            grid.searchable_cells()
+                .filter(|&cell| !router.clear(grid.center(cell), Vec2::ZERO))
+                .count()
+        };
+        Self {
+            area,
+            router,
+            fingerprint,
+            straight_home_blocked,
+        }
+    }
+}
+
+/// The fingerprint of a rectangle given in metres from home (`area = "rectangle"`): FNV-1a
+/// over its numbers' bits, so a restart with another rectangle does not trust old cells.
+pub fn rectangle_fingerprint(origin: Vec2, width_m: f64, height_m: f64) -> u64 {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for value in [origin.x, origin.y, width_m, height_m] {
+        for byte in value.to_bits().to_le_bytes() {
+            hash ^= u64::from(byte);
+            hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    hash
+}
+
+/// Where a leg goes: the points flown through on the way, then its end.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(super) struct Leg {
+    /// Corners around the no-fly zones still to fly, nearest first; the current target is
+    /// one of them while it is not empty.
+    pub via: Vec<Vec2>,
+    /// The leg's end and the velocity to pass it at, flown once `via` is done.
+    pub end: Option<(Vec2, Vec2)>,
+}
+
+impl Mission {
+    /// Whether the area to search is known (at once for a rectangle; for a fence or a file
+    /// once the host has read it).
+    pub fn area_ready(&self) -> bool {
+        self.area_ready
+    }
+
+    /// The area flown.
+    pub fn area(&self) -> &Area {
+        &self.flown.area
+    }
+
+    /// The fingerprint of the area flown.
+    pub fn area_fingerprint(&self) -> u64 {
+        self.flown.fingerprint
+    }
+
+    /// A new area: checked, then flown. A refused one leaves the last good area in place
+    /// (before take-off: the drone stays on the ground until a good one comes).
+    pub(super) fn on_area(&mut self, update: AreaUpdate, now: f64, out: &mut Vec<Action>) {
+        if self.area_ready && update.area == self.flown.area {
+            return;
+        }
+        let search = &self.config.search;
+        let margin = search.no_fly_margin_m;
+        let checked = update
+            .area
+            .check_site(Vec2::ZERO, &search.area_limits())
+            .map_err(|e| e.to_string())
+            .and_then(|()| {
+                update
+                    .area
+                    .grid(search.cell_m, margin)
+                    .map_err(|e| e.to_string())
+            })
+            .and_then(|grid| {
+                if grid.searchable_count() == 0 {
+                    Err("no cell of the area can be searched".to_string())
+                } else {
+                    Ok(grid)
+                }
+            });
+        let grid = match checked {
+            Ok(grid) => grid,
+            Err(reason) => return self.on_area_refused(update.source, reason, out),
+        };
+        let first = !self.area_ready;
+        let old_grid = std::mem::replace(&mut self.grid, grid);
+        self.flown = FlownArea::new(update.area, &self.grid, margin, update.fingerprint);
+        self.area_ready = true;
+        // Cells searched in the old area that the new one still has are not flown again.
+        let carried = if first {
+            self.searched_for_area(out)
+        } else {
+            self.carry_searched(&old_grid)
+        };
+        self.strategy = search
+            .strategy
+            .build(self.grid.clone(), &search.observer_posts());
+        self.replan_sightings(now, out);
+        self.searched = carried.clone();
+        self.searched_before_restart = carried;
+        let text = format!(
+            "search area from the {}: {:.2} km2, {} no-fly zones, {} cells{}",
+            update.source,
+            self.flown.area.area_m2() / 1e6,
+            self.flown.area.exclusions().len(),
+            self.grid.searchable_count(),
+            if first { "" } else { "; replanning" },
+        );
+        self.log(
+            out,
+            Level::Info,
+            text.clone(),
+            vec![
+                ("AREA_SOURCE", update.source.into()),
+                ("AREA_FINGERPRINT", format!("{:016x}", update.fingerprint)),
+                ("AREA_CELLS", self.grid.searchable_count().to_string()),
+            ],
+        );
+        out.push(Action::Status(text));
+        if self.flown.straight_home_blocked > 0 {
+            let text = format!(
+                "the autopilot's own return flies straight home: from {} cells that line crosses a no-fly zone",
+                self.flown.straight_home_blocked
+            );
+            self.log(out, Level::Warn, text.clone(), vec![]);
+            out.push(Action::Status(text));
+        }
+        if self.phase.is_searching() && !first {
+            // A target outside the new area is dropped with the old plan.
+            self.leg = Leg::default();
+            self.target = None;
+            self.advance(now, out);
+        }
+        self.persist(now, out);
+    }
+
+    /// An area the host could not read or convert, or one the mission refused.
+    pub(super) fn on_area_refused(
+        &mut self,
+        source: &'static str,
+        reason: String,
+        out: &mut Vec<Action>,
+    ) {
+        let kept = if self.area_ready {
+            "the last good area is kept"
+        } else {
+            "staying on the ground until a good one comes"
+        };
+        let text = format!("search area from the {source} refused: {reason}; {kept}");
+        self.log(
+            out,
+            Level::Error,
+            text.clone(),
+            vec![("AREA_REFUSED", reason), ("AREA_SOURCE", source.into())],
+        );
+        out.push(Action::Status(text));
+    }
+
+    /// The old area's searched cells that fall on a searchable cell of the new grid.
+    fn carry_searched(&self, old_grid: &Grid) -> BTreeSet<Cell> {
+        self.searched
+            .iter()
+            .filter_map(|&cell| self.grid.cell_of(old_grid.center(cell)).ok())
+            .filter(|&cell| self.grid.is_searchable(cell))
+            .collect()
+    }
+
+    /// The first area of a restarted mission: the record's searched cells count only if the
+    /// record was written over the same area.
+    fn searched_for_area(&mut self, out: &mut Vec<Action>) -> BTreeSet<Cell> {
+        match self.record_area.take() {
+            Some(Some(fingerprint)) if fingerprint == self.flown.fingerprint => {
+                self.searched.clone()
+            }
+            Some(_) if !self.searched.is_empty() => {
+                self.log_area_mismatch(out);
+                BTreeSet::new()
+            }
+            _ => BTreeSet::new(),
+        }
+    }
+
+    pub(super) fn log_area_mismatch(&mut self, out: &mut Vec<Action>) {
+        self.log(
+            out,
+            Level::Warn,
+            "the record was written over another search area: its searched cells are not trusted"
+                .into(),
+            vec![],
+        );
+    }
+
+    /// Plans again from the sightings kept, on the new grid; one now outside is dropped.
+    fn replan_sightings(&mut self, now: f64, out: &mut Vec<Action>) {
+        let ctx = self.context(now);
+        let mut kept = Vec::new();
+        for record in std::mem::take(&mut self.sightings) {
+            let at = super::Context {
+                uav: record.uav_at,
+                ..ctx
+            };
+            match self.strategy.on_sighting(&record.sighting, &at) {
+                Ok(()) => kept.push(record),
+                Err(error) => self.log(
+                    out,
+                    Level::Warn,
+                    format!(
+                        "report at ({:.0}, {:.0}) dropped with the old area: {error}",
+                        record.sighting.position.x, record.sighting.position.y
+                    ),
+                    vec![],
+                ),
+            }
+        }
+        self.sightings = kept;
+    }
+
+    /// Inside the search area plus the geofence margin.
+    pub(super) fn inside_fence(&self, position: Vec2) -> bool {
+        self.flown.area.distance_outside(position) <= self.config.failsafe.geofence_margin_m
+    }
+
+    /// Fly toward `end` around the no-fly zones, passing it at `velocity`.
+    pub(super) fn fly_leg(&mut self, end: Vec2, velocity: Vec2, out: &mut Vec<Action>) {
+        let via = match self.position() {
+            Some(from) => match self.flown.router.route(from, end) {
+                Some(mut points) => {
+                    points.pop();
+                    points
+                }
+                None => {
+                    self.log(
+                        out,
+                        Level::Warn,
+                        format!(
+                            "no path around the no-fly zones from ({:.0}, {:.0}) to ({:.0}, {:.0}): flying straight",
+                            from.x, from.y, end.x, end.y
+                        ),
+                        vec![],
+                    );
+                    Vec::new()
+                }
+            },
+            None => Vec::new(),
+        };
+        self.leg = Leg {
+            via,
+            end: Some((end, velocity)),
+        };
+        self.next_leg_point(out);
+    }
+
+    /// Targets the leg's next corner, or its end; true while a corner is the target.
+    fn next_leg_point(&mut self, out: &mut Vec<Action>) -> bool {
+        if !self.leg.via.is_empty() {
+            let corner = self.leg.via.remove(0);
+            self.fly_to(corner, Vec2::ZERO, out);
+            return true;
+        }
+        if let Some((end, velocity)) = self.leg.end.take() {
+            self.fly_to(end, velocity, out);
+        }
+        false
+    }
+
+    /// At a corner of a leg: on to the next point. True if the target was a corner.
+    pub(super) fn corner_reached(&mut self, out: &mut Vec<Action>) -> bool {
+        if self.leg.end.is_none() {
+            return false;
+        }
+        self.next_leg_point(out);
+        true
+    }
+
+    /// Home by our own setpoints, around the no-fly zones.
+    pub(super) fn fly_home(&mut self, out: &mut Vec<Action>) {
+        self.fly_leg(Vec2::ZERO, Vec2::ZERO, out);
+    }
+
+    /// Whether the autopilot's straight return from here would cross a no-fly zone.
+    pub(super) fn straight_home_blocked(&self) -> bool {
+        self.position()
+            .is_some_and(|from| !self.flown.router.clear(from, Vec2::ZERO))
+    }
+
+    /// What preflight waits for before take-off: a good area.
+    pub(super) fn area_preflight(&mut self, out: &mut Vec<Action>) -> bool {
+        if self.area_ready {
+            return true;
+        }
+        if !self.area_wait_logged {
+            self.area_wait_logged = true;
+            let text = format!(
+                "not taking off: waiting for the search area from the {}",
+                self.config.search.area.name()
+            );
+            self.log(out, Level::Warn, text.clone(), vec![]);
+            out.push(Action::Status(text));
+        }
+        false
+    }
+}
+
+/// The error of a rectangle that the grid accepted but the area model did not.
+pub(super) fn area_error(error: crate::area::AreaError) -> PlanError {
+    PlanError::Area(error.to_string())
+}
