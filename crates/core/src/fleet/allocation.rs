@@ -19,40 +19,189 @@ pub type DroneId = u16;
 /// The block of `cell` in a patrol split between `drones` (0..drones): the area is cut
 /// into `across x along` blocks (as square as `drones` allows: 2 x 2 for four), across the
 /// lanes and along them, as the lawn-mower flies its lanes along the longer side. A drone
-/// then mows the part of each lane in its block, and is never far from a report in it.
+/// then mows the part of each lane in its block, and is never far from a report in it. On a
+/// masked grid the cuts share out the searchable cells (see [`PatrolSplit`]); this builds the
+/// split for one cell, so callers asking for many keep a [`PatrolSplit`].
 pub fn patrol_band(grid: &Grid, cell: Cell, drones: usize) -> usize {
-    if drones <= 1 {
-        return 0;
+    PatrolSplit::new(grid, drones).band(grid, cell)
+}
+
+/// The patrol's blocks for one grid and fleet size. On a rectangle the cuts are by lanes and
+/// cells (equal blocks); on a masked grid by the searchable cells before them, so that every
+/// block holds about as many cells to search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PatrolSplit {
+    drones: usize,
+    lanes_along_x: bool,
+    across: usize,
+    along: usize,
+    /// A masked grid's cuts: the band across of each lane, and for each band across the band
+    /// along of each position along the lanes.
+    masked: Option<(Vec<usize>, Vec<Vec<usize>>)>,
+}
+
+impl PatrolSplit {
+    pub fn new(grid: &Grid, drones: usize) -> Self {
+        let drones = drones.max(1);
+        let lanes_along_x = grid.cols() >= grid.rows();
+        // The largest divisor of `drones` up to its square root cuts along the lanes.
+        let along = (1..=drones)
+            .take_while(|d| d * d <= drones)
+            .filter(|d| drones.is_multiple_of(*d))
+            .last()
+            .unwrap_or(1);
+        let across = drones / along;
+        let masked = (drones > 1 && grid.is_masked()).then(|| {
+            let (lanes, lane_len) = lane_shape(grid, lanes_along_x);
+            let searchable = |lane: usize, at: usize| {
+                let (a, b) = (lane as u32, at as u32);
+                let cell = if lanes_along_x {
+                    Cell { col: b, row: a }
+                } else {
+                    Cell { col: a, row: b }
+                };
+                grid.is_searchable(cell)
+            };
+            let per_lane: Vec<usize> = (0..lanes)
+                .map(|lane| (0..lane_len).filter(|&at| searchable(lane, at)).count())
+                .collect();
+            let total: usize = per_lane.iter().sum();
+            let mut before = 0;
+            let lane_band: Vec<usize> = per_lane
+                .iter()
+                .map(|&count| {
+                    let band = band_of(before, total, across);
+                    before += count;
+                    band
+                })
+                .collect();
+            let at_band = (0..across)
+                .map(|band| {
+                    let per_at: Vec<usize> = (0..lane_len)
+                        .map(|at| {
+                            (0..lanes)
+                                .filter(|&lane| lane_band[lane] == band && searchable(lane, at))
+                                .count()
+                        })
+                        .collect();
+                    let total: usize = per_at.iter().sum();
+                    let mut before = 0;
+                    per_at
+                        .iter()
+                        .map(|&count| {
+                            let cut = band_of(before, total, along);
+                            before += count;
+                            cut
+                        })
+                        .collect()
+                })
+                .collect();
+            (lane_band, at_band)
+        });
+        Self {
+            drones,
+            lanes_along_x,
+            across,
+            along,
+            masked,
+        }
     }
-    let lanes_along_x = grid.cols() >= grid.rows();
-    let (lane, lanes, at, lane_len) = if lanes_along_x {
-        (cell.row, grid.rows(), cell.col, grid.cols())
+
+    /// The drones the split is for.
+    pub fn drones(&self) -> usize {
+        self.drones
+    }
+
+    /// The block of `cell` (of the grid the split was made for).
+    pub fn band(&self, grid: &Grid, cell: Cell) -> usize {
+        if self.drones <= 1 {
+            return 0;
+        }
+        let (lane, at) = if self.lanes_along_x {
+            (cell.row as usize, cell.col as usize)
+        } else {
+            (cell.col as usize, cell.row as usize)
+        };
+        match &self.masked {
+            Some((lane_band, at_band)) => {
+                let across = lane_band.get(lane).copied().unwrap_or(0);
+                let along = at_band
+                    .get(across)
+                    .and_then(|bands| bands.get(at))
+                    .copied()
+                    .unwrap_or(0);
+                across * self.along + along
+            }
+            None => {
+                let (lanes, lane_len) = lane_shape(grid, self.lanes_along_x);
+                band_of(lane, lanes, self.across) * self.along + band_of(at, lane_len, self.along)
+            }
+        }
+    }
+}
+
+/// The number of lanes and the cells along each.
+fn lane_shape(grid: &Grid, lanes_along_x: bool) -> (usize, usize) {
+    let (cols, rows) = (grid.cols() as usize, grid.rows() as usize);
+    if lanes_along_x {
+        (rows, cols)
     } else {
-        (cell.col, grid.cols(), cell.row, grid.rows())
-    };
-    // The largest divisor of `drones` up to its square root cuts along the lanes.
-    let along = (1..=drones)
-        .take_while(|d| d * d <= drones)
-        .filter(|d| drones.is_multiple_of(*d))
-        .last()
-        .unwrap_or(1);
-    let across = drones / along;
-    band_of(lane as usize, lanes as usize, across) * along
-        + band_of(at as usize, lane_len as usize, along)
+        (cols, rows)
+    }
 }
 
 /// The wedge of `cell` around the survivor's cell `survivor` in a search split between
 /// `drones`: 0 for the survivor's cell; otherwise the cell's place along its ring's L-shaped
 /// chain in its quadrant, cut into `drones` equal arcs.
 pub fn search_wedge(survivor: Cell, cell: Cell, drones: usize) -> usize {
-    if drones <= 1 {
-        return 0;
+    match chain_place(survivor, cell) {
+        Some((_, ring, along)) if drones > 1 => band_of(along as usize, 2 * ring as usize, drones),
+        _ => 0,
     }
-    let dx = i64::from(cell.col) - i64::from(survivor.col);
-    let dy = i64::from(cell.row) - i64::from(survivor.row);
-    let Some(quadrant) = Quadrant::of_offset(dx, dy) else {
+}
+
+/// [`search_wedge`] on `grid`: on a masked grid the arcs share out the chain's searchable
+/// cells, so no drone is left a wedge of cells outside the area.
+pub fn search_wedge_on(grid: &Grid, survivor: Cell, cell: Cell, drones: usize) -> usize {
+    if !grid.is_masked() {
+        return search_wedge(survivor, cell, drones);
+    }
+    let Some((quadrant, ring, along)) = chain_place(survivor, cell).filter(|_| drones > 1) else {
         return 0;
     };
+    let (sx, sy) = (i64::from(survivor.col), i64::from(survivor.row));
+    let searchable = |k: i64| {
+        // Back from the north-east quadrant's chain (see `chain_place`) to the cell.
+        let (x, y) = if k < ring {
+            (ring, k)
+        } else {
+            (2 * ring - k, ring)
+        };
+        let (dx, dy) = match quadrant {
+            Quadrant::NE => (x, y),
+            Quadrant::NW => (-y, x),
+            Quadrant::SW => (-x, -y),
+            Quadrant::SE => (y, -x),
+        };
+        let (col, row) = (sx + dx, sy + dy);
+        (0..i64::from(grid.cols())).contains(&col)
+            && (0..i64::from(grid.rows())).contains(&row)
+            && grid.is_searchable(Cell {
+                col: col as u32,
+                row: row as u32,
+            })
+    };
+    let rank = (0..along).filter(|&k| searchable(k)).count();
+    let total = rank + (along..2 * ring).filter(|&k| searchable(k)).count();
+    band_of(rank, total, drones)
+}
+
+/// The quadrant of `cell` around `survivor`, its ring, and its place along the ring's chain
+/// in that quadrant; `None` for the survivor's cell.
+fn chain_place(survivor: Cell, cell: Cell) -> Option<(Quadrant, i64, i64)> {
+    let dx = i64::from(cell.col) - i64::from(survivor.col);
+    let dy = i64::from(cell.row) - i64::from(survivor.row);
+    let quadrant = Quadrant::of_offset(dx, dy)?;
     // Turned into the north-east quadrant ({x > 0, y >= 0}), where the chain of ring d runs up
     // the east side from (d, 0) to (d, d-1), then west along the top from (d, d) to (1, d).
     let (x, y) = match quadrant {
@@ -63,7 +212,7 @@ pub fn search_wedge(survivor: Cell, cell: Cell, drones: usize) -> usize {
     };
     let ring = x.max(y);
     let along = if x == ring { y } else { 2 * ring - x };
-    band_of(along as usize, 2 * ring as usize, drones)
+    Some((quadrant, ring, along))
 }
 
 /// Which of `bands` equal bands position `at` of `len` falls in.
@@ -102,11 +251,33 @@ pub fn patrol_owner(grid: &Grid, cell: Cell, alive_by_id: &[DroneId]) -> Option<
         .copied()
 }
 
+/// [`patrol_owner`] with the split made once for the drones alive (`split.drones()` of them).
+pub fn patrol_owner_in(
+    grid: &Grid,
+    split: &PatrolSplit,
+    cell: Cell,
+    alive_by_id: &[DroneId],
+) -> Option<DroneId> {
+    alive_by_id.get(split.band(grid, cell)).copied()
+}
+
 /// Who flies `cell` of the search around `survivor`, among the drones alive in
 /// [`search_order`].
 pub fn search_owner(survivor: Cell, cell: Cell, order: &[DroneId]) -> Option<DroneId> {
     order
         .get(search_wedge(survivor, cell, order.len()))
+        .copied()
+}
+
+/// [`search_owner`] on `grid`: a masked grid's arcs share out its searchable cells.
+pub fn search_owner_on(
+    grid: &Grid,
+    survivor: Cell,
+    cell: Cell,
+    order: &[DroneId],
+) -> Option<DroneId> {
+    order
+        .get(search_wedge_on(grid, survivor, cell, order.len()))
         .copied()
 }
 

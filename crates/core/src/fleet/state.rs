@@ -1,7 +1,7 @@
 //! What one mission knows of the fleet: who is alive and where, who looked where and when,
 //! who flies where next; and from that, whether this drone should fly a cell.
 
-use super::allocation::{self, DroneId};
+use super::allocation::{self, DroneId, PatrolSplit};
 use super::{FleetMessage, FleetNews, FleetSettings, MemberStatus};
 use crate::geo::Vec2;
 use crate::planner::{Cell, Grid};
@@ -28,6 +28,8 @@ struct Member {
 /// distance from the report when it came (the order stays put while the drones move).
 #[derive(Debug, Clone, PartialEq)]
 struct SearchSplit {
+    /// The grid the search is split on (its searchable cells share out the wedges).
+    grid: Grid,
     survivor: Cell,
     report: Vec2,
     since_s: f64,
@@ -49,6 +51,8 @@ pub struct FleetState {
     /// The latest look at each cell by another drone, and when.
     looks: HashMap<Cell, f64>,
     split: Option<SearchSplit>,
+    /// The patrol's blocks, made once per grid and fleet size.
+    patrol_split: Option<(Grid, PatrolSplit)>,
     /// Cells of this search another drone owned when offered, in the order offered.
     deferred: Vec<Cell>,
     status_sent_at: f64,
@@ -64,6 +68,7 @@ impl FleetState {
             members: BTreeMap::new(),
             looks: HashMap::new(),
             split: None,
+            patrol_split: None,
             deferred: Vec::new(),
             status_sent_at: f64::NEG_INFINITY,
             statuses_sent: 0,
@@ -145,6 +150,7 @@ impl FleetState {
             .collect();
         distance.insert(self.id(), me.distance(report));
         self.split = Some(SearchSplit {
+            grid: grid.clone(),
             survivor: grid.nearest_cell(report),
             report,
             since_s,
@@ -219,9 +225,13 @@ impl FleetState {
         let owner = match (searching, self.split.as_ref().map(|s| s.survivor)) {
             (true, Some(survivor)) => {
                 let order = self.search_order(now);
-                allocation::search_owner(survivor, cell, &order)
+                allocation::search_owner_on(grid, survivor, cell, &order)
             }
-            _ => allocation::patrol_owner(grid, cell, &self.alive(now)),
+            _ => {
+                let alive = self.alive(now);
+                let split = self.patrol_split(grid, alive.len());
+                allocation::patrol_owner_in(grid, split, cell, &alive)
+            }
         };
         if owner.is_none_or(|o| o == self.id()) {
             return Verdict::Fly;
@@ -236,17 +246,32 @@ impl FleetState {
         }
     }
 
+    /// The patrol split of `grid` between `drones`, made anew when either changed.
+    fn patrol_split(&mut self, grid: &Grid, drones: usize) -> &PatrolSplit {
+        let stale = self
+            .patrol_split
+            .as_ref()
+            .is_none_or(|(g, split)| split.drones() != drones.max(1) || !g.same_layout(grid));
+        if stale {
+            self.patrol_split = None;
+        }
+        let (_, split) = self
+            .patrol_split
+            .get_or_insert_with(|| (grid.clone(), PatrolSplit::new(grid, drones)));
+        split
+    }
+
     /// A deferred cell that is now this drone's (its owner went silent or home) and that
     /// nobody has looked at since, earliest first.
     pub fn take_over(&mut self, now: f64) -> Option<Cell> {
-        let survivor = self.split.as_ref().map(|s| s.survivor)?;
+        let (grid, survivor) = self.split.as_ref().map(|s| (s.grid.clone(), s.survivor))?;
         let order = self.search_order(now);
         let mut taken = None;
         let mut keep = Vec::with_capacity(self.deferred.len());
         for &cell in &self.deferred {
             if taken.is_none()
                 && !self.looked_recently(cell, now)
-                && allocation::search_owner(survivor, cell, &order) == Some(self.id())
+                && allocation::search_owner_on(&grid, survivor, cell, &order) == Some(self.id())
             {
                 taken = Some(cell);
             } else if !self.looked_recently(cell, now) {

@@ -258,6 +258,15 @@ impl Grid {
 
     /// The nearest point of the grid's rectangle.
     pub fn clamp(&self, point: Vec2) -> Vec2 {
+        if !self.is_turned() {
+            // In the mission frame directly: a round trip through the grid frame would move
+            // points by a rounding error, and today's plans are bit for bit today's.
+            let o = self.origin;
+            return Vec2::new(
+                point.x.clamp(o.x, o.x + self.width_m),
+                point.y.clamp(o.y, o.y + self.height_m),
+            );
+        }
         let local = self.to_grid_frame(point);
         self.from_grid_frame(Vec2::new(
             local.x.clamp(0.0, self.width_m),
@@ -265,12 +274,32 @@ impl Grid {
         ))
     }
 
-    /// How far `point` is outside the grid's rectangle; 0 inside.
+    /// How far `point` is outside the grid's rectangle; 0 inside, infinite for a point that
+    /// is not finite.
     pub fn distance_outside(&self, point: Vec2) -> f64 {
         let local = self.to_grid_frame(point);
+        if !local.is_finite() {
+            return f64::INFINITY;
+        }
         let dx = (-local.x).max(local.x - self.width_m).max(0.0);
         let dy = (-local.y).max(local.y - self.height_m).max(0.0);
         dx.hypot(dy)
+    }
+
+    /// Whether `other` has the same cells, look points and frame: cheap (the masks are
+    /// compared by identity), for caches of per-grid work.
+    pub fn same_layout(&self, other: &Grid) -> bool {
+        let masks = match (&self.mask, &other.mask) {
+            (None, None) => true,
+            (Some(a), Some(b)) => Arc::ptr_eq(a, b),
+            _ => false,
+        };
+        masks
+            && self.origin == other.origin
+            && self.width_m == other.width_m
+            && self.height_m == other.height_m
+            && self.cell_m == other.cell_m
+            && self.axis_bearing_deg == other.axis_bearing_deg
     }
 
     /// How far `point` is inside the rectangle from its nearest edge, along each axis: (from
@@ -304,8 +333,32 @@ impl Grid {
         Ok(Cell { col, row })
     }
 
-    /// The cell nearest `point`, clamping points outside the area onto its edge.
+    /// The cell nearest `point`, clamping points outside the area onto its edge. A masked
+    /// cell's look point (a planner's target) may lie just outside the cell's footprint: it
+    /// still maps to its own cell.
     pub fn nearest_cell(&self, point: Vec2) -> Cell {
+        let cell = self.geometric_cell(point);
+        match &self.mask {
+            Some(mask) if !is_look_point(mask.look[self.index(cell)], point) => self
+                .neighbour_looked_from(mask, cell, point)
+                .unwrap_or(cell),
+            _ => cell,
+        }
+    }
+
+    /// The cell a look at `point` saw: the cell holding it, or whose look point it is; `None`
+    /// for a point outside the rectangle and not a look point.
+    pub fn looked_cell(&self, point: Vec2) -> Option<Cell> {
+        let cell = self.nearest_cell(point);
+        let looked_from = self
+            .mask
+            .as_ref()
+            .is_some_and(|mask| is_look_point(mask.look[self.index(cell)], point));
+        (looked_from || self.contains(point)).then_some(cell)
+    }
+
+    /// The cell whose footprint holds `point` (clamped onto the rectangle).
+    fn geometric_cell(&self, point: Vec2) -> Cell {
         let local = self.to_grid_frame(point);
         let clamp = |v: f64, n: u32| {
             if v.is_finite() {
@@ -318,6 +371,15 @@ impl Grid {
             col: clamp(local.x, self.cols),
             row: clamp(local.y, self.rows),
         }
+    }
+
+    /// A cell near `cell` (two cells at most) whose look point is `point`.
+    fn neighbour_looked_from(&self, mask: &Mask, cell: Cell, point: Vec2) -> Option<Cell> {
+        const REACH: u32 = 2;
+        let cols = cell.col.saturating_sub(REACH)..=(cell.col + REACH).min(self.cols - 1);
+        let rows = cell.row.saturating_sub(REACH)..=(cell.row + REACH).min(self.rows - 1);
+        rows.flat_map(|row| cols.clone().map(move |col| Cell { col, row }))
+            .find(|&c| is_look_point(mask.look[self.index(c)], point))
     }
 
     /// The searchable cell nearest `point` (by look point), if any cell is searchable.
@@ -392,6 +454,11 @@ impl Grid {
             },
         ]
     }
+}
+
+/// `point` is (up to a rounding error in the mission's frame conversions) a look point.
+fn is_look_point(look: Vec2, point: Vec2) -> bool {
+    look.distance(point) <= 1e-6
 }
 
 fn cells_along(extent: f64, cell: f64) -> f64 {

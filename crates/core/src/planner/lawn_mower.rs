@@ -30,62 +30,124 @@ impl CellRect {
     }
 }
 
-/// The cells of `rect` in boustrophedon order, from the corner nearest `from`. Lanes run along
-/// the longer side (fewer turns); with a multirotor the turn-around is at the lane's last cell
-/// (QGroundControl's multirotor survey default of 0 m turn-around distance).
-pub fn boustrophedon(grid: &Grid, rect: CellRect, from: Vec2) -> impl Iterator<Item = Cell> {
-    let corners = [
-        (rect.min.col, rect.min.row),
-        (rect.max.col, rect.min.row),
-        (rect.min.col, rect.max.row),
-        (rect.max.col, rect.max.row),
-    ];
-    let (start_col, start_row) = corners
-        .into_iter()
-        .min_by(|a, b| {
-            let da = grid.center(Cell { col: a.0, row: a.1 }).distance(from);
-            let db = grid.center(Cell { col: b.0, row: b.1 }).distance(from);
-            da.total_cmp(&db)
-        })
-        .unwrap_or(corners[0]);
+/// The searchable cells of `rect` in boustrophedon order, from the corner nearest `from`.
+/// Lanes run along the longer side (fewer turns); with a multirotor the turn-around is at the
+/// lane's last cell (QGroundControl's multirotor survey default of 0 m turn-around distance).
+/// On a masked grid the lanes are clipped to the mask as QGroundControl clips its transects to
+/// the polygon: the cells outside are skipped, a lane the mask cuts in pieces is flown piece
+/// by piece (the gap crossed at the end of a piece), a lane with nothing to search is left
+/// out, and the lanes flown alternate direction. The start is the first cell of whichever of
+/// the four corner orders begins nearest `from`.
+pub fn boustrophedon(grid: &Grid, rect: CellRect, from: Vec2) -> impl Iterator<Item = Cell> + '_ {
     let lanes_along_x = rect.cols() >= rect.rows();
-    let (lane_len, lane_count) = if lanes_along_x {
-        (rect.cols(), rect.rows())
-    } else {
-        (rect.rows(), rect.cols())
-    };
-    let col_up = start_col == rect.min.col;
-    let row_up = start_row == rect.min.row;
-    (0..lane_count).flat_map(move |lane| {
-        (0..lane_len).map(move |step| {
-            // Odd lanes run back the other way.
-            let along = if lane % 2 == 0 {
-                step
-            } else {
-                lane_len - 1 - step
-            };
-            let (dc, dr) = if lanes_along_x {
-                (along, lane)
-            } else {
-                (lane, along)
-            };
-            Cell {
-                col: if col_up {
-                    start_col + dc
-                } else {
-                    start_col - dc
-                },
-                row: if row_up {
-                    start_row + dr
-                } else {
-                    start_row - dr
-                },
-            }
+    let orders = [(true, true), (false, true), (true, false), (false, false)];
+    let start = |(col_up, row_up)| Lanes::new(grid, rect, lanes_along_x, col_up, row_up);
+    let best = orders
+        .into_iter()
+        .filter_map(|order| {
+            let first = start(order).next()?;
+            Some((order, grid.center(first).distance(from)))
         })
-    })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(orders[0], |(order, _)| order);
+    start(best)
 }
 
-/// The lawn-mower plan over the whole grid from the corner nearest `start`. Waypoints carry
+/// The walk of [`boustrophedon`]: lane by lane, each the other way from the last one flown.
+struct Lanes<'a> {
+    grid: &'a Grid,
+    rect: CellRect,
+    lanes_along_x: bool,
+    col_up: bool,
+    row_up: bool,
+    lane_len: u32,
+    lane_count: u32,
+    lane: u32,
+    step: u32,
+    /// Lanes flown before this one (with a searchable cell): odd runs back the other way.
+    flown: u32,
+    this_lane_flown: bool,
+}
+
+impl<'a> Lanes<'a> {
+    fn new(
+        grid: &'a Grid,
+        rect: CellRect,
+        lanes_along_x: bool,
+        col_up: bool,
+        row_up: bool,
+    ) -> Self {
+        let (lane_len, lane_count) = if lanes_along_x {
+            (rect.cols(), rect.rows())
+        } else {
+            (rect.rows(), rect.cols())
+        };
+        Self {
+            grid,
+            rect,
+            lanes_along_x,
+            col_up,
+            row_up,
+            lane_len,
+            lane_count,
+            lane: 0,
+            step: 0,
+            flown: 0,
+            this_lane_flown: false,
+        }
+    }
+
+    fn cell(&self) -> Cell {
+        let along = if self.flown % 2 == 0 {
+            self.step
+        } else {
+            self.lane_len - 1 - self.step
+        };
+        let (dc, dr) = if self.lanes_along_x {
+            (along, self.lane)
+        } else {
+            (self.lane, along)
+        };
+        Cell {
+            col: if self.col_up {
+                self.rect.min.col + dc
+            } else {
+                self.rect.max.col - dc
+            },
+            row: if self.row_up {
+                self.rect.min.row + dr
+            } else {
+                self.rect.max.row - dr
+            },
+        }
+    }
+}
+
+impl Iterator for Lanes<'_> {
+    type Item = Cell;
+
+    fn next(&mut self) -> Option<Cell> {
+        while self.lane < self.lane_count {
+            if self.step == self.lane_len {
+                self.flown += u32::from(self.this_lane_flown);
+                self.this_lane_flown = false;
+                self.lane += 1;
+                self.step = 0;
+                continue;
+            }
+            let cell = self.cell();
+            self.step += 1;
+            if self.grid.is_searchable(cell) {
+                self.this_lane_flown = true;
+                return Some(cell);
+            }
+        }
+        None
+    }
+}
+
+/// The lawn-mower plan over the whole grid (its searchable cells) from the corner nearest
+/// `start`. Waypoints carry
 /// the weight map of the sighting, so the two plans can be compared cell by cell.
 pub fn lawn_mower_plan(
     grid: &Grid,
@@ -109,7 +171,7 @@ pub fn lawn_mower_plan(
 }
 
 /// The paper's second baseline: the survivor's cell, then lawn-mower lanes inside each
-/// quadrant's rectangle, quadrants in the weight-based priority, each from the corner nearest
+/// quadrant's rectangle (clipped to the mask, as [`boustrophedon`]), quadrants in the weight-based priority, each from the corner nearest
 /// where the previous one ended.
 pub fn weighted_lawn_mower_plan(
     grid: &Grid,
@@ -121,9 +183,14 @@ pub fn weighted_lawn_mower_plan(
         return Err(PlanError::invalid("start", "must be finite"));
     }
     let field = WeightField::new(grid, survivor, heading_deg)?;
-    let mut waypoints = Vec::with_capacity(grid.cell_count());
-    waypoints.push(field.waypoint(grid, field.survivor));
-    let mut position = grid.center(field.survivor);
+    let mut waypoints = Vec::with_capacity(grid.searchable_count());
+    // The survivor's cell first, unless it is outside the area: then the drone comes
+    // straight from `start`.
+    let mut position = start;
+    if grid.is_searchable(field.survivor) {
+        waypoints.push(field.waypoint(grid, field.survivor));
+        position = grid.center(field.survivor);
+    }
     for &quadrant in &field.priority.order {
         let Some(rect) = quadrant_rect(grid, field.survivor, quadrant) else {
             continue;

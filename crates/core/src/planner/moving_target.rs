@@ -83,27 +83,74 @@ impl Default for BeliefParams {
     }
 }
 
-/// The search area's bounds: survivors stay inside (the paper's stop at the edge).
+/// The search area's bounding rectangle: survivors stay inside (the paper's stop at the edge).
+/// A polygon's area is smaller: the belief may walk out of it into the rest of the rectangle,
+/// where the drone does not search. A turned grid's rectangle is turned: positions and
+/// directions go through its frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Area {
+    /// The rectangle's corners in `frame`'s coordinates.
     lo: Vec2,
     hi: Vec2,
+    /// The grid frame's origin and axes, for a turned grid; `None`: the mission frame.
+    frame: Option<(Vec2, Vec2, Vec2)>,
 }
 
 impl Area {
     fn of(grid: &Grid) -> Self {
+        if grid.is_turned() {
+            let origin = grid.origin();
+            let axis_x = grid.from_grid_frame(Vec2::new(1.0, 0.0)) - origin;
+            let axis_y = grid.from_grid_frame(Vec2::new(0.0, 1.0)) - origin;
+            return Self {
+                lo: Vec2::ZERO,
+                hi: Vec2::new(grid.width_m(), grid.height_m()),
+                frame: Some((origin, axis_x, axis_y)),
+            };
+        }
         let lo = grid.origin();
         Self {
             lo,
             hi: lo + Vec2::new(grid.width_m(), grid.height_m()),
+            frame: None,
+        }
+    }
+
+    /// A point in the rectangle's frame.
+    fn local(&self, p: Vec2) -> Vec2 {
+        match self.frame {
+            None => p,
+            Some((origin, _, _)) => self.local_direction(p - origin),
+        }
+    }
+
+    /// A direction in the rectangle's frame.
+    fn local_direction(&self, d: Vec2) -> Vec2 {
+        match self.frame {
+            None => d,
+            Some((_, x, y)) => Vec2::new(d.x * x.x + d.y * x.y, d.x * y.x + d.y * y.y),
+        }
+    }
+
+    fn global(&self, q: Vec2) -> Vec2 {
+        match self.frame {
+            None => q,
+            Some((origin, x, y)) => origin + x * q.x + y * q.y,
         }
     }
 
     fn clamp(&self, p: Vec2) -> Vec2 {
-        Vec2::new(
-            p.x.clamp(self.lo.x, self.hi.x),
-            p.y.clamp(self.lo.y, self.hi.y),
-        )
+        let q = self.local(p);
+        self.global(Vec2::new(
+            q.x.clamp(self.lo.x, self.hi.x),
+            q.y.clamp(self.lo.y, self.hi.y),
+        ))
+    }
+
+    /// A uniform draw over the rectangle from two numbers in [0, 1).
+    fn at_fraction(&self, u: f64, v: f64) -> Vec2 {
+        let size = self.hi - self.lo;
+        self.global(self.lo + Vec2::new(size.x * u, size.y * v))
     }
 
     /// Distance from `origin` along the unit `direction` to the edge.
@@ -117,6 +164,7 @@ impl Area {
                 f64::INFINITY
             }
         };
+        let (origin, direction) = (self.local(origin), self.local_direction(direction));
         along(origin.x, direction.x, self.lo.x, self.hi.x)
             .min(along(origin.y, direction.y, self.lo.y, self.hi.y))
             .max(0.0)
@@ -253,11 +301,9 @@ impl Belief {
         let area = Area::of(grid);
         let mut rng = ChaCha8Rng::seed_from_u64(0x0005_eed0_fa11_a4ea);
         let n = params.particles.max(1);
-        let size = area.hi - area.lo;
         let particles = (0..n)
             .map(|i| {
-                let origin =
-                    area.lo + Vec2::new(size.x * rng.random::<f64>(), size.y * rng.random::<f64>());
+                let origin = area.at_fraction(rng.random::<f64>(), rng.random::<f64>());
                 let direction = Vec2::from_bearing_deg(rng.random_range(0.0..360.0));
                 let speed = rng.random_range(params.speed_range_mps.0..=params.speed_range_mps.1);
                 Self::particle(i, n, &params, &area, origin, direction, speed, t0, &mut rng)
@@ -364,7 +410,9 @@ impl Belief {
         self.particles
             .iter()
             .filter(|p| {
-                let d = p.position(t, &self.area) - centre;
+                let d = self
+                    .area
+                    .local_direction(p.position(t, &self.area) - centre);
                 d.x.abs() <= half && d.y.abs() <= half
             })
             .map(|p| p.weight)
@@ -379,7 +427,9 @@ impl Belief {
         let detect = self.params.detection_probability;
         let mut chance = 0.0;
         for p in &mut self.particles {
-            let d = p.position(t, &self.area) - centre;
+            let d = self
+                .area
+                .local_direction(p.position(t, &self.area) - centre);
             if d.x.abs() <= half && d.y.abs() <= half {
                 chance += p.weight * detect;
                 p.weight *= 1.0 - detect;
@@ -467,9 +517,8 @@ impl Belief {
     fn bin(&self, grid: &Grid, t: f64, out: &mut [f64]) {
         out.iter_mut().for_each(|v| *v = 0.0);
         for p in &self.particles {
-            let at = p.position(t, &self.area);
-            if grid.contains(at) {
-                out[grid.index(grid.nearest_cell(at))] += p.weight;
+            if let Ok(cell) = grid.cell_of(p.position(t, &self.area)) {
+                out[grid.index(cell)] += p.weight;
             }
         }
     }
@@ -611,7 +660,7 @@ impl MovingTargetPlanner {
         let k = nearest_horizon(&self.params.horizons_s, arrival);
         let share = self.params.background_share.clamp(0.0, 1.0);
         let mass = (1.0 - share) * self.evidence * self.bins.get(k)?.get(index)?
-            + share / grid.cell_count() as f64 * self.background(index, ctx.now_s + arrival);
+            + share / grid.searchable_count() as f64 * self.background(index, ctx.now_s + arrival);
         (mass > 0.0).then(|| mass / (arrival + look_s))
     }
 
@@ -622,6 +671,10 @@ impl MovingTargetPlanner {
         }
         let mut best: Option<(usize, f64)> = None;
         for index in 0..grid.cell_count() {
+            // The belief may walk out of the area; the drone searches only inside it.
+            if !grid.is_searchable(grid.cell_at_index(index)) {
+                continue;
+            }
             if let Some(score) = self.score(grid, ctx, index)
                 && best.is_none_or(|(_, s)| score > s)
             {
@@ -780,10 +833,9 @@ impl SearchPlanner for MovingTargetPlanner {
         if let Some(belief) = &mut self.belief {
             self.evidence *= 1.0 - belief.looked(centre, grid.cell_m(), ctx.now_s);
         }
-        if grid.contains(centre)
-            && let Some(seen) = self
-                .last_look_s
-                .get_mut(grid.index(grid.nearest_cell(centre)))
+        if let Some(seen) = grid
+            .looked_cell(centre)
+            .and_then(|cell| self.last_look_s.get_mut(grid.index(cell)))
         {
             *seen = ctx.now_s;
         }

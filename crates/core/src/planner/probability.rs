@@ -36,7 +36,12 @@ impl SearchPlanner for ProbabilityPlanner {
         let reach = (speed * elapsed).max(2.0 * grid.cell_m());
         self.probability = (0..grid.cell_count())
             .map(|index| {
-                let centre = grid.center(grid.cell_at_index(index));
+                let cell = grid.cell_at_index(index);
+                // The belief may reach past the area's edge; the drone searches only inside.
+                if !grid.is_searchable(cell) {
+                    return 0.0;
+                }
+                let centre = grid.center(cell);
                 let offset = centre - sighting.position;
                 let distance = offset.length();
                 let alignment = if distance < grid.cell_m() / 2.0 {
@@ -70,8 +75,11 @@ impl SearchPlanner for ProbabilityPlanner {
     }
 
     fn looked(&mut self, grid: &Grid, centre: Vec2, _ctx: &Context) {
-        if let Ok(cell) = grid.cell_of(centre) {
-            self.probability[grid.index(cell)] = 0.0;
+        if let Some(p) = grid
+            .looked_cell(centre)
+            .and_then(|cell| self.probability.get_mut(grid.index(cell)))
+        {
+            *p = 0.0;
         }
     }
 }

@@ -17,8 +17,11 @@ pub struct WeightField {
 }
 
 impl WeightField {
+    /// The field of a sighting at `survivor` heading `heading_deg` (compass). The quadrants
+    /// are the grid's (its columns "east", its rows "north"), so the heading is taken into
+    /// the grid's frame first.
     pub fn new(grid: &Grid, survivor: Vec2, heading_deg: f64) -> Result<Self, PlanError> {
-        let priority = QuadrantPriority::for_heading(heading_deg)?;
+        let priority = QuadrantPriority::for_heading(grid.heading_in_grid_deg(heading_deg))?;
         let survivor = grid.cell_of(survivor)?;
         // The largest ring in the grid: the paper's max(Xe - Xs, Ye - Ys), taken over all four
         // edges so that a survivor past the middle still gives every cell 1 <= d <= N.
@@ -31,6 +34,18 @@ impl WeightField {
         .into_iter()
         .max()
         .unwrap_or(0);
+        // A masked grid's N is the largest ring holding a searchable cell (at least 1, so
+        // that the weights exist with a single cell to search).
+        let n = if grid.is_masked() && n > 0 {
+            let ring = |cell: Cell| {
+                cell.col
+                    .abs_diff(survivor.col)
+                    .max(cell.row.abs_diff(survivor.row))
+            };
+            grid.searchable_cells().map(ring).max().unwrap_or(0).max(1)
+        } else {
+            n
+        };
         let weights = Weights::for_rings(u64::from(n))?;
         Ok(Self {
             survivor,
@@ -73,20 +88,27 @@ impl WeightField {
     }
 }
 
-/// The weight-based plan: every cell once, in descending weight.
+/// The weight-based plan: every searchable cell once, in descending weight (the paper's ring
+/// and quadrant order, minus the cells outside the area).
 pub fn weight_based_plan(grid: &Grid, survivor: Vec2, heading_deg: f64) -> Result<Plan, PlanError> {
     let field = WeightField::new(grid, survivor, heading_deg)?;
-    let mut waypoints = Vec::with_capacity(grid.cell_count());
-    waypoints.push(field.waypoint(grid, field.survivor));
+    let mut waypoints = Vec::with_capacity(grid.searchable_count());
+    if grid.is_searchable(field.survivor) {
+        waypoints.push(field.waypoint(grid, field.survivor));
+    }
     let mut previous = field.survivor;
     for &quadrant in &field.priority.order {
         for ring in 1..=field.weights.n as i64 {
             let chain = RingChain::new(grid, field.survivor, quadrant, ring);
-            let (Some(first), Some(last)) = (chain.first(), chain.last()) else {
+            let (Some(first), Some(last)) = (chain.first(grid), chain.last(grid)) else {
                 continue;
             };
             let reverse = cell_distance2(previous, last) < cell_distance2(previous, first);
-            let mut emit = |cell: Cell| waypoints.push(field.waypoint(grid, cell));
+            let mut emit = |cell: Cell| {
+                if grid.is_searchable(cell) {
+                    waypoints.push(field.waypoint(grid, cell));
+                }
+            };
             if reverse {
                 chain.for_each_reversed(&mut emit);
                 previous = first;
@@ -96,7 +118,7 @@ pub fn weight_based_plan(grid: &Grid, survivor: Vec2, heading_deg: f64) -> Resul
             }
         }
     }
-    debug_assert_eq!(waypoints.len(), grid.cell_count());
+    debug_assert_eq!(waypoints.len(), grid.searchable_count());
     Ok(Plan {
         strategy: "weight-based",
         n: field.weights.n,
@@ -185,16 +207,23 @@ impl RingChain {
         }
     }
 
-    fn first(&self) -> Option<Cell> {
-        self.legs.iter().flatten().next().map(|l| l.cell(l.first))
-    }
-
-    fn last(&self) -> Option<Cell> {
+    /// The chain's first searchable cell.
+    fn first(&self, grid: &Grid) -> Option<Cell> {
         self.legs
             .iter()
             .flatten()
-            .next_back()
-            .map(|l| l.cell(l.last))
+            .flat_map(|l| (l.first..=l.last).map(|k| l.cell(k)))
+            .find(|&cell| grid.is_searchable(cell))
+    }
+
+    /// The chain's last searchable cell.
+    fn last(&self, grid: &Grid) -> Option<Cell> {
+        self.legs
+            .iter()
+            .flatten()
+            .rev()
+            .flat_map(|l| (l.first..=l.last).rev().map(|k| l.cell(k)))
+            .find(|&cell| grid.is_searchable(cell))
     }
 
     fn for_each(&self, emit: &mut impl FnMut(Cell)) {

@@ -372,22 +372,17 @@ fn admit(
     Ok(())
 }
 
-/// The point of the grid's rectangle nearest `point`.
+/// The point of the grid's rectangle nearest `point` (through the grid's frame: a turned
+/// grid's rectangle is turned).
 fn clamp_into(area: &Grid, point: Vec2) -> Vec2 {
-    let origin = area.origin();
-    Vec2::new(
-        point.x.clamp(origin.x, origin.x + area.width_m()),
-        point.y.clamp(origin.y, origin.y + area.height_m()),
-    )
+    area.clamp(point)
 }
 
-/// How far `point` lies outside the grid's rectangle; 0 inside, NaN for a NaN point.
+/// How far `point` lies outside the grid's rectangle; 0 inside, NaN for a point that is not
+/// finite.
 fn distance_outside(area: &Grid, point: Vec2) -> f64 {
-    let local = point - area.origin();
-    let dx = (-local.x).max(local.x - area.width_m()).max(0.0);
-    let dy = (-local.y).max(local.y - area.height_m()).max(0.0);
-    if local.is_finite() {
-        dx.hypot(dy)
+    if point.is_finite() {
+        area.distance_outside(point)
     } else {
         f64::NAN
     }
