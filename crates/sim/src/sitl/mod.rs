@@ -2,6 +2,7 @@
 //! like PX4 or ArduPilot copter, for the demo and the tests. It stands in for the Pixhawk and
 //! nothing else: the daemon talks to it exactly as to a real one.
 
+pub mod fence;
 mod modes;
 pub mod parameters;
 mod vehicle;
@@ -93,6 +94,7 @@ mod id {
     pub const GLOBAL_POSITION_INT: u32 = 33;
     pub const BATTERY_STATUS: u32 = 147;
     pub const AUTOPILOT_VERSION: u32 = 148;
+    pub const MISSION_CURRENT: u32 = 42;
     pub const HOME_POSITION: u32 = 242;
     pub const EXTENDED_SYS_STATE: u32 = 245;
 }
@@ -109,6 +111,8 @@ fn boot_periods(autopilot: Autopilot) -> HashMap<u32, Option<f64>> {
         (id::HOME_POSITION, 2.0),
         (id::EXTENDED_SYS_STATE, 1.0),
         (id::GPS_RAW_INT, 1.0),
+        // MavlinkMissionManager::send(), at 1 Hz on every link.
+        (id::MISSION_CURRENT, 1.0),
     ];
     let ardupilot: &[(u32, f64)] = &[(id::HEARTBEAT, 1.0)];
     let set = match autopilot {
@@ -119,7 +123,7 @@ fn boot_periods(autopilot: Autopilot) -> HashMap<u32, Option<f64>> {
 }
 
 /// What SET_MESSAGE_INTERVAL can turn on.
-const STREAMABLE: [u32; 8] = [
+const STREAMABLE: [u32; 9] = [
     id::HEARTBEAT,
     id::SYS_STATUS,
     id::GPS_RAW_INT,
@@ -128,6 +132,7 @@ const STREAMABLE: [u32; 8] = [
     id::BATTERY_STATUS,
     id::HOME_POSITION,
     id::EXTENDED_SYS_STATE,
+    id::MISSION_CURRENT,
 ];
 
 /// Wall seconds a rebooting autopilot is silent.
@@ -149,6 +154,8 @@ struct Shared {
     silent_until: f64,
     /// Wall time, for the knobs that act from outside the loops.
     wall_s: f64,
+    /// The geofence and its mission protocol, kept across reboots as in the autopilot's storage.
+    fence: fence::FenceServer,
 }
 
 impl Shared {
@@ -204,6 +211,7 @@ impl Sitl {
             script,
             silent_until: 0.0,
             wall_s: 0.0,
+            fence: fence::FenceServer::new(config.autopilot, config.system_id),
         }));
         let silent = Arc::new(AtomicBool::new(false));
         let started = Instant::now();
@@ -227,14 +235,15 @@ impl Sitl {
             tasks.push(tokio::spawn(route_from_ground(
                 port.clone(),
                 connection.clone(),
-                config.autopilot,
-                config.system_id,
+                shared.clone(),
+                config.clone(),
+                started,
             )));
         }
         tasks.extend([
             tokio::spawn(receive_loop(
                 connection.clone(),
-                telemetry,
+                telemetry.clone(),
                 shared.clone(),
                 silent.clone(),
                 config.clone(),
@@ -242,6 +251,7 @@ impl Sitl {
             )),
             tokio::spawn(physics_loop(
                 connection,
+                telemetry,
                 shared.clone(),
                 silent.clone(),
                 config,
@@ -280,6 +290,13 @@ impl Sitl {
         }
     }
 
+    /// The fence the autopilot holds, and the plan id it publishes for it (0: none).
+    pub fn fence(&self) -> (Vec<fence::StoredItem>, u32) {
+        self.shared.lock().map_or((Vec::new(), 0), |s| {
+            (s.fence.items().to_vec(), s.fence.plan_id())
+        })
+    }
+
     pub fn setpoints_received(&self) -> u64 {
         self.shared.lock().map_or(0, |s| s.setpoints_received)
     }
@@ -301,17 +318,40 @@ fn header(config: &SitlConfig) -> MavHeader {
 }
 
 /// Frames from the ground station go to the companion computer unchanged (signatures too),
-/// if the autopilot knows their message id: it needs the CRC extra to accept a frame.
+/// if the autopilot knows their message id: it needs the CRC extra to accept a frame. The
+/// fence's mission protocol addressed to the autopilot is answered on the ground port.
 async fn route_from_ground(
     ground: Arc<mavlink::AsyncConnection<Message>>,
     companion: Arc<mavlink::AsyncConnection<Message>>,
-    autopilot: Autopilot,
-    own_system: u8,
+    shared: Arc<Mutex<Shared>>,
+    config: Arc<SitlConfig>,
+    started: Instant,
 ) {
+    let (autopilot, own_system) = (config.autopilot, config.system_id);
     loop {
         match ground.recv_raw().await {
             Ok(raw) => {
                 let sender = (raw.system_id() as u8, raw.component_id());
+                let parsed = <Message as mavlink::Message>::parse(
+                    raw.version(),
+                    raw.message_id(),
+                    raw.payload(),
+                );
+                if let Ok(message) = parsed {
+                    let wall_s = started.elapsed().as_secs_f64();
+                    let from = fence::Peer {
+                        system: sender.0,
+                        component: sender.1,
+                    };
+                    let replies = shared.lock().map_or_else(
+                        |_| Vec::new(),
+                        |mut s| {
+                            s.fence
+                                .handle(fence::Channel::Ground, from, &message, wall_s)
+                        },
+                    );
+                    send_replies(&companion, Some(&ground), &config, replies).await;
+                }
                 if autopilot.knows_message(raw.message_id())
                     && autopilot.routes_sender(sender.0, sender.1, own_system)
                 {
@@ -319,6 +359,24 @@ async fn route_from_ground(
                 }
             }
             Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
+        }
+    }
+}
+
+/// Sends the fence protocol's replies out of the port each is for.
+async fn send_replies(
+    companion: &mavlink::AsyncConnection<Message>,
+    ground: Option<&mavlink::AsyncConnection<Message>>,
+    config: &SitlConfig,
+    replies: Vec<fence::Reply>,
+) {
+    for reply in replies {
+        let port = match reply.channel {
+            fence::Channel::Companion => Some(companion),
+            fence::Channel::Ground => ground,
+        };
+        if let Some(port) = port {
+            let _ = port.send(&header(config), &reply.message).await;
         }
     }
 }
@@ -360,6 +418,18 @@ async fn receive_loop(
         }
         let ours = |target: u8| target == 0 || target == config.system_id;
         let mut replies = Vec::new();
+        let fence_replies = shared.lock().map_or_else(
+            |_| Vec::new(),
+            |mut s| {
+                let peer = fence::Peer {
+                    system: u8::try_from(from.system_id).unwrap_or(0),
+                    component: from.component_id,
+                };
+                s.fence
+                    .handle(fence::Channel::Companion, peer, &message, wall_s)
+            },
+        );
+        send_replies(&connection, telemetry.as_deref(), &config, fence_replies).await;
         match message {
             Message::COMMAND_LONG(c) if ours(c.target_system) => {
                 let params = [
@@ -469,6 +539,7 @@ fn set_interval(s: &mut Shared, params: [f32; 7], config: &SitlConfig) -> MavRes
 
 async fn physics_loop(
     connection: Arc<mavlink::AsyncConnection<Message>>,
+    telemetry_port: Option<Arc<mavlink::AsyncConnection<Message>>>,
     shared: Arc<Mutex<Shared>>,
     silent: Arc<AtomicBool>,
     config: Arc<SitlConfig>,
@@ -486,6 +557,7 @@ async fn physics_loop(
         tick.tick().await;
         let wall_s = started.elapsed().as_secs_f64();
         let mut outgoing = Vec::new();
+        let fence_replies;
         let rebooting;
         {
             let Ok(mut s) = shared.lock() else { return };
@@ -519,8 +591,11 @@ async fn physics_loop(
                     due.push(id);
                 }
             }
+            fence_replies = s.fence.poll(wall_s);
             for id in due {
-                if let Some(message) = telemetry(id, &s.vehicle, &config, &frame) {
+                if id == id::MISSION_CURRENT {
+                    outgoing.push(s.fence.mission_current());
+                } else if let Some(message) = telemetry(id, &s.vehicle, &config, &frame) {
                     outgoing.push(message);
                 }
             }
@@ -532,6 +607,13 @@ async fn physics_loop(
         for message in outgoing {
             let _ = connection.send(&header(&config), &message).await;
         }
+        send_replies(
+            &connection,
+            telemetry_port.as_deref(),
+            &config,
+            fence_replies,
+        )
+        .await;
     }
 }
 
