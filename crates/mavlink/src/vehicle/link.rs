@@ -108,6 +108,8 @@ struct Inner {
     acks: broadcast::Sender<(u8, crate::dialect::COMMAND_ACK_DATA)>,
     frames: broadcast::Sender<Arc<Frame>>,
     command_lock: Mutex<()>,
+    /// One mission-protocol transfer (a fence download) at a time.
+    mission_lock: Mutex<()>,
     counters: LinkCounters,
     /// Packet sequence of frames we serialise ourselves (signed ones).
     raw_sequence: AtomicU8,
@@ -148,6 +150,7 @@ impl VehicleLink {
             acks: broadcast::channel(32).0,
             frames: broadcast::channel(256).0,
             command_lock: Mutex::new(()),
+            mission_lock: Mutex::new(()),
             counters: LinkCounters::default(),
             raw_sequence: AtomicU8::new(0),
         });
@@ -207,6 +210,10 @@ impl VehicleLink {
         if let Some(connection) = self.inner.connection.read().ok().and_then(|c| c.clone()) {
             connection.answer(peer);
         }
+    }
+
+    pub(super) fn mission_lock(&self) -> &Mutex<()> {
+        &self.inner.mission_lock
     }
 
     pub fn counters(&self) -> &LinkCounters {

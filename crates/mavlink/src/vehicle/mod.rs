@@ -2,6 +2,7 @@
 //! ground radio (the same link type, with signing).
 
 mod control;
+pub mod fence;
 mod flavour;
 mod frame;
 mod link;
@@ -16,6 +17,7 @@ pub mod transport;
 pub use control::{
     CLIMB_DONE_FRACTION, Climb, Flight, FlightError, PX4_OFFBOARD_PRESTREAM, command,
 };
+pub use fence::{Fence, FenceConfig, FenceError, FenceWatcher, read_fence, read_fence_with};
 pub use flavour::{Flavour, FlightMode};
 pub use frame::Frame;
 pub use link::{CommandError, LinkConfig, LinkStatus, PeerChoice, VehicleLink};
