@@ -543,6 +543,44 @@ mod tests {
     }
 
     #[test]
+    fn a_look_point_past_its_footprint_still_maps_to_its_cell() {
+        let grid = crate::planner::test_grids::l_shape();
+        let cell = Cell { col: 12, row: 5 };
+        let look = grid.center(cell);
+        // The look point lies in the footprint of the cell below.
+        assert_eq!(grid.cell_of(look).unwrap(), Cell { col: 12, row: 4 });
+        assert_eq!(grid.nearest_cell(look), cell);
+        assert_eq!(grid.looked_cell(look), Some(cell));
+        assert_eq!(
+            grid.nearest_cell(grid.center(Cell { col: 12, row: 4 })).row,
+            4
+        );
+        // Off the rectangle and no look point: no cell was looked at.
+        assert_eq!(
+            grid.looked_cell(grid.from_grid_frame(Vec2::new(-5.0, 5.0))),
+            None
+        );
+        assert!(grid.same_layout(&grid.clone()));
+        assert!(!grid.same_layout(&crate::planner::test_grids::l_shape()));
+    }
+
+    #[test]
+    fn a_turned_rectangle_clamps_and_measures_in_its_own_frame() {
+        let grid = Grid::oriented(Vec2::ZERO, 30.0, 100.0, 50.0, 10.0).unwrap();
+        let beyond = grid.from_grid_frame(Vec2::new(130.0, -40.0));
+        let clamped = grid.clamp(beyond);
+        assert!(clamped.distance(grid.from_grid_frame(Vec2::new(100.0, 0.0))) < 1e-9);
+        assert!((grid.distance_outside(beyond) - 50.0).abs() < 1e-9);
+        assert_eq!(
+            grid.distance_outside(Vec2::new(f64::NAN, 0.0)),
+            f64::INFINITY
+        );
+        // Today's rectangle clamps exactly as before.
+        let plain = Grid::new(Vec2::new(0.1, 0.2), 10.0, 10.0, 1.0).unwrap();
+        assert_eq!(plain.clamp(Vec2::new(0.3, 99.0)), Vec2::new(0.3, 10.2));
+    }
+
+    #[test]
     fn rejects_bad_dimensions() {
         assert!(Grid::new(Vec2::ZERO, 0.0, 10.0, 1.0).is_err());
         assert!(Grid::new(Vec2::ZERO, 10.0, f64::INFINITY, 1.0).is_err());

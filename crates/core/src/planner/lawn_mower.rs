@@ -237,6 +237,7 @@ pub fn quadrant_rect(grid: &Grid, s: Cell, quadrant: Quadrant) -> Option<CellRec
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::planner::QuadrantPriority;
     use std::collections::HashSet;
 
     #[test]
@@ -283,6 +284,110 @@ mod tests {
         assert_eq!(plan.waypoints.len(), 400);
         assert_eq!(plan.path_length_m(), 399.0);
         assert_eq!((plan.waypoints[0].col, plan.waypoints[0].row), (19, 19));
+    }
+
+    use crate::planner::test_grids::{at, masked, target_cell, with_hole};
+
+    /// Every target is a searchable cell's look point, each searchable cell exactly once.
+    fn assert_covers_once(grid: &Grid, plan: &Plan, name: &str) {
+        let mut seen = HashSet::new();
+        for w in &plan.waypoints {
+            let cell = target_cell(grid, w.position());
+            assert_eq!(cell, w.cell(), "{name}");
+            assert!(seen.insert(cell), "{name}: {cell:?} twice");
+        }
+        assert_eq!(seen.len(), grid.searchable_count(), "{name}");
+    }
+
+    #[test]
+    fn lanes_are_clipped_to_the_mask_along_the_longer_axis() {
+        for (name, grid) in masked() {
+            let plan = lawn_mower_plan(&grid, at(&grid, -30.0, -30.0), at(&grid, 35.0, 25.0), 0.0)
+                .unwrap();
+            assert_covers_once(&grid, &plan, name);
+            // 20 columns by 12 rows: lanes along the columns, one per row, from the corner
+            // nearest the start, each row flown whole before the next.
+            assert_eq!(plan.waypoints[0].cell(), Cell { col: 0, row: 0 }, "{name}");
+            let rows: Vec<u32> = plan.waypoints.iter().map(|w| w.row).collect();
+            assert!(
+                rows.windows(2).all(|r| r[1] == r[0] || r[1] == r[0] + 1),
+                "{name}"
+            );
+            for w in plan.waypoints.windows(2) {
+                if w[0].row == w[1].row {
+                    // Along a lane: along the grid's columns, compass 30 or 210.
+                    let step =
+                        grid.geometric_center(w[1].cell()) - grid.geometric_center(w[0].cell());
+                    let bearing = step.bearing_deg();
+                    let off = crate::geo::bearing_difference_deg(bearing, 30.0).abs();
+                    assert!(
+                        off < 1e-6 || (off - 180.0).abs() < 1e-6,
+                        "{name}: {bearing}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_lane_cut_by_a_hole_is_flown_piece_by_piece() {
+        let grid = with_hole();
+        let plan = lawn_mower_plan(&grid, at(&grid, 0.0, 0.0), at(&grid, 5.0, 5.0), 0.0).unwrap();
+        // Row 5 is the sixth lane, flown back west: columns 19..13, the hole, 7..0.
+        let lane: Vec<u32> = plan
+            .waypoints
+            .iter()
+            .filter(|w| w.row == 5)
+            .map(|w| w.col)
+            .collect();
+        let expected: Vec<u32> = (13..20).rev().chain((0..8).rev()).collect();
+        assert_eq!(lane, expected);
+    }
+
+    #[test]
+    fn a_tall_turned_grid_gets_lanes_along_its_rows() {
+        let grid = Grid::oriented(Vec2::ZERO, 300.0, 40.0, 90.0, 10.0)
+            .unwrap()
+            .with_mask(|cell, centre| (cell.row != 3 || cell.col == 0).then_some(centre))
+            .unwrap();
+        let plan =
+            lawn_mower_plan(&grid, Vec2::ZERO, grid.center(Cell { col: 1, row: 1 }), 0.0).unwrap();
+        assert_covers_once(&grid, &plan, "tall");
+        let cols: Vec<u32> = plan.waypoints.iter().map(|w| w.col).collect();
+        assert!(cols.windows(2).all(|c| c[1] == c[0] || c[1] == c[0] + 1));
+    }
+
+    #[test]
+    fn the_weighted_lawn_mower_covers_the_masked_quadrants_once() {
+        for (name, grid) in masked() {
+            for (survivor, heading) in [
+                ((95.0, 55.0), 75.0),
+                ((5.0, 5.0), 200.0),
+                ((150.0, 80.0), 10.0),
+            ] {
+                let survivor = at(&grid, survivor.0, survivor.1);
+                let plan =
+                    weighted_lawn_mower_plan(&grid, at(&grid, 190.0, 0.0), survivor, heading)
+                        .unwrap();
+                assert_covers_once(&grid, &plan, name);
+                let s = grid.cell_of(survivor).unwrap();
+                if grid.is_searchable(s) {
+                    assert_eq!(plan.waypoints[0].cell(), s, "{name}");
+                }
+                // Quadrant by quadrant in the priority order.
+                let ranks: Vec<usize> = plan
+                    .waypoints
+                    .iter()
+                    .filter_map(|w| w.quadrant)
+                    .map(|q| {
+                        QuadrantPriority::for_heading(grid.heading_in_grid_deg(heading))
+                            .unwrap()
+                            .rank(q)
+                    })
+                    .collect();
+                assert!(ranks.windows(2).all(|r| r[0] <= r[1]), "{name}: {ranks:?}");
+            }
+        }
     }
 
     #[test]

@@ -6,6 +6,8 @@ mod lawn_mower;
 mod moving_target;
 mod probability;
 mod strategy;
+#[cfg(test)]
+pub(crate) mod test_grids;
 mod weight_based;
 mod weights;
 

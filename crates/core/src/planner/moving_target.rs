@@ -1041,6 +1041,85 @@ mod tests {
     }
 
     #[test]
+    fn on_a_turned_grid_particles_stop_at_its_turned_edge_and_may_leave_the_mask() {
+        use crate::planner::test_grids::{at, l_shape};
+        let g = l_shape();
+        // From the arm of the L, 20 degrees off the grid's rows (compass 300) toward its
+        // columns (compass 30): straight walkers end on the far edge of the rectangle,
+        // outside the area's mask.
+        let s = Sighting {
+            position: at(&g, 150.0, 40.0),
+            heading_deg: 320.0,
+            ..sighting()
+        };
+        let b = Belief::from_sighting(&g, &s, straight_only());
+        let mut outside_mask = 0;
+        for p in &b.particles {
+            let end = p.position(1e6, &b.area);
+            assert!(g.distance_outside(end) < 1e-6, "{end:?}");
+            outside_mask += usize::from(!g.is_searchable(g.nearest_cell(end)));
+        }
+        assert!(outside_mask > b.particles.len() / 2, "{outside_mask}");
+        let prior = Belief::prior(&g, BeliefParams::default(), 0.0);
+        assert!(
+            prior
+                .particles
+                .iter()
+                .all(|p| g.distance_outside(p.position(0.0, &prior.area)) < 1e-6)
+        );
+        // The turned cell's square holds the belief near its centre.
+        let centre = g.center(g.nearest_cell(s.position));
+        assert!(b.mass_in(centre, 30.0, s.time_s) > 0.5);
+    }
+
+    #[test]
+    fn on_a_masked_turned_grid_it_targets_only_cells_to_search() {
+        use crate::planner::test_grids::{at, masked, target_cell};
+        for (name, g) in masked() {
+            for patrols in [false, true] {
+                let mut p = MovingTargetPlanner::with_params(BeliefParams {
+                    particles: 500,
+                    ..BeliefParams::default()
+                });
+                if patrols {
+                    p = p.patrolling();
+                }
+                let mut ctx = Context {
+                    now_s: 100.0,
+                    uav: at(&g, 0.0, 0.0),
+                    cruise_speed_mps: 10.0,
+                };
+                let step = |p: &mut MovingTargetPlanner, ctx: &mut Context, target: Vec2| {
+                    target_cell(&g, target);
+                    ctx.now_s += 2.0;
+                    ctx.uav = target;
+                    p.looked(&g, target, ctx);
+                };
+                if patrols {
+                    for _ in 0..40 {
+                        let target = p.patrol(&g, &ctx).unwrap();
+                        step(&mut p, &mut ctx, target);
+                    }
+                }
+                let s = Sighting {
+                    position: at(&g, 150.0, 40.0),
+                    heading_deg: 30.0,
+                    ..sighting()
+                };
+                p.begin(&g, &s, &ctx).unwrap();
+                for i in 0..120 {
+                    // Halfway, the hypotheses are ruled out: the weight-based order flies.
+                    if i == 60 {
+                        p.evidence = FALLBACK_EVIDENCE / 2.0;
+                    }
+                    let target = p.next(&g, &ctx).unwrap_or_else(|| panic!("{name}"));
+                    step(&mut p, &mut ctx, target);
+                }
+            }
+        }
+    }
+
+    #[test]
     fn a_look_that_finds_nothing_lowers_the_belief_there_and_conserves_mass() {
         let mut b = Belief::from_sighting(&grid(), &sighting(), BeliefParams::default());
         let at = Vec2::new(300.0, 300.0);

@@ -118,4 +118,34 @@ mod tests {
         }
         assert_eq!(count, grid.cell_count());
     }
+
+    #[test]
+    fn on_a_masked_turned_grid_it_targets_only_cells_to_search() {
+        use crate::planner::test_grids::{at, masked, target_cell};
+        for (name, grid) in masked() {
+            // Reported heading out of the area: the belief leans outside, the drone does not.
+            let sighting = Sighting {
+                position: at(&grid, 95.0, 55.0),
+                heading_deg: 75.0,
+                time_s: 0.0,
+                speed_mps: Some(1.0),
+                position_sigma_m: None,
+                heading_sigma_deg: None,
+            };
+            let mut ctx = Context {
+                now_s: 30.0,
+                uav: at(&grid, 0.0, 0.0),
+                cruise_speed_mps: 10.0,
+            };
+            let mut planner = ProbabilityPlanner::default();
+            planner.begin(&grid, &sighting, &ctx).unwrap();
+            let mut seen = std::collections::HashSet::new();
+            while let Some(target) = planner.next(&grid, &ctx) {
+                assert!(seen.insert(target_cell(&grid, target)), "{name}");
+                ctx.uav = target;
+                planner.looked(&grid, target, &ctx);
+            }
+            assert_eq!(seen.len(), grid.searchable_count(), "{name}");
+        }
+    }
 }

@@ -309,3 +309,63 @@ fn weighted_lawn_mower_route(grid: &Grid, s: &Sighting, uav: Vec2) -> Result<Vec
     let plan = weighted_lawn_mower_plan(grid, uav, s.position, s.heading_deg)?;
     Ok(plan.waypoints.iter().map(|w| w.position()).collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::test_grids::{at, masked, target_cell};
+    use std::collections::HashSet;
+
+    #[test]
+    fn every_strategy_patrols_and_searches_only_the_cells_to_search() {
+        for (name, grid) in masked() {
+            for kind in StrategyKind::ALL {
+                let mut strategy = kind.build(grid.clone(), &[]);
+                let mut ctx = Context {
+                    now_s: 0.0,
+                    uav: at(&grid, -20.0, -20.0),
+                    cruise_speed_mps: 10.0,
+                };
+                // One lap of the patrol: every cell once (the lawn-mower patrols).
+                let mut lap = HashSet::new();
+                for _ in 0..grid.searchable_count() {
+                    let target = strategy.next_target(&ctx).unwrap();
+                    let cell = target_cell(&grid, target);
+                    if !matches!(kind, StrategyKind::MovingTargetPatrol) {
+                        assert!(lap.insert(cell), "{name} {}: {cell:?} twice", kind.name());
+                    }
+                    ctx.now_s += 1.0;
+                    ctx.uav = target;
+                    strategy.on_looked(target, &ctx);
+                }
+                let sighting = Sighting {
+                    position: at(&grid, 95.0, 55.0),
+                    heading_deg: 75.0,
+                    time_s: ctx.now_s,
+                    speed_mps: None,
+                    position_sigma_m: None,
+                    heading_sigma_deg: None,
+                };
+                strategy.on_sighting(&sighting, &ctx).unwrap();
+                let mut searched = HashSet::new();
+                for _ in 0..grid.searchable_count() {
+                    let target = strategy.next_target(&ctx).unwrap();
+                    let cell = target_cell(&grid, target);
+                    if kind.follows_route() && kind != StrategyKind::LawnMower {
+                        assert!(
+                            searched.insert(cell),
+                            "{name} {}: {cell:?} twice",
+                            kind.name()
+                        );
+                    }
+                    ctx.now_s += 1.0;
+                    ctx.uav = target;
+                    strategy.on_looked(target, &ctx);
+                }
+                if kind.follows_route() && kind != StrategyKind::LawnMower {
+                    assert_eq!(searched.len(), grid.searchable_count(), "{name}");
+                }
+            }
+        }
+    }
+}

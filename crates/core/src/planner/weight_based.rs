@@ -334,6 +334,75 @@ mod tests {
     }
 
     #[test]
+    fn on_a_masked_turned_grid_the_order_is_the_papers_minus_the_cells_outside() {
+        use crate::planner::test_grids::{at, masked, target_cell};
+        for (name, g) in masked() {
+            for (x, y, heading) in [
+                (95.0, 55.0, 75.0),
+                (150.0, 100.0, 300.0),
+                (3.0, 118.0, 150.0),
+            ] {
+                let survivor = at(&g, x, y);
+                let plan = weight_based_plan(&g, survivor, heading).unwrap();
+                let mut seen = HashSet::new();
+                for w in &plan.waypoints {
+                    assert_eq!(target_cell(&g, w.position()), w.cell(), "{name}");
+                    assert!(seen.insert(w.cell()), "{name}: {:?} twice", w.cell());
+                }
+                assert_eq!(seen.len(), g.searchable_count(), "{name}");
+                for pair in plan.waypoints.windows(2) {
+                    assert!(pair[0].weight >= pair[1].weight, "{name}: {pair:?}");
+                }
+                // The unmasked plan of the same grid, with the cells outside left out.
+                let whole = Grid::oriented(g.origin(), 30.0, 200.0, 120.0, 10.0).unwrap();
+                let expected: Vec<Cell> = weight_based_plan(&whole, survivor, heading)
+                    .unwrap()
+                    .waypoints
+                    .iter()
+                    .map(Waypoint::cell)
+                    .filter(|&c| g.is_searchable(c))
+                    .collect();
+                let cells: Vec<Cell> = plan.waypoints.iter().map(Waypoint::cell).collect();
+                let order = |cells: &[Cell]| -> Vec<(u64, u32)> {
+                    let field = WeightField::new(&g, survivor, heading).unwrap();
+                    cells
+                        .iter()
+                        .map(|&c| (u64::MAX - field.weight(c), field.ring(c)))
+                        .collect()
+                };
+                assert_eq!(order(&cells), order(&expected), "{name}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_quadrants_are_the_grids() {
+        // Columns along compass 30, rows along compass 300: a survivor heading compass 345,
+        // between the two, heads 45 degrees in the grid's frame, into its NE quadrant (up the
+        // columns and the rows).
+        let g = crate::planner::test_grids::with_hole();
+        let survivor = crate::planner::test_grids::at(&g, 45.0, 25.0);
+        let plan = weight_based_plan(&g, survivor, 345.0).unwrap();
+        assert_eq!(plan.waypoints[1].quadrant, Some(Quadrant::NE));
+        let field = WeightField::new(&g, survivor, 345.0).unwrap();
+        assert_eq!(
+            field.priority.order,
+            [Quadrant::NE, Quadrant::NW, Quadrant::SE, Quadrant::SW]
+        );
+        // N is the largest ring holding a cell to search.
+        assert_eq!(plan.n, 15);
+    }
+
+    #[test]
+    fn a_survivor_in_a_masked_out_cell_is_not_a_target() {
+        let g = crate::planner::test_grids::l_shape();
+        let survivor = crate::planner::test_grids::at(&g, 150.0, 100.0);
+        let plan = weight_based_plan(&g, survivor, 0.0).unwrap();
+        assert!(plan.waypoints.iter().all(|w| g.is_searchable(w.cell())));
+        assert_eq!(plan.waypoints.len(), g.searchable_count());
+    }
+
+    #[test]
     fn one_cell_grid_is_an_error_not_a_panic() {
         let g = grid(1.0, 1.0);
         assert!(weight_based_plan(&g, Vec2::new(0.5, 0.5), 0.0).is_err());
