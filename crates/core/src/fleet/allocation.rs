@@ -408,6 +408,73 @@ mod tests {
     }
 
     #[test]
+    fn a_masked_patrol_is_shared_out_by_the_cells_to_search() {
+        use crate::planner::test_grids::masked;
+        for (name, g) in masked() {
+            for drones in 1..=6 {
+                let split = PatrolSplit::new(&g, drones);
+                let mut per_block = vec![0usize; drones];
+                for cell in g.searchable_cells() {
+                    let block = split.band(&g, cell);
+                    assert_eq!(block, patrol_band(&g, cell, drones), "{name}");
+                    per_block[block] += 1;
+                }
+                // Every drone a share, within two lanes' cells of the others' (the cuts
+                // across are between whole lanes).
+                let (min, max) = (per_block.iter().min(), per_block.iter().max());
+                assert!(
+                    max.zip(min).is_some_and(|(a, b)| *b > 0 && a - b <= 40),
+                    "{name}, {drones}: {per_block:?}"
+                );
+            }
+        }
+        // Unmasked, the split is today's.
+        let g = grid(12, 8);
+        for drones in 1..=8 {
+            let split = PatrolSplit::new(&g, drones);
+            for cell in cells(&g) {
+                assert_eq!(split.band(&g, cell), patrol_band(&g, cell, drones));
+            }
+        }
+    }
+
+    #[test]
+    fn a_masked_ring_is_cut_into_arcs_of_its_cells_to_search() {
+        use crate::planner::test_grids::l_shape;
+        let g = l_shape();
+        // In the corner of the L: the rings to the north-east run out of the area.
+        let s = Cell { col: 8, row: 4 };
+        for drones in [2usize, 3, 4] {
+            let mut arcs: BTreeMap<(usize, i64, usize), usize> = BTreeMap::new();
+            for cell in g.searchable_cells().filter(|&c| c != s) {
+                let Some((q, ring, _)) = chain_place(s, cell) else {
+                    continue;
+                };
+                let wedge = search_wedge_on(&g, s, cell, drones);
+                *arcs.entry((q.index(), ring, wedge)).or_default() += 1;
+            }
+            for q in 0..4 {
+                for ring in 1..=11i64 {
+                    let sizes: Vec<usize> = (0..drones)
+                        .map(|w| arcs.get(&(q, ring, w)).copied().unwrap_or(0))
+                        .collect();
+                    let spread =
+                        sizes.iter().max().unwrap_or(&0) - sizes.iter().min().unwrap_or(&0);
+                    assert!(spread <= 1, "quadrant {q} ring {ring}, {drones}: {sizes:?}");
+                }
+            }
+        }
+        // Unmasked, the wedges are today's.
+        let plain = grid(20, 12);
+        for cell in cells(&plain) {
+            assert_eq!(
+                search_wedge_on(&plain, s, cell, 3),
+                search_wedge(s, cell, 3)
+            );
+        }
+    }
+
+    #[test]
     fn the_nearest_drone_takes_the_survivor_cell_and_ties_go_by_id() {
         let report = Vec2::new(100.0, 100.0);
         let order = search_order(

@@ -461,6 +461,44 @@ mod tests {
     }
 
     #[test]
+    fn on_a_masked_grid_the_shares_are_of_the_cells_to_search() {
+        let g = crate::planner::test_grids::l_shape();
+        let mut fleet = FleetState::new(FleetSettings::new(1));
+        for (id, at) in [(2, Vec2::new(150.0, 10.0)), (3, Vec2::new(10.0, 110.0))] {
+            fleet.hear(&g, &message(id, 0.0, status(at, Phase::Patrol)), 0.0);
+        }
+        let flown = |fleet: &mut FleetState, searching: bool, now: f64| {
+            let cells: Vec<Cell> = g.searchable_cells().collect();
+            cells
+                .into_iter()
+                .filter(|&c| fleet.verdict(&g, c, searching, true, now) == Verdict::Fly)
+                .count()
+        };
+        let third = g.searchable_count() / 3;
+        let patrol = flown(&mut fleet, false, 0.0);
+        assert!(
+            patrol.abs_diff(third) <= 20,
+            "{patrol} of {}",
+            g.searchable_count()
+        );
+        let report = g.center(Cell { col: 8, row: 4 });
+        fleet.begin_search(&g, report, 0.0, report, 0.0);
+        let search = flown(&mut fleet, true, 0.5);
+        assert!(
+            search.abs_diff(third) <= 15,
+            "{search} of {}",
+            g.searchable_count()
+        );
+        // Drones 2 and 3 fall silent: their deferred cells, all inside the area, come back.
+        let mut taken = 0;
+        while let Some(cell) = fleet.take_over(10.0) {
+            assert!(g.is_searchable(cell));
+            taken += 1;
+        }
+        assert_eq!(taken + search, g.searchable_count());
+    }
+
+    #[test]
     fn the_patrol_is_split_into_bands_by_id() {
         let g = grid();
         let mut fleet = fleet_of_three(&g);

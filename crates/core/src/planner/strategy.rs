@@ -326,9 +326,15 @@ mod tests {
                     uav: at(&grid, -20.0, -20.0),
                     cruise_speed_mps: 10.0,
                 };
+                // The particle belief's decisions cost milliseconds: fewer of them.
+                let belief = matches!(
+                    kind,
+                    StrategyKind::MovingTarget | StrategyKind::MovingTargetPatrol
+                );
+                let steps = if belief { 40 } else { grid.searchable_count() };
                 // One lap of the patrol: every cell once (the lawn-mower patrols).
                 let mut lap = HashSet::new();
-                for _ in 0..grid.searchable_count() {
+                for _ in 0..steps {
                     let target = strategy.next_target(&ctx).unwrap();
                     let cell = target_cell(&grid, target);
                     if !matches!(kind, StrategyKind::MovingTargetPatrol) {
@@ -337,6 +343,9 @@ mod tests {
                     ctx.now_s += 1.0;
                     ctx.uav = target;
                     strategy.on_looked(target, &ctx);
+                }
+                if !belief {
+                    assert_eq!(lap.len(), grid.searchable_count(), "{name} {}", kind.name());
                 }
                 let sighting = Sighting {
                     position: at(&grid, 95.0, 55.0),
@@ -348,7 +357,7 @@ mod tests {
                 };
                 strategy.on_sighting(&sighting, &ctx).unwrap();
                 let mut searched = HashSet::new();
-                for _ in 0..grid.searchable_count() {
+                for _ in 0..steps {
                     let target = strategy.next_target(&ctx).unwrap();
                     let cell = target_cell(&grid, target);
                     if kind.follows_route() && kind != StrategyKind::LawnMower {

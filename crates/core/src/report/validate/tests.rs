@@ -307,3 +307,42 @@ fn detections_are_checked_for_confidence_and_place() {
         assert_eq!(rejection.map_err(|r| r.kind()), Err(kind));
     }
 }
+
+#[test]
+fn a_turned_area_is_checked_and_clamped_in_its_own_frame() {
+    // A 600 m square whose columns run north-east from its corner 300 m south of home.
+    let area = Grid::oriented(Vec2::new(0.0, -300.0), 45.0, 600.0, 600.0, 18.0).expect("grid");
+    let mut v = Validator::new(ValidationConfig::default(), area.clone());
+    let mut check = |grid_x: f64, grid_y: f64, sequence: u32| {
+        let p = area.from_grid_frame(Vec2::new(grid_x, grid_y));
+        let mut report = report_at(p.x, p.y);
+        report.sequence = sequence;
+        report.time_usec = NOW_US - 2_000_000 + u64::from(sequence) * 1_000_000;
+        v.check_report(
+            &report,
+            Some(&frame()),
+            NOW_US + u64::from(sequence) * 1_000_000,
+        )
+    };
+    // Inside the turned square, far outside the unturned one.
+    let inside = check(100.0, 590.0, 1).expect("inside the turned area");
+    assert!(
+        inside
+            .position
+            .distance(area.from_grid_frame(Vec2::new(100.0, 590.0)))
+            < 0.05
+    );
+    // 50 m past its far edge: taken to the edge.
+    let near = check(300.0, 650.0, 2).expect("within the margin");
+    assert!(
+        near.position
+            .distance(area.from_grid_frame(Vec2::new(300.0, 600.0)))
+            < 0.05
+    );
+    // Inside the unturned square, 424 m outside the turned one.
+    let outside = area.to_grid_frame(Vec2::new(600.0, -300.0));
+    assert!(matches!(
+        check(outside.x, outside.y, 3),
+        Err(Rejection::OutsideArea { distance_m, .. }) if (distance_m - 424.26).abs() < 0.1
+    ));
+}
