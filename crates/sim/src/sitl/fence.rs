@@ -163,6 +163,14 @@ impl FenceServer {
         self.plan_id = self.id_of_stored();
     }
 
+    /// A reboot: transfers are gone, the stored fence stays.
+    pub fn reboot(&mut self) {
+        self.upload = None;
+        self.download = None;
+        self.int_mode = [false; 2];
+        self.last_upload = None;
+    }
+
     /// MISSION_CURRENT as this autopilot streams it (no mission loaded).
     pub fn mission_current(&self) -> Message {
         Message::MISSION_CURRENT(MISSION_CURRENT_DATA {

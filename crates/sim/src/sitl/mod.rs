@@ -171,6 +171,7 @@ impl Shared {
                 self.periods = boot_periods(autopilot);
                 self.next_due.clear();
                 self.requested.clear();
+                self.fence.reboot();
                 self.silent_until = wall_s + REBOOT_SILENCE_S;
             }
         }
