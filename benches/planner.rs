@@ -1,10 +1,12 @@
-//! Planning time of the weight-based and lawn-mower plans, 20x20 to 2000x2000 cells.
+//! Planning time of the weight-based and lawn-mower plans, 20x20 to 2000x2000 cells, and of
+//! a polygon area's masked grid and router.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use sarpilot::geo::Vec2;
 use sarpilot::planner::{
     Context, Grid, ObserverPost, Sighting, StrategyKind, lawn_mower_plan, weight_based_plan,
 };
+use sarpilot_core::area::{Area, Zone};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -91,5 +93,58 @@ fn decisions(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, planning, decisions);
+/// A concave 30-vertex polygon of 1 km2 (a star of alternating 650 m and 493 m spokes) with
+/// 10 no-fly zones (6 circles, 4 squares), at 18 m cells and a 10 m margin.
+fn bench_area() -> Area {
+    let spokes = 30;
+    let inclusion: Vec<Vec2> = (0..spokes)
+        .map(|k| {
+            let radius = if k % 2 == 0 { 650.0 } else { 493.0 };
+            Vec2::from_bearing_deg(f64::from(k) * 360.0 / f64::from(spokes)) * radius
+        })
+        .collect();
+    let mut zones: Vec<Zone> = (0..6)
+        .map(|k| Zone::Circle {
+            centre: Vec2::from_bearing_deg(f64::from(k) * 60.0) * 280.0,
+            radius_m: 25.0 + 5.0 * f64::from(k),
+        })
+        .collect();
+    for k in 0..4 {
+        let c = Vec2::from_bearing_deg(30.0 + f64::from(k) * 90.0) * 150.0;
+        zones.push(Zone::Polygon(vec![
+            c + Vec2::new(-30.0, -30.0),
+            c + Vec2::new(30.0, -30.0),
+            c + Vec2::new(30.0, 30.0),
+            c + Vec2::new(-30.0, 30.0),
+        ]));
+    }
+    Area::new(inclusion, zones, None).unwrap()
+}
+
+fn area(c: &mut Criterion) {
+    let mut group = c.benchmark_group("area");
+    group.warm_up_time(Duration::from_millis(500));
+    group.measurement_time(Duration::from_secs(3));
+    let area = bench_area();
+    group.bench_function("grid", |b| {
+        b.iter(|| black_box(&area).grid(18.0, 10.0).unwrap())
+    });
+    group.bench_function("router", |b| b.iter(|| black_box(&area).router(10.0)));
+    group.bench_function("grid-and-router", |b| {
+        b.iter(|| {
+            let area = black_box(&area);
+            (area.grid(18.0, 10.0).unwrap(), area.router(10.0))
+        })
+    });
+    // One leg across the area, bent around the zones at its centre.
+    let router = area.router(10.0);
+    let (from, to) = (Vec2::new(-450.0, 10.0), Vec2::new(450.0, -10.0));
+    assert!(router.route(from, to).is_some_and(|path| path.len() > 1));
+    group.bench_function("route", |b| {
+        b.iter(|| router.route(black_box(from), black_box(to)))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, planning, decisions, area);
 criterion_main!(benches);

@@ -223,9 +223,15 @@ impl Masker {
                 );
             }
         }
-        candidates
+        // Nearest first: the first allowed one is the answer.
+        let mut ranked: Vec<(f64, Vec2)> = candidates
             .into_iter()
-            .filter(|&p| self.allowed(p) && self.near(p, bounds))
-            .min_by(|a, b| a.distance(centroid).total_cmp(&b.distance(centroid)))
+            .map(|p| (p.distance(centroid), p))
+            .collect();
+        ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+        ranked
+            .into_iter()
+            .map(|(_, p)| p)
+            .find(|&p| self.near(p, bounds) && self.allowed(p))
     }
 }

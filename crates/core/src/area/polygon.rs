@@ -249,8 +249,9 @@ pub(crate) fn circle_polygon(centre: Vec2, radius: f64, sides: usize) -> Vec<Vec
         .collect()
 }
 
-/// Angle step of the arcs rounding an inflated polygon's corners, and of circles.
-pub(crate) const ARC_STEP_RAD: f64 = std::f64::consts::PI / 8.0;
+/// Angle step of the arcs rounding an inflated polygon's corners: their chords are drawn
+/// outside the circle, at most 8 % of the margin farther out than it.
+pub(crate) const ARC_STEP_RAD: f64 = std::f64::consts::FRAC_PI_4;
 
 /// A counter-clockwise simple polygon grown by `margin`: a polygon containing every point
 /// within `margin` of it (edges pushed out, convex corners rounded by arcs drawn outside the

@@ -204,6 +204,35 @@ impl Obstacles {
         (q, left_normal(&self.inclusion.points, edge))
     }
 
+    /// A point just inside the inclusion polygon, outside the grown zones, next to the
+    /// boundary point nearest `p`: moved in across the nearest edge, or along the bisector
+    /// when that point is a corner, or on along the way from `p`.
+    pub fn entry_near(&self, p: Vec2, inset: f64) -> Option<Vec2> {
+        let points = &self.inclusion.points;
+        let n = points.len();
+        let (q, _, edge) = nearest_on_boundary(points, p);
+        let normal = left_normal(points, edge);
+        let mut directions = vec![normal];
+        for corner in [edge, (edge + 1) % n] {
+            if points[corner].distance(q) < inset {
+                let before = left_normal(points, (corner + n - 1) % n);
+                let after = left_normal(points, corner);
+                let bisector = before + after;
+                if bisector.length() > 1e-12 {
+                    directions.push(bisector * (1.0 / bisector.length()));
+                }
+            }
+        }
+        let along = q - p;
+        if along.length() > 1e-12 {
+            directions.push(along * (1.0 / along.length()));
+        }
+        [inset, inset / 10.0, inset / 100.0]
+            .into_iter()
+            .flat_map(|step| directions.iter().map(move |&d| q + d * step))
+            .find(|&e| polygon::contains(points, e) && !self.blocks_point(e))
+    }
+
     /// For each grown zone strictly holding `p`: its nearest boundary point and outward normal.
     pub fn zone_exits(&self, p: Vec2) -> impl Iterator<Item = (Vec2, Vec2)> + '_ {
         self.zones
@@ -295,14 +324,21 @@ struct Graph {
 impl Router {
     pub(super) fn new(area: &Area, margin_m: f64) -> Router {
         let obstacles = Obstacles::new(area, margin_m);
+        // The corners paths may bend at: the grown zones' convex corners (with their
+        // neighbours, for the tangent rule below) and the polygon's concave ones.
         let mut nodes: Vec<Vec2> = Vec::new();
+        let mut neighbours: Vec<Option<(Vec2, Vec2)>> = Vec::new();
         for zone in &obstacles.zones {
-            nodes.extend(
-                zone.points
-                    .iter()
-                    .copied()
-                    .filter(|&p| !obstacles.blocks_point(p)),
-            );
+            let points = &zone.points;
+            let n = points.len();
+            for i in 0..n {
+                let (prev, v, next) = (points[(i + n - 1) % n], points[i], points[(i + 1) % n]);
+                let convex = orient(prev, v, next) > 1e-9 * prev.distance(v) * v.distance(next);
+                if convex && !obstacles.blocks_point(v) {
+                    nodes.push(v);
+                    neighbours.push(Some((prev, next)));
+                }
+            }
         }
         let inclusion = &obstacles.inclusion.points;
         let n = inclusion.len();
@@ -329,14 +365,25 @@ impl Router {
             };
             if !obstacles.blocks_point(corner) {
                 nodes.push(corner);
+                neighbours.push(None);
             }
         }
+        // A shortest path only bends at a zone's corner around it: its legs there are tangent,
+        // both of the corner's neighbours on one side. Other legs are not worth testing.
+        let tangent = |node: usize, other: Vec2| match neighbours[node] {
+            None => true,
+            Some((prev, next)) => {
+                let u = nodes[node];
+                let (a, b) = (orient(u, other, prev), orient(u, other, next));
+                !((a > 0.0 && b < 0.0) || (a < 0.0 && b > 0.0))
+            }
+        };
         let mut links = vec![Vec::new(); nodes.len()];
         let mut scratch = Vec::new();
         for i in 0..nodes.len() {
             for j in i + 1..nodes.len() {
                 let (a, b) = (nodes[i], nodes[j]);
-                if !obstacles.zones_clear(a, b, &mut scratch) {
+                if !tangent(i, b) || !tangent(j, a) || !obstacles.zones_clear(a, b, &mut scratch) {
                     continue;
                 }
                 let shape = obstacles.inclusion_shape(a, b, &mut scratch);
@@ -353,6 +400,11 @@ impl Router {
                 links,
             }),
         }
+    }
+
+    /// The corners of the visibility graph.
+    pub fn node_count(&self) -> usize {
+        self.inner.nodes.len()
     }
 
     pub fn margin_m(&self) -> f64 {
@@ -402,11 +454,7 @@ impl Router {
         let mut extra = Vec::new();
         for (outside, inside) in [(start, mode.to_inside), (to, mode.from_inside)] {
             if inside && !obstacles.inside_inclusion(outside) {
-                let (q, inward) = obstacles.inclusion_edge(outside);
-                let entry = q + inward * (CORNER_INSET_M / 2.0);
-                if obstacles.inside_inclusion(entry) && !obstacles.blocks_point(entry) {
-                    extra.push(entry);
-                }
+                extra.extend(obstacles.entry_near(outside, CORNER_INSET_M / 2.0));
             }
         }
         let middle = self.search(start, to, &extra, mode, &mut scratch)?;

@@ -3,6 +3,7 @@
 use super::*;
 use crate::geo::path_length;
 use crate::planner::Cell;
+use proptest::prelude::*;
 
 fn v(points: &[(f64, f64)]) -> Vec<Vec2> {
     points.iter().map(|&(x, y)| Vec2::new(x, y)).collect()
@@ -313,4 +314,252 @@ fn the_fingerprint_is_stable_and_tells_areas_apart() {
         on_the_meridian(-0.0).fingerprint(),
         on_the_meridian(0.0).fingerprint()
     );
+}
+
+/// A polygon star-shaped about the origin: vertices at increasing angles (each gap under half
+/// a turn), so that it never crosses itself.
+fn star_polygon() -> impl Strategy<Value = Vec<Vec2>> {
+    prop::collection::vec((0.2f64..1.0, 40.0f64..300.0), 3..40).prop_map(|spokes| {
+        let total: f64 = spokes.iter().map(|s| s.0).sum();
+        let mut angle = 0.0;
+        spokes
+            .iter()
+            .map(|&(gap, radius)| {
+                angle += gap / total * std::f64::consts::TAU * 0.999;
+                Vec2::new(angle.cos(), angle.sin()) * radius
+            })
+            .collect()
+    })
+}
+
+fn zones() -> impl Strategy<Value = Vec<Zone>> {
+    let circle = (-200.0f64..200.0, -200.0f64..200.0, 5.0f64..50.0).prop_map(|(x, y, r)| {
+        Zone::Circle {
+            centre: Vec2::new(x, y),
+            radius_m: r,
+        }
+    });
+    let triangle = (-200.0f64..200.0, -200.0f64..200.0, 10.0f64..60.0).prop_map(|(x, y, s)| {
+        Zone::Polygon(vec![
+            Vec2::new(x, y),
+            Vec2::new(x + s, y),
+            Vec2::new(x + s / 3.0, y + s / 2.0),
+            Vec2::new(x, y + s),
+        ])
+    });
+    prop::collection::vec(prop_oneof![circle, triangle], 0..4)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn look_points_are_inside_and_clear_of_the_zones(
+        inclusion in star_polygon(),
+        zones in zones(),
+        cell in 12.0f64..30.0,
+        margin in 0.0f64..15.0,
+    ) {
+        let area = Area::new(inclusion, zones, None).unwrap();
+        let Ok(grid) = area.grid(cell, margin) else {
+            // Only a grid the zones leave nothing of is refused.
+            prop_assert_eq!(
+                area.grid(cell, margin),
+                Err(AreaError::NoSearchableCell { cell_m: cell })
+            );
+            return Ok(());
+        };
+        let router = area.router(margin);
+        for c in grid.searchable_cells() {
+            let look = grid.center(c);
+            prop_assert!(area.distance_outside(look) < 1e-6, "{c:?} {look:?}");
+            prop_assert!(!area.in_no_fly(look, margin - 1e-6), "{c:?} {look:?}");
+            prop_assert!(!router.in_zone(look));
+        }
+        // No cell well inside the area and well clear of the zones is lost.
+        let diagonal = cell * std::f64::consts::SQRT_2;
+        for index in 0..grid.cell_count() {
+            let c = grid.cell_at_index(index);
+            let centre = grid.geometric_center(c);
+            let (q, d, _) = polygon::nearest_on_boundary(area.inclusion(), centre);
+            let deep = area.distance_outside(centre) == 0.0 && d > diagonal && q.is_finite();
+            if deep && !area.in_no_fly(centre, margin * 1.1 + diagonal) {
+                prop_assert!(grid.is_searchable(c), "{c:?} lost");
+            }
+        }
+    }
+
+    #[test]
+    fn routes_between_look_points_are_clear_and_stay_inside(
+        inclusion in star_polygon(),
+        zones in zones(),
+        margin in 0.0f64..10.0,
+        picks in prop::collection::vec((0usize..10_000, 0usize..10_000), 6),
+    ) {
+        let area = Area::new(inclusion, zones, None).unwrap();
+        let Ok(grid) = area.grid(20.0, margin) else { return Ok(()) };
+        let router = area.router(margin);
+        let cells: Vec<Cell> = grid.searchable_cells().collect();
+        for (i, j) in picks {
+            let (a, b) = (grid.center(cells[i % cells.len()]), grid.center(cells[j % cells.len()]));
+            let Some(path) = router.route(a, b) else { continue };
+            prop_assert_eq!(path.last(), Some(&b));
+            let mut from = a;
+            for &p in &path {
+                prop_assert!(router.clear(from, p), "{from:?} -> {p:?} in {path:?}");
+                for q in leg_points(from, p) {
+                    prop_assert!(area.distance_outside(q) < 1e-6, "{q:?} outside, on {path:?}");
+                }
+                from = p;
+            }
+        }
+    }
+
+    #[test]
+    fn any_vertex_list_is_either_refused_or_a_simple_counter_clockwise_polygon(
+        points in prop::collection::vec(
+            (prop_oneof![Just(f64::NAN), -100.0f64..100.0], -100.0f64..100.0), 0..12),
+    ) {
+        let vertices: Vec<Vec2> = points.iter().map(|&(x, y)| Vec2::new(x, y)).collect();
+        if let Ok(area) = Area::new(vertices, Vec::new(), None) {
+            prop_assert!(polygon::signed_area(area.inclusion()) > 0.0);
+            prop_assert!(polygon::self_intersection(area.inclusion()).is_none());
+            prop_assert!(area.area_m2() > 0.0);
+        }
+    }
+
+    #[test]
+    fn any_fence_is_read_or_refused(
+        items in prop::collection::vec(
+            prop_oneof![
+                (any::<bool>(), 0u16..6, -1.0f64..1.0).prop_map(|(inclusion, vertex_count, d)| {
+                    FenceItem::Vertex {
+                        inclusion,
+                        vertex_count,
+                        point: LatLon { lat_deg: 47.0 + d * 1e-3, lon_deg: 8.0 + d * 1e-3 },
+                    }
+                }),
+                (any::<bool>(), -10.0f64..100.0).prop_map(|(inclusion, radius_m)| FenceItem::Circle {
+                    inclusion,
+                    centre: LatLon { lat_deg: 47.0, lon_deg: 8.0 },
+                    radius_m,
+                }),
+                Just(FenceItem::Other { command: 5000 }),
+            ],
+            0..20,
+        ),
+    ) {
+        if let Ok(area) = GeoArea::from_fence(&items) {
+            prop_assert!(area.inclusion.len() >= 3);
+        }
+    }
+}
+
+
+#[test]
+fn zz_timing() {
+    let spokes = 30;
+    let inclusion: Vec<Vec2> = (0..spokes)
+        .map(|k| {
+            let radius = if k % 2 == 0 { 650.0 } else { 493.0 };
+            Vec2::from_bearing_deg(f64::from(k) * 360.0 / f64::from(spokes)) * radius
+        })
+        .collect();
+    let mut zones: Vec<Zone> = (0..6)
+        .map(|k| Zone::Circle {
+            centre: Vec2::from_bearing_deg(f64::from(k) * 60.0) * 280.0,
+            radius_m: 25.0 + 5.0 * f64::from(k),
+        })
+        .collect();
+    for k in 0..4 {
+        let c = Vec2::from_bearing_deg(30.0 + f64::from(k) * 90.0) * 150.0;
+        zones.push(Zone::Polygon(vec![
+            c + Vec2::new(-30.0, -30.0),
+            c + Vec2::new(30.0, -30.0),
+            c + Vec2::new(30.0, 30.0),
+            c + Vec2::new(-30.0, 30.0),
+        ]));
+    }
+    let area = Area::new(inclusion, zones, None).unwrap();
+    eprintln!("area {}", area.area_m2());
+    for _ in 0..3 {
+        let t = std::time::Instant::now();
+        let grid = area.grid(18.0, 10.0).unwrap();
+        let t1 = t.elapsed();
+        let router = area.router(10.0);
+        let t2 = t.elapsed();
+        let r = router.route(Vec2::new(-450.0, 10.0), Vec2::new(450.0, -10.0)).unwrap();
+        let t3 = t.elapsed();
+        eprintln!("grid {:?} ({} of {}) router {:?} route {:?} {} nodes {}", t1, grid.searchable_count(), grid.cell_count(), t2 - t1, t3 - t2, r.len(), router.node_count());
+    }
+}
+
+#[test]
+fn zz_stats() {
+    use proptest::strategy::ValueTree;
+    use proptest::test_runner::TestRunner;
+    let mut runner = TestRunner::deterministic();
+    let (mut none, mut direct, mut bent, mut bugs) = (0, 0, 0, 0);
+    for _ in 0..400 {
+        let inc = star_polygon().new_tree(&mut runner).unwrap().current();
+        let z = zones().new_tree(&mut runner).unwrap().current();
+        let area = Area::new(inc, z, None).unwrap();
+        let Ok(grid) = area.grid(20.0, 5.0) else { continue };
+        let router = area.router(5.0);
+        let cells: Vec<Cell> = grid.searchable_cells().collect();
+        for k in 0..10 {
+            let a = grid.center(cells[(k * 7919) % cells.len()]);
+            let b = grid.center(cells[(k * 104729 + 3) % cells.len()]);
+            let home = Vec2::from_bearing_deg(k as f64 * 36.0) * 400.0;
+            if !router.in_zone(home) {
+                match router.route(home, b) {
+                    None => eprintln!("HOME none {home:?} -> {b:?} in {:?} zones {:?}", area.inclusion(), area.exclusions()),
+                    Some(path) => {
+                        let mut from = home;
+                        let mut entered = false;
+                        for &p in &path {
+                            assert!(router.clear(from, p));
+                            for q in leg_points(from, p) {
+                                let inside = area.distance_outside(q) < 1e-6;
+                                if !inside && entered { eprintln!("HOME left again {home:?} -> {b:?} {path:?}"); break; }
+                                entered |= inside;
+                            }
+                            from = p;
+                        }
+                    }
+                }
+            }
+            match router.route(a, b) {
+                None => {
+                    none += 1;
+                    let (lo, hi) = area.bounds();
+                    let w = (hi.x - lo.x).ceil() as usize + 1;
+                    let h = (hi.y - lo.y).ceil() as usize + 1;
+                    let free = |i: usize, j: usize| {
+                        let p = lo + Vec2::new(i as f64, j as f64);
+                        area.distance_outside(p) == 0.0 && !router.in_zone(p)
+                    };
+                    let pix = |p: Vec2| (((p.x - lo.x).round()) as usize, ((p.y - lo.y).round()) as usize);
+                    let (s0, t0) = (pix(a), pix(b));
+                    let mut seen = vec![false; w * h];
+                    let mut stack = vec![s0];
+                    seen[s0.1 * w + s0.0] = true;
+                    let mut found = false;
+                    while let Some((i, j)) = stack.pop() {
+                        if (i, j) == t0 { found = true; break; }
+                        for (di, dj) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+                            let (ni, nj) = (i as i64 + di, j as i64 + dj);
+                            if ni < 0 || nj < 0 || ni as usize >= w || nj as usize >= h { continue; }
+                            let (ni, nj) = (ni as usize, nj as usize);
+                            if !seen[nj * w + ni] && free(ni, nj) { seen[nj * w + ni] = true; stack.push((ni, nj)); }
+                        }
+                    }
+                    if found { bugs += 1; eprintln!("BUG? {a:?} -> {b:?} in {:?} zones {:?}", area.inclusion(), area.exclusions()); }
+                }
+                Some(p) if p.len() == 1 => direct += 1,
+                Some(_) => bent += 1,
+            }
+        }
+    }
+    eprintln!("none {none} direct {direct} bent {bent} bugs {bugs}");
 }
