@@ -307,7 +307,7 @@ impl Figure for AreaFigure<'_> {
             BLUE.stroke_width(2),
         )))?;
         for zone in area.exclusions() {
-            let ring = zone.outline(32);
+            let ring = zone.outline();
             chart.draw_series(std::iter::once(Polygon::new(
                 closed(&ring),
                 RED.mix(0.3).filled(),

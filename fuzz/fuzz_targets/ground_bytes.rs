@@ -7,13 +7,13 @@
 use libfuzzer_sys::fuzz_target;
 use sarpilot::geo::{LatLon, MissionFrame, Vec2};
 use sarpilot::ground::{GroundHandler, ValidatingSink, screen_datagram};
-use sarpilot::planner::Grid;
+use sarpilot::area::Area;
 use sarpilot::report::{ValidationConfig, Validator};
 use sarpilot::vehicle::Signing;
 use std::sync::Arc;
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(area) = Grid::new(Vec2::new(-300.0, -300.0), 600.0, 600.0, 18.0) else {
+    let Ok(area) = Area::rectangle(Vec2::new(-300.0, -300.0), 600.0, 600.0) else {
         return;
     };
     let frame = MissionFrame::new(

@@ -119,6 +119,7 @@ fn name_flag(error: PlanError) -> anyhow::Error {
         PlanError::Invalid { name, .. } => name,
         PlanError::OutsideArea { .. } => "survivor",
         PlanError::TooLarge { .. } | PlanError::WeightOverflow { .. } => "cell",
+        PlanError::Area(_) => "width",
     };
     anyhow::anyhow!("--{flag}: {error}")
 }

@@ -6,7 +6,7 @@
 use crate::area::GeoArea;
 use crate::geo::MissionFrame;
 use crate::mission::{AreaSource, AreaUpdate, Event};
-use crate::vehicle::VehicleLink;
+use crate::vehicle::{FenceConfig, FenceWatcher, VehicleLink};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, SystemTime};
@@ -37,7 +37,9 @@ struct Seen {
 impl AreaKeeper {
     pub async fn run(self) {
         let mut seen = Seen::default();
-        let mut fence = crate::vehicle::FenceWatch::new(self.link.clone());
+        // The fence is followed from link-up on, whether or not home is known yet.
+        let mut fence = (self.source == AreaSource::Fence)
+            .then(|| FenceWatcher::start(self.link.clone(), FenceConfig::default()));
         loop {
             let Some(frame) = self.frame().await else {
                 return;
@@ -48,9 +50,19 @@ impl AreaKeeper {
                     seen.modified = modified(&self.file);
                     crate::area_file::read(&self.file).map_err(|e| e.to_string())
                 }
-                AreaSource::Fence => fence.read().await.and_then(|items| {
-                    GeoArea::from_fence(&items).map_err(|e| e.to_string())
-                }),
+                AreaSource::Fence => {
+                    let Some(watcher) = fence.as_mut() else {
+                        return;
+                    };
+                    let latest = match watcher.latest() {
+                        Some(latest) => latest,
+                        None => match watcher.changed().await {
+                            Some(latest) => latest,
+                            None => return,
+                        },
+                    };
+                    GeoArea::from_fence(&latest.items).map_err(|e| e.to_string())
+                }
             };
             let unchanged = matches!((&read, &seen.area), (Ok(new), Some(old)) if new == old)
                 && seen.frame.is_some_and(|f| same_frame(&f, &frame));
@@ -94,15 +106,22 @@ impl AreaKeeper {
         }
     }
 
-    async fn wait_for_change(&self, seen: &Seen, fence: &mut crate::vehicle::FenceWatch) {
+    async fn wait_for_change(&self, seen: &Seen, fence: &mut Option<FenceWatcher>) {
         let mut state = self.link.state();
         let mut poll = tokio::time::interval(FILE_POLL);
         poll.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         poll.tick().await;
         loop {
             tokio::select! {
-                () = self.reload.notified() => return,
-                changed = fence.changed(), if self.source == AreaSource::Fence => {
+                () = self.reload.notified() => {
+                    // The fence is read again; its watcher publishes it only if it changed,
+                    // so the refusal or the area is told again from what is kept.
+                    if let Some(watcher) = fence.as_ref() {
+                        watcher.reload();
+                    }
+                    return;
+                }
+                changed = next_fence(fence) => {
                     if changed {
                         return;
                     }
@@ -125,6 +144,14 @@ impl AreaKeeper {
                 }
             }
         }
+    }
+}
+
+/// Waits for the fence to change; never returns without a fence watcher.
+async fn next_fence(fence: &mut Option<FenceWatcher>) -> bool {
+    match fence.as_mut() {
+        Some(watcher) => watcher.changed().await.is_some(),
+        None => std::future::pending().await,
     }
 }
 

@@ -7,7 +7,7 @@ use proptest::prelude::*;
 use sarpilot::dialect::OBSERVER_REPORT_DATA;
 use sarpilot::geo::{LatLon, MissionFrame, Vec2};
 use sarpilot::ground::{GroundHandler, ValidatingSink, screen_datagram};
-use sarpilot::planner::Grid;
+use sarpilot::area::Area;
 use sarpilot::report::{ValidationConfig, Validator, to_e7, utc_now_us};
 use sarpilot::vehicle::{Message, Signing};
 use std::sync::Arc;
@@ -24,7 +24,7 @@ fn frame() -> MissionFrame {
 
 /// How many reports in `bytes` a fresh daemon-side handler with `signing` accepts.
 fn screen_bytes(bytes: &[u8], signing: Signing) -> u32 {
-    let area = Grid::new(Vec2::new(-300.0, -300.0), 600.0, 600.0, 18.0).expect("grid");
+    let area = Area::rectangle(Vec2::new(-300.0, -300.0), 600.0, 600.0).expect("area");
     let validator = Validator::new(ValidationConfig::default(), area);
     let sink = Arc::new(ValidatingSink::new(validator, frame()));
     let handler = GroundHandler::new(sink.clone(), Arc::new(signing), 1);

@@ -12,7 +12,8 @@ use crate::sitl::{Autopilot, SimVehicle, VehicleParams};
 use sarpilot_core::area::Area;
 use sarpilot_core::geo::Vec2;
 use sarpilot_core::mission::{
-    Action, Event, FailsafeConfig, Mission, MissionConfig, Operation, Phase, SearchConfig,
+    Action, AreaSource, AreaUpdate, Event, FailsafeConfig, Mission, MissionConfig, Operation,
+    Phase, SearchConfig,
     VehicleView,
 };
 use sarpilot_core::planner::{Grid, StrategyKind};

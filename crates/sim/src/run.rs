@@ -82,7 +82,7 @@ pub fn world(scenario: &Scenario, seed: u64, run: u64) -> World {
     let area = scenario.area().ok().filter(|_| scenario.has_polygon());
     // Uniform in the area: in the rectangle, or drawn again until inside the polygon (and
     // outside its no-fly zones). A rectangle takes its first draw, as it always did.
-    let mut random_point = |rng: &mut ChaCha8Rng| loop {
+    let random_point = |rng: &mut ChaCha8Rng| loop {
         let p = Vec2::new(rng.random_range(0.0..=w), rng.random_range(0.0..=h));
         if area.as_ref().is_none_or(|a| a.contains(p)) {
             return p;

@@ -148,13 +148,7 @@ impl GeoArea {
                 }
             }
         }
-        match self.ceiling_m {
-            None => hash.bytes(&[0]),
-            Some(ceiling) => {
-                hash.bytes(&[1]);
-                hash.float(ceiling);
-            }
-        }
+        hash.option(self.ceiling_m);
         hash.0
     }
 }
@@ -188,6 +182,19 @@ impl Fnv1a {
     fn latlon(&mut self, p: LatLon) {
         self.float(p.lat_deg);
         self.float(p.lon_deg);
+    }
+    fn vec2(&mut self, p: Vec2) {
+        self.float(p.x);
+        self.float(p.y);
+    }
+    fn option(&mut self, value: Option<f64>) {
+        match value {
+            None => self.bytes(&[0]),
+            Some(value) => {
+                self.bytes(&[1]);
+                self.float(value);
+            }
+        }
     }
 }
 
@@ -231,8 +238,9 @@ impl Zone {
         }
     }
 
-    /// The zone as one polygon (a circle by the polygon around it).
-    fn outline(&self) -> Vec<Vec2> {
+    /// The zone as one polygon (a circle by the polygon around it), to draw or to test
+    /// against.
+    pub fn outline(&self) -> Vec<Vec2> {
         match self {
             Zone::Polygon(points) => points.clone(),
             Zone::Circle { centre, radius_m } => {
@@ -317,6 +325,37 @@ impl Area {
     }
 
     /// Built by [`Area::rectangle`].
+    /// A stable 64-bit fingerprint of the geometry in the mission frame, as
+    /// [`GeoArea::fingerprint`] gives one of the geographic area: for an area that has no
+    /// geographic source (today's rectangle, a simulated one).
+    pub fn fingerprint(&self) -> u64 {
+        let mut hash = Fnv1a::new();
+        hash.bytes(b"sarpilot-area-frame-1");
+        hash.count(self.inclusion.len());
+        for p in &self.inclusion {
+            hash.vec2(*p);
+        }
+        hash.count(self.exclusions.len());
+        for zone in &self.exclusions {
+            match zone {
+                Zone::Polygon(points) => {
+                    hash.bytes(&[0]);
+                    hash.count(points.len());
+                    for p in points {
+                        hash.vec2(*p);
+                    }
+                }
+                Zone::Circle { centre, radius_m } => {
+                    hash.bytes(&[1]);
+                    hash.vec2(*centre);
+                    hash.float(*radius_m);
+                }
+            }
+        }
+        hash.option(self.ceiling_m);
+        hash.0
+    }
+
     pub fn is_rectangle(&self) -> bool {
         self.rectangle.is_some()
     }

@@ -47,19 +47,6 @@ impl FlownArea {
     }
 }
 
-/// The fingerprint of a rectangle given in metres from home (`area = "rectangle"`): FNV-1a
-/// over its numbers' bits, so a restart with another rectangle does not trust old cells.
-pub fn rectangle_fingerprint(origin: Vec2, width_m: f64, height_m: f64) -> u64 {
-    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
-    for value in [origin.x, origin.y, width_m, height_m] {
-        for byte in value.to_bits().to_le_bytes() {
-            hash ^= u64::from(byte);
-            hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    hash
-}
-
 /// Where a leg goes: the points flown through on the way, then its end.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub(super) struct Leg {
@@ -93,7 +80,7 @@ impl Mission {
         if self.area_ready && update.area == self.flown.area {
             return;
         }
-        let search = &self.config.search;
+        let search = self.config.search.clone();
         let margin = search.no_fly_margin_m;
         let checked = update
             .area

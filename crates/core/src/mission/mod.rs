@@ -8,7 +8,7 @@ mod flight_mode;
 mod record;
 mod return_profile;
 
-pub use area::{AreaUpdate, rectangle_fingerprint};
+pub use area::AreaUpdate;
 pub use config::{AreaSource, FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig};
 pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
@@ -379,8 +379,7 @@ impl Mission {
         // Until the host has read a fence or a file, the rectangle stands in, never flown.
         let rectangle = config.search.rectangle().map_err(area::area_error)?;
         let area_ready = config.search.area == AreaSource::Rectangle;
-        let fingerprint =
-            rectangle_fingerprint(grid.origin(), grid.width_m(), grid.height_m());
+        let fingerprint = rectangle.fingerprint();
         let flown = area::FlownArea::new(
             rectangle,
             &grid,

@@ -3,7 +3,7 @@
 
 use super::{Detection, ObserverReport};
 use crate::geo::{LatLon, MissionFrame, Vec2};
-use crate::planner::Grid;
+use crate::area::Area;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -147,13 +147,13 @@ struct SenderState {
 /// The checks with their memory: last sequence and time per observer and per detector.
 pub struct Validator {
     config: ValidationConfig,
-    area: Grid,
+    area: Area,
     observers: HashMap<u32, SenderState>,
     detectors: HashMap<u32, SenderState>,
 }
 
 impl Validator {
-    pub fn new(config: ValidationConfig, area: Grid) -> Self {
+    pub fn new(config: ValidationConfig, area: Area) -> Self {
         Self {
             config,
             area,
@@ -163,8 +163,14 @@ impl Validator {
     }
 
     /// The search area reports are placed in.
-    pub fn area(&self) -> &Grid {
+    pub fn area(&self) -> &Area {
         &self.area
+    }
+
+    /// A new search area (the fence or the file changed in flight): later reports are
+    /// placed in it.
+    pub fn set_area(&mut self, area: Area) {
+        self.area = area;
     }
 
     /// Observers and detectors remembered now.
@@ -372,15 +378,14 @@ fn admit(
     Ok(())
 }
 
-/// The point of the grid's rectangle nearest `point` (through the grid's frame: a turned
-/// grid's rectangle is turned).
-fn clamp_into(area: &Grid, point: Vec2) -> Vec2 {
+/// The point of the area's polygon nearest `point`.
+fn clamp_into(area: &Area, point: Vec2) -> Vec2 {
     area.clamp(point)
 }
 
-/// How far `point` lies outside the grid's rectangle; 0 inside, NaN for a point that is not
+/// How far `point` lies outside the area's polygon; 0 inside, NaN for a point that is not
 /// finite.
-fn distance_outside(area: &Grid, point: Vec2) -> f64 {
+fn distance_outside(area: &Area, point: Vec2) -> f64 {
     if point.is_finite() {
         area.distance_outside(point)
     } else {

@@ -13,7 +13,7 @@ fn frame() -> MissionFrame {
 
 /// A 600 m square around home.
 fn validator() -> Validator {
-    let area = Grid::new(Vec2::new(-300.0, -300.0), 600.0, 600.0, 18.0).expect("valid grid");
+    let area = Area::rectangle(Vec2::new(-300.0, -300.0), 600.0, 600.0).expect("valid area");
     Validator::new(ValidationConfig::default(), area)
 }
 
@@ -174,7 +174,7 @@ fn a_report_just_inside_the_margin_passes_and_just_outside_fails() {
         "{:?}",
         near.position
     );
-    let grid = v.area().clone();
+    let grid = v.area().grid(18.0, 0.0).expect("grid");
     let mut planner = crate::planner::StrategyKind::WeightBased.build(grid, &[]);
     let sighting = crate::planner::Sighting {
         position: near.position,
@@ -311,8 +311,12 @@ fn detections_are_checked_for_confidence_and_place() {
 #[test]
 fn a_turned_area_is_checked_and_clamped_in_its_own_frame() {
     // A 600 m square whose columns run north-east from its corner 300 m south of home.
-    let area = Grid::oriented(Vec2::new(0.0, -300.0), 45.0, 600.0, 600.0, 18.0).expect("grid");
-    let mut v = Validator::new(ValidationConfig::default(), area.clone());
+    let area = crate::planner::Grid::oriented(Vec2::new(0.0, -300.0), 45.0, 600.0, 600.0, 18.0)
+        .expect("grid");
+    let corners = [(0.0, 0.0), (600.0, 0.0), (600.0, 600.0), (0.0, 600.0)]
+        .map(|(x, y)| area.from_grid_frame(Vec2::new(x, y)));
+    let polygon = Area::new(corners.to_vec(), Vec::new(), None).expect("turned square");
+    let mut v = Validator::new(ValidationConfig::default(), polygon);
     let mut check = |grid_x: f64, grid_y: f64, sequence: u32| {
         let p = area.from_grid_frame(Vec2::new(grid_x, grid_y));
         let mut report = report_at(p.x, p.y);
