@@ -10,8 +10,8 @@
 //! Positions are `[longitude, latitude]` (RFC 7946 section 3.1.1), rings closed (the last
 //! position repeats the first).
 
-use crate::geo::LatLon;
 use crate::area::{GeoArea, GeoZone};
+use crate::geo::LatLon;
 use serde_json::Value;
 use std::path::Path;
 
@@ -176,8 +176,8 @@ fn geometry_into(
             parts.iter().try_for_each(|p| polygon_into(p, role, found))
         }
         ("Point", Role::NoFly) => {
-            let radius_m =
-                radius_m.ok_or_else(|| shape("a no-fly Point needs \"radius_m\" in its properties"))?;
+            let radius_m = radius_m
+                .ok_or_else(|| shape("a no-fly Point needs \"radius_m\" in its properties"))?;
             let centre = position(coordinates()?)?;
             found.exclusions.push(GeoZone::Circle { centre, radius_m });
             Ok(())
@@ -193,7 +193,11 @@ fn polygon_into(rings: &Value, role: Role, found: &mut Found) -> Result<(), Area
         .as_array()
         .filter(|r| !r.is_empty())
         .ok_or_else(|| shape("a Polygon needs at least its exterior ring"))?;
-    let mut rings = rings.iter().map(ring).collect::<Result<Vec<_>, _>>()?.into_iter();
+    let mut rings = rings
+        .iter()
+        .map(ring)
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter();
     let exterior = rings.next().unwrap_or_default();
     match role {
         Role::Area => found.areas.push(exterior),
@@ -253,7 +257,13 @@ mod tests {
         let text = format!(r#"{{"type": "Polygon", "coordinates": [{SQUARE}, {hole}]}}"#);
         let area = parse(&text).unwrap();
         assert_eq!(area.inclusion.len(), 4);
-        assert_eq!(area.inclusion[1], LatLon { lat_deg: 47.0, lon_deg: 8.01 });
+        assert_eq!(
+            area.inclusion[1],
+            LatLon {
+                lat_deg: 47.0,
+                lon_deg: 8.01
+            }
+        );
         assert!(matches!(&area.exclusions[..], [GeoZone::Polygon(p)] if p.len() == 3));
     }
 
@@ -279,7 +289,10 @@ mod tests {
     fn bad_files_say_what_is_wrong() {
         let cases = [
             ("{", "not JSON"),
-            (r#"{"type": "Point", "coordinates": [8, 47]}"#, "cannot be an area"),
+            (
+                r#"{"type": "Point", "coordinates": [8, 47]}"#,
+                "cannot be an area",
+            ),
             (
                 r#"{"type": "Polygon", "coordinates": [[[8, 47], [8.1, 47], [8, 47]]]}"#,
                 "at least 4 positions",
@@ -301,9 +314,7 @@ mod tests {
             let error = parse(text).unwrap_err().to_string();
             assert!(error.contains(expected), "{text}: {error}");
         }
-        let two = format!(
-            r#"{{"type": "MultiPolygon", "coordinates": [[{SQUARE}], [{SQUARE}]]}}"#
-        );
+        let two = format!(r#"{{"type": "MultiPolygon", "coordinates": [[{SQUARE}], [{SQUARE}]]}}"#);
         assert!(parse(&two).unwrap_err().to_string().contains("2 parts"));
     }
 }

@@ -296,7 +296,10 @@ impl Figure for AreaFigure<'_> {
             .label_style((FONT, 13))
             .draw()?;
         let closed = |ring: &[Vec2]| -> Vec<(f64, f64)> {
-            ring.iter().chain(ring.first()).map(|p| (p.x, p.y)).collect()
+            ring.iter()
+                .chain(ring.first())
+                .map(|p| (p.x, p.y))
+                .collect()
         };
         chart.draw_series(std::iter::once(Polygon::new(
             closed(area.inclusion()),

@@ -69,7 +69,10 @@ pub fn run(args: &AreaArgs) -> Result<(), Exit> {
         AreaCommand::Show { config, home, plot } => {
             let search = super::check_config::load(config)?.search;
             let (area, home_given) = match search.area {
-                AreaSource::Rectangle => (search.rectangle().map_err(|e| refused(e.to_string()))?, true),
+                AreaSource::Rectangle => (
+                    search.rectangle().map_err(|e| refused(e.to_string()))?,
+                    true,
+                ),
                 AreaSource::File => {
                     let geo = read_file(Path::new(&search.area_file))?;
                     (in_frame(&geo, *home)?, home.is_some())
@@ -178,7 +181,11 @@ fn print_summary(area: &Area, grid: &Grid, search: &SearchConfig, home_given: bo
             .count();
         println!(
             "transit from home: {transit:.0} m{}; the autopilot's straight return crosses a no-fly zone from {blocked} cells",
-            if transit == 0.0 { " (home is inside)" } else { "" },
+            if transit == 0.0 {
+                " (home is inside)"
+            } else {
+                ""
+            },
         );
     }
 }

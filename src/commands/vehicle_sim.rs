@@ -51,6 +51,10 @@ pub struct VehicleSimArgs {
     /// `RTL_SPEED=300` on ArduPilot, `MPC_XY_CRUISE=3` on PX4); repeatable.
     #[arg(long = "param", value_parser = parse_param)]
     params: Vec<(String, f32)>,
+    /// Writes the flight track to this CSV file (time, north, east, up from home, armed),
+    /// five lines a simulated second.
+    #[arg(long)]
+    track: Option<std::path::PathBuf>,
 }
 
 fn parse_param(text: &str) -> Result<(String, f32), String> {
@@ -110,6 +114,7 @@ pub fn run(args: &VehicleSimArgs) -> Result<()> {
     if let Some(at) = args.reboot_at {
         config.script.push((at, Happening::Reboot));
     }
+    config.track = args.track.clone();
     if args.no_extended_sys_state {
         config.unsupported_messages.push(245);
     }

@@ -11,12 +11,12 @@ use serde_json::Value;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-const VERTEX_INCLUSION: u16 = 5001;
-const VERTEX_EXCLUSION: u16 = 5002;
-const CIRCLE_EXCLUSION: u16 = 5004;
+pub(crate) const VERTEX_INCLUSION: u16 = 5001;
+pub(crate) const VERTEX_EXCLUSION: u16 = 5002;
+pub(crate) const CIRCLE_EXCLUSION: u16 = 5004;
 
 /// What the ground station uploads: (command, param1, point).
-type Plan = Vec<(u16, f32, LatLon)>;
+pub(crate) type Plan = Vec<(u16, f32, LatLon)>;
 
 /// An L-shaped river bank (six vertices), a mast's square (four) and a landing site's circle.
 fn l_shaped_fence(shift_east_m: f64) -> Plan {
@@ -106,7 +106,7 @@ fn same_items(got: &[FenceItem], want: &[FenceItem]) -> bool {
 }
 
 /// Uploads `plan` from a pymavlink ground station on the telemetry port.
-async fn upload(port: u16, plan: &Plan) -> Value {
+pub(crate) async fn upload(port: u16, plan: &Plan) -> Value {
     let items: Vec<Value> = plan
         .iter()
         .map(|&(c, p, at)| serde_json::json!([c, p, at.lat_deg, at.lon_deg]))

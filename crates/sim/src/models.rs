@@ -3,8 +3,8 @@
 use crate::scenario::{Motion, Scenario};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
-use sarpilot_core::geo::{Vec2, normalize_bearing_deg};
 use sarpilot_core::area::Area;
+use sarpilot_core::geo::{Vec2, normalize_bearing_deg};
 use sarpilot_core::planner::Sighting;
 
 /// The survivor: moves on a heading (with optional heading noise) or toward a goal, and stops
@@ -82,7 +82,9 @@ impl Survivor {
             // The paper's survivor stops at the edge of the environment.
             self.position = area.clamp(next);
             self.stopped = true;
-        } else if area.no_fly_zone_at(next).is_some() && area.no_fly_zone_at(self.position).is_none() {
+        } else if area.no_fly_zone_at(next).is_some()
+            && area.no_fly_zone_at(self.position).is_none()
+        {
             // Nor do they walk into what the team fenced off (a mast, a river's deep channel).
             self.stopped = true;
         } else {

@@ -315,17 +315,21 @@ impl Scenario {
         let zones = a
             .no_fly
             .iter()
-            .map(|zone| match (&zone.polygon_m, zone.centre_m, zone.radius_m) {
-                (Some(points), None, None) => Ok(Zone::Polygon(points.iter().map(point).collect())),
-                (None, Some(centre), Some(radius_m)) => Ok(Zone::Circle {
-                    centre: point(&centre),
-                    radius_m,
-                }),
-                _ => Err(invalid(
-                    "area.no_fly",
-                    "each zone is either polygon_m, or centre_m with radius_m",
-                )),
-            })
+            .map(
+                |zone| match (&zone.polygon_m, zone.centre_m, zone.radius_m) {
+                    (Some(points), None, None) => {
+                        Ok(Zone::Polygon(points.iter().map(point).collect()))
+                    }
+                    (None, Some(centre), Some(radius_m)) => Ok(Zone::Circle {
+                        centre: point(&centre),
+                        radius_m,
+                    }),
+                    _ => Err(invalid(
+                        "area.no_fly",
+                        "each zone is either polygon_m, or centre_m with radius_m",
+                    )),
+                },
+            )
             .collect::<Result<Vec<_>, _>>()?;
         Area::new(inclusion, zones, None).map_err(|e| invalid("area", e.to_string()))
     }
@@ -400,7 +404,10 @@ impl Scenario {
             } else {
                 Err(invalid(
                     key,
-                    format!("[{}, {}] is outside the area's polygon or in a no-fly zone", p[0], p[1]),
+                    format!(
+                        "[{}, {}] is outside the area's polygon or in a no-fly zone",
+                        p[0], p[1]
+                    ),
                 ))
             }
         };

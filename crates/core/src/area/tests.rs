@@ -333,12 +333,11 @@ fn star_polygon() -> impl Strategy<Value = Vec<Vec2>> {
 }
 
 fn zones() -> impl Strategy<Value = Vec<Zone>> {
-    let circle = (-200.0f64..200.0, -200.0f64..200.0, 5.0f64..50.0).prop_map(|(x, y, r)| {
-        Zone::Circle {
+    let circle =
+        (-200.0f64..200.0, -200.0f64..200.0, 5.0f64..50.0).prop_map(|(x, y, r)| Zone::Circle {
             centre: Vec2::new(x, y),
             radius_m: r,
-        }
-    });
+        });
     let triangle = (-200.0f64..200.0, -200.0f64..200.0, 10.0f64..60.0).prop_map(|(x, y, s)| {
         Zone::Polygon(vec![
             Vec2::new(x, y),
@@ -455,7 +454,6 @@ proptest! {
     }
 }
 
-
 #[test]
 fn zz_timing() {
     let spokes = 30;
@@ -488,9 +486,20 @@ fn zz_timing() {
         let t1 = t.elapsed();
         let router = area.router(10.0);
         let t2 = t.elapsed();
-        let r = router.route(Vec2::new(-450.0, 10.0), Vec2::new(450.0, -10.0)).unwrap();
+        let r = router
+            .route(Vec2::new(-450.0, 10.0), Vec2::new(450.0, -10.0))
+            .unwrap();
         let t3 = t.elapsed();
-        eprintln!("grid {:?} ({} of {}) router {:?} route {:?} {} nodes {}", t1, grid.searchable_count(), grid.cell_count(), t2 - t1, t3 - t2, r.len(), router.node_count());
+        eprintln!(
+            "grid {:?} ({} of {}) router {:?} route {:?} {} nodes {}",
+            t1,
+            grid.searchable_count(),
+            grid.cell_count(),
+            t2 - t1,
+            t3 - t2,
+            r.len(),
+            router.node_count()
+        );
     }
 }
 
@@ -504,7 +513,9 @@ fn zz_stats() {
         let inc = star_polygon().new_tree(&mut runner).unwrap().current();
         let z = zones().new_tree(&mut runner).unwrap().current();
         let area = Area::new(inc, z, None).unwrap();
-        let Ok(grid) = area.grid(20.0, 5.0) else { continue };
+        let Ok(grid) = area.grid(20.0, 5.0) else {
+            continue;
+        };
         let router = area.router(5.0);
         let cells: Vec<Cell> = grid.searchable_cells().collect();
         for k in 0..10 {
@@ -513,7 +524,11 @@ fn zz_stats() {
             let home = Vec2::from_bearing_deg(k as f64 * 36.0) * 400.0;
             if !router.in_zone(home) {
                 match router.route(home, b) {
-                    None => eprintln!("HOME none {home:?} -> {b:?} in {:?} zones {:?}", area.inclusion(), area.exclusions()),
+                    None => eprintln!(
+                        "HOME none {home:?} -> {b:?} in {:?} zones {:?}",
+                        area.inclusion(),
+                        area.exclusions()
+                    ),
                     Some(path) => {
                         let mut from = home;
                         let mut entered = false;
@@ -521,7 +536,10 @@ fn zz_stats() {
                             assert!(router.clear(from, p));
                             for q in leg_points(from, p) {
                                 let inside = area.distance_outside(q) < 1e-6;
-                                if !inside && entered { eprintln!("HOME left again {home:?} -> {b:?} {path:?}"); break; }
+                                if !inside && entered {
+                                    eprintln!("HOME left again {home:?} -> {b:?} {path:?}");
+                                    break;
+                                }
                                 entered |= inside;
                             }
                             from = p;
@@ -539,22 +557,42 @@ fn zz_stats() {
                         let p = lo + Vec2::new(i as f64, j as f64);
                         area.distance_outside(p) == 0.0 && !router.in_zone(p)
                     };
-                    let pix = |p: Vec2| (((p.x - lo.x).round()) as usize, ((p.y - lo.y).round()) as usize);
+                    let pix = |p: Vec2| {
+                        (
+                            ((p.x - lo.x).round()) as usize,
+                            ((p.y - lo.y).round()) as usize,
+                        )
+                    };
                     let (s0, t0) = (pix(a), pix(b));
                     let mut seen = vec![false; w * h];
                     let mut stack = vec![s0];
                     seen[s0.1 * w + s0.0] = true;
                     let mut found = false;
                     while let Some((i, j)) = stack.pop() {
-                        if (i, j) == t0 { found = true; break; }
+                        if (i, j) == t0 {
+                            found = true;
+                            break;
+                        }
                         for (di, dj) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
                             let (ni, nj) = (i as i64 + di, j as i64 + dj);
-                            if ni < 0 || nj < 0 || ni as usize >= w || nj as usize >= h { continue; }
+                            if ni < 0 || nj < 0 || ni as usize >= w || nj as usize >= h {
+                                continue;
+                            }
                             let (ni, nj) = (ni as usize, nj as usize);
-                            if !seen[nj * w + ni] && free(ni, nj) { seen[nj * w + ni] = true; stack.push((ni, nj)); }
+                            if !seen[nj * w + ni] && free(ni, nj) {
+                                seen[nj * w + ni] = true;
+                                stack.push((ni, nj));
+                            }
                         }
                     }
-                    if found { bugs += 1; eprintln!("BUG? {a:?} -> {b:?} in {:?} zones {:?}", area.inclusion(), area.exclusions()); }
+                    if found {
+                        bugs += 1;
+                        eprintln!(
+                            "BUG? {a:?} -> {b:?} in {:?} zones {:?}",
+                            area.inclusion(),
+                            area.exclusions()
+                        );
+                    }
                 }
                 Some(p) if p.len() == 1 => direct += 1,
                 Some(_) => bent += 1,

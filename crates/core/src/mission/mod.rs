@@ -9,7 +9,9 @@ mod record;
 mod return_profile;
 
 pub use area::AreaUpdate;
-pub use config::{AreaSource, FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig};
+pub use config::{
+    AreaSource, FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig,
+};
 pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
 pub use return_profile::ReturnProfile;
@@ -202,7 +204,10 @@ pub enum Event {
     /// The search area, read by the host (the autopilot's fence, a file) or changed in flight.
     Area(AreaUpdate),
     /// The host could not read or convert the area from `source` ("fence", "file").
-    AreaRefused { source: &'static str, reason: String },
+    AreaRefused {
+        source: &'static str,
+        reason: String,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -380,12 +385,8 @@ impl Mission {
         let rectangle = config.search.rectangle().map_err(area::area_error)?;
         let area_ready = config.search.area == AreaSource::Rectangle;
         let fingerprint = rectangle.fingerprint();
-        let flown = area::FlownArea::new(
-            rectangle,
-            &grid,
-            config.search.no_fly_margin_m,
-            fingerprint,
-        );
+        let flown =
+            area::FlownArea::new(rectangle, &grid, config.search.no_fly_margin_m, fingerprint);
         let strategy = config
             .search
             .strategy
@@ -577,9 +578,7 @@ impl Mission {
             Event::Shutdown { hold } => self.on_shutdown(hold, now, &mut out),
             Event::Fleet(message) => self.on_fleet(message, now, &mut out),
             Event::Area(update) => self.on_area(update, now, &mut out),
-            Event::AreaRefused { source, reason } => {
-                self.on_area_refused(source, reason, &mut out)
-            }
+            Event::AreaRefused { source, reason } => self.on_area_refused(source, reason, &mut out),
             Event::ReturnProfile(profile) => self.on_return_profile(profile, &mut out),
             Event::FailsafeLimits(limits) => {
                 self.config.failsafe = limits;

@@ -2,8 +2,8 @@
 //! it. A rejection names its reason; nothing here panics on what a sender can put in a report.
 
 use super::{Detection, ObserverReport};
-use crate::geo::{LatLon, MissionFrame, Vec2};
 use crate::area::Area;
+use crate::geo::{LatLon, MissionFrame, Vec2};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 

@@ -39,7 +39,13 @@ pub struct SitlConfig {
     pub unsupported_messages: Vec<u32>,
     /// Things that happen to the vehicle at set simulated times since start.
     pub script: Vec<(f64, Happening)>,
+    /// A flight track written here, as a real autopilot's log keeps one: one CSV line every
+    /// [`TRACK_PERIOD_S`] of simulated time.
+    pub track: Option<std::path::PathBuf>,
 }
+
+/// Simulated seconds between two lines of the flight track.
+pub const TRACK_PERIOD_S: f64 = 0.2;
 
 /// What can happen to a vehicle in flight, besides the companion's commands.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,6 +80,7 @@ impl SitlConfig {
             telemetry: None,
             unsupported_messages: Vec::new(),
             script: Vec::new(),
+            track: None,
         }
     }
 }
@@ -554,6 +561,7 @@ async fn physics_loop(
     let [home_n, home_e] = config.params.home_ned;
     let origin = LocalFrame::new(config.home).to_global(Vec2::new(-home_e, -home_n));
     let frame = LocalFrame::new(origin);
+    let mut track = config.track.as_deref().and_then(FlightTrack::create);
     loop {
         tick.tick().await;
         let wall_s = started.elapsed().as_secs_f64();
@@ -576,6 +584,9 @@ async fn physics_loop(
             }
             s.vehicle.step(dt, wall_s);
             let now = s.vehicle.time_s;
+            if let Some(track) = track.as_mut() {
+                track.record(&s.vehicle);
+            }
             let mut due = std::mem::take(&mut s.requested);
             let periods: Vec<(u32, f64)> = s
                 .periods
@@ -615,6 +626,50 @@ async fn physics_loop(
             fence_replies,
         )
         .await;
+    }
+}
+
+/// The vehicle's track as a CSV file: `time_s,north_m,east_m,up_m,armed`, positions from
+/// home. Written a line at a time, unbuffered, so that a killed simulator leaves it whole.
+struct FlightTrack {
+    file: std::fs::File,
+    next_s: f64,
+}
+
+impl FlightTrack {
+    fn create(path: &std::path::Path) -> Option<Self> {
+        use std::io::Write;
+        let mut file = match std::fs::File::create(path) {
+            Ok(file) => file,
+            Err(error) => {
+                log::warn!("flight track {}: {error}; not recorded", path.display());
+                return None;
+            }
+        };
+        writeln!(file, "time_s,north_m,east_m,up_m,armed").ok()?;
+        Some(Self { file, next_s: 0.0 })
+    }
+
+    fn record(&mut self, vehicle: &SimVehicle) {
+        use std::io::Write;
+        if vehicle.time_s + 1e-9 < self.next_s {
+            return;
+        }
+        self.next_s = vehicle.time_s + TRACK_PERIOD_S;
+        let [n, e, d] = vehicle.position_ned();
+        let [home_n, home_e, _] = vehicle.home_ned();
+        let line = format!(
+            "{:.2},{:.2},{:.2},{:.2},{}",
+            vehicle.time_s,
+            n - home_n,
+            e - home_e,
+            -d,
+            u8::from(vehicle.armed)
+        );
+        // A full disk ends the track, not the simulation.
+        if writeln!(self.file, "{line}").is_err() {
+            self.next_s = f64::INFINITY;
+        }
     }
 }
 
