@@ -10,6 +10,7 @@ mod ardupilot_script;
 mod config_cli;
 mod daemon_e2e;
 mod demo_cli;
+mod docs_links;
 mod fleet_cli;
 mod fleet_e2e;
 mod fleet_sim;
