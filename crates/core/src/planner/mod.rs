@@ -6,10 +6,12 @@ mod lawn_mower;
 mod moving_target;
 mod probability;
 mod strategy;
+#[cfg(test)]
+pub(crate) mod test_grids;
 mod weight_based;
 mod weights;
 
-pub use grid::{Cell, Grid, MAX_CELLS, camera_footprint_m};
+pub use grid::{Cell, Grid, MAX_CELLS, MAX_MASKED_CELLS, camera_footprint_m};
 pub use lawn_mower::{
     CellRect, boustrophedon, lawn_mower_plan, quadrant_rect, weighted_lawn_mower_plan,
 };
@@ -42,6 +44,8 @@ pub enum PlanError {
     TooLarge { cells: f64, limit: u64 },
     #[error("area too large: N = {n} rings overflows the 64-bit weights")]
     WeightOverflow { n: u64 },
+    #[error("invalid search area: {0}")]
+    Area(String),
 }
 
 impl PlanError {

@@ -36,7 +36,12 @@ impl SearchPlanner for ProbabilityPlanner {
         let reach = (speed * elapsed).max(2.0 * grid.cell_m());
         self.probability = (0..grid.cell_count())
             .map(|index| {
-                let centre = grid.center(grid.cell_at_index(index));
+                let cell = grid.cell_at_index(index);
+                // The belief may reach past the area's edge; the drone searches only inside.
+                if !grid.is_searchable(cell) {
+                    return 0.0;
+                }
+                let centre = grid.center(cell);
                 let offset = centre - sighting.position;
                 let distance = offset.length();
                 let alignment = if distance < grid.cell_m() / 2.0 {
@@ -70,8 +75,11 @@ impl SearchPlanner for ProbabilityPlanner {
     }
 
     fn looked(&mut self, grid: &Grid, centre: Vec2, _ctx: &Context) {
-        if let Ok(cell) = grid.cell_of(centre) {
-            self.probability[grid.index(cell)] = 0.0;
+        if let Some(p) = grid
+            .looked_cell(centre)
+            .and_then(|cell| self.probability.get_mut(grid.index(cell)))
+        {
+            *p = 0.0;
         }
     }
 }
@@ -109,5 +117,35 @@ mod tests {
             count += 1;
         }
         assert_eq!(count, grid.cell_count());
+    }
+
+    #[test]
+    fn on_a_masked_turned_grid_it_targets_only_cells_to_search() {
+        use crate::planner::test_grids::{at, masked, target_cell};
+        for (name, grid) in masked() {
+            // Reported heading out of the area: the belief leans outside, the drone does not.
+            let sighting = Sighting {
+                position: at(&grid, 95.0, 55.0),
+                heading_deg: 75.0,
+                time_s: 0.0,
+                speed_mps: Some(1.0),
+                position_sigma_m: None,
+                heading_sigma_deg: None,
+            };
+            let mut ctx = Context {
+                now_s: 30.0,
+                uav: at(&grid, 0.0, 0.0),
+                cruise_speed_mps: 10.0,
+            };
+            let mut planner = ProbabilityPlanner::default();
+            planner.begin(&grid, &sighting, &ctx).unwrap();
+            let mut seen = std::collections::HashSet::new();
+            while let Some(target) = planner.next(&grid, &ctx) {
+                assert!(seen.insert(target_cell(&grid, target)), "{name}");
+                ctx.uav = target;
+                planner.looked(&grid, target, &ctx);
+            }
+            assert_eq!(seen.len(), grid.searchable_count(), "{name}");
+        }
     }
 }

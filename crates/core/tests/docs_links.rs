@@ -1,15 +1,25 @@
 //! The README and docs/: every relative link (and image) resolves to a file of the
 //! repository, every `#anchor` to a heading of its file, and the README stays short.
+//!
+//! Here rather than in the daemon's integration tests because it reads only files: as a
+//! test of the smallest crate it runs under `cargo test` without the daemon being built.
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+/// The repository: two levels above this crate.
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .expect("the repository")
+}
 const README_MAX_LINES: usize = 300;
 
 fn documents() -> Vec<PathBuf> {
-    let mut files = vec![Path::new(ROOT).join("README.md")];
-    let mut docs: Vec<PathBuf> = std::fs::read_dir(Path::new(ROOT).join("docs"))
+    let root = root();
+    let mut files = vec![root.join("README.md")];
+    let mut docs: Vec<PathBuf> = std::fs::read_dir(root.join("docs"))
         .expect("docs/ exists")
         .map(|entry| entry.expect("a docs/ entry").path())
         .filter(|path| path.extension().is_some_and(|e| e == "md"))
@@ -103,7 +113,7 @@ fn anchors(text: &str) -> HashSet<String> {
 
 #[test]
 fn every_relative_link_in_the_readme_and_docs_resolves() {
-    let root = Path::new(ROOT).canonicalize().expect("the repository");
+    let root = root();
     let mut broken = Vec::new();
     let mut checked = 0;
     for file in documents() {
@@ -124,7 +134,7 @@ fn every_relative_link_in_the_readme_and_docs_resolves() {
                 dir.join(path)
             };
             let name = file
-                .strip_prefix(ROOT)
+                .strip_prefix(&root)
                 .unwrap_or(&file)
                 .display()
                 .to_string();
@@ -155,7 +165,7 @@ fn every_relative_link_in_the_readme_and_docs_resolves() {
 
 #[test]
 fn the_readme_is_at_most_300_lines() {
-    let text = std::fs::read_to_string(Path::new(ROOT).join("README.md")).expect("README.md");
+    let text = std::fs::read_to_string(root().join("README.md")).expect("README.md");
     let lines = text.lines().count();
     assert!(
         lines <= README_MAX_LINES,
