@@ -41,7 +41,7 @@ fn prose(text: &str) -> Vec<String> {
         if !fenced {
             let mut kept = String::new();
             for (i, part) in line.split('`').enumerate() {
-                if i % 2 == 0 {
+                if i.is_multiple_of(2) {
                     kept.push_str(part);
                 }
             }
