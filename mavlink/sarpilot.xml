@@ -60,6 +60,9 @@
       <field type="uint32_t" name="reports_rejected">Observer reports and commands rejected since start (invalid, unsigned, replayed, rate-limited).</field>
       <field type="uint32_t" name="detections">Detections received since start.</field>
       <field type="float" name="flight_time" units="s">Flight time of this mission.</field>
+      <extensions/>
+      <field type="uint32_t" name="area" units="m^2">Size of the search area flown; 0 until it is known.</field>
+      <field type="uint32_t" name="area_cells">Cells of the search area that can be searched; 0 until it is known.</field>
     </message>
   </messages>
 </mavlink>

@@ -37,6 +37,45 @@ fn shape(reason: impl Into<String>) -> AreaFileError {
     AreaFileError::Shape(reason.into())
 }
 
+/// The area as a GeoJSON FeatureCollection that [`parse`] reads back: the area's polygon,
+/// then each no-fly zone as its own feature.
+pub fn to_geojson(area: &GeoArea) -> String {
+    let ring = |points: &[LatLon]| {
+        let mut ring: Vec<Value> = points
+            .iter()
+            .map(|p| serde_json::json!([p.lon_deg, p.lat_deg]))
+            .collect();
+        if let Some(first) = ring.first().cloned() {
+            ring.push(first);
+        }
+        Value::Array(ring)
+    };
+    let mut properties = serde_json::json!({ "role": "area" });
+    if let Some(ceiling) = area.ceiling_m {
+        properties["ceiling_m"] = serde_json::json!(ceiling);
+    }
+    let mut features = vec![serde_json::json!({
+        "type": "Feature",
+        "properties": properties,
+        "geometry": { "type": "Polygon", "coordinates": [ring(&area.inclusion)] },
+    })];
+    for zone in &area.exclusions {
+        features.push(match zone {
+            GeoZone::Polygon(points) => serde_json::json!({
+                "type": "Feature",
+                "properties": { "role": "no-fly" },
+                "geometry": { "type": "Polygon", "coordinates": [ring(points)] },
+            }),
+            GeoZone::Circle { centre, radius_m } => serde_json::json!({
+                "type": "Feature",
+                "properties": { "role": "no-fly", "radius_m": radius_m },
+                "geometry": { "type": "Point", "coordinates": [centre.lon_deg, centre.lat_deg] },
+            }),
+        });
+    }
+    serde_json::json!({ "type": "FeatureCollection", "features": features }).to_string()
+}
+
 /// Reads and parses an area file.
 pub fn read(path: &Path) -> Result<GeoArea, AreaFileError> {
     let name = path.display().to_string();
@@ -283,6 +322,32 @@ mod tests {
             area.exclusions[..],
             [GeoZone::Circle { radius_m, .. }] if radius_m == 40.0
         ));
+    }
+
+    #[test]
+    fn what_is_written_reads_back_the_same() {
+        let at = |lat_deg: f64, lon_deg: f64| LatLon { lat_deg, lon_deg };
+        let area = GeoArea {
+            inclusion: vec![
+                at(47.0, 8.0),
+                at(47.0, 8.01),
+                at(47.01, 8.01),
+                at(47.01, 8.0),
+            ],
+            exclusions: vec![
+                GeoZone::Polygon(vec![
+                    at(47.004, 8.004),
+                    at(47.004, 8.006),
+                    at(47.006, 8.006),
+                ]),
+                GeoZone::Circle {
+                    centre: at(47.002, 8.002),
+                    radius_m: 25.0,
+                },
+            ],
+            ceiling_m: Some(80.0),
+        };
+        assert_eq!(parse(&to_geojson(&area)).unwrap(), area);
     }
 
     #[test]

@@ -11,6 +11,7 @@ Commands:
     sar report LAT LON HEADING [SPEED]   a survivor at LAT LON, moving toward HEADING (deg)
     sar report here HEADING [SPEED]      ... at the map's last click (or `click LAT LON`)
     sar start | abort | resume           operator commands
+    sar reload                           read the search area again (the fence or the file)
     sar status                           the latest search status
     sar set observer N                   the observer id reports carry (default 1)
     sar set system N                     the drone's system id (default: the first heard)
@@ -22,7 +23,8 @@ TEMPORARILY_REJECTED (the drone's rate limit: one report per observer a second).
 
 The status comes from SEARCH_STATUS (the drone's own radio link, sarpilot's dialect, generated
 here with mavgen from sarpilot.xml) or from the NAMED_VALUE_INT values SAR_PHASE, SAR_CELLS,
-SAR_RPT_OK and SAR_RPT_NO (routed by the autopilot). Each change of phase is printed.
+SAR_RPT_OK, SAR_RPT_NO, SAR_AREA (m2) and SAR_ACELLS (routed by the autopilot). Each change of
+phase is printed.
 """
 
 import hashlib
@@ -37,11 +39,11 @@ from pymavlink import mavutil
 from MAVProxy.modules.lib import mp_module, mp_settings
 
 SARPILOT_COMPONENT = 191
-OPERATOR_COMMANDS = {"start": 1, "abort": 2, "resume": 3}
+OPERATOR_COMMANDS = {"start": 1, "abort": 2, "resume": 3, "reload": 4}
 # A command unacknowledged this long is sent again, at most this often.
 RESEND_AFTER_S = 1.0
 MAX_SENDS = 5
-USAGE = "usage: sar <report LAT LON HEADING [SPEED] | report here HEADING [SPEED] | start | abort | resume | status | set NAME VALUE>"
+USAGE = "usage: sar <report LAT LON HEADING [SPEED] | report here HEADING [SPEED] | start | abort | resume | reload | status | set NAME VALUE>"
 
 
 def dialect_file():
@@ -118,7 +120,7 @@ class SarpilotModule(mp_module.MPModule):
         super().__init__(mpstate, "sarpilot", "sarpilot search control", public=True, multi_vehicle=True)
         # system 0: the system of the first sarpilot heard.
         self.sar_settings = mp_settings.MPSettings([("observer", int, 1), ("system", int, 0)])
-        self.add_command("sar", self.cmd_sar, "sarpilot search", ["<report|start|abort|resume|status|set>"])
+        self.add_command("sar", self.cmd_sar, "sarpilot search", ["<report|start|abort|resume|reload|status|set>"])
         self.search = {}
         self.phase_names = {}
         self.pending = None
@@ -224,11 +226,12 @@ class SarpilotModule(mp_module.MPModule):
             self.teach_master()
         elif kind == "SEARCH_STATUS":
             self.update_status(phase=m.phase, cells=m.cells_searched, accepted=m.reports_accepted,
-                               rejected=m.reports_rejected, detections=m.detections)
+                               rejected=m.reports_rejected, detections=m.detections,
+                               area=getattr(m, "area", 0), area_cells=getattr(m, "area_cells", 0))
         elif kind == "NAMED_VALUE_INT":
             name = m.name.rstrip("\x00") if isinstance(m.name, str) else m.name
             key = {"SAR_PHASE": "phase", "SAR_CELLS": "cells", "SAR_RPT_OK": "accepted",
-                   "SAR_RPT_NO": "rejected"}.get(name)
+                   "SAR_RPT_NO": "rejected", "SAR_AREA": "area", "SAR_ACELLS": "area_cells"}.get(name)
             if key is not None:
                 self.update_status(**{key: m.value})
         elif kind == "COMMAND_ACK" and self.pending is not None and m.command == self.pending["command"]:
@@ -259,6 +262,8 @@ class SarpilotModule(mp_module.MPModule):
                  f"reports {s.get('accepted', '?')} accepted {s.get('rejected', '?')} rejected"]
         if "detections" in s:
             parts.append(f"detections {s['detections']}")
+        if s.get("area"):
+            parts.append(f"area {s['area'] / 1e6:.2f} km2 in {s.get('area_cells', '?')} cells")
         return ", ".join(parts)
 
 

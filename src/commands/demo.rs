@@ -284,6 +284,18 @@ fn plan(args: &DemoArgs, scenario: &Scenario, port: u16, state_dir: PathBuf) -> 
         fleet: Default::default(),
         reports: Default::default(),
     };
+    // A polygon scenario's area comes to the daemon as a team's file would.
+    let mut config = config;
+    if scenario.has_polygon() {
+        let area = scenario.area_from(home)?;
+        let frame = sarpilot::geo::MissionFrame::new(sarpilot::sitl::DEFAULT_HOME, Vec2::ZERO);
+        std::fs::create_dir_all(&config.state.dir)
+            .with_context(|| format!("creating {}", config.state.dir.display()))?;
+        let file = config.state.dir.join("area.geojson");
+        std::fs::write(&file, sarpilot::area_file::to_geojson(&area.to_geo(&frame)))
+            .with_context(|| format!("writing {}", file.display()))?;
+        config.search.area_file = file.display().to_string();
+    }
     config.validate()?;
     Ok(Plan {
         config,

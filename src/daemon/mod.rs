@@ -21,7 +21,7 @@ use crate::geo::{MissionFrame, Vec2};
 use crate::ground::GroundHandler;
 use crate::mission::{Action, Event, Level, LogRecord, Mission, Operation, Phase, VehicleView};
 use crate::report::{SearchStatus, Source, Validator};
-use crate::status::StatusMessages;
+use crate::status::{GroundStatus, StatusMessages};
 use crate::vehicle::{
     Flight, LinkConfig, LinkStatus, Setpoint, VehicleLink, VehicleState, return_parameters,
 };
@@ -225,7 +225,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     } else {
         None
     };
-    let (status, status_updates) = watch::channel(SearchStatus::default());
+    let (status, status_updates) = watch::channel(GroundStatus::default());
     let ground = start_ground(&config, &link, &gate, &mut tasks)?;
     tasks.spawn(send_search_status(
         ground.clone(),
@@ -352,7 +352,7 @@ struct Host {
     /// The ground radio's own link, if configured.
     ground: Option<VehicleLink>,
     gate: Arc<InputGate>,
-    status: watch::Sender<SearchStatus>,
+    status: watch::Sender<GroundStatus>,
     events: mpsc::UnboundedSender<Event>,
     store: RecordWriter,
     clock: Clock,
@@ -657,7 +657,19 @@ impl Host {
             flight_time_s: self.mission.flight_time_s(now) as f32,
             ..SearchStatus::default()
         };
-        self.status.send_replace(status);
+        let (area_m2, area_cells) = if self.mission.area_ready() {
+            (
+                self.mission.area().area_m2().round() as u32,
+                u32::try_from(self.mission.grid().searchable_count()).unwrap_or(u32::MAX),
+            )
+        } else {
+            (0, 0)
+        };
+        self.status.send_replace(GroundStatus {
+            search: status,
+            area_m2,
+            area_cells,
+        });
     }
 }
 
@@ -711,7 +723,7 @@ fn start_ground(
 async fn send_search_status(
     direct: Option<VehicleLink>,
     routed: Option<VehicleLink>,
-    status: watch::Receiver<SearchStatus>,
+    status: watch::Receiver<GroundStatus>,
     rate_hz: f64,
 ) {
     if direct.is_none() && routed.is_none() {
@@ -739,7 +751,7 @@ async fn send_search_status(
 /// What the iceoryx2 thread hands in and reads out.
 struct IpcSink {
     gate: Arc<InputGate>,
-    status: watch::Receiver<SearchStatus>,
+    status: watch::Receiver<GroundStatus>,
 }
 
 impl crate::ipc::Sink for IpcSink {
@@ -752,7 +764,7 @@ impl crate::ipc::Sink for IpcSink {
     }
 
     fn status(&self) -> SearchStatus {
-        *self.status.borrow()
+        self.status.borrow().search
     }
 }
 

@@ -97,7 +97,8 @@ fn signed_distance(polygon: &[(f64, f64)], p: Vec2) -> f64 {
             inside = !inside;
         }
         let ab = b - a;
-        let t = ((p - a).dot(ab) / ab.dot(ab)).clamp(0.0, 1.0);
+        let dot = |u: Vec2, v: Vec2| u.x * v.x + u.y * v.y;
+        let t = (dot(p - a, ab) / dot(ab, ab)).clamp(0.0, 1.0);
         nearest = nearest.min(p.distance(a + ab * t));
     }
     if inside { -nearest } else { nearest }

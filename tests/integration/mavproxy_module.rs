@@ -101,7 +101,11 @@ fn mavproxy_sends_signed_reports_and_an_abort_and_shows_the_phases() {
     };
     let log = || daemon.log();
 
-    console.wait_for("sarpilot status: patrol", &log);
+    let patrol = console.wait_for("sarpilot status: patrol", &log);
+    // SMALL_AREA: 180 m by 180 m in 18 m cells.
+    assert!(patrol.contains("area 0.03 km2 in 100 cells"), "{patrol}");
+    console.type_line("sar reload");
+    console.wait_for("operator reload: accepted", &log);
     let first = crate::common::near_home(50.0, 40.0);
     console.type_line(&format!(
         "sar report {} {} 90 0.5",

@@ -9,48 +9,70 @@ pub const NAMED_PHASE: &str = "SAR_PHASE";
 pub const NAMED_CELLS: &str = "SAR_CELLS";
 pub const NAMED_ACCEPTED: &str = "SAR_RPT_OK";
 pub const NAMED_REJECTED: &str = "SAR_RPT_NO";
+pub const NAMED_AREA: &str = "SAR_AREA";
+pub const NAMED_AREA_CELLS: &str = "SAR_ACELLS";
 
-/// The two MAVLink encodings of a [`SearchStatus`].
+/// The status as the ground is told it: the onboard status plus the search area's size,
+/// which the iceoryx2 type leaves out (its layout is fixed for the C programs that read it).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct GroundStatus {
+    pub search: SearchStatus,
+    /// The area flown, square metres; 0 until it is known.
+    pub area_m2: u32,
+    /// Its cells that can be searched; 0 until it is known.
+    pub area_cells: u32,
+}
+
+/// The two MAVLink encodings of a [`GroundStatus`].
 pub trait StatusMessages {
     fn to_mavlink(&self) -> SEARCH_STATUS_DATA;
 
     /// The status as common.xml NAMED_VALUE_INT messages (phase code, cells searched,
-    /// reports accepted and rejected), which autopilots route to the ground.
-    fn named_values(&self) -> [MavMessage; 4];
+    /// reports accepted and rejected, the area's size and cells), which autopilots route to
+    /// the ground.
+    fn named_values(&self) -> [MavMessage; 6];
 }
 
-impl StatusMessages for SearchStatus {
+impl StatusMessages for GroundStatus {
     fn to_mavlink(&self) -> SEARCH_STATUS_DATA {
+        let area_m2 = self.area_m2;
+        let area_cells = self.area_cells;
+        let status = &self.search;
         SEARCH_STATUS_DATA {
-            time_boot_ms: self.time_boot_ms,
-            phase: num_traits::FromPrimitive::from_u8(self.phase)
+            time_boot_ms: status.time_boot_ms,
+            phase: num_traits::FromPrimitive::from_u8(status.phase)
                 .unwrap_or(SarpilotPhase::SARPILOT_PHASE_WAITING_FOR_VEHICLE),
-            lat: self.lat_e7,
-            lon: self.lon_e7,
-            relative_alt: self.relative_alt_m,
-            search_lat: self.search_lat_e7,
-            search_lon: self.search_lon_e7,
-            cells_searched: self.cells_searched,
-            reports_accepted: self.reports_accepted,
-            reports_rejected: self.reports_rejected,
-            detections: self.detections,
-            flight_time: self.flight_time_s,
+            lat: status.lat_e7,
+            lon: status.lon_e7,
+            relative_alt: status.relative_alt_m,
+            search_lat: status.search_lat_e7,
+            search_lon: status.search_lon_e7,
+            cells_searched: status.cells_searched,
+            reports_accepted: status.reports_accepted,
+            reports_rejected: status.reports_rejected,
+            detections: status.detections,
+            flight_time: status.flight_time_s,
+            area: area_m2,
+            area_cells,
         }
     }
 
-    fn named_values(&self) -> [MavMessage; 4] {
+    fn named_values(&self) -> [MavMessage; 6] {
+        let status = &self.search;
         let value = |name: &str, value: u32| {
             MavMessage::NAMED_VALUE_INT(NAMED_VALUE_INT_DATA {
-                time_boot_ms: self.time_boot_ms,
+                time_boot_ms: status.time_boot_ms,
                 value: i32::try_from(value).unwrap_or(i32::MAX),
                 name: name.into(),
             })
         };
         [
-            value(NAMED_PHASE, u32::from(self.phase)),
-            value(NAMED_CELLS, self.cells_searched),
-            value(NAMED_ACCEPTED, self.reports_accepted),
-            value(NAMED_REJECTED, self.reports_rejected),
+            value(NAMED_PHASE, u32::from(status.phase)),
+            value(NAMED_CELLS, status.cells_searched),
+            value(NAMED_ACCEPTED, status.reports_accepted),
+            value(NAMED_REJECTED, status.reports_rejected),
+            value(NAMED_AREA, self.area_m2),
+            value(NAMED_AREA_CELLS, self.area_cells),
         ]
     }
 }
@@ -63,9 +85,12 @@ mod tests {
     #[test]
     fn every_phase_code_is_the_dialects_value_of_that_name() {
         for phase in Phase::ALL {
-            let sent = SearchStatus {
-                phase: phase.code(),
-                ..SearchStatus::default()
+            let sent = GroundStatus {
+                search: SearchStatus {
+                    phase: phase.code(),
+                    ..SearchStatus::default()
+                },
+                ..GroundStatus::default()
             }
             .to_mavlink();
             // SARPILOT_PHASE_TAKEN_OVER <-> "taken-over"
@@ -86,7 +111,13 @@ mod tests {
             detections: 65_536,
             ..SearchStatus::default()
         };
-        let sent = status.to_mavlink();
+        let sent = GroundStatus {
+            search: status,
+            area_m2: 4_000_000,
+            area_cells: 12_345,
+        }
+        .to_mavlink();
+        assert_eq!((sent.area, sent.area_cells), (4_000_000, 12_345));
         assert_eq!(
             (
                 sent.reports_accepted,

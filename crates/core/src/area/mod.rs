@@ -325,6 +325,26 @@ impl Area {
     }
 
     /// Built by [`Area::rectangle`].
+    /// The area on WGS84 through `frame`: what a ground station or a file would give.
+    pub fn to_geo(&self, frame: &MissionFrame) -> GeoArea {
+        let points = |ps: &[Vec2]| ps.iter().map(|&p| frame.to_global(p)).collect();
+        GeoArea {
+            inclusion: points(&self.inclusion),
+            exclusions: self
+                .exclusions
+                .iter()
+                .map(|zone| match zone {
+                    Zone::Polygon(ps) => GeoZone::Polygon(points(ps)),
+                    Zone::Circle { centre, radius_m } => GeoZone::Circle {
+                        centre: frame.to_global(*centre),
+                        radius_m: *radius_m,
+                    },
+                })
+                .collect(),
+            ceiling_m: self.ceiling_m,
+        }
+    }
+
     /// A stable 64-bit fingerprint of the geometry in the mission frame, as
     /// [`GeoArea::fingerprint`] gives one of the geographic area: for an area that has no
     /// geographic source (today's rectangle, a simulated one).
