@@ -57,7 +57,7 @@ found_hover_s = 1.0
 start_m = [{}, {}]
 heading_deg = 0.0
 speed_mps = 0.0
-report_at_s = 40.0
+report_at_s = 4.0
 "#,
         SURVIVOR.0, SURVIVOR.1
     )
@@ -106,7 +106,8 @@ fn signed_distance(polygon: &[(f64, f64)], p: Vec2) -> f64 {
 
 /// A whole mission over the fence: take-off, lanes, the dash to a report, the search and the
 /// flight home, every airborne point of the autopilot's track inside the L (its position
-/// control overshoots a corner by a metre or two) and clear of the mast by the margin's half.
+/// control overshoots a corner by a metre or two) and clear of the mast's zone by at least
+/// half the margin (the legs keep the margin; a turn may eat into it, never through it).
 fn a_mission_over_the_fence(flavour: &str) {
     let telemetry_port = crate::common::free_udp_port();
     let telemetry = format!("udpin:127.0.0.1:{telemetry_port}");
@@ -140,22 +141,25 @@ fn a_mission_over_the_fence(flavour: &str) {
     let airborne: Vec<&TrackPoint> = points.iter().filter(|p| p.up_m > 1.0).collect();
     assert!(airborne.len() > 100, "{} airborne points", airborne.len());
     let mast = Vec2::new(MAST.0, MAST.1);
+    let mut closest = f64::INFINITY;
     for p in &airborne {
         let outside = signed_distance(&L, p.at);
         assert!(
             outside < 2.0,
-            "at {:.1} s the drone was {outside:.1} m outside the area at {:?}",
+            "at {:.1} s the drone was {outside:.1} m outside the area at {:?}:\n{log}",
             p.time_s,
             p.at
         );
         let clear = p.at.distance(mast) - MAST_RADIUS_M;
+        closest = closest.min(clear);
         assert!(
             clear > NO_FLY_MARGIN_M / 2.0,
-            "at {:.1} s the drone was {clear:.1} m from the mast's zone at {:?}",
+            "at {:.1} s the drone was {clear:.1} m from the mast's zone at {:?}:\n{log}",
             p.time_s,
             p.at
         );
     }
+    eprintln!("{flavour}: closest to the mast's zone {closest:.1} m (margin {NO_FLY_MARGIN_M} m)");
     // The straight way home from the survivor crosses the mast: it was flown around.
     assert!(
         log.contains("around the no-fly zones"),
@@ -204,7 +208,7 @@ fn a_fence_changed_in_flight_is_flown_within_10_s_and_a_bad_one_refused() {
     let daemon = Daemon::new(
         "area-change",
         &sim,
-        &sections().replace("report_at_s = 40.0", "visible = false"),
+        &sections().replace("report_at_s = 4.0", "visible = false"),
     );
     let mut child = crate::common::daemon::Running(daemon.spawn());
     daemon.wait_for_log("phase taking-off -> patrol");
@@ -215,7 +219,10 @@ fn a_fence_changed_in_flight_is_flown_within_10_s_and_a_bad_one_refused() {
         Duration::from_secs(5),
     );
 
-    // The L's east arm cut short by 45 m: 0.0162 km2 less 45 x 90.
+    // The L's east arm cut short by 45 m. The area may have been taken again already (home
+    // set at take-off moves the frame): what counts is one more replanning after the upload.
+    let replanned_before = daemon.log().matches("; replanning").count();
+    let uploaded_at = Instant::now();
     let mut shorter = L;
     shorter[1].0 = 75.0;
     shorter[2].0 = 75.0;
@@ -223,12 +230,26 @@ fn a_fence_changed_in_flight_is_flown_within_10_s_and_a_bad_one_refused() {
         runtime.block_on(upload(telemetry_port, &fence_plan(&shorter, None)))["ack"],
         0
     );
-    let took = wait_for_count(&daemon, "; replanning", 1, Duration::from_secs(10));
-    eprintln!("the changed fence was flown {took:?} after its upload");
+    wait_for_count(
+        &daemon,
+        "; replanning",
+        replanned_before + 1,
+        Duration::from_secs(10),
+    );
+    eprintln!(
+        "the changed fence was flown {:?} after its upload began",
+        uploaded_at.elapsed()
+    );
+    // The latest area's cells: 45 m by 90 m fewer than the L's 80 (about 2.5 by 5 of 18 m).
+    let log = daemon.log();
+    let cells = log
+        .rsplit("AREA_CELLS=")
+        .next()
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|n| n.parse::<usize>().ok());
     assert!(
-        daemon
-            .log()
-            .contains("search area from the fence: 0.02 km2")
+        cells.is_some_and(|n| (60..80).contains(&n)),
+        "the shorter area's cells: {cells:?}\n{log}"
     );
 
     // Home under a no-fly circle: the autopilot takes it, the daemon does not.
@@ -245,7 +266,7 @@ fn a_fence_changed_in_flight_is_flown_within_10_s_and_a_bad_one_refused() {
     assert!(log.contains("home"), "the refusal names its reason:\n{log}");
     assert_eq!(
         log.matches("; replanning").count(),
-        1,
+        replanned_before + 1,
         "the refused fence was not flown:\n{log}"
     );
     // Still searching the last good area.

@@ -241,8 +241,14 @@ impl Mission {
         self.flown.area.distance_outside(position) <= self.config.failsafe.geofence_margin_m
     }
 
-    /// Fly toward `end` around the no-fly zones, passing it at `velocity`.
-    pub(super) fn fly_leg(&mut self, end: Vec2, velocity: Vec2, out: &mut Vec<Action>) {
+    /// Fly toward `end` around the no-fly zones, passing it at `velocity` (worked out from the
+    /// leg's last straight piece: from its last corner, or from here).
+    pub(super) fn fly_leg(
+        &mut self,
+        end: Vec2,
+        velocity: impl FnOnce(&Self, Vec2) -> Vec2,
+        out: &mut Vec<Action>,
+    ) {
         let via = match self.position() {
             Some(from) => match self.flown.router.route(from, end) {
                 Some(mut points) => {
@@ -264,11 +270,20 @@ impl Mission {
             },
             None => Vec::new(),
         };
+        let velocity = match via.last().copied().or(self.position()) {
+            Some(from) => velocity(self, from),
+            None => Vec2::ZERO,
+        };
         self.leg = Leg {
             via,
             end: Some((end, velocity)),
         };
         self.next_leg_point(out);
+    }
+
+    /// Whether the straight way from `from` to `to` keeps clear of the no-fly zones.
+    pub(super) fn straight_clear(&self, from: Vec2, to: Vec2) -> bool {
+        self.flown.area.exclusions().is_empty() || self.flown.router.clear(from, to)
     }
 
     /// Targets the leg's next corner, or its end; true while a corner is the target.
@@ -295,13 +310,16 @@ impl Mission {
 
     /// Home by our own setpoints, around the no-fly zones.
     pub(super) fn fly_home(&mut self, out: &mut Vec<Action>) {
-        self.fly_leg(Vec2::ZERO, Vec2::ZERO, out);
+        self.fly_leg(Vec2::ZERO, |_, _| Vec2::ZERO, out);
     }
 
     /// Whether the autopilot's straight return from here would cross a no-fly zone.
+    /// Without a usable position only the autopilot can bring the drone home.
     pub(super) fn straight_home_blocked(&self) -> bool {
-        self.position()
-            .is_some_and(|from| !self.flown.router.clear(from, Vec2::ZERO))
+        !self.flown.area.exclusions().is_empty()
+            && self
+                .position()
+                .is_some_and(|from| from.is_finite() && !self.flown.router.clear(from, Vec2::ZERO))
     }
 
     /// What preflight waits for before take-off: a good area.

@@ -751,16 +751,17 @@ impl Mission {
     /// The velocity to pass `target` at: along the leg from here, at the speed the turn after
     /// it allows, when the strategy already knows the point after it; zero (stop on it)
     /// otherwise, or with the feed-forward off.
-    fn pass_velocity(&self, target: Vec2) -> Vec2 {
+    /// The velocity to pass `target` at, flying there from `from` (the leg's last straight
+    /// piece): none where the next leg has to bend around a no-fly zone, so that the turn's
+    /// overshoot cannot carry the drone into it.
+    fn pass_velocity(&self, from: Vec2, target: Vec2) -> Vec2 {
         let s = &self.config.search;
-        let (true, Some(from), Some(after)) =
-            (s.feed_forward, self.position(), self.strategy.peek_target())
-        else {
+        let (true, Some(after)) = (s.feed_forward, self.strategy.peek_target()) else {
             return Vec2::ZERO;
         };
         let leg = target - from;
         let length = leg.length();
-        if !(length > 1e-6 && after.is_finite()) {
+        if !(length > 1e-6 && after.is_finite()) || !self.straight_clear(target, after) {
             return Vec2::ZERO;
         }
         let pass_speed = corner_speed(
@@ -835,8 +836,11 @@ impl Mission {
     /// Fly to look at the cell centred on `centre`; a fleet hears this drone claim it.
     fn fly_to_look(&mut self, centre: Vec2, out: &mut Vec<Action>) {
         let look_from = self.look_point(centre);
-        let velocity = self.pass_velocity(look_from);
-        self.fly_leg(look_from, velocity, out);
+        self.fly_leg(
+            look_from,
+            |mission, from| mission.pass_velocity(from, look_from),
+            out,
+        );
         if self.fleet.is_some() {
             out.push(Action::Fleet(FleetNews::Claim { centre }));
         }
