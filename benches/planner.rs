@@ -136,9 +136,9 @@ fn area(c: &mut Criterion) {
             (area.grid(18.0, 10.0).unwrap(), area.router(10.0))
         })
     });
-    // One leg across the area, bent around the zones at its centre.
+    // One leg across the north of the area, bent around the circle there.
     let router = area.router(10.0);
-    let (from, to) = (Vec2::new(-450.0, 10.0), Vec2::new(450.0, -10.0));
+    let (from, to) = (Vec2::new(-200.0, 280.0), Vec2::new(200.0, 280.0));
     assert!(router.route(from, to).is_some_and(|path| path.len() > 1));
     group.bench_function("route", |b| {
         b.iter(|| router.route(black_box(from), black_box(to)))
