@@ -15,7 +15,8 @@ pub struct CheckConfigArgs {
 }
 
 /// Loads the layered configuration or fails with one line naming the key, exit code 78.
-/// The signing key file is read too: a key others can read is a configuration error.
+/// The signing key files are read too (the ground link's and the fleet's): a key others can
+/// read is a configuration error.
 pub fn load(path: &std::path::Path) -> Result<DaemonConfig, super::Exit> {
     let invalid = |e: sarpilot::daemon::ConfigError| super::Exit {
         code: EX_CONFIG,
@@ -24,6 +25,7 @@ pub fn load(path: &std::path::Path) -> Result<DaemonConfig, super::Exit> {
     let config = DaemonConfig::load(Some(path)).map_err(invalid)?;
     config.signing().map_err(invalid)?;
     config.check_state_dir().map_err(invalid)?;
+    config.check_fleet().map_err(invalid)?;
     Ok(config)
 }
 

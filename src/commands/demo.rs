@@ -99,6 +99,13 @@ async fn fleet_demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
     let wall = Instant::now();
     let mut tasks = Vec::new();
     let mut state_dirs = Vec::new();
+    // The demo's fleet is signed, as every fleet is by default: one new key for all.
+    let key_dir = std::env::temp_dir().join(format!("sarpilot-demo-{}-key", std::process::id()));
+    let _ = std::fs::remove_dir_all(&key_dir);
+    std::fs::create_dir_all(&key_dir)?;
+    state_dirs.push(key_dir.clone());
+    let key_file = key_dir.join("fleet.key");
+    sarpilot::fleet::write_key(&key_file)?;
     for index in 0..drones {
         let id = u16::try_from(index + 1).unwrap_or(u16::MAX);
         let port = free_port(false)?;
@@ -124,6 +131,9 @@ async fn fleet_demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
                 .filter(|&(other, _)| other != index)
                 .map(|(_, port)| format!("tcp/127.0.0.1:{port}"))
                 .collect(),
+            signing_key_file: key_file.clone(),
+            // Each its own altitude layer, the take-offs in turn.
+            members: (1..=drones).filter_map(|m| u16::try_from(m).ok()).collect(),
             ..Default::default()
         };
         plan.config.validate()?;

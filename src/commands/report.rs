@@ -160,9 +160,6 @@ fn send_ipc(directory: &str, root: &str, report: ObserverReport) -> Result<()> {
 async fn send_zenoh(args: &ReportArgs, report: ObserverReport) -> Result<()> {
     use sarpilot::fleet::wire::{Body, Sender, WireReport};
     let bus = sarpilot::fleet::ground::GroundBus::open(&args.bus).await?;
-    if !bus.connected(Duration::from_secs(10)).await {
-        bail!("no drone or router reached on the fleet bus in 10 s");
-    }
     let unknown = |v: f32| v.is_finite().then_some(f64::from(v));
     let wire = WireReport {
         time_unix_s: report.time_usec as f64 / 1e6,
@@ -176,8 +173,10 @@ async fn send_zenoh(args: &ReportArgs, report: ObserverReport) -> Result<()> {
         heading_sigma_deg: unknown(report.heading_sigma_deg),
     };
     let mut accepted_by = None;
-    let send = bus.report(&args.ground_name, utc_now_us(), wire.clone());
+    let mut drone_heard = false;
+    let send = bus.report(&args.ground_name, utc_now_us(), 0, wire.clone());
     bus.listen(Duration::from_secs(5), send, |envelope, _| {
+        drone_heard |= matches!(envelope.from, Sender::Drone(_));
         if let (Sender::Drone(id), Body::Report(r)) = (&envelope.from, &envelope.body)
             && r.heading_deg == wire.heading_deg
         {
@@ -196,6 +195,10 @@ async fn send_zenoh(args: &ReportArgs, report: ObserverReport) -> Result<()> {
             );
             Ok(())
         }
+        None if !drone_heard => bail!(
+            "report sent to fleet {}, but no drone heard in 5 s: are the drones on, in this fleet, with this key?",
+            args.bus.fleet
+        ),
         None => bail!(
             "report sent to fleet {}, but no drone passed it on within 5 s: rejected (the drones' logs say why) or a repeat of a sighting they know",
             args.bus.fleet

@@ -279,6 +279,22 @@ fn write_table(out: &mut impl Write, c: &Comparison) -> Result<()> {
         };
         writeln!(out, "{}", table_row(name, s))?;
     }
+    if c.drones > 1 {
+        for name in &c.order {
+            let Some(s) = c.strategies.get(name) else {
+                continue;
+            };
+            let metres = |m: Option<f64>| m.map_or("never".to_string(), |m| format!("{m:.1} m"));
+            writeln!(
+                out,
+                "{name}: separation, two drones in the air: closest {} horizontally while under {} m apart vertically; least {} vertically while under {} m apart horizontally",
+                metres(s.min_horizontal_separation_m),
+                sarpilot::sim::VERTICAL_SEPARATION_M,
+                metres(s.min_vertical_separation_m),
+                sarpilot::sim::HORIZONTAL_SEPARATION_M,
+            )?;
+        }
+    }
     writeln!(
         out,
         "times: Kaplan-Meier over all runs (after: over the runs with a report), a run not found counting as not found within the flight; - = not reached. dist (all drones), iter: found runs. again: looks at a cell looked at since the latest report within the staleness window. handle: one Mission::handle call, mean and max"

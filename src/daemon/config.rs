@@ -565,6 +565,18 @@ impl DaemonConfig {
         Ok(())
     }
 
+    /// The fleet's files, when it is on: its key (readable by sarpilot alone, 32 bytes) and
+    /// its Zenoh configuration file. Checked on the real file system, apart from
+    /// [`Self::validate`].
+    pub fn check_fleet(&self) -> Result<(), ConfigError> {
+        if !self.fleet.enabled {
+            return Ok(());
+        }
+        self.fleet
+            .check_files()
+            .map_err(|(key, reason)| ConfigError::Invalid { key, reason })
+    }
+
     /// The state directory must be one sarpilot can write its record into: an existing
     /// directory we can create a file in, or a path whose nearest existing ancestor is one
     /// (the record store creates the rest). Checked on the real file system, so apart from

@@ -207,11 +207,22 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         events.clone(),
         clock.clone(),
     ));
+    let (status, status_updates) = watch::channel(SearchStatus::default());
+    // The fleet's session opens in the background: the mission loop, the setpoints and
+    // READY never wait on the network. Until it is open the drone searches alone.
     let fleet = if config.fleet.enabled {
-        match crate::fleet::FleetLink::open(&config.fleet, link.clone(), clock.clone()).await {
+        let inputs = crate::fleet::FleetInputs {
+            vehicle: link.clone(),
+            clock: clock.clone(),
+            area: config.search.grid()?,
+            area_margin_m: config.reports.area_margin_m,
+            status: status_updates.clone(),
+            state_dir: config.state.dir.clone(),
+        };
+        match crate::fleet::FleetLink::new(&config.fleet, inputs) {
             Ok(fleet) => {
                 let fleet = Arc::new(fleet);
-                tasks.spawn(fleet.clone().receive(gate.clone(), events.clone()));
+                tasks.spawn(fleet.clone().run(gate.clone(), events.clone()));
                 mission.join_fleet(config.fleet.settings());
                 Some(fleet)
             }
@@ -224,7 +235,6 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     } else {
         None
     };
-    let (status, status_updates) = watch::channel(SearchStatus::default());
     let ground = start_ground(&config, &link, &gate, &mut tasks)?;
     tasks.spawn(send_search_status(
         ground.clone(),

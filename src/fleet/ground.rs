@@ -3,7 +3,7 @@
 //! zenoh`).
 
 use super::wire::{self, Body, Checks, Envelope, Sender, WIRE_VERSION, WireReport};
-use super::{ZenohMode, zenoh_config};
+use super::{SessionRole, zenoh_config};
 use anyhow::{Context as _, Result, bail};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -21,7 +21,7 @@ pub struct BusArgs {
     /// Zenoh endpoints to listen on (the drones connect here).
     #[arg(long = "zenoh-listen")]
     pub listen: Vec<String>,
-    /// `client` of a zenohd router, or a `peer` of the drones.
+    /// `client` of a router (`sarpilot fleet router`, zenohd), or a `peer` of the drones.
     #[arg(long = "zenoh-mode", value_enum, default_value = "peer")]
     pub mode: BusMode,
     /// The fleet's key file (32 bytes, raw or hex, mode 0600): messages are signed and
@@ -29,6 +29,9 @@ pub struct BusArgs {
     #[arg(long = "fleet-key")]
     pub key: Option<std::path::PathBuf>,
 }
+
+/// How long the ground's tools try to reach a router or a peer before saying so.
+pub const REACH_TIMEOUT: Duration = Duration::from_secs(3);
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum BusMode {
@@ -57,18 +60,45 @@ impl GroundBus {
             .map(crate::vehicle::load_key)
             .transpose()
             .context("--fleet-key")?;
-        let mode = match args.mode {
-            BusMode::Peer => ZenohMode::Peer,
-            BusMode::Client => ZenohMode::Client,
+        for endpoint in args.connect.iter().chain(&args.listen) {
+            super::check_endpoint(endpoint).map_err(anyhow::Error::msg)?;
+        }
+        let role = match args.mode {
+            BusMode::Peer => SessionRole::Peer,
+            BusMode::Client => SessionRole::Client,
         };
-        let session = zenoh::open(zenoh_config(mode, &args.listen, &args.connect, false)?)
-            .await
-            .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?;
-        Ok(Self {
+        let mut config = zenoh_config(role, &args.listen, &args.connect, false, None)?;
+        // A tool says what is wrong instead of waiting for ever.
+        let timeout_ms = REACH_TIMEOUT.as_millis().to_string();
+        config
+            .insert_json5("connect/timeout_ms", &timeout_ms)
+            .map_err(|e| anyhow::anyhow!("zenoh connect/timeout_ms: {e}"))?;
+        let unreachable = || match args.mode {
+            BusMode::Client => format!("router unreachable at {}", args.connect.join(", ")),
+            BusMode::Peer => format!(
+                "no drone or router reachable at {}",
+                args.connect.join(", ")
+            ),
+        };
+        let opened =
+            tokio::time::timeout(REACH_TIMEOUT + Duration::from_secs(1), zenoh::open(config)).await;
+        let session = match opened {
+            Ok(Ok(session)) => session,
+            Ok(Err(e)) if !args.connect.is_empty() => bail!("{}: {e}", unreachable()),
+            Ok(Err(e)) => bail!("zenoh: {e}"),
+            Err(_) => bail!("{}", unreachable()),
+        };
+        let bus = Self {
             session,
             fleet: args.fleet.clone(),
             key,
-        })
+        };
+        // A peer's connect is retried in the background: look for a link.
+        if !args.connect.is_empty() && !bus.connected(Duration::from_secs(1)).await {
+            let _ = bus.session.close().await;
+            bail!("{}", unreachable());
+        }
+        Ok(bus)
     }
 
     /// Subscribes, runs `first` (a put whose answer must not be missed), then reads the
@@ -86,14 +116,17 @@ impl GroundBus {
             .await
             .map_err(|e| anyhow::anyhow!("zenoh subscribe: {e}"))?;
         first.await?;
-        let checks = Checks {
-            fleet: &self.fleet,
-            key: self.key.as_ref(),
-            require_signing: self.key.is_some(),
-        };
         let deadline = tokio::time::Instant::now() + window;
         while let Ok(Ok(sample)) = tokio::time::timeout_at(deadline, subscriber.recv_async()).await
         {
+            let checks = Checks {
+                fleet: &self.fleet,
+                key: self.key.as_ref(),
+                require_signing: self.key.is_some(),
+                now_unix_s: crate::report::utc_now_us() as f64 / 1e6,
+                // The ground only reads; a drone's wrong clock shows in its own checks.
+                max_offset_s: 3600.0,
+            };
             let payload = sample.payload().to_bytes();
             let attachment = sample.attachment().map(|a| a.to_bytes());
             let key = sample.key_expr().as_str().to_string();
@@ -123,8 +156,9 @@ impl GroundBus {
         false
     }
 
-    /// Puts an observer report on the bus as ground station `name`.
-    pub async fn report(&self, name: &str, seq: u64, report: WireReport) -> Result<()> {
+    /// Puts an observer report on the bus as ground station `name`: `epoch` names this run
+    /// of the tool (UTC microseconds at its start), `seq` the message in it.
+    pub async fn report(&self, name: &str, epoch: u64, seq: u64, report: WireReport) -> Result<()> {
         if !wire::valid_name(name) {
             bail!("the ground station's name: 1-64 letters, digits, - or _");
         }
@@ -132,6 +166,7 @@ impl GroundBus {
             version: WIRE_VERSION,
             fleet: self.fleet.clone(),
             from: Sender::Ground(name.to_string()),
+            epoch,
             seq,
             sent_unix_s: crate::report::utc_now_us() as f64 / 1e6,
             body: Body::Report(report),
@@ -147,23 +182,43 @@ pub struct DroneRow {
     pub heard: Instant,
 }
 
+fn point(p: Option<crate::geo::LatLon>) -> String {
+    p.map_or("-".into(), |p| format!("{:.6},{:.6}", p.lat_deg, p.lon_deg))
+}
+
 /// The latest status of each drone heard.
 pub fn status_table(rows: &BTreeMap<u16, DroneRow>, now: Instant) -> String {
     let mut out = format!(
-        "{:>5}  {:<22} {:>11} {:>12} {:>8} {:>6} {:>8} {:>10}\n",
-        "drone", "phase", "lat", "lon", "battery", "cells", "rejected", "last heard"
+        "{:>5}  {:<22} {:>21} {:>7} {:>8} {:>21} {:>21} {:>6} {:>7} {:>10} {:>8} {:>5} {:>10}\n",
+        "drone",
+        "phase",
+        "position",
+        "alt",
+        "battery",
+        "target",
+        "survivor",
+        "cells",
+        "reports",
+        "detections",
+        "rejected",
+        "links",
+        "last heard"
     );
     for (id, row) in rows {
         let s = &row.status;
-        let (lat, lon) = s.position.map_or(("-".into(), "-".into()), |p| {
-            (format!("{:.6}", p.lat_deg), format!("{:.6}", p.lon_deg))
-        });
         out.push_str(&format!(
-            "{id:>5}  {:<22} {lat:>11} {lon:>12} {:>8} {:>6} {:>8} {:>8.1} s\n",
+            "{id:>5}  {:<22} {:>21} {:>7} {:>8} {:>21} {:>21} {:>6} {:>7} {:>10} {:>8} {:>5} {:>8.1} s\n",
             s.phase.name(),
+            point(s.position),
+            s.altitude_m.map_or("-".into(), |a| format!("{a:.1} m")),
             s.battery_percent.map_or("-".into(), |b| format!("{b:.0}%")),
+            point(s.target),
+            point(s.survivor),
             s.cells_searched,
+            s.reports_accepted,
+            s.detections,
             s.rejected,
+            s.links,
             now.saturating_duration_since(row.heard).as_secs_f64(),
         ));
     }

@@ -9,19 +9,22 @@ pub use sarpilot_core::fleet::*;
 
 use crate::daemon::Clock;
 use crate::daemon::inputs::{InputGate, LogBudget};
+use crate::geo::{LatLon, Vec2};
 use crate::mission::Event;
-use crate::report::{Source, utc_now_us};
+use crate::planner::Grid;
+use crate::report::{SearchStatus, Source, UNKNOWN_E7, utc_now_us};
 use crate::vehicle::VehicleLink;
 use anyhow::{Context as _, Result};
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, BTreeSet};
-use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
-use tokio::sync::mpsc;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
+use std::time::Duration;
+use tokio::sync::{mpsc, watch};
 use wire::{Body, Checks, Envelope, Sender, WIRE_VERSION, WireError, WireReport};
 
-/// How the drone joins a fleet. Off by default.
+/// How the drone joins a fleet. Off by default; on, signed unless `require_signing = false`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FleetConfig {
@@ -31,9 +34,9 @@ pub struct FleetConfig {
     /// This drone's id in the fleet, 1-65535, unique.
     pub drone_id: u16,
     /// `peer`: a peer of the mesh (the radio's IP network, or loopback); `client`: of a
-    /// `zenohd` router at the ground station.
+    /// router at the ground station (`sarpilot fleet router`, or zenohd).
     pub mode: ZenohMode,
-    /// Zenoh endpoints to listen on, e.g. `tcp/0.0.0.0:7447`.
+    /// Zenoh endpoints to listen on (a peer only), e.g. `tcp/10.0.0.1:7447`.
     pub listen: Vec<String>,
     /// Zenoh endpoints to connect to (the other peers, or the router), e.g.
     /// `tcp/10.0.0.2:7447`; retried while they are away.
@@ -46,11 +49,25 @@ pub struct FleetConfig {
     pub look_staleness_s: f64,
     /// This drone's status goes out this often.
     pub status_interval_s: f64,
-    /// A 32-byte key (raw or hex, mode 0600) the fleet signs its messages with
-    /// (HMAC-SHA256 in the Zenoh attachment); empty: unsigned.
+    /// A 32-byte key (raw or hex, mode 0600; `sarpilot fleet keygen` writes one) the fleet
+    /// signs its messages with (HMAC-SHA256 in the Zenoh attachment).
     pub signing_key_file: PathBuf,
-    /// Refuse unsigned messages.
+    /// Refuse unsigned messages. `false` is an unsigned fleet, which anyone on its network
+    /// can speak for: warned about at every start.
     pub require_signing: bool,
+    /// The drone ids of the fleet; empty: any id that signs with the fleet's key. A
+    /// drone's rank among them is its altitude layer, and the take-offs are sequenced by it.
+    pub members: Vec<u16>,
+    /// Between two drones' altitude layers: the lowest flies at `[search] altitude_m`.
+    pub layer_spacing_m: f64,
+    /// Between two drones' take-offs, the top layer first.
+    pub take_off_stagger_s: f64,
+    /// A message sent further than this from this drone's clock, either way, is refused: a
+    /// replay from an earlier flight, or a sender whose clock is wrong.
+    pub max_clock_offset_s: f64,
+    /// A Zenoh configuration file (JSON5) for what sarpilot does not expose (user and
+    /// password, ...); the keys above are set on top of it.
+    pub zenoh_config: PathBuf,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -58,6 +75,23 @@ pub struct FleetConfig {
 pub enum ZenohMode {
     Peer,
     Client,
+}
+
+/// What a Zenoh session is: the drones' two modes, or the ground's router.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SessionRole {
+    Peer,
+    Client,
+    Router,
+}
+
+impl From<ZenohMode> for SessionRole {
+    fn from(mode: ZenohMode) -> Self {
+        match mode {
+            ZenohMode::Peer => SessionRole::Peer,
+            ZenohMode::Client => SessionRole::Client,
+        }
+    }
 }
 
 impl Default for FleetConfig {
@@ -68,14 +102,21 @@ impl Default for FleetConfig {
             name: "sarpilot".into(),
             drone_id: 1,
             mode: ZenohMode::Peer,
-            listen: vec!["tcp/127.0.0.1:7447".into()],
+            // Nothing by default: a listen on 7447 would collide with a router on the same
+            // host (a ground station that is also a test bench).
+            listen: Vec::new(),
             connect: Vec::new(),
             multicast_scouting: false,
             silence_timeout_s: core.silence_timeout_s,
             look_staleness_s: core.look_staleness_s,
             status_interval_s: core.status_interval_s,
             signing_key_file: PathBuf::new(),
-            require_signing: false,
+            require_signing: true,
+            members: Vec::new(),
+            layer_spacing_m: core.layer_spacing_m,
+            take_off_stagger_s: core.take_off_stagger_s,
+            max_clock_offset_s: 30.0,
+            zenoh_config: PathBuf::new(),
         }
     }
 }
@@ -85,10 +126,51 @@ impl Default for FleetConfig {
 pub const FLEET_OBSERVER_BASE: u32 = 0xF000_0000;
 /// Samples waiting to be read at most: a flood drops the oldest, memory stays bounded.
 const RECEIVE_QUEUE: usize = 256;
-/// Sequence numbers remembered per sender, for duplicates.
-const SEEN_PER_SENDER: usize = 512;
-/// Senders remembered at most (a hostile peer could invent ids).
+/// Messages remembered per sender while their send time is inside the window (68 a second
+/// over a 60 s window, against a few a second from a drone).
+const SEEN_PER_SENDER: usize = 4096;
+/// Senders remembered at most (a hostile peer could invent ids): the stalest is forgotten.
 const MAX_SENDERS: usize = 1024;
+/// The largest message Zenoh reassembles: a fleet message is a few hundred bytes, and a
+/// larger one is dropped by Zenoh before it takes memory.
+pub const ZENOH_MAX_MESSAGE: usize = 64 * 1024;
+/// How far from the area a member's status may place it (its home may be far from it).
+const STATUS_MARGIN_M: f64 = 10_000.0;
+/// Between attempts to open a session that failed (an address in use, say).
+const REOPEN_EVERY: Duration = Duration::from_secs(2);
+/// How often the fleet's links are looked at, for the lost / regained log.
+const LINK_CHECK_EVERY: Duration = Duration::from_millis(250);
+
+/// A Zenoh endpoint sarpilot can use: `tcp/HOST:PORT` (the only transport built in), a
+/// host name, an IPv4 address or a bracketed IPv6 one, a port 1-65535.
+pub fn check_endpoint(endpoint: &str) -> Result<(), String> {
+    let address = endpoint.split('#').next().unwrap_or("");
+    let Some(rest) = address.strip_prefix("tcp/") else {
+        return Err(format!(
+            "{endpoint:?}: only tcp/HOST:PORT endpoints are built in"
+        ));
+    };
+    let Some((host, port)) = rest.rsplit_once(':') else {
+        return Err(format!("{endpoint:?}: no port (tcp/HOST:PORT)"));
+    };
+    match port.parse::<u16>() {
+        Ok(p) if p > 0 => {}
+        _ => return Err(format!("{endpoint:?}: port {port:?} is not 1-65535")),
+    }
+    let host_ok = if let Some(v6) = host.strip_prefix('[').and_then(|h| h.strip_suffix(']')) {
+        v6.parse::<std::net::Ipv6Addr>().is_ok()
+    } else {
+        !host.is_empty()
+            && host.len() <= 253
+            && host
+                .bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b == b'.' || b == b'-')
+    };
+    if !host_ok {
+        return Err(format!("{endpoint:?}: {host:?} is not a host"));
+    }
+    Ok(())
+}
 
 impl FleetConfig {
     pub fn validate(&self) -> Result<(), String> {
@@ -107,6 +189,19 @@ impl FleetConfig {
             ),
             ("fleet.look_staleness_s", self.look_staleness_s, 1.0, 3600.0),
             ("fleet.status_interval_s", self.status_interval_s, 0.1, 60.0),
+            (
+                "fleet.max_clock_offset_s",
+                self.max_clock_offset_s,
+                1.0,
+                600.0,
+            ),
+            ("fleet.layer_spacing_m", self.layer_spacing_m, 8.0, 50.0),
+            (
+                "fleet.take_off_stagger_s",
+                self.take_off_stagger_s,
+                0.0,
+                120.0,
+            ),
         ] {
             if !(v.is_finite() && (lo..=hi).contains(&v)) {
                 return Err(format!("{key}: must be between {lo} and {hi}"));
@@ -118,21 +213,80 @@ impl FleetConfig {
             );
         }
         if self.require_signing && self.signing_key_file.as_os_str().is_empty() {
-            return Err("fleet.require_signing needs fleet.signing_key_file".into());
+            return Err("fleet.signing_key_file: a fleet is signed; write a key with `sarpilot fleet keygen PATH` and name it here, or set fleet.require_signing = false for an unsigned fleet"
+                .into());
         }
-        if self.mode == ZenohMode::Client && self.connect.is_empty() {
-            return Err("fleet.connect: a client needs the router's endpoint".into());
+        for (key, endpoints) in [
+            ("fleet.listen", &self.listen),
+            ("fleet.connect", &self.connect),
+        ] {
+            for endpoint in endpoints {
+                check_endpoint(endpoint).map_err(|e| format!("{key}: {e}"))?;
+            }
+        }
+        match self.mode {
+            ZenohMode::Client if self.connect.is_empty() => {
+                return Err("fleet.connect: a client needs the router's endpoint".into());
+            }
+            ZenohMode::Client if !self.listen.is_empty() => {
+                return Err(
+                    "fleet.listen: a client does not listen (its router does): leave it empty"
+                        .into(),
+                );
+            }
+            ZenohMode::Peer
+                if self.listen.is_empty()
+                    && self.connect.is_empty()
+                    && !self.multicast_scouting =>
+            {
+                return Err(
+                    "fleet: a peer needs fleet.listen, fleet.connect or fleet.multicast_scouting"
+                        .into(),
+                );
+            }
+            _ => {}
+        }
+        if self.members.contains(&0) {
+            return Err("fleet.members: drone ids are 1-65535".into());
+        }
+        if !self.members.is_empty() && !self.members.contains(&self.drone_id) {
+            return Err("fleet.members: must include fleet.drone_id".into());
         }
         Ok(())
     }
 
-    /// The mission's side of it.
+    /// What `validate` cannot see: the key file (readable, not readable by others, 32
+    /// bytes) and the Zenoh configuration file.
+    pub fn check_files(&self) -> Result<(), (&'static str, String)> {
+        self.key()
+            .map_err(|e| ("fleet.signing_key_file", format!("{e:#}")))?;
+        self.session_config()
+            .map_err(|e| ("fleet.zenoh_config", format!("{e:#}")))?;
+        Ok(())
+    }
+
+    /// The mission's side of it. The layer is the rank among the members (by id), or
+    /// the id less one without a member list; take-offs are sequenced only with one.
     pub fn settings(&self) -> FleetSettings {
+        let mut members = self.members.clone();
+        members.sort_unstable();
+        members.dedup();
+        let (layer, layers) = match members.iter().position(|&m| m == self.drone_id) {
+            Some(rank) => (rank, members.len()),
+            None => {
+                let rank = usize::from(self.drone_id.saturating_sub(1));
+                (rank, rank + 1)
+            }
+        };
         FleetSettings {
             drone_id: self.drone_id,
             silence_timeout_s: self.silence_timeout_s,
             look_staleness_s: self.look_staleness_s,
             status_interval_s: self.status_interval_s,
+            layer: u16::try_from(layer).unwrap_or(u16::MAX),
+            layers: u16::try_from(layers).unwrap_or(u16::MAX),
+            layer_spacing_m: self.layer_spacing_m,
+            take_off_stagger_s: self.take_off_stagger_s,
         }
     }
 
@@ -142,58 +296,127 @@ impl FleetConfig {
         }
         crate::vehicle::load_key(&self.signing_key_file)
             .map(Some)
-            .with_context(|| "fleet.signing_key_file".to_string())
+            .map_err(anyhow::Error::from)
     }
 
     /// The Zenoh session's configuration.
-    pub fn zenoh_config(&self) -> Result<zenoh::Config> {
-        zenoh_config(
-            self.mode,
+    pub fn session_config(&self) -> Result<zenoh::Config> {
+        let file =
+            (!self.zenoh_config.as_os_str().is_empty()).then_some(self.zenoh_config.as_path());
+        let mut config = zenoh_config(
+            self.mode.into(),
             &self.listen,
             &self.connect,
             self.multicast_scouting,
-        )
+            file,
+        )?;
+        // Keep connecting to an endpoint that is not up yet (a drone still booting, a
+        // router down): the session opens in the background, so this holds nothing.
+        set(&mut config, "connect/timeout_ms", "-1".into())?;
+        set(&mut config, "connect/exit_on_failure", "false".into())?;
+        Ok(config)
     }
 }
 
-/// A Zenoh configuration from the few settings sarpilot exposes.
+fn set(config: &mut zenoh::Config, key: &str, value: String) -> Result<()> {
+    config
+        .insert_json5(key, &value)
+        .map_err(|e| anyhow::anyhow!("zenoh {key} = {value}: {e}"))
+}
+
+/// A Zenoh configuration from the few settings sarpilot exposes, on top of `file` (a Zenoh
+/// configuration file) when given, with the limits that bound its memory.
 pub fn zenoh_config(
-    mode: ZenohMode,
+    role: SessionRole,
     listen: &[String],
     connect: &[String],
     multicast_scouting: bool,
+    file: Option<&Path>,
 ) -> Result<zenoh::Config> {
-    let mut config = zenoh::Config::default();
-    let set = |config: &mut zenoh::Config, key: &str, value: String| {
-        config
-            .insert_json5(key, &value)
-            .map_err(|e| anyhow::anyhow!("zenoh {key} = {value}: {e}"))
+    let mut config = match file {
+        Some(path) => zenoh::Config::from_file(path)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+        None => zenoh::Config::default(),
     };
-    let mode = match mode {
-        ZenohMode::Peer => "peer",
-        ZenohMode::Client => "client",
+    let mode = match role {
+        SessionRole::Peer => "peer",
+        SessionRole::Client => "client",
+        SessionRole::Router => "router",
     };
     set(&mut config, "mode", format!("{mode:?}"))?;
-    set(
-        &mut config,
-        "listen/endpoints",
-        serde_json::to_string(listen)?,
-    )?;
-    set(
-        &mut config,
-        "connect/endpoints",
-        serde_json::to_string(connect)?,
-    )?;
+    // A file's own endpoints stand unless sarpilot's settings name some.
+    if !listen.is_empty() || file.is_none() {
+        set(
+            &mut config,
+            "listen/endpoints",
+            serde_json::to_string(listen)?,
+        )?;
+    }
+    if !connect.is_empty() || file.is_none() {
+        set(
+            &mut config,
+            "connect/endpoints",
+            serde_json::to_string(connect)?,
+        )?;
+    }
     set(
         &mut config,
         "scouting/multicast/enabled",
         multicast_scouting.to_string(),
     )?;
-    // Keep connecting to an endpoint that is not up yet (a drone still booting).
-    set(&mut config, "connect/timeout_ms", "-1".into())?;
-    set(&mut config, "connect/exit_on_failure", "false".into())?;
+    // A listen that fails (the address in use) fails the open, which is retried.
     set(&mut config, "listen/exit_on_failure", "true".into())?;
+    // Back within a second of a router's or a peer's return.
+    set(
+        &mut config,
+        "connect/retry",
+        r#"{"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2.0}"#.into(),
+    )?;
+    // Zenoh drops a message larger than this while reassembling it, before it takes memory.
+    set(
+        &mut config,
+        "transport/link/rx/max_message_size",
+        ZENOH_MAX_MESSAGE.to_string(),
+    )?;
     Ok(config)
+}
+
+/// Writes a new fleet key: 32 random bytes in hex, mode 0600, never over an existing file.
+pub fn write_key(path: &Path) -> Result<()> {
+    use rand::RngCore as _;
+    use std::io::Write as _;
+    use std::os::unix::fs::OpenOptionsExt as _;
+    let mut key = [0u8; 32];
+    rand::rng().fill_bytes(&mut key);
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(path)
+        .with_context(|| format!("{}", path.display()))?;
+    writeln!(file, "{}", hex::encode(key)).with_context(|| format!("{}", path.display()))?;
+    Ok(())
+}
+
+/// This boot's epoch: UTC microseconds now, or one more than the last boot's if the clock
+/// went back (a computer without a real-time clock), kept in `state_dir`. A failure to keep
+/// it is logged; the clock alone then names the boot.
+pub fn next_epoch(state_dir: &Path) -> u64 {
+    let path = state_dir.join("fleet-epoch");
+    let last = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| t.trim().parse::<u64>().ok())
+        .unwrap_or(0);
+    let epoch = utc_now_us().max(last.saturating_add(1));
+    let kept = std::fs::create_dir_all(state_dir)
+        .and_then(|()| std::fs::write(&path, format!("{epoch}\n")));
+    if let Err(e) = kept {
+        log::warn!(
+            "fleet: cannot keep the boot epoch in {}: {e}",
+            path.display()
+        );
+    }
+    epoch
 }
 
 /// What the fleet link counted.
@@ -205,79 +428,205 @@ pub struct FleetCounters {
     pub duplicates: AtomicU64,
     /// News not sent or not placed because this drone's home is not known yet.
     pub no_home: AtomicU64,
+    /// News not sent because the session is not open yet.
+    pub not_open: AtomicU64,
 }
 
-/// Sequence numbers seen per sender: a duplicate or replayed message is dropped.
+/// One sender's messages whose send time is still inside the window.
 #[derive(Debug, Default)]
-struct Seen {
-    per_sender: BTreeMap<String, BTreeSet<u64>>,
+struct SenderMemory {
+    last_heard_us: u64,
+    /// The latest boot heard: a message of an earlier one is a replay.
+    latest_epoch: u64,
+    /// `(epoch, seq)` -> send time, microseconds.
+    seen: HashMap<(u64, u64), u64>,
 }
 
-impl Seen {
-    /// True the first time `(sender, seq)` is seen.
-    fn first(&mut self, sender: &Sender, seq: u64) -> bool {
+/// The messages taken, per sender, while a replay of them could still pass the time
+/// window: each `(epoch, seq)` is taken once. Nothing is ordered, so no sequence a sender
+/// picks makes another message look old.
+#[derive(Debug)]
+struct Replays {
+    senders: HashMap<String, SenderMemory>,
+    window_us: u64,
+}
+
+impl Replays {
+    fn new(window_s: f64) -> Self {
+        Self {
+            senders: HashMap::new(),
+            window_us: (window_s * 1e6) as u64,
+        }
+    }
+
+    /// Takes `(sender, epoch, seq)` the first time, sent at `sent_us`, heard at `now_us`.
+    fn take(
+        &mut self,
+        sender: &Sender,
+        epoch: u64,
+        seq: u64,
+        sent_us: u64,
+        now_us: u64,
+    ) -> Result<(), WireError> {
         let name = match sender {
             Sender::Drone(id) => format!("drone/{id}"),
             Sender::Ground(name) => format!("ground/{name}"),
         };
-        if !self.per_sender.contains_key(&name) && self.per_sender.len() >= MAX_SENDERS {
-            return false;
+        if !self.senders.contains_key(&name) && self.senders.len() >= MAX_SENDERS {
+            // Forget the sender heard least recently: invented ids cannot lock out a drone.
+            let stalest = self
+                .senders
+                .iter()
+                .min_by_key(|(_, m)| m.last_heard_us)
+                .map(|(name, _)| name.clone());
+            if let Some(stalest) = stalest {
+                self.senders.remove(&stalest);
+            }
         }
-        let seen = self.per_sender.entry(name).or_default();
-        // Older than everything remembered: a replay.
-        if seen.len() >= SEEN_PER_SENDER && seen.first().is_some_and(|&oldest| seq <= oldest) {
-            return false;
+        let window_us = self.window_us;
+        // A boot stamped after now cannot be: refused, so that no forged epoch makes the
+        // sender's real boots look old.
+        if epoch > now_us.saturating_add(window_us) {
+            return Err(WireError::Invalid("epoch: a boot in the future"));
         }
-        if !seen.insert(seq) {
-            return false;
+        let memory = self.senders.entry(name).or_default();
+        if epoch < memory.latest_epoch {
+            return Err(WireError::OldBoot {
+                epoch,
+                latest: memory.latest_epoch,
+            });
         }
-        while seen.len() > SEEN_PER_SENDER {
-            seen.pop_first();
+        if memory.seen.contains_key(&(epoch, seq)) {
+            return Err(WireError::Replayed { epoch, seq });
         }
-        true
+        if memory.seen.len() >= SEEN_PER_SENDER {
+            // What can no longer pass the time window needs no memory.
+            memory
+                .seen
+                .retain(|_, sent| sent.saturating_add(window_us) >= now_us);
+            if memory.seen.len() >= SEEN_PER_SENDER {
+                return Err(WireError::Flood);
+            }
+        }
+        memory.seen.insert((epoch, seq), sent_us);
+        memory.last_heard_us = now_us;
+        if epoch > memory.latest_epoch {
+            // A new boot: the earlier one's messages are refused from now on.
+            memory.latest_epoch = epoch;
+            memory.seen.retain(|&(e, _), _| e == epoch);
+        }
+        Ok(())
     }
 }
 
-/// This drone's end of the fleet bus.
+/// How far `point` lies outside the area's rectangle; 0 inside, NaN for a NaN point.
+fn distance_outside(area: &Grid, point: Vec2) -> f64 {
+    let local = point - area.origin();
+    let dx = (-local.x).max(local.x - area.width_m()).max(0.0);
+    let dy = (-local.y).max(local.y - area.height_m()).max(0.0);
+    if local.is_finite() {
+        dx.hypot(dy)
+    } else {
+        f64::NAN
+    }
+}
+
+/// A member's news checked as any input: places inside the area plus `margin_m` (a
+/// status's position within `STATUS_MARGIN_M`: a drone flies from its home), a battery of
+/// 0-100 %, no more cells than the area has.
+pub fn check_news(news: &FleetNews, area: &Grid, margin_m: f64) -> Result<(), WireError> {
+    let inside = |what: &'static str, at: Vec2, margin_m: f64| {
+        let distance_m = distance_outside(area, at);
+        if distance_m.is_nan() || distance_m > margin_m {
+            Err(WireError::OutsideArea {
+                what,
+                distance_m,
+                margin_m,
+            })
+        } else {
+            Ok(())
+        }
+    };
+    match news {
+        FleetNews::Looked { centre } => inside("look", *centre, margin_m),
+        FleetNews::Claim { centre } => inside("claim", *centre, margin_m),
+        FleetNews::Detection { at } => inside("detection", *at, margin_m),
+        FleetNews::Report(_) => Ok(()),
+        FleetNews::Status(s) => {
+            if let Some(p) = s.position {
+                inside("position", p, STATUS_MARGIN_M)?;
+            }
+            if let Some(t) = s.target {
+                inside("target", t, margin_m)?;
+            }
+            if s.battery_percent
+                .is_some_and(|b| !(0.0..=100.0).contains(&b))
+            {
+                return Err(WireError::Invalid("battery_percent"));
+            }
+            if s.cells_searched as usize > area.cell_count() {
+                return Err(WireError::Invalid("cells_searched"));
+            }
+            Ok(())
+        }
+    }
+}
+
+/// What the daemon gives the fleet link.
+pub struct FleetInputs {
+    pub vehicle: VehicleLink,
+    pub clock: Clock,
+    /// The search area, in the mission's frame, and how far outside it news may lie.
+    pub area: Grid,
+    pub area_margin_m: f64,
+    /// The daemon's status (altitude, the survivor searched for, counts), for ours.
+    pub status: watch::Receiver<SearchStatus>,
+    /// Where the boot epoch is kept.
+    pub state_dir: PathBuf,
+}
+
+/// This drone's end of the fleet bus. The session opens in the background (`run`): until
+/// it does, news is dropped and the drone searches alone, as one cut off.
 pub struct FleetLink {
-    session: zenoh::Session,
+    session: OnceLock<zenoh::Session>,
     config: FleetConfig,
     key: Option<[u8; 32]>,
-    vehicle: VehicleLink,
-    clock: Clock,
+    inputs: FleetInputs,
+    epoch: u64,
     seq: AtomicU64,
-    /// The first sequence number this run used.
-    first_seq: u64,
+    /// The last sequence put on a report this drone passed on.
+    report_sequence: Mutex<u32>,
+    /// Peers and routers the session has now.
+    links: AtomicU32,
     pub counters: FleetCounters,
     rejection_log: Mutex<LogBudget>,
 }
 
 impl FleetLink {
-    /// Opens the Zenoh session. Sequence numbers start at the UTC time in microseconds, so
-    /// a restarted daemon's messages are not taken for replays of its earlier ones.
-    pub async fn open(config: &FleetConfig, vehicle: VehicleLink, clock: Clock) -> Result<Self> {
-        let key = config.key()?;
-        let session = zenoh::open(config.zenoh_config()?)
-            .await
-            .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?;
-        log::info!(
-            "fleet {}: drone {}, zenoh {:?} listening on {:?}, connecting to {:?}{}",
-            config.name,
-            config.drone_id,
-            config.mode,
-            config.listen,
-            config.connect,
-            if key.is_some() { ", signed" } else { "" }
-        );
-        let first_seq = utc_now_us();
+    /// Reads the key and takes this boot's epoch; opens nothing yet.
+    pub fn new(config: &FleetConfig, inputs: FleetInputs) -> Result<Self> {
+        let key = config.key().context("fleet.signing_key_file")?;
+        match (&key, config.require_signing) {
+            (None, _) => log::warn!(
+                "fleet {} is unsigned (fleet.require_signing = false): anyone on its network can speak for any drone; `sarpilot fleet keygen PATH` writes a key",
+                config.name
+            ),
+            (Some(_), false) => log::warn!(
+                "fleet {}: unsigned messages are accepted (fleet.require_signing = false)",
+                config.name
+            ),
+            (Some(_), true) => {}
+        }
+        let epoch = next_epoch(&inputs.state_dir);
         Ok(Self {
-            session,
+            session: OnceLock::new(),
             config: config.clone(),
             key,
-            vehicle,
-            clock,
-            seq: AtomicU64::new(first_seq),
-            first_seq,
+            inputs,
+            epoch,
+            seq: AtomicU64::new(0),
+            report_sequence: Mutex::new(0),
+            links: AtomicU32::new(0),
             counters: FleetCounters::default(),
             rejection_log: Mutex::new(LogBudget::new(std::time::Instant::now())),
         })
@@ -287,22 +636,138 @@ impl FleetLink {
         Sender::Drone(self.config.drone_id)
     }
 
-    /// Publishes one of the mission's news.
+    /// Opens the session (retrying while it cannot), then reads the bus and watches the
+    /// links until the session closes.
+    pub async fn run(self: Arc<Self>, gate: Arc<InputGate>, events: mpsc::UnboundedSender<Event>) {
+        let session = self.open().await;
+        let session = self.session.get_or_init(|| session);
+        tokio::spawn(self.clone().watch_links(session.clone()));
+        self.receive(session, &gate, &events).await;
+    }
+
+    async fn open(&self) -> zenoh::Session {
+        let mut failures = 0u32;
+        loop {
+            let opened = match self.config.session_config() {
+                Ok(config) => self.open_once(config).await,
+                Err(e) => Err(e),
+            };
+            match opened {
+                Ok(session) => {
+                    log::info!(
+                        "fleet {}: drone {}, zenoh {:?} open, listening on {:?}, connecting to {:?}{}",
+                        self.config.name,
+                        self.config.drone_id,
+                        self.config.mode,
+                        self.config.listen,
+                        self.config.connect,
+                        if self.key.is_some() {
+                            ", signed"
+                        } else {
+                            ", unsigned"
+                        }
+                    );
+                    return session;
+                }
+                Err(e) => {
+                    if failures == 0 {
+                        log::error!(
+                            "fleet unavailable, searching alone: {e:#}; retrying every {} s",
+                            REOPEN_EVERY.as_secs()
+                        );
+                    } else {
+                        log::debug!("fleet still unavailable: {e:#}");
+                    }
+                    failures = failures.saturating_add(1);
+                    tokio::time::sleep(REOPEN_EVERY).await;
+                }
+            }
+        }
+    }
+
+    /// One attempt; a client's waits for its router, saying so after a second.
+    async fn open_once(&self, config: zenoh::Config) -> Result<zenoh::Session> {
+        use std::future::IntoFuture as _;
+        let open = zenoh::open(config).into_future();
+        tokio::pin!(open);
+        let opened = tokio::select! {
+            opened = &mut open => opened,
+            () = tokio::time::sleep(Duration::from_secs(1)) => {
+                log::warn!(
+                    "fleet link not up yet: no router or peer reachable at {:?}; searching alone meanwhile",
+                    self.config.connect
+                );
+                open.await
+            }
+        };
+        opened.map_err(|e| anyhow::anyhow!("zenoh: {e}"))
+    }
+
+    /// Logs each loss and return of the fleet link (no peer and no router, then some), and
+    /// keeps the count for the status.
+    async fn watch_links(self: Arc<Self>, session: zenoh::Session) {
+        let mut up: Option<bool> = None;
+        let mut tick = tokio::time::interval(LINK_CHECK_EVERY);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        loop {
+            tick.tick().await;
+            if session.is_closed() {
+                return;
+            }
+            let info = session.info();
+            let peers = info.peers_zid().await.count();
+            let routers = info.routers_zid().await.count();
+            let links = u32::try_from(peers + routers).unwrap_or(u32::MAX);
+            self.links.store(links, Ordering::Relaxed);
+            let now_up = links > 0;
+            match (up, now_up) {
+                (Some(false) | None, true) => {
+                    log::info!("fleet link up: {peers} peer(s), {routers} router(s)")
+                }
+                (Some(true), false) => log::warn!(
+                    "fleet link lost: no peer and no router reachable (connecting to {:?}); searching alone meanwhile",
+                    self.config.connect
+                ),
+                (None, false) => log::warn!(
+                    "fleet link not up yet: no peer and no router reachable (connecting to {:?}); searching alone meanwhile",
+                    self.config.connect
+                ),
+                _ => {}
+            }
+            up = Some(now_up);
+        }
+    }
+
+    /// The sequence of a report this drone passes on: UTC seconds, or one more than the
+    /// last if reports come faster, so it increases across restarts and does not wrap
+    /// before 2106.
+    fn next_report_sequence(&self) -> u32 {
+        let now = u32::try_from(utc_now_us() / 1_000_000).unwrap_or(u32::MAX);
+        let Ok(mut last) = self.report_sequence.lock() else {
+            return now;
+        };
+        *last = now.max(last.saturating_add(1));
+        *last
+    }
+
+    /// Publishes one of the mission's news; dropped while the session is not open.
     pub async fn publish(&self, news: &FleetNews) {
-        let Some(frame) = self.vehicle.snapshot().mission_frame() else {
+        let Some(session) = self.session.get() else {
+            self.counters.not_open.fetch_add(1, Ordering::Relaxed);
+            return;
+        };
+        let Some(frame) = self.inputs.vehicle.snapshot().mission_frame() else {
             self.counters.no_home.fetch_add(1, Ordering::Relaxed);
             return;
         };
-        let seq = self.seq.fetch_add(1, Ordering::Relaxed);
         let report = match news {
             FleetNews::Report(sighting) => {
                 let at = frame.to_global(sighting.position);
-                let age_s = (self.clock.now_s() - sighting.time_s).max(0.0);
+                let age_s = (self.inputs.clock.now_s() - sighting.time_s).max(0.0);
                 Some(WireReport {
                     time_unix_s: utc_now_us() as f64 / 1e6 - age_s,
                     observer_id: FLEET_OBSERVER_BASE + u32::from(self.config.drone_id),
-                    // Increasing per drone: the sequence of its messages, cut to 32 bits.
-                    sequence: (seq & 0xFFFF_FFFF) as u32,
+                    sequence: self.next_report_sequence(),
                     lat_deg: at.lat_deg,
                     lon_deg: at.lon_deg,
                     heading_deg: sighting.heading_deg,
@@ -317,17 +782,32 @@ impl FleetLink {
             return;
         };
         if let Body::Status(status) = &mut body {
+            let ours = *self.inputs.status.borrow();
+            let e7 = |lat: i32, lon: i32| {
+                (lat != UNKNOWN_E7 && lon != UNKNOWN_E7).then(|| LatLon {
+                    lat_deg: f64::from(lat) / 1e7,
+                    lon_deg: f64::from(lon) / 1e7,
+                })
+            };
             status.rejected = self.counters.rejected.load(Ordering::Relaxed);
+            if status.altitude_m.is_none() {
+                status.altitude_m = Some(f64::from(ours.relative_alt_m)).filter(|a| a.is_finite());
+            }
+            status.survivor = e7(ours.search_lat_e7, ours.search_lon_e7);
+            status.reports_accepted = ours.reports_accepted;
+            status.detections = ours.detections;
+            status.links = self.links.load(Ordering::Relaxed);
         }
         let envelope = Envelope {
             version: WIRE_VERSION,
             fleet: self.config.name.clone(),
             from: self.me(),
-            seq,
+            epoch: self.epoch,
+            seq: self.seq.fetch_add(1, Ordering::Relaxed),
             sent_unix_s: utc_now_us() as f64 / 1e6,
             body,
         };
-        if let Err(e) = put(&self.session, &envelope, self.key.as_ref()).await {
+        if let Err(e) = put(session, &envelope, self.key.as_ref()).await {
             log::debug!("fleet: {e}");
             return;
         }
@@ -355,15 +835,16 @@ impl FleetLink {
         }
     }
 
-    /// Reads the fleet bus until the session closes: every message is checked, then a
-    /// report goes through the input gate and other news to the mission.
-    pub async fn receive(
-        self: Arc<Self>,
-        gate: Arc<InputGate>,
-        events: mpsc::UnboundedSender<Event>,
+    /// Reads the fleet bus until the session closes: every message is checked (signature,
+    /// time window, membership, replays), then a report goes through the input gate and
+    /// other news, checked against the area, to the mission.
+    async fn receive(
+        &self,
+        session: &zenoh::Session,
+        gate: &InputGate,
+        events: &mpsc::UnboundedSender<Event>,
     ) {
-        let subscriber = match self
-            .session
+        let subscriber = match session
             .declare_subscriber(wire::fleet_key_expr(&self.config.name))
             .with(zenoh::handlers::RingChannel::new(RECEIVE_QUEUE))
             .await
@@ -374,16 +855,19 @@ impl FleetLink {
                 return;
             }
         };
-        let mut seen = Seen::default();
-        let checks = Checks {
-            fleet: &self.config.name,
-            key: self.key.as_ref(),
-            require_signing: self.config.require_signing,
-        };
+        let mut replays = Replays::new(self.config.max_clock_offset_s * 2.0);
         while let Ok(sample) = subscriber.recv_async().await {
             let key = sample.key_expr().as_str().to_string();
             let payload = sample.payload().to_bytes();
             let attachment = sample.attachment().map(|a| a.to_bytes());
+            let now_us = utc_now_us();
+            let checks = Checks {
+                fleet: &self.config.name,
+                key: self.key.as_ref(),
+                require_signing: self.config.require_signing,
+                now_unix_s: now_us as f64 / 1e6,
+                max_offset_s: self.config.max_clock_offset_s,
+            };
             let envelope = match wire::decode(&key, &payload, attachment.as_deref(), &checks) {
                 Ok(envelope) => envelope,
                 Err(error) => {
@@ -392,28 +876,57 @@ impl FleetLink {
                 }
             };
             if envelope.from == self.me() {
-                // Zenoh hands a session its own publications too: ours are the sequence
-                // numbers we have used; any other is another drone with our id.
-                if !(self.first_seq..self.seq.load(Ordering::Relaxed)).contains(&envelope.seq) {
+                // Zenoh hands a session its own publications too: ours are this boot's
+                // sequence numbers; any other is another drone with our id.
+                if !(envelope.epoch == self.epoch
+                    && envelope.seq < self.seq.load(Ordering::Relaxed))
+                {
                     self.rejected(&WireError::Invalid("sender: this drone's own id"), &key);
                 }
                 continue;
             }
-            if !seen.first(&envelope.from, envelope.seq) {
-                self.counters.duplicates.fetch_add(1, Ordering::Relaxed);
+            if let Sender::Drone(id) = envelope.from
+                && !self.config.members.is_empty()
+                && !self.config.members.contains(&id)
+            {
+                self.rejected(&WireError::NotMember(id), &key);
                 continue;
             }
+            let sent_us = (envelope.sent_unix_s.max(0.0) * 1e6) as u64;
+            match replays.take(
+                &envelope.from,
+                envelope.epoch,
+                envelope.seq,
+                sent_us,
+                now_us,
+            ) {
+                Ok(()) => {}
+                Err(WireError::Replayed { .. }) => {
+                    self.counters.duplicates.fetch_add(1, Ordering::Relaxed);
+                    continue;
+                }
+                Err(error) => {
+                    self.rejected(&error, &key);
+                    continue;
+                }
+            }
             self.counters.received.fetch_add(1, Ordering::Relaxed);
-            self.deliver(envelope, &gate, &events);
+            self.deliver(envelope, &key, gate, events);
         }
     }
 
-    fn deliver(&self, envelope: Envelope, gate: &InputGate, events: &mpsc::UnboundedSender<Event>) {
-        let now = self.clock.now_s();
+    fn deliver(
+        &self,
+        envelope: Envelope,
+        key: &str,
+        gate: &InputGate,
+        events: &mpsc::UnboundedSender<Event>,
+    ) {
+        let now = self.inputs.clock.now_s();
         if let Body::Report(report) = &envelope.body {
             let report = match report.to_observer_report() {
                 Ok(report) => report,
-                Err(error) => return self.rejected(&error, "report"),
+                Err(error) => return self.rejected(&error, key),
             };
             match envelope.from {
                 // A ground station's report is the drone's to pass on, as one by radio.
@@ -437,13 +950,17 @@ impl FleetLink {
         let Sender::Drone(from) = envelope.from else {
             return;
         };
-        let Some(frame) = self.vehicle.snapshot().mission_frame() else {
+        let Some(frame) = self.inputs.vehicle.snapshot().mission_frame() else {
             self.counters.no_home.fetch_add(1, Ordering::Relaxed);
             return;
         };
         match wire::news_of(&envelope.body, &frame) {
             Ok(Some(news)) => {
-                // Timed by its arrival: the drones' clocks need not agree.
+                if let Err(error) = check_news(&news, &self.inputs.area, self.inputs.area_margin_m)
+                {
+                    return self.rejected(&error, key);
+                }
+                // Timed by its arrival: the drones' clocks need only agree within the window.
                 let message = FleetMessage {
                     from,
                     sent_s: now,
@@ -452,7 +969,7 @@ impl FleetLink {
                 let _ = events.send(Event::Fleet(message));
             }
             Ok(None) => {}
-            Err(error) => self.rejected(&error, "news"),
+            Err(error) => self.rejected(&error, key),
         }
     }
 }
@@ -477,47 +994,275 @@ pub async fn put(
 mod tests {
     use super::*;
 
+    const T0: u64 = 1_700_000_000_000_000;
+
     #[test]
-    fn duplicates_and_replays_are_seen_once() {
-        let mut seen = Seen::default();
+    fn each_message_is_taken_once_and_no_sequence_locks_a_sender_out() {
+        let mut replays = Replays::new(60.0);
         let a = Sender::Drone(2);
-        assert!(seen.first(&a, 10));
-        assert!(!seen.first(&a, 10));
-        // Reordered but new: taken.
-        assert!(seen.first(&a, 9));
-        assert!(seen.first(&Sender::Ground("gcs".into()), 10));
-        for seq in 100..100 + SEEN_PER_SENDER as u64 {
-            assert!(seen.first(&a, seq));
-        }
-        // Older than all remembered: a replay.
-        assert!(!seen.first(&a, 11));
+        assert_eq!(replays.take(&a, 1, 10, T0, T0), Ok(()));
         assert_eq!(
-            seen.per_sender.get("drone/2").map(BTreeSet::len),
-            Some(SEEN_PER_SENDER)
+            replays.take(&a, 1, 10, T0, T0),
+            Err(WireError::Replayed { epoch: 1, seq: 10 })
+        );
+        // Reordered but new: taken.
+        assert_eq!(replays.take(&a, 1, 9, T0, T0), Ok(()));
+        // A forged message with the largest sequence there is, then the genuine ones.
+        assert_eq!(replays.take(&a, 1, u64::MAX, T0, T0), Ok(()));
+        assert_eq!(replays.take(&a, 1, 11, T0, T0), Ok(()));
+        // A restart: a new epoch, its sequence from 0 again; the old boot's messages are
+        // refused from then on, new or not.
+        assert_eq!(replays.take(&a, 2, 0, T0, T0), Ok(()));
+        assert_eq!(
+            replays.take(&a, 1, 12, T0, T0),
+            Err(WireError::OldBoot {
+                epoch: 1,
+                latest: 2
+            })
+        );
+        // An epoch from the future is refused, and does not lock the real boots out.
+        assert!(replays.take(&a, T0 * 2, 0, T0, T0).is_err());
+        assert_eq!(replays.take(&a, 2, 1, T0, T0), Ok(()));
+        assert_eq!(
+            replays.take(&Sender::Ground("gcs".into()), 1, 10, T0, T0),
+            Ok(())
         );
     }
 
     #[test]
-    fn the_shipped_defaults_are_valid_and_bad_values_are_named() {
-        assert_eq!(FleetConfig::default().validate(), Ok(()));
-        let bad = FleetConfig {
-            name: "a/b".into(),
-            ..FleetConfig::default()
+    fn the_replay_memory_is_bounded_and_forgets_what_the_window_refuses() {
+        let mut replays = Replays::new(60.0);
+        let a = Sender::Drone(2);
+        for seq in 0..SEEN_PER_SENDER as u64 {
+            assert_eq!(replays.take(&a, 1, seq, T0, T0), Ok(()));
+        }
+        // Full, all still inside the window: a flood, refused.
+        assert_eq!(
+            replays.take(&a, 1, 1_000_000, T0, T0 + 1_000_000),
+            Err(WireError::Flood)
+        );
+        // Once the old ones are out of the window they are forgotten.
+        let later = T0 + 61_000_000;
+        assert_eq!(replays.take(&a, 1, 1_000_001, later, later), Ok(()));
+        assert_eq!(
+            replays.senders.get("drone/2").map(|m| m.seen.len()),
+            Some(1)
+        );
+    }
+
+    #[test]
+    fn a_full_sender_table_forgets_the_stalest_sender() {
+        let mut replays = Replays::new(60.0);
+        for id in 1..=MAX_SENDERS as u16 {
+            let heard = T0 + u64::from(id);
+            assert_eq!(replays.take(&Sender::Drone(id), 1, 0, heard, heard), Ok(()));
+        }
+        let new = T0 + 10_000;
+        assert_eq!(replays.take(&Sender::Drone(5000), 1, 0, new, new), Ok(()));
+        assert_eq!(replays.senders.len(), MAX_SENDERS);
+        assert!(
+            !replays.senders.contains_key("drone/1"),
+            "the stalest stays"
+        );
+        assert!(replays.senders.contains_key("drone/5000"));
+    }
+
+    #[test]
+    fn news_outside_the_area_or_implausible_is_refused() {
+        let area = Grid::new(Vec2::new(-90.0, -90.0), 180.0, 180.0, 18.0).expect("grid");
+        let far = Vec2::new(16_000.0, 0.0);
+        for news in [
+            FleetNews::Detection { at: far },
+            FleetNews::Looked { centre: far },
+            FleetNews::Claim { centre: far },
+        ] {
+            let got = check_news(&news, &area, 200.0);
+            assert!(matches!(got, Err(WireError::OutsideArea { .. })), "{got:?}");
+        }
+        assert_eq!(
+            check_news(
+                &FleetNews::Detection {
+                    at: Vec2::new(10.0, 10.0)
+                },
+                &area,
+                200.0
+            ),
+            Ok(())
+        );
+        let status = |battery: Option<f64>, cells: u32| {
+            FleetNews::Status(MemberStatus {
+                phase: crate::mission::Phase::Patrol,
+                position: Some(Vec2::new(0.0, 0.0)),
+                battery_percent: battery,
+                altitude_m: Some(20.0),
+                target: None,
+                cells_searched: cells,
+            })
         };
-        assert!(bad.validate().is_err_and(|e| e.starts_with("fleet.name")));
-        let bad = FleetConfig {
-            silence_timeout_s: 1.0,
+        assert_eq!(check_news(&status(Some(80.0), 3), &area, 200.0), Ok(()));
+        assert_eq!(
+            check_news(&status(Some(180.0), 3), &area, 200.0),
+            Err(WireError::Invalid("battery_percent"))
+        );
+        assert_eq!(
+            check_news(&status(None, 1_000_000), &area, 200.0),
+            Err(WireError::Invalid("cells_searched"))
+        );
+        assert_eq!(
+            distance_outside(&area, Vec2::new(f64::NAN, 0.0)).is_nan(),
+            true
+        );
+    }
+
+    #[test]
+    fn endpoints_are_checked() {
+        for good in [
+            "tcp/127.0.0.1:7447",
+            "tcp/router.local:7447",
+            "tcp/[::1]:7447",
+            "tcp/10.0.0.2:7447#iface=wlan0",
+        ] {
+            assert_eq!(check_endpoint(good), Ok(()), "{good}");
+        }
+        for (bad, why) in [
+            ("tcp/127.0.0.1:99999", "1-65535"),
+            ("tcp/127.0.0.1:0", "1-65535"),
+            ("quic/127.0.0.1:7447", "only tcp"),
+            ("udp/127.0.0.1:7447", "only tcp"),
+            ("garbage", "only tcp"),
+            ("tcp/127.0.0.1", "no port"),
+            ("tcp/:7447", "not a host"),
+            ("tcp/[zz]:7447", "not a host"),
+            ("tcp/a b:7447", "not a host"),
+        ] {
+            let got = check_endpoint(bad);
+            assert!(
+                got.as_ref().is_err_and(|e| e.contains(why)),
+                "{bad}: {got:?}"
+            );
+        }
+    }
+
+    fn enabled() -> FleetConfig {
+        FleetConfig {
+            enabled: true,
+            signing_key_file: "/etc/sarpilot/fleet.key".into(),
+            connect: vec!["tcp/10.0.0.1:7447".into()],
             ..FleetConfig::default()
-        };
-        assert!(bad.validate().is_err_and(|e| e.contains("twice")));
-        let bad = FleetConfig {
-            mode: ZenohMode::Client,
+        }
+    }
+
+    #[test]
+    fn a_fleet_is_signed_unless_told_otherwise_and_bad_values_are_named() {
+        // The default, turned on without a key: refused, saying how to make one.
+        let unkeyed = FleetConfig {
+            enabled: true,
+            connect: vec!["tcp/10.0.0.1:7447".into()],
             ..FleetConfig::default()
         };
         assert!(
-            bad.validate()
-                .is_err_and(|e| e.starts_with("fleet.connect"))
+            unkeyed
+                .validate()
+                .is_err_and(|e| e.contains("sarpilot fleet keygen"))
         );
-        assert!(FleetConfig::default().zenoh_config().is_ok());
+        let unsigned = FleetConfig {
+            require_signing: false,
+            ..unkeyed
+        };
+        assert_eq!(unsigned.validate(), Ok(()));
+        assert_eq!(enabled().validate(), Ok(()));
+        // The shipped default listens nowhere: no collision with a router on 7447.
+        assert!(FleetConfig::default().listen.is_empty());
+        let cases = [
+            (
+                FleetConfig {
+                    name: "a/b".into(),
+                    ..enabled()
+                },
+                "fleet.name",
+            ),
+            (
+                FleetConfig {
+                    silence_timeout_s: 1.0,
+                    ..enabled()
+                },
+                "twice",
+            ),
+            (
+                FleetConfig {
+                    mode: ZenohMode::Client,
+                    connect: vec![],
+                    ..enabled()
+                },
+                "fleet.connect",
+            ),
+            (
+                FleetConfig {
+                    mode: ZenohMode::Client,
+                    listen: vec!["tcp/127.0.0.1:7447".into()],
+                    ..enabled()
+                },
+                "a client does not listen",
+            ),
+            (
+                FleetConfig {
+                    connect: vec![],
+                    ..enabled()
+                },
+                "a peer needs",
+            ),
+            (
+                FleetConfig {
+                    connect: vec!["tcp/10.0.0.1:99999".into()],
+                    ..enabled()
+                },
+                "fleet.connect",
+            ),
+            (
+                FleetConfig {
+                    listen: vec!["quic/0.0.0.0:7447".into()],
+                    ..enabled()
+                },
+                "fleet.listen",
+            ),
+            (
+                FleetConfig {
+                    members: vec![2, 3],
+                    ..enabled()
+                },
+                "fleet.members",
+            ),
+        ];
+        for (config, key) in cases {
+            let got = config.validate();
+            assert!(
+                got.as_ref().is_err_and(|e| e.contains(key)),
+                "{key}: {got:?}"
+            );
+        }
+        assert!(enabled().session_config().is_ok());
+    }
+
+    #[test]
+    fn a_written_key_is_private_and_loads_and_is_never_overwritten() {
+        use std::os::unix::fs::PermissionsExt as _;
+        let dir = std::env::temp_dir().join(format!("sarpilot-keygen-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("fleet.key");
+        write_key(&path).expect("written");
+        let mode = std::fs::metadata(&path)
+            .expect("exists")
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o777, 0o600);
+        assert!(crate::vehicle::load_key(&path).is_ok());
+        assert!(write_key(&path).is_err());
+        // Epochs increase even if the clock does not.
+        std::fs::write(dir.join("fleet-epoch"), format!("{}\n", u64::MAX / 2)).expect("write");
+        let first = next_epoch(&dir);
+        assert_eq!(first, u64::MAX / 2 + 1);
+        assert_eq!(next_epoch(&dir), first + 1);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

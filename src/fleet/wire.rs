@@ -3,6 +3,12 @@
 //! station, a ROS 2 bridge) reads and writes them. A signed fleet puts the HMAC-SHA256 of
 //! the payload, in hex, in the Zenoh attachment.
 //!
+//! Every message carries its sender's boot epoch and a sequence counted from 0 in that boot,
+//! and its send time: a receiver takes a message only within `Checks::max_offset_s` of its
+//! own clock, and each `(epoch, seq)` of a sender once (`super::Replays`). So a message
+//! recorded in one flight is refused in every later one, and no choice of numbers by one
+//! sender can make another's messages look old.
+//!
 //! Key expressions: `sarpilot/<fleet>/drone/<id>/<kind>` for a drone's news (`kind`: status,
 //! report, looked, claim, detection) and `sarpilot/<fleet>/ground/<name>/report` for a
 //! ground station's report.
@@ -14,7 +20,8 @@ use crate::report::ObserverReport;
 use hmac::{KeyInit, Mac};
 use serde::{Deserialize, Serialize};
 
-pub const WIRE_VERSION: u16 = 1;
+/// 2: the boot epoch, a send time that is checked, and the richer status.
+pub const WIRE_VERSION: u16 = 2;
 /// A fleet message is small; anything larger is refused before it is parsed.
 pub const MAX_PAYLOAD: usize = 4096;
 /// The first part of every key expression.
@@ -29,10 +36,12 @@ pub struct Envelope {
     pub version: u16,
     pub fleet: String,
     pub from: Sender,
-    /// Increases with every message of this sender (duplicates and replays are dropped).
+    /// The sender's boot: UTC microseconds at its start, kept increasing across restarts.
+    pub epoch: u64,
+    /// Counts this boot's messages from 0: `(epoch, seq)` names one message.
     pub seq: u64,
-    /// For tools and logs; receivers time a message by its arrival, so the drones' clocks
-    /// need not agree.
+    /// When it was sent: a message outside the receiver's window is refused (a replay from
+    /// another flight). Receivers still time news by its arrival.
     pub sent_unix_s: f64,
     pub body: Body,
 }
@@ -76,8 +85,17 @@ pub struct WireStatus {
     pub target: Option<LatLon>,
     pub cells_searched: u32,
     /// Fleet messages this drone has rejected (bad signature, malformed, ...).
-    #[serde(default)]
     pub rejected: u64,
+    /// Height above this drone's home, metres.
+    pub altitude_m: Option<f64>,
+    /// The reported survivor position this drone searches for, if any.
+    pub survivor: Option<LatLon>,
+    /// Reports this drone has accepted, from every input.
+    pub reports_accepted: u32,
+    /// Its camera's (or its virtual survivor's) detections.
+    pub detections: u32,
+    /// Zenoh sessions it has (peers and routers): 0 is a drone cut off from the fleet.
+    pub links: u32,
 }
 
 /// An observer report, as on the radio and over iceoryx2 (`ObserverReport`), with unknown
@@ -125,7 +143,7 @@ impl WireReport {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum WireError {
     #[error("payload of {0} bytes, the limit is {MAX_PAYLOAD}")]
     TooLarge(usize),
@@ -143,6 +161,24 @@ pub enum WireError {
     BadSignature,
     #[error("invalid {0}")]
     Invalid(&'static str),
+    #[error(
+        "sent {offset_s:.0} s from this drone's clock (window {window_s:.0} s): a replay or a wrong clock"
+    )]
+    OutsideWindow { offset_s: f64, window_s: f64 },
+    #[error("drone {0} is not a member of this fleet")]
+    NotMember(DroneId),
+    #[error("already received (epoch {epoch}, sequence {seq})")]
+    Replayed { epoch: u64, seq: u64 },
+    #[error("of boot {epoch}, before this sender's latest boot {latest}: a replay")]
+    OldBoot { epoch: u64, latest: u64 },
+    #[error("more messages from one sender than the replay memory holds")]
+    Flood,
+    #[error("{what} {distance_m:.0} m outside the search area (margin {margin_m:.0} m)")]
+    OutsideArea {
+        what: &'static str,
+        distance_m: f64,
+        margin_m: f64,
+    },
 }
 
 impl WireError {
@@ -157,6 +193,12 @@ impl WireError {
             WireError::Unsigned => "unsigned",
             WireError::BadSignature => "bad-signature",
             WireError::Invalid(_) => "invalid",
+            WireError::OutsideWindow { .. } => "outside-window",
+            WireError::NotMember(_) => "not-member",
+            WireError::Replayed { .. } => "replayed",
+            WireError::OldBoot { .. } => "old-boot",
+            WireError::Flood => "flood",
+            WireError::OutsideArea { .. } => "outside-area",
         }
     }
 }
@@ -214,10 +256,14 @@ pub struct Checks<'a> {
     pub fleet: &'a str,
     pub key: Option<&'a [u8; 32]>,
     pub require_signing: bool,
+    /// The receiver's clock, UNIX seconds.
+    pub now_unix_s: f64,
+    /// How far a send time may be from `now_unix_s`, either way.
+    pub max_offset_s: f64,
 }
 
-/// Parses and checks one message: its size, signature, version, fleet, and that its sender
-/// publishes where it arrived.
+/// Parses and checks one message: its size, signature, version, fleet, send time, and that
+/// its sender publishes where it arrived.
 pub fn decode(
     key_expr_received: &str,
     payload: &[u8],
@@ -242,6 +288,13 @@ pub fn decode(
     }
     if envelope.fleet != checks.fleet {
         return Err(WireError::OtherFleet(envelope.fleet));
+    }
+    let offset_s = envelope.sent_unix_s - checks.now_unix_s;
+    if !(offset_s.is_finite() && offset_s.abs() <= checks.max_offset_s) {
+        return Err(WireError::OutsideWindow {
+            offset_s,
+            window_s: checks.max_offset_s,
+        });
     }
     if key_expr(&envelope.fleet, &envelope.from, envelope.body.kind()) != key_expr_received {
         return Err(WireError::WrongKey {
@@ -280,6 +333,11 @@ pub fn body_of(news: &FleetNews, frame: &MissionFrame, report: Option<WireReport
             target: s.target.and_then(|p| point(frame, p)),
             cells_searched: s.cells_searched,
             rejected: 0,
+            altitude_m: s.altitude_m.filter(|a| a.is_finite()),
+            survivor: None,
+            reports_accepted: 0,
+            detections: 0,
+            links: 0,
         }),
         FleetNews::Report(_) => Body::Report(report?),
         FleetNews::Looked { centre } => Body::Looked(point(frame, centre)?),
@@ -306,6 +364,7 @@ pub fn news_of(body: &Body, frame: &MissionFrame) -> Result<Option<FleetNews>, W
                 .map(|p| local(p, "position"))
                 .transpose()?,
             battery_percent: s.battery_percent.filter(|b| b.is_finite()),
+            altitude_m: s.altitude_m.filter(|a| a.is_finite()),
             target: s.target.as_ref().map(|p| local(p, "target")).transpose()?,
             cells_searched: s.cells_searched,
         }),
@@ -334,6 +393,7 @@ mod tests {
             version: WIRE_VERSION,
             fleet: "alpha".into(),
             from: Sender::Drone(2),
+            epoch: 1_700_000_000_000_000,
             seq: 5,
             sent_unix_s: 1.7e9,
             body,
@@ -345,6 +405,8 @@ mod tests {
             fleet: "alpha",
             key,
             require_signing,
+            now_unix_s: 1.7e9 + 10.0,
+            max_offset_s: 30.0,
         }
     }
 
@@ -420,8 +482,22 @@ mod tests {
                 "wrong-key-expression",
             ),
             (
-                br#"{"version":1,"fleet":"alpha","from":{"drone":2},"seq":1,"sent_unix_s":0,"body":{"looked":{"lat_deg":1e999,"lon_deg":0}}}"#.to_vec(),
+                br#"{"version":2,"fleet":"alpha","from":{"drone":2},"epoch":1,"seq":1,"sent_unix_s":1.7e9,"body":{"looked":{"lat_deg":1e999,"lon_deg":0}}}"#.to_vec(),
                 "malformed",
+            ),
+            // Version 1, without an epoch: refused whole.
+            (
+                br#"{"version":1,"fleet":"alpha","from":{"drone":2},"seq":1,"sent_unix_s":1.7e9,"body":{"looked":{"lat_deg":1,"lon_deg":0}}}"#.to_vec(),
+                "malformed",
+            ),
+            // Recorded an hour earlier, or stamped in the future.
+            (
+                encode(&Envelope { sent_unix_s: 1.7e9 - 3600.0, ..envelope(looked()) }, None).0,
+                "outside-window",
+            ),
+            (
+                encode(&Envelope { sent_unix_s: 1.7e9 + 60.0, ..envelope(looked()) }, None).0,
+                "outside-window",
             ),
         ];
         for (payload, kind) in cases {

@@ -27,7 +27,7 @@ fn the_ground_sees_the_fleet_reports_to_it_and_a_flood_is_held() {
         &sim,
         &format!(
             "{SMALL_AREA}\n[fleet]\nenabled = true\nname = \"{fleet}\"\ndrone_id = 4\n\
-             listen = [\"tcp/127.0.0.1:{port}\"]\n"
+             listen = [\"tcp/127.0.0.1:{port}\"]\nrequire_signing = false\n"
         ),
     );
     let child = Running(daemon.spawn());
@@ -148,7 +148,25 @@ fn the_ground_sees_the_fleet_reports_to_it_and_a_flood_is_held() {
                         position_sigma_m: None,
                         heading_sigma_deg: None,
                     };
-                    bus.report("flood", u64::from(seq), report).await.unwrap();
+                    bus.report("flood", 1, u64::from(seq), report)
+                        .await
+                        .unwrap();
+                }
+                // Three payloads of 32 MB: Zenoh drops each before reassembling it.
+                for seq in 0..3u64 {
+                    let huge = vec![b' '; 32 << 20];
+                    let _ = bus
+                        .session
+                        .put(
+                            sarpilot::fleet::wire::key_expr(
+                                &bus.fleet,
+                                &sarpilot::fleet::wire::Sender::Drone(7),
+                                "status",
+                            ),
+                            huge,
+                        )
+                        .await;
+                    let _ = seq;
                 }
             });
         }
@@ -163,6 +181,8 @@ fn the_ground_sees_the_fleet_reports_to_it_and_a_flood_is_held() {
         "RSS grew from {before} kB to {after} kB"
     );
     let log = daemon.log();
+    // None of the 32 MB payloads reached sarpilot's own size check.
+    assert!(!log.contains("bytes, the limit is"), "{log}");
     let accepted = log.matches("of observer 9 via fleet accepted").count();
     assert!(
         (1..=10).contains(&accepted),
@@ -183,11 +203,89 @@ fn a_drone_whose_fleet_cannot_open_searches_alone() {
         &format!(
             "{SMALL_AREA}\n[virtual_survivor]\nstart_m = [20.0, 20.0]\nheading_deg = 90.0\n\
              speed_mps = 0.0\nobserver_m = [20.0, 20.0]\n\n[fleet]\nenabled = true\n\
-             listen = [\"tcp/127.0.0.1:{port}\"]\n"
+             listen = [\"tcp/127.0.0.1:{port}\"]\nrequire_signing = false\n"
         ),
     );
     let log = daemon.run(Duration::from_secs(90));
     assert!(log.contains("fleet unavailable, searching alone"), "{log}");
     assert!(log.contains("survivor found"), "{log}");
     drop(taken);
+}
+
+#[test]
+fn check_config_refuses_bad_fleet_settings_and_keygen_writes_a_private_key() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = std::env::temp_dir().join(format!("sarpilot-fleetcheck-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let key = dir.join("fleet.key");
+    let out = sarpilot(&["fleet", "keygen", key.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mode = std::fs::metadata(&key).unwrap().permissions().mode();
+    assert_eq!(mode & 0o777, 0o600);
+    // Never over an existing key.
+    assert!(
+        !sarpilot(&["fleet", "keygen", key.to_str().unwrap()])
+            .status
+            .success()
+    );
+    let short = dir.join("short.key");
+    std::fs::write(&short, [1u8; 16]).unwrap();
+    std::fs::set_permissions(&short, std::fs::Permissions::from_mode(0o600)).unwrap();
+    let open = dir.join("open.key");
+    std::fs::copy(&key, &open).unwrap();
+    std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let check = |fleet: &str| {
+        let path = dir.join("sarpilot.toml");
+        std::fs::write(
+            &path,
+            format!(
+                "[state]\ndir = \"{}\"\n\n[fleet]\nenabled = true\n{fleet}\n",
+                dir.join("state").display()
+            ),
+        )
+        .unwrap();
+        let out = sarpilot(&["check-config", "--config", path.to_str().unwrap()]);
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).to_string(),
+        )
+    };
+    let peer = "connect = [\"tcp/10.0.0.2:7447\"]";
+    let good = format!("{peer}\nsigning_key_file = \"{}\"", key.display());
+    let (code, stderr) = check(&good);
+    assert_eq!(code, Some(0), "{stderr}");
+    let cases = [
+        (peer.to_string(), "sarpilot fleet keygen"),
+        (format!("{peer}\nsigning_key_file = \"{}\"", short.display()), "fleet.signing_key_file"),
+        (format!("{peer}\nsigning_key_file = \"{}\"", open.display()), "fleet.signing_key_file"),
+        (
+            format!("{peer}\nsigning_key_file = \"{}\"", dir.join("none.key").display()),
+            "fleet.signing_key_file",
+        ),
+        (
+            "connect = [\"tcp/10.0.0.2:99999\"]\nrequire_signing = false".to_string(),
+            "1-65535",
+        ),
+        ("connect = [\"garbage\"]\nrequire_signing = false".into(), "only tcp"),
+        ("connect = [\"quic/10.0.0.2:7447\"]\nrequire_signing = false".into(), "only tcp"),
+        (
+            "mode = \"client\"\nconnect = [\"tcp/10.0.0.2:7447\"]\nlisten = [\"tcp/127.0.0.1:7447\"]\nrequire_signing = false".into(),
+            "a client does not listen",
+        ),
+        (
+            format!("{peer}\nrequire_signing = false\nzenoh_config = \"{}\"", dir.join("none.json5").display()),
+            "fleet.zenoh_config",
+        ),
+    ];
+    for (fleet, reason) in cases {
+        let (code, stderr) = check(&fleet);
+        assert_eq!(code, Some(78), "{fleet}: {stderr}");
+        assert!(stderr.contains(reason), "{fleet}: {stderr}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

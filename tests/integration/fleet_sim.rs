@@ -73,3 +73,27 @@ fn a_partition_heals_and_lost_messages_cost_little() {
         lossy.repeat_look_share
     );
 }
+
+#[test]
+fn four_drones_keep_apart_from_take_off_on() {
+    // All four take off from the same point: only the layers and the staggered take-off
+    // keep them apart, in the climb as in the search.
+    for kind in [StrategyKind::WeightBased, StrategyKind::MovingTarget] {
+        let four = summary(&FleetSim::of(4), kind);
+        let h = four.min_horizontal_separation_m;
+        let v = four.min_vertical_separation_m;
+        eprintln!(
+            "{kind:?}: closest horizontal {h:?} m (under 8 m vertically), least vertical {v:?} m (within 15 m)"
+        );
+        assert!(
+            h.is_none_or(|h| h >= sim::HORIZONTAL_SEPARATION_M),
+            "{kind:?}: {h:?}"
+        );
+        assert!(
+            v.is_none_or(|v| v >= sim::VERTICAL_SEPARATION_M),
+            "{kind:?}: {v:?}"
+        );
+        // They did come near each other (the shared launch point): the figure means something.
+        assert!(v.is_some(), "{kind:?}");
+    }
+}

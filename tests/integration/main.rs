@@ -12,6 +12,7 @@ mod daemon_e2e;
 mod demo_cli;
 mod fleet_cli;
 mod fleet_e2e;
+mod fleet_router;
 mod fleet_sim;
 mod hostile_ground;
 mod mavproxy_module;

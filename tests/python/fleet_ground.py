@@ -54,11 +54,15 @@ with lock:
 sys.stdin.readline()
 
 
+epoch = int(time.time() * 1e6)
+
+
 def put_report(sign_with, seq):
     envelope = {
-        "version": 1,
+        "version": 2,
         "fleet": fleet,
         "from": {"ground": "python"},
+        "epoch": epoch,
         "seq": seq,
         "sent_unix_s": time.time(),
         "body": {"report": {

@@ -14,7 +14,8 @@ pub mod stats;
 
 pub use bus::BusParams;
 pub use run::{
-    FleetSim, Recording, RunOutcome, TraceEvent, World, run_fleet_once, run_once, world,
+    FleetSim, HORIZONTAL_SEPARATION_M, Recording, RunOutcome, TraceEvent, VERTICAL_SEPARATION_M,
+    World, run_fleet_once, run_once, world,
 };
 pub use scenario::{BUILT_IN, Scenario, ScenarioError};
 pub use stats::StrategySummary;

@@ -219,6 +219,11 @@ impl Pair {
         self.home + Vec2::new(e, n)
     }
 
+    /// Height above home, metres.
+    pub fn altitude_m(&self) -> f64 {
+        -self.vehicle.position_ned()[2]
+    }
+
     pub fn in_air(&self) -> bool {
         !self.vehicle.on_ground()
     }

@@ -13,6 +13,11 @@ use sarpilot_core::planner::{Cell, Grid, StrategyKind};
 use serde::Serialize;
 use std::collections::HashMap;
 
+/// Two drones of a fleet in the air keep at least this far apart horizontally ...
+pub const HORIZONTAL_SEPARATION_M: f64 = 15.0;
+/// ... unless they are at least this far apart vertically.
+pub const VERTICAL_SEPARATION_M: f64 = 8.0;
+
 /// What happened in one run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunOutcome {
@@ -37,6 +42,12 @@ pub struct RunOutcome {
     pub repeat_looks: u64,
     /// The index of the drone that found the survivor.
     pub found_by: Option<usize>,
+    /// Of every two drones in the air at once (take-off included): the closest they came
+    /// horizontally while less than `VERTICAL_SEPARATION_M` apart vertically (`None`:
+    /// never that close vertically), and the least vertical distance while less than
+    /// `HORIZONTAL_SEPARATION_M` apart horizontally (`None`: never that close).
+    pub min_horizontal_m: Option<f64>,
+    pub min_vertical_m: Option<f64>,
     /// Wall-clock time spent in `Mission::handle`, its calls and the longest call, for the
     /// decision-time metric.
     #[serde(skip)]
@@ -187,6 +198,30 @@ impl LookLog {
     }
 }
 
+/// Keeps the closest approaches of every two drones in the air (`RunOutcome`).
+fn separation(pairs: &[Pair], dead: &[bool], outcome: &mut RunOutcome) {
+    let flying: Vec<(Vec2, f64)> = pairs
+        .iter()
+        .zip(dead)
+        .filter(|(pair, dead)| !**dead && pair.in_air())
+        .map(|(pair, _)| (pair.position(), pair.altitude_m()))
+        .collect();
+    for (i, &(a, a_alt)) in flying.iter().enumerate() {
+        for &(b, b_alt) in &flying[i + 1..] {
+            let horizontal = a.distance(b);
+            let vertical = (a_alt - b_alt).abs();
+            if vertical < VERTICAL_SEPARATION_M {
+                let least = outcome.min_horizontal_m.get_or_insert(horizontal);
+                *least = least.min(horizontal);
+            }
+            if horizontal < HORIZONTAL_SEPARATION_M {
+                let least = outcome.min_vertical_m.get_or_insert(vertical);
+                *least = least.min(vertical);
+            }
+        }
+    }
+}
+
 /// As [`run_once`], with `fleet.drones` missions searching together over the simulated
 /// bus, each with the same allocation code the daemon flies. All take off from the
 /// scenario's start; a report goes to one drone (by observer), the bus tells the others.
@@ -238,6 +273,9 @@ pub fn run_fleet_once(
             if drones > 1 {
                 let mut settings = FleetSettings::new(Bus::id_of(index));
                 settings.look_staleness_s = fleet.look_staleness_s;
+                // Each its own layer by rank, as the daemon gives them from the members.
+                settings.layer = u16::try_from(index).unwrap_or(u16::MAX);
+                settings.layers = u16::try_from(drones).unwrap_or(u16::MAX);
                 pair.mission.join_fleet(settings);
             }
             pair.keep_notes = recording.is_some();
@@ -290,6 +328,8 @@ pub fn run_fleet_once(
         looks: 0,
         repeat_looks: 0,
         found_by: None,
+        min_horizontal_m: None,
+        min_vertical_m: None,
         decision_time_s: 0.0,
         decisions: 0,
         decision_max_s: 0.0,
@@ -366,6 +406,7 @@ pub fn run_fleet_once(
             outcome.distance_flown_m += position.distance(last_positions[index]);
             last_positions[index] = position;
         }
+        separation(&pairs, &dead, &mut outcome);
         if step % track_every == 0
             && let Some(r) = recording.as_deref_mut()
         {

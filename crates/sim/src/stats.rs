@@ -36,6 +36,11 @@ pub struct StrategySummary {
     /// Time of one `Mission::handle` call (the whole decision: looks, replanning, failsafes).
     pub mean_decision_time_us: f64,
     pub max_decision_time_us: f64,
+    /// Over all runs, of every two drones in the air at once: the closest horizontal
+    /// approach while less than 8 m apart vertically, and the least vertical distance
+    /// while less than 15 m apart horizontally (`None`: never that close).
+    pub min_horizontal_separation_m: Option<f64>,
+    pub min_vertical_separation_m: Option<f64>,
 }
 
 impl StrategySummary {
@@ -91,6 +96,14 @@ impl StrategySummary {
                 .iter()
                 .map(|o| o.decision_max_s * 1e6)
                 .fold(0.0, f64::max),
+            min_horizontal_separation_m: outcomes
+                .iter()
+                .filter_map(|o| o.min_horizontal_m)
+                .reduce(f64::min),
+            min_vertical_separation_m: outcomes
+                .iter()
+                .filter_map(|o| o.min_vertical_m)
+                .reduce(f64::min),
         }
     }
 }

@@ -238,3 +238,54 @@ altitude_m = 10.0
 acceptance_radius_m = 3.0
 found_hover_s = 1.0
 "#;
+
+/// `sarpilot fleet router` on a loopback port, killed when dropped.
+pub struct FleetRouter {
+    pub child: Running,
+    pub endpoint: String,
+}
+
+impl FleetRouter {
+    /// Starts the router on `port` and waits until it says it listens.
+    pub fn start(port: u16) -> Self {
+        use std::io::BufRead;
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let mut child = Command::new(BIN)
+            .args(["fleet", "router", "--listen", &endpoint])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("sarpilot fleet router starts");
+        let stdout = child.stdout.take().expect("piped");
+        let child = Running(child);
+        let mut line = String::new();
+        let read = std::io::BufReader::new(stdout).read_line(&mut line);
+        assert!(
+            matches!(read, Ok(n) if n > 0) && line.contains("listening"),
+            "the router did not start: {line:?}"
+        );
+        Self { child, endpoint }
+    }
+}
+
+/// Writes `key_hex` as a fleet key file (mode 0600) in `dir`, and returns its path.
+pub fn fleet_key_file(dir: &std::path::Path, key_hex: &str) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let path = dir.join("fleet.key");
+    std::fs::write(&path, key_hex).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
+    path
+}
+
+/// Waits until the daemon's log holds `text` at least `count` times.
+pub fn wait_for_log(daemon: &Daemon, text: &str, count: usize, timeout: Duration) {
+    let deadline = Instant::now() + timeout;
+    while daemon.log().matches(text).count() < count {
+        assert!(
+            Instant::now() < deadline,
+            "{text:?} not logged {count} time(s):\n{}",
+            daemon.log()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

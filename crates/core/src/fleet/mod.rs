@@ -24,6 +24,17 @@ pub struct FleetSettings {
     pub look_staleness_s: f64,
     /// The mission's status goes out this often.
     pub status_interval_s: f64,
+    /// This drone's altitude layer, 0 the lowest (its rank in the fleet), of `layers`:
+    /// it flies `layer_spacing_m` above the layer below, so two drones of a fleet are
+    /// always that far apart vertically wherever they are, except while climbing.
+    pub layer: u16,
+    pub layers: u16,
+    pub layer_spacing_m: f64,
+    /// The take-offs from a shared launch point go from the top layer down, one every
+    /// this long: a drone climbs only once the one of the layer above is this much higher,
+    /// so no climb crosses another drone. Kept by each drone's own clock from its checks
+    /// passing, so it needs no network.
+    pub take_off_stagger_s: f64,
 }
 
 impl FleetSettings {
@@ -33,7 +44,22 @@ impl FleetSettings {
             silence_timeout_s: 5.0,
             look_staleness_s: 120.0,
             status_interval_s: 1.0,
+            layer: 0,
+            layers: 1,
+            layer_spacing_m: 10.0,
+            take_off_stagger_s: 5.0,
         }
+    }
+
+    /// How much higher than the search altitude this drone flies.
+    pub fn layer_offset_m(&self) -> f64 {
+        f64::from(self.layer) * self.layer_spacing_m
+    }
+
+    /// How long after its checks pass this drone takes off: the top layer first.
+    pub fn take_off_delay_s(&self) -> f64 {
+        let above = self.layers.saturating_sub(1).saturating_sub(self.layer);
+        f64::from(above) * self.take_off_stagger_s
     }
 }
 
@@ -43,6 +69,8 @@ pub struct MemberStatus {
     pub phase: Phase,
     pub position: Option<Vec2>,
     pub battery_percent: Option<f64>,
+    /// Height above home, metres.
+    pub altitude_m: Option<f64>,
     pub target: Option<Vec2>,
     /// Cells searched since the latest report.
     pub cells_searched: u32,

@@ -4,6 +4,7 @@
 use super::allocation::{self, DroneId};
 use super::{FleetMessage, FleetNews, FleetSettings, MemberStatus};
 use crate::geo::Vec2;
+use crate::mission::Phase;
 use crate::planner::{Cell, Grid};
 use std::collections::{BTreeMap, HashMap};
 
@@ -109,11 +110,15 @@ impl FleetState {
         true
     }
 
-    /// The other members heard within the silence timeout and still searching.
+    /// The other members heard within the silence timeout and searching or about to: a
+    /// drone counts from its preflight (waiting for its take-off slot) and its climb, so
+    /// the split does not send everyone airborne to the same cells meanwhile.
     fn others_alive(&self, now: f64) -> impl Iterator<Item = (DroneId, &Member)> {
         let timeout = self.settings.silence_timeout_s;
         self.members.iter().filter_map(move |(&id, m)| {
-            let searching = m.status.is_none_or(|s| s.phase.is_searching());
+            let searching = m.status.is_none_or(|s| {
+                s.phase.is_searching() || matches!(s.phase, Phase::Preflight | Phase::TakingOff)
+            });
             (now - m.heard_at <= timeout && searching).then_some((id, m))
         })
     }
@@ -294,6 +299,7 @@ mod tests {
             phase,
             position: Some(at),
             battery_percent: Some(90.0),
+            altitude_m: Some(20.0),
             target: None,
             cells_searched: 0,
         })

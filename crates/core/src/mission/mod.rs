@@ -317,6 +317,8 @@ pub struct Mission {
     fence_refusal_logged: bool,
     /// The fleet this drone searches with, if any.
     fleet: Option<FleetState>,
+    /// When the preflight checks first passed, for a fleet's take-off slot.
+    checks_passed_at: Option<f64>,
     /// Cells the camera was flown to in this life, patrol included.
     cells_looked: u64,
 }
@@ -402,6 +404,7 @@ impl Mission {
             fence_refusal_logged: false,
             persisted_at: f64::NEG_INFINITY,
             fleet: None,
+            checks_passed_at: None,
             cells_looked: 0,
         })
     }
@@ -410,6 +413,17 @@ impl Mission {
     /// (`Action::Fleet`), hears what they do (`Event::Fleet`) and flies its share.
     pub fn join_fleet(&mut self, settings: FleetSettings) {
         self.fleet = Some(FleetState::new(settings));
+        self.flight_altitude_m = self.search_altitude();
+    }
+
+    /// The altitude this drone searches at: the configured one, plus its fleet layer's
+    /// offset, so the drones of a fleet are apart vertically wherever they fly.
+    pub fn search_altitude(&self) -> f64 {
+        self.config.search.altitude_m
+            + self
+                .fleet
+                .as_ref()
+                .map_or(0.0, |f| f.settings().layer_offset_m())
     }
 
     /// Cells the camera was flown to since the daemon started, patrol and search.
@@ -427,6 +441,7 @@ impl Mission {
             phase: self.phase,
             position: self.position(),
             battery_percent: self.vehicle.and_then(|v| v.battery_percent),
+            altitude_m: self.vehicle.map(|v| v.altitude_m),
             target: self.target,
             cells_searched: u32::try_from(self.searched.len()).unwrap_or(u32::MAX),
         }
@@ -911,7 +926,7 @@ impl Mission {
         self.airborne_since = Some(now);
         self.last_ground_heard = now;
         self.armed_seen = view.armed;
-        self.flight_altitude_m = view.altitude_m.max(1.0).min(self.config.search.altitude_m);
+        self.flight_altitude_m = view.altitude_m.max(1.0).min(self.search_altitude());
         self.log(
             out,
             Level::Warn,
@@ -1235,7 +1250,26 @@ impl Mission {
             return;
         }
         if v.gps_ok && v.home_set && battery_ok && v.position.is_some() && self.link_up {
-            self.flight_altitude_m = self.config.search.altitude_m;
+            // A fleet's drones take off one after another from the top layer down, by
+            // each one's own clock: the network holds nothing.
+            let passed_at = *self.checks_passed_at.get_or_insert(now);
+            let delay = self
+                .fleet
+                .as_ref()
+                .map_or(0.0, |f| f.settings().take_off_delay_s());
+            if now < passed_at + delay {
+                if passed_at == now {
+                    self.log(
+                        out,
+                        Level::Info,
+                        format!("take-off in {delay:.0} s, after the drones of the layers above"),
+                        vec![],
+                    );
+                }
+                return;
+            }
+            self.checks_passed_at = None;
+            self.flight_altitude_m = self.search_altitude();
             self.lose_control();
             self.armed_seen = false;
             // Airborne, for the failsafes and the flight time, from arming.
@@ -1253,7 +1287,7 @@ impl Mission {
             return;
         }
         self.control_since = Some(now);
-        if altitude_m < 0.9 * self.config.search.altitude_m {
+        if altitude_m < 0.9 * self.search_altitude() {
             // A vertical geofence or a capped climb: search from the height reached.
             self.flight_altitude_m = altitude_m;
             self.log(
@@ -1261,7 +1295,7 @@ impl Mission {
                 Level::Warn,
                 format!(
                     "climb stopped at {altitude_m:.1} m, below the search altitude {:.1} m: searching at {altitude_m:.1} m",
-                    self.config.search.altitude_m
+                    self.search_altitude()
                 ),
                 vec![("CLIMB_STALLED_M", format!("{altitude_m:.1}"))],
             );

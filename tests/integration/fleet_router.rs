@@ -1,0 +1,324 @@
+//! The fleet over `sarpilot fleet router`: the network never holds the flight (a daemon
+//! takes off and resumes after a restart with the router down, and joins when it comes),
+//! forged and replayed messages change nothing, and the ground's tools say what is wrong
+//! instead of hanging.
+
+use crate::common::daemon::{
+    Daemon, FleetRouter, Running, SMALL_AREA, VehicleSim, fleet_key_file, wait_for_log,
+};
+use crate::common::{free_tcp_port, near_home, sarpilot};
+use sarpilot::fleet::wire::{Body, Envelope, Sender, WIRE_VERSION};
+use sarpilot::geo::LatLon;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const KEY_HEX: &str = "3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c3c";
+
+fn key() -> [u8; 32] {
+    [0x3c; 32]
+}
+
+#[test]
+fn the_router_down_holds_nothing_and_the_fleet_rejoins_when_it_returns() {
+    let fleet = format!("net{}", std::process::id());
+    let port = free_tcp_port();
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new(
+        "fleetnet",
+        &sim,
+        &format!(
+            "{SMALL_AREA}\n[fleet]\nenabled = true\nname = \"{fleet}\"\ndrone_id = 1\n\
+             mode = \"client\"\nconnect = [\"tcp/127.0.0.1:{port}\"]\nrequire_signing = false\n"
+        ),
+    );
+    // Power-on with no router: the take-off does not wait for it.
+    let started = Instant::now();
+    let mut first = Running(daemon.spawn());
+    daemon.wait_for_phase("patrol");
+    eprintln!(
+        "router down: patrol {:.1} s after start",
+        started.elapsed().as_secs_f64()
+    );
+    let log = daemon.log();
+    assert!(log.contains("fleet link not up yet"), "{log}");
+    assert!(
+        log.contains("is unsigned"),
+        "an unsigned fleet is warned about: {log}"
+    );
+
+    // kill -9 in flight, and a restart, the router still down: it flies on.
+    let _ = first.0.kill();
+    let _ = first.0.wait();
+    let restarted = Instant::now();
+    let _second = Running(daemon.spawn());
+    wait_for_log(&daemon, "after a restart", 1, Duration::from_secs(30));
+    eprintln!(
+        "router down: back in control {:.1} s after the restart",
+        restarted.elapsed().as_secs_f64()
+    );
+    wait_for_log(&daemon, "is unsigned", 2, Duration::from_secs(5));
+
+    // The router comes: the drone joins, and the ground sees it through the router.
+    let router_up = Instant::now();
+    let router = FleetRouter::start(port);
+    wait_for_log(&daemon, "fleet link up", 1, Duration::from_secs(30));
+    eprintln!(
+        "fleet link up {:.1} s after the router",
+        router_up.elapsed().as_secs_f64()
+    );
+    let bus = [
+        "--fleet",
+        &fleet,
+        "--zenoh-mode",
+        "client",
+        "--zenoh-connect",
+        &router.endpoint,
+    ];
+    let out = sarpilot(&[&["fleet", "status", "--seconds", "2"][..], &bus[..]].concat());
+    let table = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{table}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let row = table
+        .lines()
+        .find(|l| l.trim_start().starts_with('1'))
+        .unwrap_or("");
+    assert!(row.contains("patrol") && row.contains(" m "), "{table}");
+
+    // Lost, logged; back on the same port, logged again.
+    drop(router);
+    wait_for_log(&daemon, "fleet link lost", 1, Duration::from_secs(30));
+    let back = Instant::now();
+    let _router = FleetRouter::start(port);
+    wait_for_log(&daemon, "fleet link up", 2, Duration::from_secs(30));
+    eprintln!(
+        "fleet link up again {:.1} s after the router's return",
+        back.elapsed().as_secs_f64()
+    );
+    assert!(
+        daemon.record().is_some_and(|r| r["phase"] == "patrol"),
+        "still patrolling: {:?}",
+        daemon.record()
+    );
+}
+
+/// A message as a drone of `fleet` would send it.
+fn envelope(fleet: &str, from: u16, sent_unix_s: f64, body: Body) -> Envelope {
+    Envelope {
+        version: WIRE_VERSION,
+        fleet: fleet.to_string(),
+        from: Sender::Drone(from),
+        epoch: 1,
+        seq: sent_unix_s.to_bits(),
+        sent_unix_s,
+        body,
+    }
+}
+
+fn now_s() -> f64 {
+    sarpilot::report::utc_now_us() as f64 / 1e6
+}
+
+#[test]
+fn forged_and_replayed_messages_change_nothing() {
+    let fleet = format!("trust{}", std::process::id());
+    let port = free_tcp_port();
+    let router = FleetRouter::start(port);
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new(
+        "fleettrust",
+        &sim,
+        &format!(
+            "{SMALL_AREA}\n[fleet]\nenabled = true\nname = \"{fleet}\"\ndrone_id = 1\n\
+             mode = \"client\"\nconnect = [\"{}\"]\nsigning_key_file = \"KEYFILE\"\n\
+             members = [1, 2]\nmax_clock_offset_s = 1.0\n",
+            router.endpoint
+        ),
+    );
+    let key_file = fleet_key_file(&daemon.dir, KEY_HEX);
+    let text = std::fs::read_to_string(&daemon.config).unwrap();
+    std::fs::write(
+        &daemon.config,
+        text.replace("KEYFILE", &key_file.display().to_string()),
+    )
+    .unwrap();
+    // A genuine member's detection, signed, recorded before this flight.
+    let inside = near_home(10.0, 10.0);
+    let recorded = envelope(&fleet, 2, now_s(), Body::Detection(inside));
+    let _child = Running(daemon.spawn());
+    daemon.wait_for_phase("patrol");
+    wait_for_log(&daemon, "fleet link up", 1, Duration::from_secs(30));
+
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    let far: LatLon = near_home(16_000.0, 0.0);
+    runtime.block_on(async {
+        let args = sarpilot::fleet::ground::BusArgs {
+            fleet: fleet.clone(),
+            connect: vec![router.endpoint.clone()],
+            listen: vec![],
+            mode: sarpilot::fleet::ground::BusMode::Client,
+            key: None,
+        };
+        let bus = sarpilot::fleet::ground::GroundBus::open(&args)
+            .await
+            .unwrap();
+        let put = |e: Envelope, signed: bool| {
+            let session = bus.session.clone();
+            async move {
+                let key = key();
+                sarpilot::fleet::put(&session, &e, signed.then_some(&key))
+                    .await
+                    .unwrap();
+            }
+        };
+        // Unsigned, from non-member "drone 99", 16 km away: a detection, a claim, a look.
+        put(envelope(&fleet, 99, now_s(), Body::Detection(far)), false).await;
+        put(envelope(&fleet, 99, now_s(), Body::Claim(inside)), false).await;
+        put(envelope(&fleet, 99, now_s(), Body::Looked(inside)), false).await;
+        // Signed, but not a member.
+        put(envelope(&fleet, 99, now_s(), Body::Detection(inside)), true).await;
+        // A member, signed, 16 km outside the area.
+        put(envelope(&fleet, 2, now_s(), Body::Detection(far)), true).await;
+        // The member's detection from before this flight, replayed.
+        put(recorded.clone(), true).await;
+    });
+    wait_for_log(
+        &daemon,
+        "unsigned, and this fleet requires signing",
+        3,
+        Duration::from_secs(10),
+    );
+    wait_for_log(
+        &daemon,
+        "drone 99 is not a member",
+        1,
+        Duration::from_secs(10),
+    );
+    wait_for_log(
+        &daemon,
+        "outside the search area",
+        1,
+        Duration::from_secs(10),
+    );
+    wait_for_log(
+        &daemon,
+        "from this drone's clock",
+        1,
+        Duration::from_secs(10),
+    );
+    let log = daemon.log();
+    assert!(!log.contains("found the survivor"), "{log}");
+    assert!(
+        daemon.record().is_some_and(|r| r["phase"] == "patrol"),
+        "still patrolling: {:?}",
+        daemon.record()
+    );
+
+    // The same channel carries a genuine one: a fresh signed detection from drone 2 counts.
+    runtime.block_on(async {
+        let args = sarpilot::fleet::ground::BusArgs {
+            fleet: fleet.clone(),
+            connect: vec![router.endpoint.clone()],
+            listen: vec![],
+            mode: sarpilot::fleet::ground::BusMode::Client,
+            key: None,
+        };
+        let bus = sarpilot::fleet::ground::GroundBus::open(&args)
+            .await
+            .unwrap();
+        let fresh = envelope(&fleet, 2, now_s(), Body::Detection(inside));
+        sarpilot::fleet::put(&bus.session, &fresh, Some(&key()))
+            .await
+            .unwrap();
+    });
+    wait_for_log(
+        &daemon,
+        "drone 2 found the survivor",
+        1,
+        Duration::from_secs(10),
+    );
+}
+
+/// Runs the binary, killed if it has not ended in `timeout`: (ended, exit code, stderr).
+fn run_bounded(args: &[&str], timeout: Duration) -> (bool, Option<i32>, String) {
+    let mut child = Command::new(crate::common::daemon::BIN)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("sarpilot runs");
+    let ended = crate::common::daemon::wait_with_timeout(&mut child, timeout);
+    let mut stderr = String::new();
+    if let Some(mut pipe) = child.stderr.take() {
+        use std::io::Read;
+        let _ = pipe.read_to_string(&mut stderr);
+    }
+    let code = child.try_wait().ok().flatten().and_then(|s| s.code());
+    (ended, code, stderr)
+}
+
+#[test]
+fn the_ground_tools_say_what_is_wrong() {
+    let dead = format!("tcp/127.0.0.1:{}", free_tcp_port());
+    let fleet = format!("tools{}", std::process::id());
+    let status = |mode: &str, endpoint: &str| {
+        run_bounded(
+            &[
+                "fleet",
+                "status",
+                "--fleet",
+                &fleet,
+                "--zenoh-mode",
+                mode,
+                "--zenoh-connect",
+                endpoint,
+            ],
+            Duration::from_secs(30),
+        )
+    };
+    let (ended, code, stderr) = status("client", &dead);
+    assert!(ended, "fleet status hung on a dead router");
+    assert_ne!(code, Some(0));
+    assert!(
+        stderr.contains(&format!("router unreachable at {dead}")),
+        "{stderr}"
+    );
+    let (ended, _, stderr) = status("peer", &dead);
+    assert!(
+        ended && stderr.contains("no drone or router reachable"),
+        "{stderr}"
+    );
+    let (ended, code, stderr) = run_bounded(
+        &[
+            "report",
+            "--via",
+            "zenoh",
+            "--lat",
+            "47.4",
+            "--lon",
+            "8.5",
+            "--heading",
+            "10",
+            "--fleet",
+            &fleet,
+            "--zenoh-mode",
+            "client",
+            "--zenoh-connect",
+            &dead,
+        ],
+        Duration::from_secs(30),
+    );
+    assert!(ended && code != Some(0), "{stderr}");
+    assert!(stderr.contains("router unreachable at"), "{stderr}");
+    // A router with no drone: the drones are not heard, and it says so.
+    let router = FleetRouter::start(free_tcp_port());
+    let (ended, code, stderr) = status("client", &router.endpoint);
+    assert!(ended && code != Some(0), "{stderr}");
+    assert!(stderr.contains("no drone heard"), "{stderr}");
+}
