@@ -685,22 +685,31 @@ impl FleetLink {
         }
     }
 
-    /// One attempt; a client's waits for its router, saying so after a second.
+    /// One attempt; a client's waits for its router, saying so after a second. Zenoh's open
+    /// blocks the thread it runs on while it waits (and so the task awaiting it): it runs on
+    /// a thread of its own, and nothing of the daemon's runtime waits with it.
     async fn open_once(&self, config: zenoh::Config) -> Result<zenoh::Session> {
-        use std::future::IntoFuture as _;
-        let open = zenoh::open(config).into_future();
-        tokio::pin!(open);
+        use zenoh::Wait as _;
+        let (done, mut opened) = tokio::sync::oneshot::channel();
+        std::thread::Builder::new()
+            .name("fleet-open".into())
+            .spawn(move || {
+                let _ = done.send(zenoh::open(config).wait());
+            })
+            .context("a thread for the fleet's session")?;
         let opened = tokio::select! {
-            opened = &mut open => opened,
+            opened = &mut opened => opened,
             () = tokio::time::sleep(Duration::from_secs(1)) => {
                 log::warn!(
                     "fleet link not up yet: no router or peer reachable at {:?}; searching alone meanwhile",
                     self.config.connect
                 );
-                open.await
+                opened.await
             }
         };
-        opened.map_err(|e| anyhow::anyhow!("zenoh: {e}"))
+        opened
+            .context("the fleet's session thread ended")?
+            .map_err(|e| anyhow::anyhow!("zenoh: {e}"))
     }
 
     /// Logs each loss and return of the fleet link (no peer and no router, then some), and

@@ -39,8 +39,8 @@ fn the_router_down_holds_nothing_and_the_fleet_rejoins_when_it_returns() {
         "router down: patrol {:.1} s after start",
         started.elapsed().as_secs_f64()
     );
+    wait_for_log(&daemon, "fleet link not up yet", 1, Duration::from_secs(10));
     let log = daemon.log();
-    assert!(log.contains("fleet link not up yet"), "{log}");
     assert!(
         log.contains("is unsigned"),
         "an unsigned fleet is warned about: {log}"
@@ -74,17 +74,30 @@ fn the_router_down_holds_nothing_and_the_fleet_rejoins_when_it_returns() {
         "--zenoh-connect",
         &router.endpoint,
     ];
-    let out = sarpilot(&[&["fleet", "status", "--seconds", "2"][..], &bus[..]].concat());
-    let table = String::from_utf8_lossy(&out.stdout).to_string();
-    assert!(
-        out.status.success(),
-        "{table}{}",
-        String::from_utf8_lossy(&out.stderr)
+    // The ground asks until it hears the drone through the router: how long that takes
+    // after the router's return is the rejoin figure.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let (table, row) = loop {
+        let out = sarpilot(&[&["fleet", "status", "--seconds", "1"][..], &bus[..]].concat());
+        let table = String::from_utf8_lossy(&out.stdout).to_string();
+        let row = table
+            .lines()
+            .find(|l| l.trim_start().starts_with('1'))
+            .map(str::to_string);
+        if let (true, Some(row)) = (out.status.success(), row) {
+            break (table, row);
+        }
+        assert!(
+            Instant::now() < deadline,
+            "{table}{}\n{}",
+            String::from_utf8_lossy(&out.stderr),
+            daemon.log()
+        );
+    };
+    eprintln!(
+        "the ground hears the drone {:.1} s after the router",
+        router_up.elapsed().as_secs_f64()
     );
-    let row = table
-        .lines()
-        .find(|l| l.trim_start().starts_with('1'))
-        .unwrap_or("");
     assert!(row.contains("patrol") && row.contains(" m "), "{table}");
 
     // Lost, logged; back on the same port, logged again.
