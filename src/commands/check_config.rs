@@ -26,6 +26,7 @@ pub fn load(path: &std::path::Path) -> Result<DaemonConfig, super::Exit> {
     config.signing().map_err(invalid)?;
     config.check_state_dir().map_err(invalid)?;
     config.check_fleet().map_err(invalid)?;
+    super::area::check_configured_file(&config.search)?;
     Ok(config)
 }
 

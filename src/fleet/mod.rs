@@ -519,25 +519,13 @@ impl Replays {
     }
 }
 
-/// How far `point` lies outside the area's rectangle; 0 inside, NaN for a NaN point.
-fn distance_outside(area: &Grid, point: Vec2) -> f64 {
-    let local = point - area.origin();
-    let dx = (-local.x).max(local.x - area.width_m()).max(0.0);
-    let dy = (-local.y).max(local.y - area.height_m()).max(0.0);
-    if local.is_finite() {
-        dx.hypot(dy)
-    } else {
-        f64::NAN
-    }
-}
-
 /// A member's news checked as any input: places inside the area plus `margin_m` (a
 /// status's position within `STATUS_MARGIN_M`: a drone flies from its home), a battery of
 /// 0-100 %, no more cells than the area has.
 pub fn check_news(news: &FleetNews, area: &Grid, margin_m: f64) -> Result<(), WireError> {
     let inside = |what: &'static str, at: Vec2, margin_m: f64| {
-        let distance_m = distance_outside(area, at);
-        if distance_m.is_nan() || distance_m > margin_m {
+        let distance_m = area.distance_outside(at);
+        if !(distance_m <= margin_m) {
             Err(WireError::OutsideArea {
                 what,
                 distance_m,
@@ -576,8 +564,9 @@ pub fn check_news(news: &FleetNews, area: &Grid, margin_m: f64) -> Result<(), Wi
 pub struct FleetInputs {
     pub vehicle: VehicleLink,
     pub clock: Clock,
-    /// The search area, in the mission's frame, and how far outside it news may lie.
-    pub area: Grid,
+    /// The search area, in the mission's frame, and how far outside it news may lie; the
+    /// host sets a new one when the mission takes one (`FleetLink::set_area`).
+    pub area: Mutex<Grid>,
     pub area_margin_m: f64,
     /// The daemon's status (altitude, the survivor searched for, counts), for ours.
     pub status: watch::Receiver<SearchStatus>,
@@ -630,6 +619,13 @@ impl FleetLink {
             counters: FleetCounters::default(),
             rejection_log: Mutex::new(LogBudget::new(std::time::Instant::now())),
         })
+    }
+
+    /// The area news is checked against, from now on.
+    pub fn set_area(&self, area: Grid) {
+        if let Ok(mut current) = self.inputs.area.lock() {
+            *current = area;
+        }
     }
 
     fn me(&self) -> Sender {
@@ -965,8 +961,11 @@ impl FleetLink {
         };
         match wire::news_of(&envelope.body, &frame) {
             Ok(Some(news)) => {
-                if let Err(error) = check_news(&news, &self.inputs.area, self.inputs.area_margin_m)
-                {
+                let checked = match self.inputs.area.lock() {
+                    Ok(area) => check_news(&news, &area, self.inputs.area_margin_m),
+                    Err(_) => Err(WireError::Invalid("area")),
+                };
+                if let Err(error) = checked {
                     return self.rejected(&error, key);
                 }
                 // Timed by its arrival: the drones' clocks need only agree within the window.
@@ -1117,9 +1116,15 @@ mod tests {
             check_news(&status(None, 1_000_000), &area, 200.0),
             Err(WireError::Invalid("cells_searched"))
         );
-        assert_eq!(
-            distance_outside(&area, Vec2::new(f64::NAN, 0.0)).is_nan(),
-            true
+        assert!(
+            check_news(
+                &FleetNews::Claim {
+                    centre: Vec2::new(f64::NAN, 0.0)
+                },
+                &area,
+                200.0
+            )
+            .is_err()
         );
     }
 

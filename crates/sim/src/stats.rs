@@ -41,6 +41,8 @@ pub struct StrategySummary {
     /// while less than 15 m apart horizontally (`None`: never that close).
     pub min_horizontal_separation_m: Option<f64>,
     pub min_vertical_separation_m: Option<f64>,
+    /// Targets set outside the area while searching or inside a no-fly zone, over all runs.
+    pub targets_outside: u64,
 }
 
 impl StrategySummary {
@@ -104,6 +106,7 @@ impl StrategySummary {
                 .iter()
                 .filter_map(|o| o.min_vertical_m)
                 .reduce(f64::min),
+            targets_outside: outcomes.iter().map(|o| o.targets_outside).sum(),
         }
     }
 }

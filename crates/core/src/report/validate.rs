@@ -2,8 +2,8 @@
 //! it. A rejection names its reason; nothing here panics on what a sender can put in a report.
 
 use super::{Detection, ObserverReport};
+use crate::area::Area;
 use crate::geo::{LatLon, MissionFrame, Vec2};
-use crate::planner::Grid;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -147,13 +147,13 @@ struct SenderState {
 /// The checks with their memory: last sequence and time per observer and per detector.
 pub struct Validator {
     config: ValidationConfig,
-    area: Grid,
+    area: Area,
     observers: HashMap<u32, SenderState>,
     detectors: HashMap<u32, SenderState>,
 }
 
 impl Validator {
-    pub fn new(config: ValidationConfig, area: Grid) -> Self {
+    pub fn new(config: ValidationConfig, area: Area) -> Self {
         Self {
             config,
             area,
@@ -163,8 +163,14 @@ impl Validator {
     }
 
     /// The search area reports are placed in.
-    pub fn area(&self) -> &Grid {
+    pub fn area(&self) -> &Area {
         &self.area
+    }
+
+    /// A new search area (the fence or the file changed in flight): later reports are
+    /// placed in it.
+    pub fn set_area(&mut self, area: Area) {
+        self.area = area;
     }
 
     /// Observers and detectors remembered now.
@@ -372,22 +378,16 @@ fn admit(
     Ok(())
 }
 
-/// The point of the grid's rectangle nearest `point`.
-fn clamp_into(area: &Grid, point: Vec2) -> Vec2 {
-    let origin = area.origin();
-    Vec2::new(
-        point.x.clamp(origin.x, origin.x + area.width_m()),
-        point.y.clamp(origin.y, origin.y + area.height_m()),
-    )
+/// The point of the area's polygon nearest `point`.
+fn clamp_into(area: &Area, point: Vec2) -> Vec2 {
+    area.clamp(point)
 }
 
-/// How far `point` lies outside the grid's rectangle; 0 inside, NaN for a NaN point.
-fn distance_outside(area: &Grid, point: Vec2) -> f64 {
-    let local = point - area.origin();
-    let dx = (-local.x).max(local.x - area.width_m()).max(0.0);
-    let dy = (-local.y).max(local.y - area.height_m()).max(0.0);
-    if local.is_finite() {
-        dx.hypot(dy)
+/// How far `point` lies outside the area's polygon; 0 inside, NaN for a point that is not
+/// finite.
+fn distance_outside(area: &Area, point: Vec2) -> f64 {
+    if point.is_finite() {
+        area.distance_outside(point)
     } else {
         f64::NAN
     }
