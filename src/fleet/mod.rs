@@ -525,7 +525,7 @@ impl Replays {
 pub fn check_news(news: &FleetNews, area: &Grid, margin_m: f64) -> Result<(), WireError> {
     let inside = |what: &'static str, at: Vec2, margin_m: f64| {
         let distance_m = area.distance_outside(at);
-        if !(distance_m <= margin_m) {
+        if distance_m > margin_m || distance_m.is_nan() {
             Err(WireError::OutsideArea {
                 what,
                 distance_m,
