@@ -208,11 +208,22 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         events.clone(),
         clock.clone(),
     ));
+    let (status, status_updates) = watch::channel(GroundStatus::default());
+    // The fleet's session opens in the background: the mission loop, the setpoints and
+    // READY never wait on the network. Until it is open the drone searches alone.
     let fleet = if config.fleet.enabled {
-        match crate::fleet::FleetLink::open(&config.fleet, link.clone(), clock.clone()).await {
+        let inputs = crate::fleet::FleetInputs {
+            vehicle: link.clone(),
+            clock: clock.clone(),
+            area: std::sync::Mutex::new(config.search.grid()?),
+            area_margin_m: config.reports.area_margin_m,
+            status: status_updates.clone(),
+            state_dir: config.state.dir.clone(),
+        };
+        match crate::fleet::FleetLink::new(&config.fleet, inputs) {
             Ok(fleet) => {
                 let fleet = Arc::new(fleet);
-                tasks.spawn(fleet.clone().receive(gate.clone(), events.clone()));
+                tasks.spawn(fleet.clone().run(gate.clone(), events.clone()));
                 mission.join_fleet(config.fleet.settings());
                 Some(fleet)
             }
@@ -225,7 +236,6 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     } else {
         None
     };
-    let (status, status_updates) = watch::channel(GroundStatus::default());
     let ground = start_ground(&config, &link, &gate, &mut tasks)?;
     tasks.spawn(send_search_status(
         ground.clone(),
@@ -435,6 +445,9 @@ impl Host {
             {
                 self.area_fingerprint = Some(self.mission.area_fingerprint());
                 self.gate.set_area(self.mission.area().clone());
+                if let Some(fleet) = &self.fleet {
+                    fleet.set_area(self.mission.grid().clone());
+                }
             }
             for action in actions {
                 self.execute(action, now).await;

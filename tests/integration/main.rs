@@ -14,6 +14,7 @@ mod demo_cli;
 mod fence;
 mod fleet_cli;
 mod fleet_e2e;
+mod fleet_router;
 mod fleet_sim;
 mod hostile_ground;
 mod mavproxy_module;

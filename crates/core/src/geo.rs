@@ -21,6 +21,10 @@ impl Vec2 {
         self.x.hypot(self.y)
     }
 
+    pub fn dot(self, other: Vec2) -> f64 {
+        self.x * other.x + self.y * other.y
+    }
+
     pub fn distance(self, other: Vec2) -> f64 {
         (self - other).length()
     }
