@@ -5,9 +5,14 @@ use crate::dialect::{MavMessage, NAMED_VALUE_INT_DATA, SEARCH_STATUS_DATA, Sarpi
 use sarpilot_core::report::SearchStatus;
 
 /// The NAMED_VALUE_INT names of the status, for links through an autopilot.
+/// SAR_PHASE: the SARPILOT_PHASE code.
 pub const NAMED_PHASE: &str = "SAR_PHASE";
+/// SAR_CELLS: SEARCH_STATUS `cells_searched`, the cells looked at in the current sweep (the
+/// patrol's since take-off until a report, then the search's since the latest report).
 pub const NAMED_CELLS: &str = "SAR_CELLS";
+/// SAR_RPT_OK: observer reports accepted since start.
 pub const NAMED_ACCEPTED: &str = "SAR_RPT_OK";
+/// SAR_RPT_NO: reports and commands rejected since start.
 pub const NAMED_REJECTED: &str = "SAR_RPT_NO";
 
 /// The two MAVLink encodings of a [`SearchStatus`].

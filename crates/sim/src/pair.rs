@@ -284,6 +284,9 @@ impl Pair {
             battery_percent: Some(v.battery_fraction() * 100.0),
             mode: Some(self.flavour.mode_of(v.custom_mode)),
             reboots: 0,
+            prearm_ok: Some(v.prearm_ok()),
+            failsafe_notice_age_s: None,
+            ground_mode_command: None,
         }
     }
 
@@ -325,11 +328,13 @@ impl Pair {
     fn execute(&mut self, action: Action, now: f64) {
         match action {
             Action::TakeOff { altitude_m } => {
+                // A refused arm is the autopilot's pre-arm checks, as the host tells it.
+                if let Err(why) = self.command(command::arm(true), now) {
+                    self.failed(Operation::Arm, why, now);
+                    return;
+                }
                 // PX4's NAV_TAKEOFF altitude is above mean sea level: home is at 0.
-                let climb = self
-                    .command(command::arm(true), now)
-                    .and_then(|()| self.command(command::take_off(altitude_m as f32), now));
-                match climb {
+                match self.command(command::take_off(altitude_m as f32), now) {
                     Ok(()) => {
                         self.pending = Pending::Climb {
                             altitude_m,

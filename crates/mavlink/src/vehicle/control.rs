@@ -16,7 +16,17 @@ pub enum FlightError {
     NoAutopilot,
     #[error("the climb stalled at {0:.1} m, still near the ground")]
     ClimbStalled(f32),
+    /// The autopilot would not arm: its pre-arm checks, in its own words (STATUSTEXT).
+    #[error("the autopilot refused to arm ({result:?}): {reason}")]
+    ArmRefused {
+        result: crate::dialect::MavResult,
+        reason: String,
+    },
 }
+
+/// How long after a refused arm the autopilot's STATUSTEXTs saying why are waited for (both
+/// send them around the COMMAND_ACK).
+const ARM_REASON_WAIT: Duration = Duration::from_millis(300);
 
 /// How a take-off ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -122,10 +132,43 @@ impl Flight {
         Ok(())
     }
 
+    /// Arms; a refusal comes back with the autopilot's reasons (ArduPilot "PreArm: ...",
+    /// PX4 "Arming denied: ..."), heard from the command on.
     pub async fn arm(&self) -> Result<(), FlightError> {
         let (cmd, params) = command::arm(true);
-        self.link.command(cmd, params).await?;
-        Ok(())
+        let mut frames = self.link.frames();
+        let result = match self.link.command(cmd, params).await {
+            Ok(()) => return Ok(()),
+            Err(CommandError::Rejected { result, .. }) => result,
+            Err(e) => return Err(e.into()),
+        };
+        let mut reasons = Vec::new();
+        let autopilot = self.link.autopilot().map(|(system, _)| u32::from(system));
+        let _ = tokio::time::timeout(ARM_REASON_WAIT, async {
+            loop {
+                match frames.recv().await {
+                    Ok(frame) => {
+                        if Some(frame.header.system_id) == autopilot
+                            && let super::Message::STATUSTEXT(t) = &frame.message
+                        {
+                            let text = t.text.to_str().unwrap_or("").trim_end_matches('\0');
+                            if !text.is_empty() && !reasons.iter().any(|r| r == text) {
+                                reasons.push(text.to_string());
+                            }
+                        }
+                    }
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => continue,
+                    Err(tokio::sync::broadcast::error::RecvError::Closed) => return,
+                }
+            }
+        })
+        .await;
+        let reason = if reasons.is_empty() {
+            "it said nothing more".to_string()
+        } else {
+            reasons.join("; ")
+        };
+        Err(FlightError::ArmRefused { result, reason })
     }
 
     pub async fn disarm(&self) -> Result<(), FlightError> {
@@ -226,10 +269,8 @@ impl Flight {
 
     /// Waits until the vehicle reports being on the ground and disarmed.
     pub async fn wait_landed_and_disarmed(&self, timeout: Duration) -> Result<(), FlightError> {
-        self.link
-            .wait_for(timeout, |s| {
-                !s.armed && s.on_ground_at(std::time::Instant::now())
-            })
+        let link = &self.link;
+        link.wait_for(timeout, |s| !s.armed && s.on_ground_at(link.now_s()))
             .await
             .map(|_| ())
             .ok_or(FlightError::Timeout("landing and disarm"))

@@ -38,6 +38,19 @@ pub struct LinkConfig {
     pub signing: Option<Arc<Signing>>,
     /// On a UDP server (`udpin`), who the link answers.
     pub peer: PeerChoice,
+    /// The clock the vehicle state is stamped on, in seconds: the mission's, so every age the
+    /// mission reads runs at the mission's rate (a simulated vehicle's time at a speed-up).
+    pub clock: LinkClock,
+}
+
+/// Seconds on some clock; only differences are read.
+pub type LinkClock = Arc<dyn Fn() -> f64 + Send + Sync>;
+
+/// The system's monotonic clock, in seconds since the first reading in this process.
+pub fn monotonic_clock() -> LinkClock {
+    static EPOCH: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+    let epoch = *EPOCH.get_or_init(Instant::now);
+    Arc::new(move || epoch.elapsed().as_secs_f64())
 }
 
 /// Who a UDP server link answers, and whose frames it believes.
@@ -63,6 +76,7 @@ impl LinkConfig {
             reconnect_delay: Duration::from_millis(500),
             signing: None,
             peer: PeerChoice::Autopilot,
+            clock: monotonic_clock(),
         }
     }
 }
@@ -140,10 +154,14 @@ impl Drop for TaskGuard {
 impl VehicleLink {
     /// Starts the link's tasks; the connection is opened (and reopened) in the background.
     pub fn start(config: LinkConfig) -> Self {
+        let state = VehicleState {
+            companion: Some((config.system_id, ONBOARD_COMPONENT_ID)),
+            ..VehicleState::default()
+        };
         let inner = Arc::new(Inner {
             config,
             connection: RwLock::new(None),
-            state: watch::channel(VehicleState::default()).0,
+            state: watch::channel(state).0,
             status: watch::channel(LinkStatus::Waiting).0,
             acks: broadcast::channel(32).0,
             frames: broadcast::channel(256).0,
@@ -172,6 +190,11 @@ impl VehicleLink {
 
     pub fn snapshot(&self) -> VehicleState {
         self.inner.state.borrow().clone()
+    }
+
+    /// Now on the link's clock, the one the state's stamps are on.
+    pub fn now_s(&self) -> f64 {
+        (self.inner.config.clock)()
     }
 
     pub fn status(&self) -> watch::Receiver<LinkStatus> {
@@ -411,7 +434,7 @@ async fn receive_loop(inner: Arc<Inner>) {
 fn handle(inner: &Inner, connection: &Connection, frame: Frame) {
     let (header, message) = (frame.header, &frame.message);
     let system = u8::try_from(header.system_id).unwrap_or(0);
-    let now = Instant::now();
+    let now = (inner.config.clock)();
     let mut from_autopilot = false;
     let claims_autopilot = inner
         .state
@@ -449,7 +472,7 @@ fn handle(inner: &Inner, connection: &Connection, frame: Frame) {
 /// autopilot, only the autopilot's address does while the autopilot is heard; after a silence
 /// as long as the heartbeat timeout (a restarted autopilot may send from another port) the
 /// next address the autopilot's frames come from is taken.
-fn believed_source(inner: &Inner, connection: &Connection, frame: &Frame, now: Instant) -> bool {
+fn believed_source(inner: &Inner, connection: &Connection, frame: &Frame, now: f64) -> bool {
     if inner.config.peer != PeerChoice::Autopilot {
         return true;
     }
@@ -457,8 +480,8 @@ fn believed_source(inner: &Inner, connection: &Connection, frame: &Frame, now: I
         return true;
     };
     let heard = inner.state.borrow().last_heard;
-    let silent =
-        heard.is_none_or(|h| now.saturating_duration_since(h.at) > inner.config.heartbeat_timeout);
+    let timeout_s = inner.config.heartbeat_timeout.as_secs_f64();
+    let silent = heard.is_none_or(|h| h.age_s(now) > timeout_s);
     from == peer || silent
 }
 
@@ -486,9 +509,12 @@ async fn liveness_loop(inner: Arc<Inner>) {
     loop {
         tick.tick().await;
         let heard = inner.state.borrow().last_heard;
+        let now = (inner.config.clock)();
         let status = match heard {
             None => LinkStatus::Waiting,
-            Some(h) if h.at.elapsed() <= inner.config.heartbeat_timeout => LinkStatus::Up,
+            Some(h) if h.age_s(now) <= inner.config.heartbeat_timeout.as_secs_f64() => {
+                LinkStatus::Up
+            }
             Some(_) => LinkStatus::Lost,
         };
         inner.status.send_if_modified(|current| {

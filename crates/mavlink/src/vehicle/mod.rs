@@ -1,6 +1,7 @@
 //! MAVLink 2 links over UDP, TCP or serial, on tokio: to the flight controller, and to the
 //! ground radio (the same link type, with signing).
 
+pub mod companion_loss;
 mod control;
 mod flavour;
 mod frame;
@@ -18,7 +19,9 @@ pub use control::{
 };
 pub use flavour::{Flavour, FlightMode};
 pub use frame::Frame;
-pub use link::{CommandError, LinkConfig, LinkStatus, PeerChoice, VehicleLink};
+pub use link::{
+    CommandError, LinkClock, LinkConfig, LinkStatus, PeerChoice, VehicleLink, monotonic_clock,
+};
 pub use setpoint::{Setpoint, SetpointStreamer};
 pub use signing::{KeyError, Signing, load_key};
 pub use state::{GlobalPosition, LandedState, LocalNed, Stamped, VehicleState};

@@ -79,6 +79,16 @@ pub fn profile(
 /// One parameter's value, asked for by name. Both autopilots send these parameters' values
 /// as floats (PX4's are float parameters; ArduPilot casts every value to float).
 pub async fn read(link: &VehicleLink, name: &str) -> Result<f64, CommandError> {
+    read_optional(link, name).await?.ok_or_else(|| {
+        CommandError::Link(format!(
+            "no PARAM_VALUE for {name} after {READ_ATTEMPTS} requests"
+        ))
+    })
+}
+
+/// One parameter's value, or `None` if the autopilot never answers for it (ArduPilot does
+/// not answer for a name it lacks, nor PX4 before PARAM_ERROR).
+pub async fn read_optional(link: &VehicleLink, name: &str) -> Result<Option<f64>, CommandError> {
     let (system, component) = link.autopilot().ok_or(CommandError::NoAutopilot)?;
     let request = Message::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
         param_index: -1,
@@ -109,12 +119,10 @@ pub async fn read(link: &VehicleLink, name: &str) -> Result<f64, CommandError> {
         })
         .await;
         if let Ok(Some(value)) = answer {
-            return Ok(value);
+            return Ok(Some(value));
         }
     }
-    Err(CommandError::Link(format!(
-        "no PARAM_VALUE for {name} after {READ_ATTEMPTS} requests"
-    )))
+    Ok(None)
 }
 
 /// Reads every parameter of the profile and builds it.

@@ -2,13 +2,14 @@
 
 use super::Message;
 use super::flavour::{Flavour, FlightMode};
-use crate::dialect::{GpsFixType, MavLandedState, MavModeFlag};
+use crate::dialect::{GpsFixType, MavLandedState, MavModeFlag, MavSysStatusSensor};
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::time::{Duration, Instant};
 
-/// EXTENDED_SYS_STATE older than this no longer says whether the vehicle flies.
-const LANDED_STATE_FRESH: Duration = Duration::from_secs(3);
+
+/// EXTENDED_SYS_STATE older than this (seconds on the link's clock) no longer says whether
+/// the vehicle flies.
+const LANDED_STATE_FRESH_S: f64 = 3.0;
 /// Above this height over home an armed vehicle is taken to be flying.
 const AIRBORNE_HEIGHT_M: f64 = 1.0;
 
@@ -44,22 +45,24 @@ impl GlobalPosition {
     }
 }
 
-/// A value and when it arrived.
+/// A value and when it arrived, in seconds on the link's clock (the mission's clock in the
+/// daemon, so a simulated vehicle's time at any speed-up).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Stamped<T> {
     pub value: T,
     #[serde(skip)]
-    pub at: Instant,
+    pub at: f64,
 }
 
 /// `value` as received at `at`.
-fn stamp<T>(at: Instant, value: T) -> Option<Stamped<T>> {
+fn stamp<T>(at: f64, value: T) -> Option<Stamped<T>> {
     Some(Stamped { value, at })
 }
 
 impl<T> Stamped<T> {
-    pub fn age_s(&self, now: Instant) -> f64 {
-        now.saturating_duration_since(self.at).as_secs_f64()
+    /// Seconds since it arrived, at `now` on the same clock.
+    pub fn age_s(&self, now: f64) -> f64 {
+        (now - self.at).max(0.0)
     }
 }
 
@@ -84,10 +87,22 @@ pub struct VehicleState {
     pub battery_voltage: Option<Stamped<f32>>,
     pub landed: Option<Stamped<LandedState>>,
     pub gps_fix: Option<Stamped<u8>>,
+    /// The autopilot's own pre-arm checks pass (SYS_STATUS), see [`prearm_ok`].
+    pub prearm_ok: Option<Stamped<bool>>,
     pub status_text: Option<Stamped<String>>,
-    /// When each message id last came from the autopilot.
+    /// The latest STATUSTEXT telling of a failsafe of the autopilot's own.
+    pub failsafe_notice: Option<Stamped<String>>,
+    /// The latest mode command to the autopilot from another system (a ground station): one
+    /// seen on the link (a SET_MODE or a broadcast command the autopilot forwards, a shared
+    /// network), or the autopilot's acknowledgement of one. That system's id.
+    pub foreign_mode_command: Option<Stamped<u8>>,
+    /// This side's own ids on the link, whose commands are not another system's; `None`:
+    /// the autopilot's system id and [`super::ONBOARD_COMPONENT_ID`].
     #[serde(skip)]
-    pub seen: BTreeMap<u32, Instant>,
+    pub companion: Option<(u8, u8)>,
+    /// When each message id last came from the autopilot (the link's clock).
+    #[serde(skip)]
+    pub seen: BTreeMap<u32, f64>,
     /// The autopilot's latest `time_boot_ms`.
     pub boot_ms: Option<u32>,
     /// Reboots seen on this link (`time_boot_ms` went back).
@@ -133,7 +148,7 @@ impl VehicleState {
 
     /// Folds one message from `(system, component)` into the snapshot. Returns whether the
     /// message came from the autopilot.
-    pub fn apply(&mut self, system: u8, component: u8, message: &Message, now: Instant) -> bool {
+    pub fn apply(&mut self, system: u8, component: u8, message: &Message, now: f64) -> bool {
         if let Message::HEARTBEAT(hb) = message
             && self.system_id.is_none()
             && component == super::AUTOPILOT_COMPONENT_ID
@@ -143,6 +158,12 @@ impl VehicleState {
             self.flavour = Some(flavour);
         }
         if !self.is_autopilot(system, component) {
+            if let Some(autopilot) = self.system_id
+                && (system, component) != self.companion_ids(autopilot)
+                && mode_command_target(message).is_some_and(|t| t == autopilot || t == 0)
+            {
+                self.foreign_mode_command = stamp(now, system);
+            }
             return false;
         }
         self.last_heard = stamp(now, ());
@@ -195,6 +216,14 @@ impl VehicleState {
                 if s.voltage_battery != u16::MAX {
                     self.battery_voltage = stamp(now, f32::from(s.voltage_battery) / 1000.0);
                 }
+                self.prearm_ok = stamp(
+                    now,
+                    prearm_ok(
+                        s.onboard_control_sensors_present,
+                        s.onboard_control_sensors_enabled,
+                        s.onboard_control_sensors_health,
+                    ),
+                );
             }
             Message::BATTERY_STATUS(b) if b.battery_remaining >= 0 => {
                 self.battery_percent = stamp(now, f32::from(b.battery_remaining));
@@ -221,7 +250,18 @@ impl VehicleState {
                     .unwrap_or("")
                     .trim_end_matches('\0')
                     .to_string();
+                if is_failsafe_notice(&text) {
+                    self.failsafe_notice = stamp(now, text.clone());
+                }
                 self.status_text = stamp(now, text);
+            }
+            Message::COMMAND_ACK(ack)
+                if ack.result == crate::dialect::MavResult::MAV_RESULT_ACCEPTED
+                    && changes_mode(ack.command)
+                    && (ack.target_system, ack.target_component)
+                        != self.companion_ids(system) =>
+            {
+                self.foreign_mode_command = stamp(now, ack.target_system);
             }
             _ => {}
         }
@@ -234,12 +274,18 @@ impl VehicleState {
             .is_some_and(|f| f.value >= GpsFixType::GPS_FIX_TYPE_3D_FIX as u8)
     }
 
+    /// This side's ids, with the autopilot on `autopilot`.
+    fn companion_ids(&self, autopilot: u8) -> (u8, u8) {
+        self.companion
+            .unwrap_or((autopilot, super::ONBOARD_COMPONENT_ID))
+    }
+
     /// Whether the vehicle flies: EXTENDED_SYS_STATE while it comes, otherwise inferred
     /// (ArduPilot sends it only when asked, older firmware never): disarmed is on the ground,
     /// armed and more than a metre above home is in the air, anything else is unknown.
-    pub fn landed_state(&self, now: Instant) -> LandedState {
+    pub fn landed_state(&self, now: f64) -> LandedState {
         if let Some(landed) = self.landed
-            && now.saturating_duration_since(landed.at) <= LANDED_STATE_FRESH
+            && landed.age_s(now) <= LANDED_STATE_FRESH_S
         {
             return landed.value;
         }
@@ -268,16 +314,70 @@ impl VehicleState {
         }
     }
 
-    pub fn in_air_at(&self, now: Instant) -> bool {
+    pub fn in_air_at(&self, now: f64) -> bool {
         matches!(
             self.landed_state(now),
             LandedState::InAir | LandedState::TakingOff | LandedState::Landing
         )
     }
 
-    pub fn on_ground_at(&self, now: Instant) -> bool {
+    pub fn on_ground_at(&self, now: f64) -> bool {
         self.landed_state(now) == LandedState::OnGround
     }
+}
+
+/// A STATUSTEXT that tells of the autopilot's own failsafe: PX4's failsafe framework says
+/// "Failsafe activated..." (framework.cpp); ArduPilot names each ("Radio Failsafe",
+/// "Battery Failsafe", "GCS Failsafe", "EKF Failsafe") and its fence ("Fence Breach").
+fn is_failsafe_notice(text: &str) -> bool {
+    let text = text.to_ascii_lowercase();
+    text.contains("failsafe") || text.contains("fence breach")
+}
+
+/// Commands that set the flight mode.
+fn changes_mode(command: crate::dialect::MavCmd) -> bool {
+    use crate::dialect::MavCmd::*;
+    matches!(
+        command,
+        MAV_CMD_DO_SET_MODE
+            | MAV_CMD_NAV_RETURN_TO_LAUNCH
+            | MAV_CMD_NAV_LAND
+            | MAV_CMD_NAV_LOITER_UNLIM
+            | MAV_CMD_DO_PAUSE_CONTINUE
+            | MAV_CMD_DO_REPOSITION
+    )
+}
+
+/// The system a mode command is addressed to: SET_MODE, or a COMMAND_LONG / COMMAND_INT
+/// that sets the mode, to the autopilot or to every component (a component-less SET_MODE
+/// and a broadcast command are what an autopilot forwards to the companion's link).
+fn mode_command_target(message: &Message) -> Option<u8> {
+    let to_autopilot = |component: u8| component == super::AUTOPILOT_COMPONENT_ID || component == 0;
+    match message {
+        Message::SET_MODE(m) => Some(m.target_system),
+        Message::COMMAND_LONG(c) if changes_mode(c.command) && to_autopilot(c.target_component) => {
+            Some(c.target_system)
+        }
+        Message::COMMAND_INT(c) if changes_mode(c.command) && to_autopilot(c.target_component) => {
+            Some(c.target_system)
+        }
+        _ => None,
+    }
+}
+
+/// Whether the autopilot would arm now, from SYS_STATUS's MAV_SYS_STATUS_PREARM_CHECK bit.
+/// ArduPilot (GCS_Common.cpp) marks it present always, enabled while any ARMING_CHECK is on,
+/// and healthy while armed or while its periodic pre-arm checks pass: present and not enabled
+/// means the checks are off, so it arms. PX4 (the SYS_STATUS stream) sets only the health
+/// bit, when its health and arming checks allow arming in the current mode.
+pub fn prearm_ok(
+    present: MavSysStatusSensor,
+    enabled: MavSysStatusSensor,
+    health: MavSysStatusSensor,
+) -> bool {
+    let bit = MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+    let checks_off = present.contains(bit) && !enabled.contains(bit);
+    checks_off || health.contains(bit)
 }
 
 /// The autopilot's boot clock, from the messages that carry it.
@@ -313,7 +413,7 @@ mod tests {
 
     #[test]
     fn the_first_autopilot_heartbeat_picks_the_vehicle() {
-        let now = Instant::now();
+        let now = 100.0;
         let mut state = VehicleState::default();
         // A ground station's heartbeat is not an autopilot.
         assert!(!state.apply(
@@ -344,7 +444,7 @@ mod tests {
 
     #[test]
     fn telemetry_fills_the_snapshot() {
-        let now = Instant::now();
+        let now = 100.0;
         let mut state = VehicleState::default();
         state.apply(
             1,
@@ -404,7 +504,7 @@ mod tests {
 
     #[test]
     fn without_extended_sys_state_landing_is_inferred_from_disarm_and_height() {
-        let now = Instant::now();
+        let now = 100.0;
         let mut state = VehicleState::default();
         let ardupilot = MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA;
         state.apply(1, 1, &heartbeat(ardupilot, false, 4), now);
@@ -417,13 +517,13 @@ mod tests {
         // A landed state that stopped coming is not believed for ever.
         state.landed = stamp(now, LandedState::OnGround);
         assert_eq!(state.landed_state(now), LandedState::OnGround);
-        let later = now + Duration::from_secs(10);
+        let later = now + 10.0;
         assert_eq!(state.landed_state(later), LandedState::InAir);
     }
 
     #[test]
     fn the_mission_position_is_from_home_not_from_the_ekf_origin() {
-        let now = Instant::now();
+        let now = 100.0;
         let mut state = VehicleState::default();
         let px4 = MavAutopilot::MAV_AUTOPILOT_PX4;
         state.apply(1, 1, &heartbeat(px4, true, 6 << 16), now);
@@ -450,8 +550,68 @@ mod tests {
     }
 
     #[test]
+    fn the_prearm_bit_reads_as_each_autopilot_sets_it() {
+        let bit = MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+        let none = MavSysStatusSensor::empty();
+        // ArduPilot: present always; enabled with arming checks on; healthy when they pass.
+        assert!(!prearm_ok(bit, bit, none));
+        assert!(prearm_ok(bit, bit, bit));
+        assert!(prearm_ok(bit, none, none), "ARMING_CHECK 0: nothing stops arming");
+        // PX4: the health bit alone.
+        assert!(!prearm_ok(none, none, none));
+        assert!(prearm_ok(none, none, bit));
+        let mut state = VehicleState::default();
+        let px4 = MavAutopilot::MAV_AUTOPILOT_PX4;
+        state.apply(1, 1, &heartbeat(px4, false, 0), 1.0);
+        assert_eq!(state.prearm_ok, None);
+        let status = |health| {
+            Message::SYS_STATUS(SYS_STATUS_DATA {
+                onboard_control_sensors_health: health,
+                battery_remaining: 90,
+                ..Default::default()
+            })
+        };
+        state.apply(1, 1, &status(none), 2.0);
+        assert_eq!(state.prearm_ok.map(|p| p.value), Some(false));
+        state.apply(1, 1, &status(bit), 3.0);
+        assert_eq!(state.prearm_ok.map(|p| p.value), Some(true));
+    }
+
+    #[test]
+    fn failsafe_notices_and_mode_commands_to_others_are_kept() {
+        let mut state = VehicleState::default();
+        let px4 = MavAutopilot::MAV_AUTOPILOT_PX4;
+        state.apply(1, 1, &heartbeat(px4, true, 6 << 16), 1.0);
+        let text = |t: &str| {
+            Message::STATUSTEXT(STATUSTEXT_DATA {
+                severity: MavSeverity::MAV_SEVERITY_CRITICAL,
+                text: t.into(),
+                ..Default::default()
+            })
+        };
+        state.apply(1, 1, &text("Takeoff detected"), 2.0);
+        assert!(state.failsafe_notice.is_none());
+        state.apply(1, 1, &text("Failsafe activated: entering Hold for 5 seconds"), 3.0);
+        assert_eq!(state.failsafe_notice.map(|n| n.at), Some(3.0));
+        let ack = |target_system, target_component| {
+            Message::COMMAND_ACK(COMMAND_ACK_DATA {
+                command: MavCmd::MAV_CMD_DO_SET_MODE,
+                result: MavResult::MAV_RESULT_ACCEPTED,
+                target_system,
+                target_component,
+                ..Default::default()
+            })
+        };
+        // Our own command's answer is not someone else's.
+        state.apply(1, 1, &ack(1, 191), 4.0);
+        assert!(state.foreign_mode_command.is_none());
+        state.apply(1, 1, &ack(255, 190), 5.0);
+        assert_eq!(state.foreign_mode_command.map(|c| c.value), Some(255));
+    }
+
+    #[test]
     fn a_boot_clock_that_goes_back_is_a_reboot() {
-        let now = Instant::now();
+        let now = 100.0;
         let mut state = VehicleState::default();
         let px4 = MavAutopilot::MAV_AUTOPILOT_PX4;
         state.apply(1, 1, &heartbeat(px4, true, 6 << 16), now);

@@ -8,7 +8,7 @@
 use super::{LinkStatus, VehicleLink};
 use crate::dialect::MavCmd;
 use std::collections::BTreeMap;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// A message the mission reads, the rate it wants, and what its absence means.
 #[derive(Debug, Clone, Copy)]
@@ -70,7 +70,7 @@ pub const MISSING_AFTER: Duration = Duration::from_secs(5);
 /// Whether each wanted message is arriving, by id.
 #[derive(Debug, Default)]
 pub struct Watch {
-    asked_at: BTreeMap<u32, Instant>,
+    asked_at: BTreeMap<u32, f64>,
     reported_missing: BTreeMap<u32, bool>,
 }
 
@@ -84,7 +84,7 @@ pub enum Finding {
 }
 
 impl Watch {
-    pub fn asked(&mut self, id: u32, at: Instant) {
+    pub fn asked(&mut self, id: u32, at: f64) {
         self.asked_at.insert(id, at);
     }
 
@@ -93,24 +93,26 @@ impl Watch {
         self.asked_at.clear();
     }
 
-    /// Compares what was asked with what `seen` (last arrival per id) says came.
-    pub fn look(&mut self, seen: &BTreeMap<u32, Instant>, now: Instant) -> Vec<Finding> {
+    /// Compares what was asked with what `seen` (last arrival per id) says came; times are
+    /// seconds on the link's clock.
+    pub fn look(&mut self, seen: &BTreeMap<u32, f64>, now: f64) -> Vec<Finding> {
+        let missing_after = MISSING_AFTER.as_secs_f64();
         let mut findings = Vec::new();
         for (index, wanted) in WANTED.iter().enumerate() {
             let Some(&asked) = self.asked_at.get(&wanted.id) else {
                 continue;
             };
-            let period = Duration::from_secs_f32(1.0 / wanted.rate_hz);
+            let period = 1.0 / f64::from(wanted.rate_hz);
             let fresh = seen
                 .get(&wanted.id)
-                .is_some_and(|&at| now.saturating_duration_since(at) <= MISSING_AFTER + period);
+                .is_some_and(|&at| now - at <= missing_after + period);
             let was_missing = self.reported_missing.get(&wanted.id).copied() == Some(true);
             if fresh {
                 if was_missing {
                     self.reported_missing.insert(wanted.id, false);
                     findings.push(Finding::Arriving { wanted: index });
                 }
-            } else if now.saturating_duration_since(asked) >= MISSING_AFTER {
+            } else if now - asked >= missing_after {
                 findings.push(Finding::Missing {
                     wanted: index,
                     first: !was_missing,
@@ -134,7 +136,7 @@ async fn ask(link: &VehicleLink, wanted: &Wanted) {
 async fn ask_everything(link: &VehicleLink, watch: &mut Watch) {
     for wanted in &WANTED {
         ask(link, wanted).await;
-        watch.asked(wanted.id, Instant::now());
+        watch.asked(wanted.id, link.now_s());
     }
     for id in REQUESTED_ONCE {
         let params = [id as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -187,7 +189,7 @@ pub async fn keep(link: VehicleLink) {
             asked = true;
             continue;
         }
-        let now = Instant::now();
+        let now = link.now_s();
         for finding in watch.look(&state.seen, now) {
             match finding {
                 Finding::Missing { wanted, first } => {
@@ -222,12 +224,12 @@ mod tests {
 
     #[test]
     fn a_message_asked_for_and_not_seen_is_missing_once_then_arriving() {
-        let t0 = Instant::now();
+        let t0 = 50.0;
         let mut watch = Watch::default();
         watch.asked(245, t0);
         let mut seen = BTreeMap::new();
-        assert!(watch.look(&seen, t0 + Duration::from_secs(2)).is_empty());
-        let later = t0 + MISSING_AFTER + Duration::from_millis(10);
+        assert!(watch.look(&seen, t0 + 2.0).is_empty());
+        let later = t0 + MISSING_AFTER.as_secs_f64() + 0.01;
         assert_eq!(
             watch.look(&seen, later),
             vec![Finding::Missing {
@@ -236,7 +238,7 @@ mod tests {
             }]
         );
         assert_eq!(
-            watch.look(&seen, later + Duration::from_millis(10)),
+            watch.look(&seen, later + 0.01),
             vec![Finding::Missing {
                 wanted: 4,
                 first: false
@@ -244,12 +246,12 @@ mod tests {
         );
         seen.insert(245, later);
         assert_eq!(
-            watch.look(&seen, later + Duration::from_millis(20)),
+            watch.look(&seen, later + 0.02),
             vec![Finding::Arriving { wanted: 4 }]
         );
         assert!(
             watch
-                .look(&seen, later + Duration::from_millis(30))
+                .look(&seen, later + 0.03)
                 .is_empty()
         );
     }
@@ -257,7 +259,6 @@ mod tests {
     #[test]
     fn nothing_is_missing_before_it_was_asked_for() {
         let mut watch = Watch::default();
-        let now = Instant::now();
-        assert!(watch.look(&BTreeMap::new(), now).is_empty());
+        assert!(watch.look(&BTreeMap::new(), 7.0).is_empty());
     }
 }

@@ -50,6 +50,9 @@ pub enum Happening {
     /// The autopilot reboots: silent for a moment, then on the ground, disarmed, boot mode,
     /// stream rates back to their defaults.
     Reboot,
+    /// The estimator loses its position (a GPS and flow failure): LOCAL_POSITION_NED and
+    /// GLOBAL_POSITION_INT stop, everything else goes on.
+    PositionLost,
 }
 
 /// A field near Zurich, PX4 SITL's default home.
@@ -130,6 +133,10 @@ const STREAMABLE: [u32; 8] = [
     id::EXTENDED_SYS_STATE,
 ];
 
+/// COMMAND_LONG's and SET_MODE's message ids: the ground station's mode commands.
+const COMMAND_LONG_ID: u32 = 76;
+const SET_MODE_ID: u32 = 11;
+
 /// Wall seconds a rebooting autopilot is silent.
 const REBOOT_SILENCE_S: f64 = 1.5;
 
@@ -149,6 +156,8 @@ struct Shared {
     silent_until: f64,
     /// Wall time, for the knobs that act from outside the loops.
     wall_s: f64,
+    /// No position estimate to send (`Happening::PositionLost`).
+    position_lost: bool,
 }
 
 impl Shared {
@@ -159,7 +168,9 @@ impl Shared {
             Happening::PilotGivesBack => {
                 self.vehicle.pilot_gives_back(wall_s);
             }
+            Happening::PositionLost => self.position_lost = true,
             Happening::Reboot => {
+                self.position_lost = false;
                 self.vehicle = self.vehicle.rebooted();
                 self.periods = boot_periods(autopilot);
                 self.next_due.clear();
@@ -204,6 +215,7 @@ impl Sitl {
             script,
             silent_until: 0.0,
             wall_s: 0.0,
+            position_lost: false,
         }));
         let silent = Arc::new(AtomicBool::new(false));
         let started = Instant::now();
@@ -227,8 +239,9 @@ impl Sitl {
             tasks.push(tokio::spawn(route_from_ground(
                 port.clone(),
                 connection.clone(),
-                config.autopilot,
-                config.system_id,
+                shared.clone(),
+                config.clone(),
+                started,
             )));
         }
         tasks.extend([
@@ -301,21 +314,83 @@ fn header(config: &SitlConfig) -> MavHeader {
 }
 
 /// Frames from the ground station go to the companion computer unchanged (signatures too),
-/// if the autopilot knows their message id: it needs the CRC extra to accept a frame.
+/// if the autopilot knows their message id: it needs the CRC extra to accept a frame. A
+/// command to the autopilot itself (a mode, a return, a landing) is carried out and answered
+/// on the ground port alone: neither autopilot routes a message addressed to itself, and
+/// both send the COMMAND_ACK only where its target was heard (PX4 `forward_message` and its
+/// command-ACK stream, ArduPilot `MAVLink_routing`). A SET_MODE is carried out and passed on
+/// as well: it names no component, so both forward it to every link that reaches the system
+/// (the companion shares it).
 async fn route_from_ground(
     ground: Arc<mavlink::AsyncConnection<Message>>,
     companion: Arc<mavlink::AsyncConnection<Message>>,
-    autopilot: Autopilot,
-    own_system: u8,
+    shared: Arc<Mutex<Shared>>,
+    config: Arc<SitlConfig>,
+    started: Instant,
 ) {
+    let (autopilot, own_system) = (config.autopilot, config.system_id);
     loop {
         match ground.recv_raw().await {
             Ok(raw) => {
                 let sender = (raw.system_id() as u8, raw.component_id());
-                if autopilot.knows_message(raw.message_id())
-                    && autopilot.routes_sender(sender.0, sender.1, own_system)
+                let raw = if [COMMAND_LONG_ID, SET_MODE_ID].contains(&raw.message_id()) {
+                    match sarpilot_mavlink::vehicle::Frame::decode(raw) {
+                        Ok(frame) => frame,
+                        Err(_) => continue,
+                    }
+                } else {
+                    if autopilot.knows_message(raw.message_id())
+                        && autopilot.routes_sender(sender.0, sender.1, own_system)
+                    {
+                        let _ = companion.send_raw(&raw).await;
+                    }
+                    continue;
+                };
+                if let Message::COMMAND_LONG(c) = &raw.message
+                    && c.target_system == own_system
+                    && c.target_component == AUTOPILOT_COMPONENT_ID
                 {
-                    let _ = companion.send_raw(&raw).await;
+                    let params = [
+                        c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+                    ];
+                    let wall_s = started.elapsed().as_secs_f64();
+                    let (result, notices) = {
+                        let Ok(mut s) = shared.lock() else { return };
+                        let result = s.vehicle.command(c.command, params, wall_s);
+                        (result, s.vehicle.notices.drain(..).collect::<Vec<_>>())
+                    };
+                    let ack = Message::COMMAND_ACK(COMMAND_ACK_DATA {
+                        command: c.command,
+                        result,
+                        target_system: sender.0,
+                        target_component: sender.1,
+                        ..Default::default()
+                    });
+                    let _ = ground.send(&header(&config), &ack).await;
+                    for notice in notices {
+                        let text = statustext(notice);
+                        let _ = ground.send(&header(&config), &text).await;
+                        let _ = companion.send(&header(&config), &text).await;
+                    }
+                    continue;
+                }
+                if let Message::SET_MODE(m) = &raw.message
+                    && m.target_system == own_system
+                {
+                    let wall_s = started.elapsed().as_secs_f64();
+                    let notices = {
+                        let Ok(mut s) = shared.lock() else { return };
+                        s.vehicle.set_mode_from_ground(m.custom_mode, wall_s);
+                        s.vehicle.notices.drain(..).collect::<Vec<_>>()
+                    };
+                    for notice in notices {
+                        let text = statustext(notice);
+                        let _ = ground.send(&header(&config), &text).await;
+                        let _ = companion.send(&header(&config), &text).await;
+                    }
+                }
+                if autopilot.routes_sender(sender.0, sender.1, own_system) {
+                    let _ = companion.send_raw(&raw.raw).await;
                 }
             }
             Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
@@ -519,7 +594,11 @@ async fn physics_loop(
                     due.push(id);
                 }
             }
+            let position_ids = [id::LOCAL_POSITION_NED, id::GLOBAL_POSITION_INT];
             for id in due {
+                if s.position_lost && position_ids.contains(&id) {
+                    continue;
+                }
                 if let Some(message) = telemetry(id, &s.vehicle, &config, &frame) {
                     outgoing.push(message);
                 }
@@ -600,7 +679,19 @@ fn telemetry(
         }
         id::SYS_STATUS => {
             let charge = v.battery_fraction();
+            // The pre-arm bit as each sets it: ArduPilot present always, enabled while
+            // ARMING_CHECK is on (its default), healthy when armed or passing; PX4 only the
+            // health bit, when it can arm.
+            let prearm = MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+            let none = MavSysStatusSensor::empty();
+            let listed = match config.autopilot {
+                Autopilot::ArduCopter => prearm,
+                Autopilot::Px4 => none,
+            };
             Message::SYS_STATUS(SYS_STATUS_DATA {
+                onboard_control_sensors_present: listed,
+                onboard_control_sensors_enabled: listed,
+                onboard_control_sensors_health: if v.prearm_ok() { prearm } else { none },
                 voltage_battery: ((14.0 + 2.8 * charge) * 1000.0) as u16,
                 current_battery: if v.armed { 1500 } else { 50 },
                 battery_remaining: (charge * 100.0).round() as i8,

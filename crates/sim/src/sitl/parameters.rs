@@ -15,6 +15,18 @@ const ARDUCOPTER: &[(&str, f32)] = &[
     ("LAND_ALT_LOW", 1000.0),
     ("RTL_ALT", 1500.0),
     ("RTL_LOIT_TIME", 5000.0),
+    // Lua scripting off (AP_Scripting).
+    ("SCR_ENABLE", 0.0),
+];
+
+/// The companion-loss script's own parameters and the defaults it declares
+/// (deploy/ardupilot/sarpilot_companion_loss.lua): they exist only while it runs.
+const COMPANION_LOSS_SCRIPT: &[(&str, f32)] = &[
+    ("SARC_ENABLE", 1.0),
+    ("SARC_TIMEOUT", 5.0),
+    ("SARC_ACTION", 0.0),
+    ("SARC_BRAKE_S", 3.0),
+    ("SARC_COMPID", 191.0),
 ];
 
 const PX4: &[(&str, f32)] = &[
@@ -27,6 +39,9 @@ const PX4: &[(&str, f32)] = &[
     ("MPC_LAND_ALT2", 5.0),
     ("RTL_RETURN_ALT", 60.0),
     ("RTL_LAND_DELAY", 0.0),
+    // commander_params.c: the offboard-loss timeout and action (0 Position mode).
+    ("COM_OF_LOSS_T", 1.0),
+    ("COM_OBL_RC_ACT", 0.0),
 ];
 
 #[derive(Debug, Clone, PartialEq)]
@@ -44,6 +59,28 @@ impl Parameters {
         Self {
             autopilot,
             values: table.to_vec(),
+        }
+    }
+
+    /// The companion-loss Lua script installed on the SD card, with scripting on (ArduCopter):
+    /// its parameters appear once it runs, after the boot.
+    pub fn install_companion_loss_script(&mut self) {
+        if self.autopilot != Autopilot::ArduCopter {
+            return;
+        }
+        for &(name, value) in COMPANION_LOSS_SCRIPT {
+            if self.get(name).is_none() {
+                self.values.push((name, value));
+            }
+        }
+        let _ = self.set("SCR_ENABLE", 1.0);
+    }
+
+    /// What a boot makes of them: with scripting off no script runs, so its parameters are
+    /// gone.
+    pub fn boot(&mut self) {
+        if self.get("SCR_ENABLE").is_some_and(|v| v != 1.0) {
+            self.values.retain(|(name, _)| !name.starts_with("SARC_"));
         }
     }
 
@@ -181,6 +218,21 @@ mod tests {
         assert_eq!(p.landing_descent_mps(20.0), 1.5);
         assert!((p.landing_descent_mps(7.5) - 1.1).abs() < 1e-6);
         assert!((p.landing_descent_mps(2.0) - 0.7).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_companion_loss_script_parameters_exist_only_while_it_runs() {
+        let mut p = Parameters::defaults(Autopilot::ArduCopter);
+        assert_eq!(p.get("SCR_ENABLE"), Some(0.0));
+        assert_eq!(p.get("SARC_ENABLE"), None);
+        p.install_companion_loss_script();
+        p.boot();
+        assert_eq!((p.get("SCR_ENABLE"), p.get("SARC_ENABLE")), (Some(1.0), Some(1.0)));
+        p.set("SCR_ENABLE", 0.0).expect("known");
+        p.boot();
+        assert_eq!(p.get("SARC_TIMEOUT"), None);
+        let px4 = Parameters::defaults(Autopilot::Px4);
+        assert_eq!(px4.get("COM_OBL_RC_ACT"), Some(0.0), "PX4's default");
     }
 
     #[test]

@@ -26,8 +26,12 @@ pub struct VehicleParams {
     pub offboard_loss_s: f64,
     /// PX4 refuses OFFBOARD until setpoints have streamed this long.
     pub offboard_prestream_s: f64,
-    /// After offboard loss PX4 holds this long, then returns (COM_OBL_RC_ACT).
+    /// After offboard loss PX4 holds this long (COM_FAIL_ACT_T), then takes COM_OBL_RC_ACT.
     pub failsafe_hold_s: f64,
+    /// The autopilot's own pre-arm checks pass this long after GPS and the EKF are ready
+    /// (a real one converges its estimator, checks its sensors): arming is refused before,
+    /// and SYS_STATUS says so.
+    pub prearm_delay_s: f64,
     /// The autopilot's parameters: the return's speeds, altitude and wait, the landing's
     /// descent.
     pub parameters: Parameters,
@@ -64,13 +68,20 @@ impl VehicleParams {
             offboard_loss_s: 1.0,
             offboard_prestream_s: 1.0,
             failsafe_hold_s: 3.0,
+            prearm_delay_s: 2.0,
             parameters: {
                 let mut parameters = Parameters::defaults(autopilot);
-                // Set as the README asks (above the search altitude), lower than PX4's 60 m
-                // default; ArduCopter's WPNAV_SPEED matches the airframe's 12 m/s.
+                // Set as the README asks (above the search altitude, a return when the
+                // companion dies), lower than PX4's 60 m default; ArduCopter's WPNAV_SPEED
+                // matches the airframe's 12 m/s, and it runs the companion-loss script.
                 let set = match autopilot {
-                    Autopilot::Px4 => parameters.set("RTL_RETURN_ALT", 15.0),
-                    Autopilot::ArduCopter => parameters.set("WPNAV_SPEED", 1200.0),
+                    Autopilot::Px4 => parameters
+                        .set("RTL_RETURN_ALT", 15.0)
+                        .and_then(|()| parameters.set("COM_OBL_RC_ACT", 3.0)),
+                    Autopilot::ArduCopter => {
+                        parameters.install_companion_loss_script();
+                        parameters.set("WPNAV_SPEED", 1200.0)
+                    }
                 };
                 debug_assert!(set.is_ok());
                 parameters
@@ -133,7 +144,8 @@ pub struct SimVehicle {
 }
 
 impl SimVehicle {
-    pub fn new(params: VehicleParams) -> Self {
+    pub fn new(mut params: VehicleParams) -> Self {
+        params.parameters.boot();
         let [n, e] = params.home_ned;
         let horizontal =
             PointMass::new(Vec2::new(n, e), params.max_speed_mps, params.max_accel_mps2);
@@ -172,6 +184,25 @@ impl SimVehicle {
     /// GPS has a fix and the EKF an origin.
     pub fn ready(&self) -> bool {
         self.time_s >= self.params.startup_s
+    }
+
+    /// The autopilot's own pre-arm checks pass (always while armed, as both report it).
+    pub fn prearm_ok(&self) -> bool {
+        self.armed
+            || (self.time_s >= self.params.startup_s + self.params.prearm_delay_s
+                && self.battery_fraction() > 0.05)
+    }
+
+    /// The offboard-loss timeout: PX4's COM_OF_LOSS_T.
+    fn offboard_loss_s(&self) -> f64 {
+        match self.params.autopilot {
+            Autopilot::Px4 => self
+                .params
+                .parameters
+                .get("COM_OF_LOSS_T")
+                .map_or(self.params.offboard_loss_s, f64::from),
+            Autopilot::ArduCopter => self.params.offboard_loss_s,
+        }
     }
 
     fn behaviour(&self) -> Option<ModeBehaviour> {
@@ -274,7 +305,7 @@ impl SimVehicle {
         }
         let continuing = self
             .last_setpoint
-            .is_some_and(|last| wall_s - last <= self.params.offboard_loss_s);
+            .is_some_and(|last| wall_s - last <= self.offboard_loss_s());
         if !continuing {
             self.stream_started = Some(wall_s);
         }
@@ -320,11 +351,26 @@ impl SimVehicle {
             if self.armed {
                 return MavResult::MAV_RESULT_ACCEPTED;
             }
-            if !self.ready() {
-                return self.refuse("Arming denied: GPS and EKF not ready");
-            }
-            if self.battery_fraction() <= 0.05 {
-                return self.refuse("Arming denied: battery low");
+            if !self.prearm_ok() {
+                // As each says it: PX4's commander answers TEMPORARILY_REJECTED after its
+                // health report, ArduPilot FAILED after its "PreArm:" lines.
+                let (why, result) = match (self.params.autopilot, self.ready()) {
+                    (_, _) if self.battery_fraction() <= 0.05 => {
+                        ("Arming denied: battery low", MavResult::MAV_RESULT_DENIED)
+                    }
+                    (Autopilot::Px4, _) => (
+                        "Arming denied: Resolve system health failures first",
+                        MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+                    ),
+                    (Autopilot::ArduCopter, false) => {
+                        ("PreArm: GPS 1: Need 3D Fix", MavResult::MAV_RESULT_FAILED)
+                    }
+                    (Autopilot::ArduCopter, true) => {
+                        ("PreArm: Need Position Estimate", MavResult::MAV_RESULT_FAILED)
+                    }
+                };
+                self.notice(why);
+                return result;
             }
             // Home is where the vehicle is armed.
             let [n, e, _] = self.position_ned();
@@ -382,6 +428,11 @@ impl SimVehicle {
         MavResult::MAV_RESULT_ACCEPTED
     }
 
+    /// A SET_MODE (no acknowledgement: the message has none).
+    pub fn set_mode_from_ground(&mut self, custom_mode: u32, wall_s: f64) {
+        let _ = self.set_mode(custom_mode, wall_s);
+    }
+
     fn set_mode(&mut self, custom_mode: u32, wall_s: f64) -> MavResult {
         let Some(behaviour) = self.params.autopilot.behaviour(custom_mode) else {
             return self.refuse("Mode change denied: unsupported mode");
@@ -392,7 +443,7 @@ impl SimVehicle {
                 if self.params.autopilot == Autopilot::Px4 {
                     let streaming = match (self.stream_started, self.last_setpoint) {
                         (Some(start), Some(last)) => {
-                            wall_s - last <= self.params.offboard_loss_s
+                            wall_s - last <= self.offboard_loss_s()
                                 && last - start >= self.params.offboard_prestream_s
                         }
                         _ => false,
@@ -560,7 +611,8 @@ impl SimVehicle {
         }
     }
 
-    /// PX4: setpoints silent for COM_OF_LOSS_T in OFFBOARD means hold, then return.
+    /// PX4: setpoints silent for COM_OF_LOSS_T in OFFBOARD means hold, then COM_OBL_RC_ACT
+    /// (failsafe.cpp), each told in a STATUSTEXT as PX4's failsafe framework does.
     fn offboard_loss_rule(&mut self, wall_s: f64) {
         if self.params.autopilot != Autopilot::Px4 {
             return;
@@ -568,9 +620,12 @@ impl SimVehicle {
         if self.activity == Activity::External {
             let silent = self
                 .last_setpoint
-                .is_none_or(|last| wall_s - last > self.params.offboard_loss_s);
+                .is_none_or(|last| wall_s - last > self.offboard_loss_s());
             if silent {
-                self.notice("Failsafe: offboard lost, holding");
+                self.notice(format!(
+                    "Failsafe activated: entering Hold for {:.0} seconds",
+                    self.params.failsafe_hold_s
+                ));
                 self.failsafe_since = Some(self.time_s);
                 self.enter(ModeBehaviour::Hold, Activity::Holding);
             }
@@ -580,8 +635,16 @@ impl SimVehicle {
             && self.time_s - since >= self.params.failsafe_hold_s
         {
             self.failsafe_since = None;
-            self.notice("Failsafe: returning");
-            self.enter(ModeBehaviour::Return, Activity::Returning);
+            self.notice("Failsafe activated");
+            let action = self.params.parameters.get("COM_OBL_RC_ACT").unwrap_or(0.0);
+            match action as i32 {
+                3 => self.enter(ModeBehaviour::Return, Activity::Returning),
+                // Land; Terminate and Disarm are not modelled beyond coming down.
+                4 | 6 | 7 => self.enter(ModeBehaviour::Land, Activity::Landing),
+                5 => {}
+                // Position, Altitude, Stabilized: stick-flown, and with no remote it descends.
+                _ => self.enter(ModeBehaviour::Pilot, Activity::PilotFlying),
+            }
         }
     }
 }
@@ -596,7 +659,7 @@ mod tests {
 
     fn ready(autopilot: Autopilot) -> SimVehicle {
         let mut v = SimVehicle::new(VehicleParams::new(autopilot));
-        while !v.ready() {
+        while !v.prearm_ok() {
             v.step(0.02, 0.0);
         }
         v
@@ -638,13 +701,22 @@ mod tests {
     }
 
     #[test]
-    fn arming_waits_for_gps() {
+    fn arming_waits_for_the_prearm_checks_after_gps_and_refuses_as_each_autopilot() {
         let mut v = SimVehicle::new(VehicleParams::new(Autopilot::Px4));
-        assert_eq!(arm(&mut v, 0.0), MavResult::MAV_RESULT_DENIED);
-        assert!(v.notices.iter().any(|n| n.contains("GPS")));
+        assert_eq!(arm(&mut v, 0.0), MavResult::MAV_RESULT_TEMPORARILY_REJECTED);
+        assert!(v.notices.iter().any(|n| n.starts_with("Arming denied")));
+        // GPS and home, but the checks still running: refused, and SYS_STATUS says so.
+        while !v.ready() {
+            v.step(0.02, 0.0);
+        }
+        assert!(!v.prearm_ok());
+        assert_eq!(arm(&mut v, 0.0), MavResult::MAV_RESULT_TEMPORARILY_REJECTED);
         let mut v = ready(Autopilot::Px4);
         assert_eq!(arm(&mut v, 0.0), MavResult::MAV_RESULT_ACCEPTED);
-        assert!(v.armed);
+        assert!(v.armed && v.prearm_ok());
+        let mut copter = SimVehicle::new(VehicleParams::new(Autopilot::ArduCopter));
+        assert_eq!(arm(&mut copter, 0.0), MavResult::MAV_RESULT_FAILED);
+        assert!(copter.notices.iter().any(|n| n.starts_with("PreArm:")));
     }
 
     #[test]
@@ -771,7 +843,7 @@ mod tests {
         let mut params = VehicleParams::new(Autopilot::Px4);
         params.max_altitude_m = Some(12.0);
         let mut v = SimVehicle::new(params);
-        while !v.ready() {
+        while !v.prearm_ok() {
             v.step(0.02, 0.0);
         }
         let mut wall = 0.0;
