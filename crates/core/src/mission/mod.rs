@@ -6,11 +6,13 @@ mod config;
 mod flight_mode;
 mod record;
 mod return_profile;
+mod start_gate;
 
 pub use config::{FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig};
 pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
 pub use return_profile::ReturnProfile;
+pub use start_gate::{CompanionLoss, PREARM_PATIENCE_S};
 
 use crate::fleet::{FleetMessage, FleetNews, FleetSettings, FleetState, MemberStatus, Verdict};
 use crate::geo::Vec2;
@@ -119,6 +121,13 @@ pub struct VehicleView {
     pub mode: Option<FlightMode>,
     /// Reboots of the autopilot seen so far.
     pub reboots: u32,
+    /// The autopilot's own pre-arm checks pass (SYS_STATUS); `None` until it says.
+    pub prearm_ok: Option<bool>,
+    /// How long ago the autopilot told of a failsafe of its own (a STATUSTEXT).
+    pub failsafe_notice_age_s: Option<f64>,
+    /// How long ago it acknowledged a mode command to another system (a ground station),
+    /// and that system's id.
+    pub ground_mode_command: Option<(u8, f64)>,
 }
 
 /// Who took the vehicle from us, and why we think so.
@@ -126,8 +135,13 @@ pub struct VehicleView {
 pub enum TakeoverCause {
     /// A mode flown from the remote: the pilot flipped the switch.
     Pilot,
-    /// The autopilot went to hold, return or land by itself (its own failsafe).
+    /// The autopilot went to hold, return or land by itself, and said so (its failsafe).
     AutopilotFailsafe,
+    /// A ground station commanded the mode (the autopilot acknowledged it to that system).
+    GroundStation,
+    /// Hold, return or land with no failsafe told: a mode command from a ground station or
+    /// a switch on the remote that sarpilot does not see.
+    ModeCommand,
     /// A mode sarpilot does not know.
     ModeChange,
     /// The autopilot disarmed.
@@ -141,6 +155,8 @@ impl TakeoverCause {
         match self {
             TakeoverCause::Pilot => "pilot",
             TakeoverCause::AutopilotFailsafe => "autopilot-failsafe",
+            TakeoverCause::GroundStation => "ground-station",
+            TakeoverCause::ModeCommand => "mode-command",
             TakeoverCause::ModeChange => "mode-change",
             TakeoverCause::Disarmed => "disarmed",
             TakeoverCause::Reboot => "reboot",
@@ -158,6 +174,8 @@ pub enum OperatorCommand {
 /// A host operation that can fail, for `Event::CommandFailed`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Operation {
+    /// The arming of a take-off: the autopilot refused (its pre-arm checks).
+    Arm,
     TakeOff,
     TakeControl,
     ReturnToLaunch,
@@ -195,6 +213,9 @@ pub enum Event {
     },
     /// News from another drone of the fleet (after [`Mission::join_fleet`]).
     Fleet(FleetMessage),
+    /// What the autopilot does if sarpilot dies, read from its parameters (after
+    /// [`Mission::check_companion_loss`]).
+    CompanionLoss(CompanionLoss),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -315,10 +336,14 @@ pub struct Mission {
     persisted_at: f64,
     /// Preflight has said it will not take off outside the geofence.
     fence_refusal_logged: bool,
+    /// The autopilot's pre-arm checks and the companion-loss setting, before a take-off.
+    start_gate: start_gate::StartGate,
     /// The fleet this drone searches with, if any.
     fleet: Option<FleetState>,
     /// Cells the camera was flown to in this life, patrol included.
     cells_looked: u64,
+    /// The distinct cells looked at in the patrol in this life (SAR_CELLS before a report).
+    patrolled: BTreeSet<Cell>,
 }
 
 /// A deadline that belongs to one phase.
@@ -347,6 +372,24 @@ impl PhaseTimer {
 const CONTROL_CONFIRM_S: f64 = 2.0;
 /// A failed take-off is tried again from preflight after this long.
 const RETRY_TAKE_OFF_AFTER_S: f64 = 5.0;
+/// What the autopilot told this long before a mode change explains it.
+const MODE_NEWS_S: f64 = 5.0;
+
+/// Who put the vehicle in an autonomous mode (hold, return, land) that sarpilot did not ask
+/// for, as the autopilot tells it: an acknowledgement to a ground station's command, else a
+/// failsafe notice (PX4 "Failsafe activated", ArduPilot "... Failsafe"); neither means a
+/// command sarpilot does not see (PX4 and ArduPilot send a command's ACK only where its
+/// sender is).
+fn who_switched(view: &VehicleView) -> TakeoverCause {
+    let recent = |age: f64| age <= MODE_NEWS_S;
+    if view.ground_mode_command.is_some_and(|(_, age)| recent(age)) {
+        TakeoverCause::GroundStation
+    } else if view.failsafe_notice_age_s.is_some_and(recent) {
+        TakeoverCause::AutopilotFailsafe
+    } else {
+        TakeoverCause::ModeCommand
+    }
+}
 /// The record is written at least this often in flight, for its flight time.
 const PERSIST_EVERY_S: f64 = 5.0;
 /// A fleet member repeats its latest report to the others for this long after the sighting
@@ -400,9 +443,11 @@ impl Mission {
             resume_policy: ResumePolicy::Return,
             keep_record: false,
             fence_refusal_logged: false,
+            start_gate: start_gate::StartGate::default(),
             persisted_at: f64::NEG_INFINITY,
             fleet: None,
             cells_looked: 0,
+            patrolled: BTreeSet::new(),
         })
     }
 
@@ -436,6 +481,35 @@ impl Mission {
     /// (the default) or `Search` from where it is.
     pub fn set_resume_policy(&mut self, policy: ResumePolicy) {
         self.resume_policy = policy;
+    }
+
+    /// The host reads the autopilot's companion-loss parameters and sends
+    /// [`Event::CompanionLoss`]: an automatic start waits for it, and refuses a setting that
+    /// would not bring the drone home unless `accept_unsafe`.
+    pub fn check_companion_loss(&mut self, accept_unsafe: bool) {
+        self.start_gate.check_companion_loss = true;
+        self.start_gate.accept_unsafe = accept_unsafe;
+    }
+
+    fn on_companion_loss(&mut self, verdict: CompanionLoss, now: f64, out: &mut Vec<Action>) {
+        if verdict.comes_home {
+            self.log(out, Level::Info, verdict.summary.clone(), vec![]);
+        } else {
+            self.log(
+                out,
+                Level::Warn,
+                verdict.summary.clone(),
+                vec![("COMPANION_LOSS", "no-return".into())],
+            );
+            out.push(Action::Status(format!(
+                "no RTL if sarpilot dies: {}",
+                verdict.fix
+            )));
+        }
+        self.start_gate.set_companion_loss(verdict);
+        if self.phase == Phase::Preflight {
+            self.preflight(now, out);
+        }
     }
 
     /// Whether the record should outlive a landing (the flight ended under a takeover).
@@ -491,6 +565,18 @@ impl Mission {
         &self.searched
     }
 
+    /// The distinct cells the camera has looked at in the current sweep, as SAR_CELLS and
+    /// SEARCH_STATUS `cells_searched` tell it: before a report the search acts on, the
+    /// patrol's in this life of the daemon; from such a report on, those searched since the
+    /// latest one (0 again at each new report).
+    pub fn cells_in_sweep(&self) -> usize {
+        if self.has_search() {
+            self.searched.len()
+        } else {
+            self.patrolled.len()
+        }
+    }
+
     pub fn grid(&self) -> &Grid {
         &self.grid
     }
@@ -542,6 +628,7 @@ impl Mission {
             Event::Shutdown { hold } => self.on_shutdown(hold, now, &mut out),
             Event::Fleet(message) => self.on_fleet(message, now, &mut out),
             Event::ReturnProfile(profile) => self.on_return_profile(profile, &mut out),
+            Event::CompanionLoss(verdict) => self.on_companion_loss(verdict, now, &mut out),
             Event::FailsafeLimits(limits) => {
                 self.config.failsafe = limits;
                 self.log(
@@ -985,12 +1072,12 @@ impl Mission {
                 Some(FlightMode::Other(_)) => Some(TakeoverCause::ModeChange),
                 Some(
                     FlightMode::Takeoff | FlightMode::Hold | FlightMode::Return | FlightMode::Land,
-                ) => Some(TakeoverCause::AutopilotFailsafe),
+                ) => Some(who_switched(&view)),
             }
         };
         let Some(cause) = cause else { return false };
         let resume = match self.phase {
-            Phase::TakingOff if self.sightings.is_empty() => Phase::Patrol,
+            Phase::TakingOff if !self.has_search() => Phase::Patrol,
             Phase::TakingOff => Phase::Dash,
             Phase::Found => Phase::Search,
             phase => phase,
@@ -1003,7 +1090,17 @@ impl Mission {
                 "the pilot took control (mode switch on the remote)".to_string()
             }
             TakeoverCause::AutopilotFailsafe => format!(
-                "the autopilot switched to {:?} on its own",
+                "the autopilot's failsafe switched to {:?} (it said so)",
+                view.mode.unwrap_or(FlightMode::Other(0))
+            ),
+            TakeoverCause::GroundStation => format!(
+                "a ground station (system {}) commanded {:?}",
+                view.ground_mode_command.map_or(0, |(system, _)| system),
+                view.mode.unwrap_or(FlightMode::Other(0))
+            ),
+            TakeoverCause::ModeCommand => format!(
+                "switched to {:?} by a mode command (a ground station or the remote), no \
+                 failsafe told",
                 view.mode.unwrap_or(FlightMode::Other(0))
             ),
             TakeoverCause::ModeChange => {
@@ -1134,7 +1231,7 @@ impl Mission {
         self.return_reason = record.return_reason.clone();
         let flying_search = record.phase.is_searching() || record.phase == Phase::LinkLost;
         let here = view.position.unwrap_or(Vec2::ZERO);
-        let search_phase = if self.sightings.is_empty() {
+        let search_phase = if !self.has_search() {
             Phase::Patrol
         } else {
             Phase::Search
@@ -1235,6 +1332,35 @@ impl Mission {
             return;
         }
         if v.gps_ok && v.home_set && battery_ok && v.position.is_some() && self.link_up {
+            let automatic = !self.start_requested;
+            match self.start_gate.check(automatic, v.prearm_ok, now) {
+                start_gate::Gate::Open => {}
+                start_gate::Gate::OpenAccepted(text) => {
+                    if let Some(text) = text {
+                        self.log(out, Level::Warn, text, vec![]);
+                    }
+                }
+                start_gate::Gate::Wait(text) => {
+                    if let Some(text) = text {
+                        self.log(out, Level::Info, text, vec![]);
+                    }
+                    return;
+                }
+                start_gate::Gate::Refuse(text) => {
+                    if let Some(text) = text {
+                        self.log(
+                            out,
+                            Level::Warn,
+                            text,
+                            vec![("COMPANION_LOSS", "no-return".into())],
+                        );
+                        out.push(Action::Status(
+                            "sarpilot: auto start refused, no RTL if it dies".into(),
+                        ));
+                    }
+                    return;
+                }
+            }
             self.flight_altitude_m = self.config.search.altitude_m;
             self.lose_control();
             self.armed_seen = false;
@@ -1270,7 +1396,7 @@ impl Mission {
             .vehicle
             .and_then(|v| v.battery_percent)
             .map(|b| (now, b));
-        if self.sightings.is_empty() {
+        if !self.has_search() {
             self.set_phase(Phase::Patrol, "at search altitude, patrolling", now, out);
         } else {
             self.set_phase(
@@ -1306,6 +1432,8 @@ impl Mission {
         self.cells_looked += 1;
         if matches!(self.phase, Phase::Dash | Phase::Search) {
             self.searched.insert(self.grid.nearest_cell(target));
+        } else if self.phase == Phase::Patrol {
+            self.patrolled.insert(self.grid.nearest_cell(target));
         }
         if self.fleet.is_some() {
             let centre = self.grid.center(self.grid.nearest_cell(target));
@@ -1342,6 +1470,11 @@ impl Mission {
         if self.accept_sighting(sighting, now, out) && self.fleet.is_some() {
             out.push(Action::Fleet(FleetNews::Report(sighting)));
         }
+    }
+
+    /// A sighting to search from: one is known and the strategy acts on reports.
+    pub fn has_search(&self) -> bool {
+        !self.sightings.is_empty() && self.strategy.acts_on_reports()
     }
 
     /// A sighting already planned from (the same place and heading).
@@ -1411,6 +1544,21 @@ impl Mission {
         if self.sightings.len() > MAX_SIGHTINGS {
             let excess = self.sightings.len() - MAX_SIGHTINGS;
             self.sightings.drain(..excess);
+        }
+        if !self.strategy.acts_on_reports() {
+            // Kept in the record (and passed on to a fleet), but this strategy patrols on.
+            self.log(
+                out,
+                Level::Info,
+                format!(
+                    "report kept; strategy {} does not act on reports, the patrol goes on",
+                    self.strategy.name()
+                ),
+                fields,
+            );
+            out.push(Action::Status("sarpilot: report kept, patrol goes on".into()));
+            self.persist(now, out);
+            return true;
         }
         self.searched.clear();
         self.searched_before_restart.clear();
@@ -1582,19 +1730,29 @@ impl Mission {
         now: f64,
         out: &mut Vec<Action>,
     ) {
-        self.log(
-            out,
-            Level::Error,
-            format!("{operation:?} failed: {reason}"),
-            vec![],
-        );
+        if operation == Operation::Arm {
+            // The autopilot's own checks said no: what it said, and a retry, not an error.
+            self.log(
+                out,
+                Level::Warn,
+                format!("{reason}; preflight again in {RETRY_TAKE_OFF_AFTER_S:.0} s"),
+                vec![("ARM_REFUSED", reason.to_string())],
+            );
+        } else {
+            self.log(
+                out,
+                Level::Error,
+                format!("{operation:?} failed: {reason}"),
+                vec![],
+            );
+        }
         match operation {
-            Operation::TakeOff if self.phase != Phase::TakingOff => {}
-            Operation::TakeOff if self.vehicle.is_some_and(|v| v.in_air) => {
+            Operation::TakeOff | Operation::Arm if self.phase != Phase::TakingOff => {}
+            Operation::TakeOff | Operation::Arm if self.vehicle.is_some_and(|v| v.in_air) => {
                 // Never arm and take off again in the air.
                 self.return_home("take-off failed in the air", now, out);
             }
-            Operation::TakeOff => {
+            Operation::TakeOff | Operation::Arm => {
                 // On the ground: try again in a while from preflight, the checks first.
                 self.airborne_since = None;
                 self.set_phase(Phase::Preflight, "take-off failed", now, out);

@@ -41,6 +41,9 @@ fn view(x: f64, y: f64) -> VehicleView {
         battery_percent: Some(90.0),
         mode: Some(FlightMode::External),
         reboots: 0,
+        prearm_ok: Some(true),
+        failsafe_notice_age_s: None,
+        ground_mode_command: None,
     }
 }
 
@@ -625,10 +628,11 @@ fn a_pilot_takeover_is_noticed_commands_nothing_and_resumes_when_given_back() {
 fn an_autopilot_failsafe_is_followed_to_the_ground_and_the_record_kept() {
     let (mut m, now) = patrolling();
     m.handle(Event::Vehicle(view(0.0, 0.0)), now);
-    let a = m.handle(
-        Event::Vehicle(in_mode(0.0, 0.0, FlightMode::Return)),
-        now + 1.0,
-    );
+    let told = VehicleView {
+        failsafe_notice_age_s: Some(0.2),
+        ..in_mode(0.0, 0.0, FlightMode::Return)
+    };
+    let a = m.handle(Event::Vehicle(told), now + 1.0);
     assert_eq!(m.phase(), Phase::TakenOver);
     assert_eq!(m.takeover(), Some(TakeoverCause::AutopilotFailsafe));
     assert!(!commands_the_autopilot(&a));
@@ -935,4 +939,265 @@ fn a_second_pass_over_searched_cells_is_flown_not_hovered() {
         m.searched_cells().len()
     );
     assert!(m.phase().is_searching(), "{:?} at {now}", m.phase());
+}
+
+fn takeover_record(actions: &[Action]) -> &LogRecord {
+    logs(actions)
+        .into_iter()
+        .find(|r| r.fields.contains(&("FAILSAFE", "takeover".to_string())))
+        .expect("a takeover record")
+}
+
+/// Who switched the vehicle to Hold, as the autopilot tells it: a failsafe it announced, a
+/// ground station's command it was seen to get, or neither (a mode command sarpilot does
+/// not see): only the first is the autopilot's failsafe.
+#[test]
+fn a_hold_is_named_after_who_chose_it() {
+    let hold = |told: Option<f64>, ground: Option<(u8, f64)>| VehicleView {
+        failsafe_notice_age_s: told,
+        ground_mode_command: ground,
+        ..in_mode(0.0, 0.0, FlightMode::Hold)
+    };
+    let cases = [
+        (hold(Some(0.5), None), TakeoverCause::AutopilotFailsafe, "failsafe"),
+        (hold(None, Some((255, 0.3))), TakeoverCause::GroundStation, "system 255"),
+        (hold(Some(0.5), Some((255, 0.3))), TakeoverCause::GroundStation, "system 255"),
+        (hold(None, None), TakeoverCause::ModeCommand, "no failsafe told"),
+        // News older than the switch explains nothing.
+        (hold(Some(60.0), Some((255, 60.0))), TakeoverCause::ModeCommand, "mode command"),
+    ];
+    for (view_in_hold, cause, says) in cases {
+        let (mut m, now) = patrolling();
+        m.handle(Event::Vehicle(view(0.0, 0.0)), now);
+        let a = m.handle(Event::Vehicle(view_in_hold), now + 1.0);
+        assert_eq!(m.takeover(), Some(cause), "{view_in_hold:?}");
+        let record = takeover_record(&a);
+        assert!(
+            record.fields.contains(&("TAKEOVER", cause.name().to_string())),
+            "{record:?}"
+        );
+        assert!(record.message.contains(says), "{}", record.message);
+        assert!(!commands_the_autopilot(&a), "{a:?}");
+    }
+    assert_ne!(
+        TakeoverCause::GroundStation.name(),
+        TakeoverCause::AutopilotFailsafe.name()
+    );
+}
+
+fn lawn_mower() -> MissionConfig {
+    let mut config = config();
+    config.search.strategy = crate::planner::StrategyKind::LawnMower;
+    config
+}
+
+/// The README: the lawn-mower ignores reports. A report is kept (and counted), the patrol
+/// flies on to the very targets it would have flown without it.
+#[test]
+fn the_lawn_mower_keeps_a_report_and_patrols_on() {
+    let start = |config: MissionConfig| {
+        let mut m = Mission::new(config, true).unwrap();
+        m.handle(Event::LinkUp, 0.0);
+        m.handle(Event::Vehicle(on_ground()), 0.1);
+        m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
+        let now = fly(&mut m, 10.0, 5);
+        (m, now)
+    };
+    let (mut reported, now) = start(lawn_mower());
+    let (mut unreported, _) = start(lawn_mower());
+    let a = reported.handle(Event::Sighting(sighting(60.0, 60.0, 90.0, now)), now);
+    assert_eq!(reported.phase(), Phase::Patrol);
+    assert!(!reported.has_search());
+    assert_eq!(reported.latest_report(), Some(Vec2::new(60.0, 60.0)));
+    assert!(
+        logs(&a)
+            .iter()
+            .any(|r| r.message.contains("does not act on reports")),
+        "{a:?}"
+    );
+    for step in 0..30 {
+        assert_eq!(reported.target(), unreported.target(), "step {step}");
+        fly(&mut reported, now + f64::from(step), 1);
+        fly(&mut unreported, now + f64::from(step), 1);
+        assert_eq!(reported.phase(), Phase::Patrol, "step {step}");
+    }
+    // The weight-based search does act on the same report.
+    let mut config = config();
+    config.search.strategy = crate::planner::StrategyKind::WeightBased;
+    let (mut searching, now) = start(config);
+    searching.handle(Event::Sighting(sighting(60.0, 60.0, 90.0, now)), now);
+    assert_eq!(searching.phase(), Phase::Dash);
+}
+
+/// SAR_CELLS / SEARCH_STATUS `cells_searched`: the distinct cells looked at in the patrol
+/// until a report, then the search's since the latest report.
+#[test]
+fn the_cells_counter_counts_the_patrol_then_the_search() {
+    let (mut m, now) = patrolling();
+    assert_eq!(m.cells_in_sweep(), 0);
+    let now = fly(&mut m, now, 12);
+    assert_eq!(m.cells_in_sweep(), 12, "the patrol's cells");
+    m.handle(Event::Sighting(sighting(30.0, 30.0, 45.0, now)), now);
+    assert_eq!(m.phase(), Phase::Dash);
+    assert_eq!(m.cells_in_sweep(), 0, "a new sweep from the report");
+    fly(&mut m, now, 4);
+    assert_eq!(m.cells_in_sweep(), 4);
+    assert_eq!(m.cells_in_sweep(), m.searched_cells().len());
+    // A lawn-mower's patrol goes on counting through a report it does not act on, and a
+    // second pass over the area counts each cell once (10 x 10 cells).
+    let mut m = Mission::new(lawn_mower(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
+    let now = fly(&mut m, 10.0, 20);
+    m.handle(Event::Sighting(sighting(0.0, 0.0, 90.0, now)), now);
+    let now = fly(&mut m, now, 10);
+    assert_eq!(m.cells_in_sweep(), 30);
+    fly(&mut m, now, 150);
+    assert_eq!(m.cells_in_sweep(), 100);
+}
+
+fn unsafe_verdict() -> CompanionLoss {
+    CompanionLoss::stays_out(
+        "if sarpilot dies, PX4 would not come home: COM_OBL_RC_ACT 0 (Position mode); set \
+         COM_OBL_RC_ACT to 3 (Return)",
+        "set COM_OBL_RC_ACT 3",
+    )
+}
+
+fn statuses(actions: &[Action]) -> Vec<&str> {
+    actions
+        .iter()
+        .filter_map(|a| match a {
+            Action::Status(t) => Some(t.as_str()),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn an_automatic_start_waits_for_the_companion_loss_verdict_and_refuses_an_unsafe_one() {
+    let mut m = Mission::new(config(), true).unwrap();
+    m.check_companion_loss(false);
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    assert_eq!(m.phase(), Phase::Preflight, "waits for the parameters");
+    let a = m.handle(Event::CompanionLoss(unsafe_verdict()), 0.5);
+    assert_eq!(m.phase(), Phase::Preflight);
+    let warned: Vec<_> = logs(&a)
+        .into_iter()
+        .filter(|r| r.level == Level::Warn)
+        .collect();
+    assert!(
+        warned
+            .iter()
+            .any(|r| r.message.contains("not taking off automatically")
+                && r.message.contains("COM_OBL_RC_ACT")),
+        "{a:?}"
+    );
+    assert!(
+        warned
+            .iter()
+            .all(|r| r.fields.contains(&("COMPANION_LOSS", "no-return".to_string())))
+    );
+    let told = statuses(&a);
+    assert!(
+        told.iter().any(|t| t.contains("set COM_OBL_RC_ACT 3")),
+        "{told:?}"
+    );
+    assert!(told.iter().all(|t| t.len() <= 50), "a STATUSTEXT: {told:?}");
+    // Said once, not at every vehicle update; and it does not give in with time.
+    for step in 1..100 {
+        let a = m.handle(Event::Vehicle(on_ground()), 0.5 + f64::from(step));
+        assert!(logs(&a).is_empty() && statuses(&a).is_empty(), "{a:?}");
+        run_until(&mut m, 0.5 + f64::from(step));
+    }
+    assert_eq!(m.phase(), Phase::Preflight);
+    // An operator who starts it knowingly is not refused.
+    m.handle(Event::Operator(OperatorCommand::Start), 200.0);
+    assert_eq!(m.phase(), Phase::TakingOff);
+}
+
+#[test]
+fn an_unsafe_companion_loss_setting_accepted_by_the_configuration_takes_off_with_a_warning() {
+    let mut m = Mission::new(config(), true).unwrap();
+    m.check_companion_loss(true);
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::CompanionLoss(unsafe_verdict()), 0.1);
+    let a = m.handle(Event::Vehicle(on_ground()), 0.2);
+    assert_eq!(m.phase(), Phase::TakingOff);
+    assert!(
+        logs(&a)
+            .iter()
+            .any(|r| r.level == Level::Warn && r.message.contains("taking off although")),
+        "{a:?}"
+    );
+    // A safe setting: an info line, and off it goes.
+    let mut m = Mission::new(config(), true).unwrap();
+    m.check_companion_loss(false);
+    m.handle(Event::LinkUp, 0.0);
+    let a = m.handle(
+        Event::CompanionLoss(CompanionLoss::comes_home("PX4 returns (COM_OBL_RC_ACT 3)")),
+        0.1,
+    );
+    assert!(logs(&a).iter().all(|r| r.level == Level::Info), "{a:?}");
+    m.handle(Event::Vehicle(on_ground()), 0.2);
+    assert_eq!(m.phase(), Phase::TakingOff);
+}
+
+#[test]
+fn the_autopilots_prearm_checks_hold_the_take_off_and_a_refused_arm_is_no_error() {
+    let mut m = Mission::new(config(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    let not_ready = VehicleView {
+        prearm_ok: Some(false),
+        ..on_ground()
+    };
+    let a = m.handle(Event::Vehicle(not_ready), 0.1);
+    assert_eq!(m.phase(), Phase::Preflight);
+    assert!(
+        logs(&a)
+            .iter()
+            .any(|r| r.level == Level::Info && r.message.contains("pre-arm checks")),
+        "{a:?}"
+    );
+    let a = m.handle(Event::Vehicle(not_ready), 3.0);
+    assert_eq!(m.phase(), Phase::Preflight);
+    assert!(logs(&a).is_empty(), "said once: {a:?}");
+    let a = m.handle(Event::Vehicle(on_ground()), 4.0);
+    assert_eq!(m.phase(), Phase::TakingOff);
+    assert!(has(&a, &Action::TakeOff { altitude_m: 15.0 }));
+    // The autopilot refuses the arm all the same: a warning with its words, and a retry.
+    let a = m.handle(
+        Event::CommandFailed(
+            Operation::Arm,
+            "the autopilot refused to arm (MAV_RESULT_TEMPORARILY_REJECTED): Arming denied: \
+             Resolve system health failures first"
+                .into(),
+        ),
+        4.5,
+    );
+    let records = logs(&a);
+    assert!(records.iter().all(|r| r.level != Level::Error), "{a:?}");
+    assert!(
+        records.iter().any(|r| r.level == Level::Warn
+            && r.message.contains("Arming denied")
+            && r.fields.iter().any(|(k, _)| *k == "ARM_REFUSED")),
+        "{a:?}"
+    );
+    assert_eq!(m.phase(), Phase::Preflight);
+    run_until(&mut m, 4.5 + RETRY_TAKE_OFF_AFTER_S + 0.1);
+    assert_eq!(m.phase(), Phase::TakingOff);
+    // An autopilot that never sets the bit (older PX4) is asked after a while all the same.
+    let mut m = Mission::new(config(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    let silent = VehicleView {
+        prearm_ok: Some(false),
+        ..on_ground()
+    };
+    m.handle(Event::Vehicle(silent), 0.1);
+    m.handle(Event::Vehicle(silent), PREARM_PATIENCE_S - 1.0);
+    assert_eq!(m.phase(), Phase::Preflight);
+    m.handle(Event::Vehicle(silent), PREARM_PATIENCE_S + 0.2);
+    assert_eq!(m.phase(), Phase::TakingOff);
 }

@@ -63,6 +63,11 @@ pub trait Strategy: Send {
 
     /// The camera looked at the footprint around `centre` and found nobody.
     fn on_looked(&mut self, _centre: Vec2, _ctx: &Context) {}
+
+    /// Whether a sighting changes where it flies (the lawn-mower's does not).
+    fn acts_on_reports(&self) -> bool {
+        true
+    }
 }
 
 /// The strategies this crate ships, by their command-line and scenario-file names.
@@ -217,6 +222,10 @@ impl Strategy for Patrolling {
             self.searching = true;
         }
         Ok(())
+    }
+
+    fn acts_on_reports(&self) -> bool {
+        self.search.is_some()
     }
 
     fn next_target(&mut self, ctx: &Context) -> Option<Vec2> {

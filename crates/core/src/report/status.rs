@@ -22,10 +22,17 @@ pub struct SearchStatus {
     /// The report being searched, degrees x 1e7; UNKNOWN_E7 if none.
     pub search_lat_e7: i32,
     pub search_lon_e7: i32,
+    /// Cells the camera has looked at in the current sweep: before any report, the patrol's
+    /// since take-off; from a report on, those searched since the latest report (0 again
+    /// at each new one).
     pub cells_searched: u32,
+    /// Observer reports accepted since start.
     pub reports_accepted: u32,
+    /// Reports and commands rejected since start (invalid, unsigned, replayed, too many).
     pub reports_rejected: u32,
+    /// Detections received since start.
     pub detections: u32,
+    /// Flight time of this mission, seconds.
     pub flight_time_s: f32,
 }
 
