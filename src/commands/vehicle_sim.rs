@@ -44,6 +44,11 @@ pub struct VehicleSimArgs {
     /// The autopilot reboots this many simulated seconds after start.
     #[arg(long)]
     reboot_at: Option<f64>,
+    /// The autopilot's own pre-arm checks pass this many simulated seconds after GPS and the
+    /// EKF are ready, as a real one's do at boot; until then SYS_STATUS says not ready and an
+    /// arm is refused ("Arming denied" on PX4, "PreArm:" on ArduPilot).
+    #[arg(long)]
+    prearm_delay_s: Option<f64>,
     /// Firmware without EXTENDED_SYS_STATE (no landed state, even when asked).
     #[arg(long)]
     no_extended_sys_state: bool,
@@ -101,6 +106,13 @@ pub fn run(args: &VehicleSimArgs) -> Result<()> {
         config.params.home_ned = [offset.x, offset.y];
     }
     config.params.max_altitude_m = args.max_altitude_m;
+    if let Some(delay) = args.prearm_delay_s {
+        anyhow::ensure!(
+            delay.is_finite() && (0.0..=3600.0).contains(&delay),
+            "--prearm-delay-s must be in [0, 3600]"
+        );
+        config.params.prearm_delay_s = delay;
+    }
     if let Some(at) = args.pilot_takeover_at {
         config.script.push((at, Happening::PilotTakesOver));
         if let Some(after) = args.pilot_gives_back_after {

@@ -25,6 +25,18 @@ impl Clock {
             Clock::Source(read) => read(),
         }
     }
+
+    /// This clock as a function, for the vehicle link to stamp telemetry on: every age the
+    /// mission reads is then in mission seconds.
+    pub fn reader(&self) -> crate::vehicle::LinkClock {
+        match self {
+            Clock::System(started) => {
+                let started = *started;
+                Arc::new(move || started.elapsed().as_secs_f64())
+            }
+            Clock::Source(read) => read.clone(),
+        }
+    }
 }
 
 impl std::fmt::Debug for Clock {

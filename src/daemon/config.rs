@@ -65,6 +65,10 @@ pub struct ControlConfig {
     pub auto_start: bool,
     /// What a drone in the air is told when the daemon is stopped.
     pub on_shutdown: ShutdownAction,
+    /// Let `auto_start` take off although the autopilot would not come home by itself if
+    /// the daemon died (PX4 COM_OBL_RC_ACT not Return; ArduPilot without the companion-loss
+    /// script running). Off, such a start is refused and the parameter to set is named.
+    pub accept_unsafe_companion_loss: bool,
 }
 
 impl Default for ControlConfig {
@@ -72,6 +76,7 @@ impl Default for ControlConfig {
         Self {
             auto_start: false,
             on_shutdown: ShutdownAction::Return,
+            accept_unsafe_companion_loss: false,
         }
     }
 }

@@ -26,7 +26,7 @@ use crate::vehicle::{
 };
 use anyhow::Result;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use tokio::sync::{mpsc, watch};
 
 /// Extras for hosts that embed the daemon (the demo, tests).
@@ -102,9 +102,9 @@ pub fn setpoint(
     }
 }
 
-/// The vehicle state in the mission's frame. No position until home is known: the
-/// mission's frame is placed by it.
-pub fn view_of(state: &VehicleState, now: Instant) -> VehicleView {
+/// The vehicle state in the mission's frame, at `now` on the link's clock (the mission's):
+/// no position until home is known, as the mission's frame is placed by it.
+pub fn view_of(state: &VehicleState, now: f64) -> VehicleView {
     let placed = state.mission_position();
     VehicleView {
         position: placed.map(|(p, _)| p),
@@ -124,6 +124,11 @@ pub fn view_of(state: &VehicleState, now: Instant) -> VehicleView {
         battery_percent: state.battery_percent.map(|b| f64::from(b.value)),
         mode: state.mode,
         reboots: state.reboots,
+        prearm_ok: state.prearm_ok.map(|p| p.value),
+        failsafe_notice_age_s: state.failsafe_notice.as_ref().map(|n| n.age_s(now)),
+        ground_mode_command: state
+            .foreign_mode_command
+            .map(|c| (c.value, c.age_s(now))),
     }
 }
 
@@ -187,9 +192,12 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         }
     };
     mission.set_resume_policy(config.state.resume);
+    mission.check_companion_loss(config.control.accept_unsafe_companion_loss);
 
+    let clock = options.clock.clone().unwrap_or_else(Clock::system);
     let v = &config.vehicle;
     let mut link_config = LinkConfig::new(v.url.clone());
+    link_config.clock = clock.reader();
     link_config.system_id = v.system_id;
     link_config.heartbeat_timeout = Duration::from_secs_f64(v.heartbeat_timeout_s);
     link_config.command_timeout = Duration::from_secs_f64(v.command_timeout_s);
@@ -198,7 +206,6 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     let flight = Arc::new(Flight::new(link.clone(), v.setpoint_rate_hz));
 
     let (events, inbox) = mpsc::unbounded_channel::<Event>();
-    let clock = options.clock.clone().unwrap_or_else(Clock::system);
     let mut tasks = tokio::task::JoinSet::new();
     let validator = Validator::new(config.reports.clone(), config.search.grid()?);
     let gate = Arc::new(InputGate::new(
@@ -261,6 +268,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     tasks.spawn(forward_vehicle_state(link.clone(), events.clone()));
     tasks.spawn(forward_link_status(link.clone(), events.clone()));
     tasks.spawn(forward_return_profile(link.clone(), events.clone()));
+    tasks.spawn(forward_companion_loss(link.clone(), events.clone()));
     if let Some(survivor) = config.virtual_survivor.clone() {
         tasks.spawn(virtual_survivor::play(
             survivor,
@@ -490,6 +498,9 @@ impl Host {
                         Ok(reached) => Event::TookOff {
                             altitude_m: f64::from(reached),
                         },
+                        Err(e @ crate::vehicle::FlightError::ArmRefused { .. }) => {
+                            Event::CommandFailed(Operation::Arm, e.to_string())
+                        }
                         Err(e) => Event::CommandFailed(Operation::TakeOff, e.to_string()),
                     });
                 });
@@ -600,7 +611,7 @@ impl Host {
         use crate::report::{UNKNOWN_E7, to_e7};
         let vehicle = self.flight.link.snapshot();
         let frame = vehicle.mission_frame();
-        let view = view_of(&vehicle, Instant::now());
+        let view = view_of(&vehicle, self.flight.link.now_s());
         let global = |p: Option<Vec2>| {
             p.zip(frame)
                 .map(|(p, f)| f.to_global(p))
@@ -619,7 +630,7 @@ impl Host {
             relative_alt_m: view.altitude_m as f32,
             search_lat_e7,
             search_lon_e7,
-            cells_searched: u32::try_from(self.mission.searched_cells().len()).unwrap_or(u32::MAX),
+            cells_searched: u32::try_from(self.mission.cells_in_sweep()).unwrap_or(u32::MAX),
             reports_accepted: load(&counters.reports_accepted),
             reports_rejected: load(&counters.rejected),
             detections: load(&counters.detections),
@@ -781,7 +792,7 @@ async fn forward_vehicle_state(link: VehicleLink, events: mpsc::UnboundedSender<
             if s.system_id.is_none() {
                 continue;
             }
-            view_of(&s, Instant::now())
+            view_of(&s, link.now_s())
         };
         if events.send(Event::Vehicle(view)).is_err() {
             return;
@@ -833,6 +844,38 @@ async fn forward_return_profile(link: VehicleLink, events: mpsc::UnboundedSender
                 "could not read the autopilot's return parameters ({e}): the battery failsafe \
                  assumes the slowest default return"
             ),
+        }
+    }
+}
+
+/// Reads what the autopilot does if the daemon dies, each time the link comes up, and tells
+/// the mission (which warns, tells the ground and holds an automatic start on a setting that
+/// would not bring the drone home).
+async fn forward_companion_loss(link: VehicleLink, events: mpsc::UnboundedSender<Event>) {
+    let mut status = link.status();
+    status.mark_changed();
+    loop {
+        if status.changed().await.is_err() {
+            return;
+        }
+        if *status.borrow_and_update() != LinkStatus::Up {
+            continue;
+        }
+        let Some(flavour) = link.snapshot().flavour else {
+            continue;
+        };
+        let verdict = match crate::vehicle::companion_loss::read(&link, flavour).await {
+            Ok(verdict) => verdict,
+            Err(e) => crate::mission::CompanionLoss::stays_out(
+                format!(
+                    "could not read the autopilot's companion-loss parameters ({e}): nothing \
+                     says it would come home if sarpilot dies"
+                ),
+                "check its parameters",
+            ),
+        };
+        if events.send(Event::CompanionLoss(verdict)).is_err() {
+            return;
         }
     }
 }

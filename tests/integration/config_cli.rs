@@ -280,3 +280,60 @@ fn a_reload_checks_the_file_before_it_signals_the_daemon() {
     assert_eq!(bad.status.code(), Some(78));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `check-config --vehicle URL` against a live autopilot (vehicle-sim): what it does if the
+/// daemon dies, and exit 78 where it would not come home.
+fn check_vehicle(flavour: &str, sim_args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
+    let sim = crate::common::daemon::VehicleSim::start(flavour, sim_args);
+    let mut command = Command::new(BIN);
+    command.args([
+        "check-config",
+        "--config",
+        SHIPPED,
+        "--vehicle",
+        &format!("udpout:127.0.0.1:{}", sim.port),
+    ]);
+    for (k, v) in env {
+        command.env(k, v);
+    }
+    let out = command.output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn check_config_against_a_live_autopilot_names_an_unsafe_companion_loss_setting() {
+    for (flavour, args, parameter) in [
+        ("px4", &["--param", "COM_OBL_RC_ACT=0"][..], "COM_OBL_RC_ACT"),
+        ("ardupilot", &["--param", "SCR_ENABLE=0"][..], "SCR_ENABLE"),
+        ("ardupilot", &["--param", "SARC_ENABLE=0"][..], "SARC_ENABLE"),
+    ] {
+        let (code, stdout, stderr) = check_vehicle(flavour, args, &[]);
+        assert_eq!(code, 78, "{flavour} {args:?}: {stdout}\n{stderr}");
+        assert!(
+            stderr.contains(&format!("set {parameter} ")),
+            "{flavour}: {stderr}"
+        );
+        assert!(stdout.contains("companion loss:"), "{stdout}");
+        // Accepted by the configuration: said, and not a failure.
+        let accepted = [("SARPILOT__CONTROL__ACCEPT_UNSAFE_COMPANION_LOSS", "true")];
+        let (code, stdout, stderr) = check_vehicle(flavour, args, &accepted);
+        assert_eq!(code, 0, "{stdout}\n{stderr}");
+        assert!(stdout.contains("accepted by"), "{stdout}");
+    }
+}
+
+#[test]
+fn check_config_against_a_live_autopilot_set_as_documented_passes() {
+    for (flavour, says) in [
+        ("px4", "PX4 returns home"),
+        ("ardupilot", "the companion-loss script returns"),
+    ] {
+        let (code, stdout, stderr) = check_vehicle(flavour, &[], &[]);
+        assert_eq!(code, 0, "{flavour}: {stdout}\n{stderr}");
+        assert!(stdout.contains(says), "{flavour}: {stdout}");
+    }
+}

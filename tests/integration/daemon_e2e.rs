@@ -390,3 +390,35 @@ fn a_record_that_no_longer_fits_is_set_aside_not_a_crash_loop() {
         "the record is kept aside"
     );
 }
+
+/// A normal start on an autopilot that is not ready at boot for a while, as both are: the
+/// daemon waits for the pre-arm checks in SYS_STATUS, and nothing in its log is an ERROR.
+fn a_normal_start_logs_no_error(flavour: &str) {
+    let sim = VehicleSim::start(flavour, &["--prearm-delay-s", "15"]);
+    let daemon = Daemon::new(
+        &format!("no-error-{flavour}"),
+        &sim,
+        &format!("{SMALL_AREA}\n[failsafe]\nflight_time_limit_s = 8.0\n"),
+    );
+    let log = daemon.run(Duration::from_secs(90));
+    assert_logged(
+        &log,
+        &[
+            "waiting for the autopilot's own pre-arm checks",
+            "phase preflight -> taking-off",
+            "-> landed",
+        ],
+    );
+    assert!(!log.contains(" ERROR "), "{log}");
+    assert!(!log.contains("ARM_REFUSED"), "{log}");
+}
+
+#[test]
+fn a_normal_start_on_px4_logs_no_error() {
+    a_normal_start_logs_no_error("px4");
+}
+
+#[test]
+fn a_normal_start_on_ardupilot_logs_no_error() {
+    a_normal_start_logs_no_error("ardupilot");
+}

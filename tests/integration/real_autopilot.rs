@@ -5,8 +5,8 @@
 
 use crate::common::daemon::SMALL_AREA;
 use crate::common::free_udp_port;
-use sarpilot::daemon::{self, DaemonConfig, HostEvent, RunOptions, RunSummary};
-use sarpilot::mission::Phase;
+use sarpilot::daemon::{self, Clock, DaemonConfig, HostEvent, RunOptions, RunSummary};
+use sarpilot::mission::{Level, LogRecord, Phase};
 use sarpilot::sitl::{Autopilot, Happening, ModeBehaviour, Sitl, SitlConfig};
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
@@ -17,6 +17,8 @@ struct Flight {
     sitl: Sitl,
     logs: mpsc::UnboundedReceiver<HostEvent>,
     seen: Vec<String>,
+    /// Every record so far, with its mission time.
+    records: Vec<(f64, LogRecord)>,
     run: tokio::task::JoinHandle<anyhow::Result<RunSummary>>,
     _dir: TempDir,
 }
@@ -29,15 +31,42 @@ impl Drop for TempDir {
     }
 }
 
+/// How a flight's daemon runs, besides its sections.
+struct Options {
+    speedup: f64,
+    /// The daemon flies by the simulated vehicle's clock, as the demo does (else by the
+    /// system's, as `sarpilot run` does).
+    vehicle_clock: bool,
+    /// Edits of the base configuration, `(text, replacement)`: its keys changed, others
+    /// added to its sections.
+    edits: &'static [(&'static str, &'static str)],
+}
+
+const DEFAULT: Options = Options {
+    speedup: SPEEDUP,
+    vehicle_clock: false,
+    edits: &[],
+};
+
 async fn fly(
     name: &str,
     autopilot: Autopilot,
     sitl_setup: impl FnOnce(&mut SitlConfig),
     sections: &str,
 ) -> Flight {
+    fly_with(name, autopilot, sitl_setup, sections, DEFAULT).await
+}
+
+async fn fly_with(
+    name: &str,
+    autopilot: Autopilot,
+    sitl_setup: impl FnOnce(&mut SitlConfig),
+    sections: &str,
+    options: Options,
+) -> Flight {
     let port = free_udp_port();
     let mut sitl_config = SitlConfig::new(format!("udpin:127.0.0.1:{port}"), autopilot);
-    sitl_config.speedup = SPEEDUP;
+    sitl_config.speedup = options.speedup;
     sitl_setup(&mut sitl_config);
     let sitl = Sitl::start(sitl_config).await.expect("vehicle-sim starts");
     let dir = std::env::temp_dir().join(format!("sarpilot-real-{name}-{}", std::process::id()));
@@ -45,16 +74,27 @@ async fn fly(
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("sarpilot.toml");
     let sections = format!("{SMALL_AREA}\n{sections}");
-    let text =
+    let mut text =
         crate::common::daemon::base_config(port, &dir.join("state"), "enabled = false", &sections);
+    for (from, to) in options.edits {
+        assert!(text.contains(from), "{from:?} is not in the base configuration");
+        text = text.replacen(from, to, 1);
+    }
     std::fs::write(&path, text).unwrap();
     let config = DaemonConfig::load(Some(&path)).expect("valid config");
     let (follower, logs) = mpsc::unbounded_channel();
+    let (clock, time_scale) = if options.vehicle_clock {
+        (Some(Clock::Source(sitl.clock())), options.speedup)
+    } else {
+        (None, 1.0)
+    };
     let run = tokio::spawn(daemon::run(
         config,
         RunOptions {
             exit_when_landed: true,
             events: Some(follower),
+            clock,
+            time_scale,
             ..RunOptions::default()
         },
     ));
@@ -62,6 +102,7 @@ async fn fly(
         sitl,
         logs,
         seen: Vec::new(),
+        records: Vec::new(),
         run,
         _dir: TempDir(dir),
     }
@@ -80,17 +121,23 @@ time_scale = 5.0
 impl Flight {
     /// Waits for a mission log line containing `needle`; returns when it came.
     async fn wait_for(&mut self, needle: &str, timeout: Duration) -> Instant {
-        if self.seen.iter().any(|line| line.contains(needle)) {
-            return Instant::now();
+        self.wait_for_record(needle, timeout).await;
+        Instant::now()
+    }
+
+    /// Waits for a mission log record whose message contains `needle`; returns its mission
+    /// time and the record.
+    async fn wait_for_record(&mut self, needle: &str, timeout: Duration) -> (f64, LogRecord) {
+        if let Some(found) = self.records.iter().find(|(_, r)| r.message.contains(needle)) {
+            return found.clone();
         }
         let deadline = tokio::time::Instant::now() + timeout;
         loop {
             match tokio::time::timeout_at(deadline, self.logs.recv()).await {
-                Ok(Some(HostEvent::Log { record, .. })) => {
-                    let line = record.message.clone();
-                    self.seen.push(line.clone());
-                    if line.contains(needle) {
-                        return Instant::now();
+                Ok(Some(HostEvent::Log { time_s, record })) => {
+                    self.keep(time_s, record.clone());
+                    if record.message.contains(needle) {
+                        return (time_s, record);
                     }
                 }
                 Ok(Some(_)) => {}
@@ -109,14 +156,65 @@ impl Flight {
             .unwrap_or_else(|_| panic!("no landing; logged:\n{}", self.seen.join("\n")))
             .expect("the daemon task ends")
             .expect("the daemon ends well");
-        while let Ok(event) = self.logs.try_recv() {
-            if let HostEvent::Log { record, .. } = event {
-                self.seen.push(record.message);
-            }
-        }
+        self.drain();
         assert_eq!(summary.phase, Phase::Landed, "{}", self.seen.join("\n"));
         (summary, self.seen, self.sitl)
     }
+
+    fn keep(&mut self, time_s: f64, record: LogRecord) {
+        self.seen.push(record.message.clone());
+        self.records.push((time_s, record));
+    }
+
+    /// Takes in what was logged so far.
+    fn drain(&mut self) {
+        while let Ok(event) = self.logs.try_recv() {
+            if let HostEvent::Log { time_s, record } = event {
+                self.keep(time_s, record);
+            }
+        }
+    }
+
+    /// Waits until the simulated vehicle's clock has run `seconds` on, for what must not
+    /// happen in that time.
+    async fn let_vehicle_time_pass(&self, seconds: f64) {
+        let clock = self.sitl.clock();
+        let until = clock() + seconds;
+        while clock() < until {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
+    /// Stops the daemon that is not to land by itself.
+    fn stop(mut self) -> Vec<(f64, LogRecord)> {
+        self.run.abort();
+        self.drain();
+        self.records
+    }
+
+    /// Waits until the vehicle flies under our control and is under way (by then the daemon
+    /// has seen our mode in a heartbeat, and watches for another).
+    async fn under_way(&self, autopilot: Autopilot) {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            let v = self.sitl.vehicle().unwrap();
+            let [vn, ve, _] = v.velocity_ned();
+            let ours = autopilot.behaviour(v.custom_mode) == Some(ModeBehaviour::FollowTargets);
+            if ours && vn.hypot(ve) > 2.0 {
+                return;
+            }
+            assert!(Instant::now() < deadline, "never under way in our mode");
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+}
+
+fn errors(records: &[(f64, LogRecord)]) -> Vec<&str> {
+    records
+        .iter()
+        .filter(|(_, r)| r.level == Level::Error)
+        .map(|(_, r)| r.message.as_str())
+        .collect()
 }
 
 fn landed_at_home(sitl: &Sitl) {
@@ -213,18 +311,7 @@ async fn pilot_takeover(name: &str, autopilot: Autopilot) {
     )
     .await;
     flight.wait_for("-> patrol", Duration::from_secs(40)).await;
-    // Under our control and under way (by then the daemon has seen our mode in a heartbeat).
-    let deadline = Instant::now() + Duration::from_secs(10);
-    loop {
-        let v = flight.sitl.vehicle().unwrap();
-        let [vn, ve, _] = v.velocity_ned();
-        let ours = autopilot.behaviour(v.custom_mode) == Some(ModeBehaviour::FollowTargets);
-        if ours && vn.hypot(ve) > 2.0 {
-            break;
-        }
-        assert!(Instant::now() < deadline, "never under way in our mode");
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    flight.under_way(autopilot).await;
     let switched = Instant::now();
     flight.sitl.happen(Happening::PilotTakesOver);
     let noticed = flight
@@ -353,4 +440,252 @@ async fn an_autopilot_reboot_before_take_off_is_asked_again_and_flies() {
     .await;
     let (_, _, sitl) = flight.finish(Duration::from_secs(120)).await;
     landed_at_home(&sitl);
+}
+
+/// A normal start: the autopilot is not ready for a while after boot (PX4 converges its
+/// estimator and runs its health checks, ArduPilot its pre-arm checks) and says so in
+/// SYS_STATUS. The daemon waits for it instead of being refused, and logs no error.
+async fn waits_for_the_prearm_checks(name: &str, autopilot: Autopilot) {
+    let mut flight = fly(
+        name,
+        autopilot,
+        |c| c.params.prearm_delay_s = 20.0,
+        "[failsafe]\nflight_time_limit_s = 6.0\n",
+    )
+    .await;
+    flight
+        .wait_for("waiting for the autopilot's own pre-arm checks", Duration::from_secs(30))
+        .await;
+    let (_, _, sitl) = flight.finish(Duration::from_secs(120)).await;
+    landed_at_home(&sitl);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn px4_not_ready_at_boot_is_waited_for_and_nothing_is_an_error() {
+    let mut flight = fly(
+        "prearm-px4",
+        Autopilot::Px4,
+        |c| c.params.prearm_delay_s = 20.0,
+        "[failsafe]\nflight_time_limit_s = 6.0\n",
+    )
+    .await;
+    flight.wait_for("-> landed", Duration::from_secs(120)).await;
+    flight.drain();
+    let records = flight.records.clone();
+    let (_, log, sitl) = flight.finish(Duration::from_secs(30)).await;
+    assert!(errors(&records).is_empty(), "{}", log.join("\n"));
+    for refused in ["ARM_REFUSED", "TakeOff failed", "refused to arm"] {
+        assert!(
+            !log.iter().any(|l| l.contains(refused)),
+            "{refused}:\n{}",
+            log.join("\n")
+        );
+    }
+    assert!(
+        log.iter().any(|l| l.contains("pre-arm checks")),
+        "{}",
+        log.join("\n")
+    );
+    landed_at_home(&sitl);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ardupilot_not_ready_at_boot_is_waited_for() {
+    waits_for_the_prearm_checks("prearm-ardupilot", Autopilot::ArduCopter).await;
+}
+
+/// The autopilot set so that it would not come home if the daemon died: `auto_start`
+/// refuses to take off and names the parameter to set.
+async fn refuses_an_unsafe_companion_loss(
+    name: &str,
+    autopilot: Autopilot,
+    parameter: &'static str,
+    value: f32,
+) {
+    let mut flight = fly(
+        name,
+        autopilot,
+        |c| {
+            c.params
+                .parameters
+                .set(parameter, value)
+                .expect("a parameter of this autopilot");
+        },
+        "",
+    )
+    .await;
+    let (_, refusal) = flight
+        .wait_for_record("not taking off automatically", Duration::from_secs(30))
+        .await;
+    assert_eq!(refusal.level, Level::Warn);
+    assert!(
+        refusal.message.contains(&format!("set {parameter} to")),
+        "{}",
+        refusal.message
+    );
+    // It does not give in: a minute of the vehicle's time later, still on the ground.
+    flight.let_vehicle_time_pass(60.0).await;
+    let v = flight.sitl.vehicle().unwrap();
+    assert!(!v.armed && v.on_ground());
+    let records = flight.stop();
+    assert!(errors(&records).is_empty(), "{records:?}");
+    assert!(
+        !records
+            .iter()
+            .any(|(_, r)| r.message.contains("-> taking-off")),
+        "{records:?}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn px4_on_its_default_offboard_loss_action_is_not_taken_off_automatically() {
+    refuses_an_unsafe_companion_loss("unsafe-px4", Autopilot::Px4, "COM_OBL_RC_ACT", 0.0).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ardupilot_without_scripting_is_not_taken_off_automatically() {
+    refuses_an_unsafe_companion_loss("unsafe-ardupilot", Autopilot::ArduCopter, "SCR_ENABLE", 0.0)
+        .await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_unsafe_companion_loss_setting_accepted_by_the_configuration_flies() {
+    let mut flight = fly_with(
+        "unsafe-accepted",
+        Autopilot::ArduCopter,
+        |c| {
+            c.params
+                .parameters
+                .set("SARC_ENABLE", 0.0)
+                .expect("the script's parameter");
+        },
+        "[failsafe]\nflight_time_limit_s = 6.0\n",
+        Options {
+            edits: &[(
+                "auto_start = true",
+                "auto_start = true\naccept_unsafe_companion_loss = true",
+            )],
+            ..DEFAULT
+        },
+    )
+    .await;
+    let (_, warning) = flight
+        .wait_for_record("taking off although", Duration::from_secs(30))
+        .await;
+    assert!(warning.message.contains("SARC_ENABLE"), "{}", warning.message);
+    let (_, _, sitl) = flight.finish(Duration::from_secs(120)).await;
+    landed_at_home(&sitl);
+}
+
+/// A ground station puts the vehicle in Hold on the autopilot's telemetry port. The
+/// takeover is the ground station's (seen in a forwarded SET_MODE) or a mode command that
+/// sarpilot does not see (a COMMAND_LONG to the autopilot, which neither autopilot forwards),
+/// never the autopilot's failsafe, which the autopilot would have announced.
+async fn a_ground_station_holds(name: &str, autopilot: Autopilot, set_mode: bool, says: &str) {
+    let telemetry = free_udp_port();
+    let mut flight = fly(
+        name,
+        autopilot,
+        |c| c.telemetry = Some(format!("udpin:127.0.0.1:{telemetry}")),
+        "",
+    )
+    .await;
+    flight.wait_for("-> patrol", Duration::from_secs(40)).await;
+    flight.under_way(autopilot).await;
+    let station = crate::common::ground::GroundStation::connect(telemetry);
+    let hold = autopilot.mode_for(ModeBehaviour::Hold);
+    let command = if set_mode {
+        sarpilot::vehicle::Message::SET_MODE(sarpilot::dialect::SET_MODE_DATA {
+            custom_mode: hold,
+            target_system: 1,
+            base_mode: sarpilot::dialect::MavMode::MAV_MODE_AUTO_DISARMED,
+        })
+    } else {
+        let (main, sub) = match autopilot {
+            Autopilot::Px4 => ((hold >> 16) & 0xff, hold >> 24),
+            Autopilot::ArduCopter => (hold, 0),
+        };
+        sarpilot::vehicle::Message::COMMAND_LONG(sarpilot::dialect::COMMAND_LONG_DATA {
+            command: sarpilot::dialect::MavCmd::MAV_CMD_DO_SET_MODE,
+            param1: 1.0,
+            param2: main as f32,
+            param3: sub as f32,
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        })
+    };
+    station.send(&command);
+    let (_, takeover) = flight
+        .wait_for_record("-> taken-over", Duration::from_secs(10))
+        .await;
+    assert!(takeover.message.contains(says), "{}", takeover.message);
+    flight.drain();
+    let records = flight.stop();
+    let named = records
+        .iter()
+        .find_map(|(_, r)| {
+            r.fields
+                .iter()
+                .find(|(k, _)| *k == "TAKEOVER")
+                .map(|(_, v)| v.clone())
+        })
+        .expect("a TAKEOVER field");
+    assert_ne!(named, "autopilot-failsafe", "{records:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_ground_stations_set_mode_hold_on_ardupilot_is_the_ground_stations() {
+    a_ground_station_holds(
+        "gcs-hold-ardupilot",
+        Autopilot::ArduCopter,
+        true,
+        "a ground station (system 255) commanded Hold",
+    )
+    .await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_ground_stations_hold_command_on_px4_is_no_failsafe() {
+    a_ground_station_holds(
+        "gcs-hold-px4",
+        Autopilot::Px4,
+        false,
+        "by a mode command (a ground station or the remote), no failsafe told",
+    )
+    .await;
+}
+
+/// One clock: at a tenfold speed-up, on the vehicle's clock, the estimate that stops
+/// updating is stale after `position_timeout_s` of mission time, not ten times that.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_stale_position_failsafe_triggers_on_mission_time_at_a_speedup() {
+    const TIMEOUT_S: f64 = 2.0;
+    let mut flight = fly_with(
+        "stale-speedup",
+        Autopilot::Px4,
+        |_| {},
+        "[failsafe]\nposition_timeout_s = 2.0\n",
+        Options {
+            speedup: 10.0,
+            vehicle_clock: true,
+            // The heartbeat timeout is on mission time too: 5 s of it is half a second of a
+            // busy machine's scheduling at ten times the speed.
+            edits: &[("heartbeat_timeout_s = 1.5", "heartbeat_timeout_s = 5.0")],
+        },
+    )
+    .await;
+    flight.wait_for("-> patrol", Duration::from_secs(40)).await;
+    let lost_at = (flight.sitl.clock())();
+    flight.sitl.happen(Happening::PositionLost);
+    let (at, record) = flight
+        .wait_for_record("stale-position", Duration::from_secs(30))
+        .await;
+    let after = at - lost_at;
+    assert!(
+        (TIMEOUT_S..TIMEOUT_S + 1.5).contains(&after),
+        "stale after {after:.2} s of mission time, not {TIMEOUT_S} s: {}",
+        record.message
+    );
+    flight.stop();
 }

@@ -451,3 +451,30 @@ fn the_qgroundcontrol_actions_start_abort_and_resume_the_search() {
         daemon.wait_for_phase(phase);
     }
 }
+
+/// SAR_CELLS (SEARCH_STATUS `cells_searched`) counts the patrol's cells too: before any
+/// report, an operator sees the patrol's progress, not 0.
+#[test]
+fn sar_cells_counts_the_cells_of_the_patrol() {
+    let telemetry_port = crate::common::free_udp_port();
+    let telemetry = format!("udpin:127.0.0.1:{telemetry_port}");
+    let sim = VehicleSim::start("ardupilot", &["--telemetry", &telemetry]);
+    let daemon = Daemon::new("patrol-cells", &sim, SMALL_AREA);
+    let _running = Running(daemon.spawn());
+    daemon.wait_for_phase("patrol");
+    let station = GroundStation::connect(telemetry_port);
+    // The autopilot's telemetry port answers whoever spoke to it.
+    station.send(&Message::HEARTBEAT(HEARTBEAT_DATA {
+        mavtype: MavType::MAV_TYPE_GCS,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        ..Default::default()
+    }));
+    let cells = station.expect(Duration::from_secs(30), |m| match m {
+        Message::NAMED_VALUE_INT(v) if v.name.to_str().ok() == Some("SAR_CELLS") && v.value >= 3 => {
+            Some(v.value)
+        }
+        _ => None,
+    });
+    assert!(cells >= 3, "{cells}");
+    assert_eq!(sightings(&daemon), 0, "no report: the patrol's cells");
+}
