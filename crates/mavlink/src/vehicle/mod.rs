@@ -3,6 +3,7 @@
 
 pub mod companion_loss;
 mod control;
+pub mod fence;
 mod flavour;
 mod frame;
 mod link;
@@ -17,6 +18,7 @@ pub mod transport;
 pub use control::{
     CLIMB_DONE_FRACTION, Climb, Flight, FlightError, PX4_OFFBOARD_PRESTREAM, command,
 };
+pub use fence::{Fence, FenceConfig, FenceError, FenceWatcher, read_fence, read_fence_with};
 pub use flavour::{Flavour, FlightMode};
 pub use frame::Frame;
 pub use link::{

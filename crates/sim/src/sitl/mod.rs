@@ -2,6 +2,7 @@
 //! like PX4 or ArduPilot copter, for the demo and the tests. It stands in for the Pixhawk and
 //! nothing else: the daemon talks to it exactly as to a real one.
 
+pub mod fence;
 mod modes;
 pub mod parameters;
 mod vehicle;
@@ -96,6 +97,7 @@ mod id {
     pub const GLOBAL_POSITION_INT: u32 = 33;
     pub const BATTERY_STATUS: u32 = 147;
     pub const AUTOPILOT_VERSION: u32 = 148;
+    pub const MISSION_CURRENT: u32 = 42;
     pub const HOME_POSITION: u32 = 242;
     pub const EXTENDED_SYS_STATE: u32 = 245;
 }
@@ -112,6 +114,8 @@ fn boot_periods(autopilot: Autopilot) -> HashMap<u32, Option<f64>> {
         (id::HOME_POSITION, 2.0),
         (id::EXTENDED_SYS_STATE, 1.0),
         (id::GPS_RAW_INT, 1.0),
+        // MavlinkMissionManager::send(), at 1 Hz on every link.
+        (id::MISSION_CURRENT, 1.0),
     ];
     let ardupilot: &[(u32, f64)] = &[(id::HEARTBEAT, 1.0)];
     let set = match autopilot {
@@ -122,7 +126,7 @@ fn boot_periods(autopilot: Autopilot) -> HashMap<u32, Option<f64>> {
 }
 
 /// What SET_MESSAGE_INTERVAL can turn on.
-const STREAMABLE: [u32; 8] = [
+const STREAMABLE: [u32; 9] = [
     id::HEARTBEAT,
     id::SYS_STATUS,
     id::GPS_RAW_INT,
@@ -131,11 +135,8 @@ const STREAMABLE: [u32; 8] = [
     id::BATTERY_STATUS,
     id::HOME_POSITION,
     id::EXTENDED_SYS_STATE,
+    id::MISSION_CURRENT,
 ];
-
-/// COMMAND_LONG's and SET_MODE's message ids: the ground station's mode commands.
-const COMMAND_LONG_ID: u32 = 76;
-const SET_MODE_ID: u32 = 11;
 
 /// Wall seconds a rebooting autopilot is silent.
 const REBOOT_SILENCE_S: f64 = 1.5;
@@ -158,6 +159,8 @@ struct Shared {
     wall_s: f64,
     /// No position estimate to send (`Happening::PositionLost`).
     position_lost: bool,
+    /// The geofence and its mission protocol, kept across reboots as in the autopilot's storage.
+    fence: fence::FenceServer,
 }
 
 impl Shared {
@@ -175,6 +178,7 @@ impl Shared {
                 self.periods = boot_periods(autopilot);
                 self.next_due.clear();
                 self.requested.clear();
+                self.fence.reboot();
                 self.silent_until = wall_s + REBOOT_SILENCE_S;
             }
         }
@@ -216,6 +220,7 @@ impl Sitl {
             silent_until: 0.0,
             wall_s: 0.0,
             position_lost: false,
+            fence: fence::FenceServer::new(config.autopilot, config.system_id),
         }));
         let silent = Arc::new(AtomicBool::new(false));
         let started = Instant::now();
@@ -247,7 +252,7 @@ impl Sitl {
         tasks.extend([
             tokio::spawn(receive_loop(
                 connection.clone(),
-                telemetry,
+                telemetry.clone(),
                 shared.clone(),
                 silent.clone(),
                 config.clone(),
@@ -255,6 +260,7 @@ impl Sitl {
             )),
             tokio::spawn(physics_loop(
                 connection,
+                telemetry,
                 shared.clone(),
                 silent.clone(),
                 config,
@@ -293,6 +299,13 @@ impl Sitl {
         }
     }
 
+    /// The fence the autopilot holds, and the plan id it publishes for it (0: none).
+    pub fn fence(&self) -> (Vec<fence::StoredItem>, u32) {
+        self.shared.lock().map_or((Vec::new(), 0), |s| {
+            (s.fence.items().to_vec(), s.fence.plan_id())
+        })
+    }
+
     pub fn setpoints_received(&self) -> u64 {
         self.shared.lock().map_or(0, |s| s.setpoints_received)
     }
@@ -314,7 +327,8 @@ fn header(config: &SitlConfig) -> MavHeader {
 }
 
 /// Frames from the ground station go to the companion computer unchanged (signatures too),
-/// if the autopilot knows their message id: it needs the CRC extra to accept a frame. A
+/// if the autopilot knows their message id: it needs the CRC extra to accept a frame. The
+/// fence's mission protocol addressed to the autopilot is answered on the ground port. A
 /// command to the autopilot itself (a mode, a return, a landing) is carried out and answered
 /// on the ground port alone: neither autopilot routes a message addressed to itself, and
 /// both send the COMMAND_ACK only where its target was heard (PX4 `forward_message` and its
@@ -333,67 +347,108 @@ async fn route_from_ground(
         match ground.recv_raw().await {
             Ok(raw) => {
                 let sender = (raw.system_id() as u8, raw.component_id());
-                let raw = if [COMMAND_LONG_ID, SET_MODE_ID].contains(&raw.message_id()) {
-                    match sarpilot_mavlink::vehicle::Frame::decode(raw) {
-                        Ok(frame) => frame,
-                        Err(_) => continue,
-                    }
-                } else {
-                    if autopilot.knows_message(raw.message_id())
-                        && autopilot.routes_sender(sender.0, sender.1, own_system)
-                    {
-                        let _ = companion.send_raw(&raw).await;
-                    }
-                    continue;
-                };
-                if let Message::COMMAND_LONG(c) = &raw.message
-                    && c.target_system == own_system
-                    && c.target_component == AUTOPILOT_COMPONENT_ID
-                {
-                    let params = [
-                        c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
-                    ];
+                let parsed = <Message as mavlink::Message>::parse(
+                    raw.version(),
+                    raw.message_id(),
+                    raw.payload(),
+                );
+                let mut pass_on = true;
+                if let Ok(message) = parsed {
                     let wall_s = started.elapsed().as_secs_f64();
-                    let (result, notices) = {
-                        let Ok(mut s) = shared.lock() else { return };
-                        let result = s.vehicle.command(c.command, params, wall_s);
-                        (result, s.vehicle.notices.drain(..).collect::<Vec<_>>())
+                    let from = fence::Peer {
+                        system: sender.0,
+                        component: sender.1,
                     };
-                    let ack = Message::COMMAND_ACK(COMMAND_ACK_DATA {
-                        command: c.command,
-                        result,
-                        target_system: sender.0,
-                        target_component: sender.1,
-                        ..Default::default()
-                    });
-                    let _ = ground.send(&header(&config), &ack).await;
-                    for notice in notices {
-                        let text = statustext(notice);
-                        let _ = ground.send(&header(&config), &text).await;
-                        let _ = companion.send(&header(&config), &text).await;
-                    }
-                    continue;
+                    let replies = shared.lock().map_or_else(
+                        |_| Vec::new(),
+                        |mut s| {
+                            s.fence
+                                .handle(fence::Channel::Ground, from, &message, wall_s)
+                        },
+                    );
+                    send_replies(&companion, Some(&ground), &config, replies).await;
+                    pass_on = carry_out(&message, sender, &ground, &companion, &shared, &config, wall_s).await;
                 }
-                if let Message::SET_MODE(m) = &raw.message
-                    && m.target_system == own_system
+                if pass_on
+                    && autopilot.knows_message(raw.message_id())
+                    && autopilot.routes_sender(sender.0, sender.1, own_system)
                 {
-                    let wall_s = started.elapsed().as_secs_f64();
-                    let notices = {
-                        let Ok(mut s) = shared.lock() else { return };
-                        s.vehicle.set_mode_from_ground(m.custom_mode, wall_s);
-                        s.vehicle.notices.drain(..).collect::<Vec<_>>()
-                    };
-                    for notice in notices {
-                        let text = statustext(notice);
-                        let _ = ground.send(&header(&config), &text).await;
-                        let _ = companion.send(&header(&config), &text).await;
-                    }
-                }
-                if autopilot.routes_sender(sender.0, sender.1, own_system) {
-                    let _ = companion.send_raw(&raw.raw).await;
+                    let _ = companion.send_raw(&raw).await;
                 }
             }
             Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
+        }
+    }
+}
+
+/// A ground station's mode command to the autopilot, carried out as the autopilot would.
+/// Returns whether the frame is passed on to the companion: a COMMAND_LONG addressed to the
+/// autopilot is not (and its COMMAND_ACK goes to the ground port alone), a SET_MODE is.
+async fn carry_out(
+    message: &Message,
+    sender: (u8, u8),
+    ground: &mavlink::AsyncConnection<Message>,
+    companion: &mavlink::AsyncConnection<Message>,
+    shared: &Mutex<Shared>,
+    config: &SitlConfig,
+    wall_s: f64,
+) -> bool {
+    let (pass_on, ack, notices) = match message {
+        Message::COMMAND_LONG(c)
+            if c.target_system == config.system_id
+                && c.target_component == AUTOPILOT_COMPONENT_ID =>
+        {
+            let params = [
+                c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+            ];
+            let Ok(mut s) = shared.lock() else {
+                return false;
+            };
+            let result = s.vehicle.command(c.command, params, wall_s);
+            let ack = Message::COMMAND_ACK(COMMAND_ACK_DATA {
+                command: c.command,
+                result,
+                target_system: sender.0,
+                target_component: sender.1,
+                ..Default::default()
+            });
+            (false, Some(ack), s.vehicle.notices.drain(..).collect())
+        }
+        Message::SET_MODE(m) if m.target_system == config.system_id => {
+            let Ok(mut s) = shared.lock() else {
+                return true;
+            };
+            s.vehicle.set_mode_from_ground(m.custom_mode, wall_s);
+            (true, None, s.vehicle.notices.drain(..).collect::<Vec<_>>())
+        }
+        _ => return true,
+    };
+    if let Some(ack) = ack {
+        let _ = ground.send(&header(config), &ack).await;
+    }
+    // Both autopilots send their STATUSTEXTs to every link.
+    for notice in notices {
+        let text = statustext(notice);
+        let _ = ground.send(&header(config), &text).await;
+        let _ = companion.send(&header(config), &text).await;
+    }
+    pass_on
+}
+
+/// Sends the fence protocol's replies out of the port each is for.
+async fn send_replies(
+    companion: &mavlink::AsyncConnection<Message>,
+    ground: Option<&mavlink::AsyncConnection<Message>>,
+    config: &SitlConfig,
+    replies: Vec<fence::Reply>,
+) {
+    for reply in replies {
+        let port = match reply.channel {
+            fence::Channel::Companion => Some(companion),
+            fence::Channel::Ground => ground,
+        };
+        if let Some(port) = port {
+            let _ = port.send(&header(config), &reply.message).await;
         }
     }
 }
@@ -435,6 +490,18 @@ async fn receive_loop(
         }
         let ours = |target: u8| target == 0 || target == config.system_id;
         let mut replies = Vec::new();
+        let fence_replies = shared.lock().map_or_else(
+            |_| Vec::new(),
+            |mut s| {
+                let peer = fence::Peer {
+                    system: u8::try_from(from.system_id).unwrap_or(0),
+                    component: from.component_id,
+                };
+                s.fence
+                    .handle(fence::Channel::Companion, peer, &message, wall_s)
+            },
+        );
+        send_replies(&connection, telemetry.as_deref(), &config, fence_replies).await;
         match message {
             Message::COMMAND_LONG(c) if ours(c.target_system) => {
                 let params = [
@@ -544,6 +611,7 @@ fn set_interval(s: &mut Shared, params: [f32; 7], config: &SitlConfig) -> MavRes
 
 async fn physics_loop(
     connection: Arc<mavlink::AsyncConnection<Message>>,
+    telemetry_port: Option<Arc<mavlink::AsyncConnection<Message>>>,
     shared: Arc<Mutex<Shared>>,
     silent: Arc<AtomicBool>,
     config: Arc<SitlConfig>,
@@ -561,6 +629,7 @@ async fn physics_loop(
         tick.tick().await;
         let wall_s = started.elapsed().as_secs_f64();
         let mut outgoing = Vec::new();
+        let fence_replies;
         let rebooting;
         {
             let Ok(mut s) = shared.lock() else { return };
@@ -594,12 +663,15 @@ async fn physics_loop(
                     due.push(id);
                 }
             }
+            fence_replies = s.fence.poll(wall_s);
             let position_ids = [id::LOCAL_POSITION_NED, id::GLOBAL_POSITION_INT];
             for id in due {
                 if s.position_lost && position_ids.contains(&id) {
                     continue;
                 }
-                if let Some(message) = telemetry(id, &s.vehicle, &config, &frame) {
+                if id == id::MISSION_CURRENT {
+                    outgoing.push(s.fence.mission_current());
+                } else if let Some(message) = telemetry(id, &s.vehicle, &config, &frame) {
                     outgoing.push(message);
                 }
             }
@@ -611,6 +683,13 @@ async fn physics_loop(
         for message in outgoing {
             let _ = connection.send(&header(&config), &message).await;
         }
+        send_replies(
+            &connection,
+            telemetry_port.as_deref(),
+            &config,
+            fence_replies,
+        )
+        .await;
     }
 }
 
