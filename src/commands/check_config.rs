@@ -85,7 +85,10 @@ fn check_vehicle(config: &DaemonConfig, url: &str) -> Result<(), super::Exit> {
             .map_err(|e| failed(format!("--vehicle {url}: {e}")))
     })?;
     let (flavour, verdict) = verdict;
-    println!("\n# {flavour:?} at {url}, companion loss: {}", verdict.summary);
+    println!(
+        "\n# {flavour:?} at {url}, companion loss: {}",
+        verdict.summary
+    );
     if verdict.comes_home {
         return Ok(());
     }

@@ -255,6 +255,8 @@ fn plan(args: &DemoArgs, scenario: &Scenario, port: u16, state_dir: PathBuf) -> 
         control: ControlConfig {
             auto_start: true,
             on_shutdown: ShutdownAction::Return,
+            // The simulated autopilot is set as deploy/sarpilot.toml asks: it comes home.
+            accept_unsafe_companion_loss: false,
         },
         virtual_survivor: Some(daemon::VirtualSurvivorConfig {
             start_m: from_home(survivor.position),

@@ -127,9 +127,7 @@ pub fn view_of(state: &VehicleState, now: f64) -> VehicleView {
         reboots: state.reboots,
         prearm_ok: state.prearm_ok.map(|p| p.value),
         failsafe_notice_age_s: state.failsafe_notice.as_ref().map(|n| n.age_s(now)),
-        ground_mode_command: state
-            .foreign_mode_command
-            .map(|c| (c.value, c.age_s(now))),
+        ground_mode_command: state.foreign_mode_command.map(|c| (c.value, c.age_s(now))),
     }
 }
 

@@ -307,9 +307,17 @@ fn check_vehicle(flavour: &str, sim_args: &[&str], env: &[(&str, &str)]) -> (i32
 #[test]
 fn check_config_against_a_live_autopilot_names_an_unsafe_companion_loss_setting() {
     for (flavour, args, parameter) in [
-        ("px4", &["--param", "COM_OBL_RC_ACT=0"][..], "COM_OBL_RC_ACT"),
+        (
+            "px4",
+            &["--param", "COM_OBL_RC_ACT=0"][..],
+            "COM_OBL_RC_ACT",
+        ),
         ("ardupilot", &["--param", "SCR_ENABLE=0"][..], "SCR_ENABLE"),
-        ("ardupilot", &["--param", "SARC_ENABLE=0"][..], "SARC_ENABLE"),
+        (
+            "ardupilot",
+            &["--param", "SARC_ENABLE=0"][..],
+            "SARC_ENABLE",
+        ),
     ] {
         let (code, stdout, stderr) = check_vehicle(flavour, args, &[]);
         assert_eq!(code, 78, "{flavour} {args:?}: {stdout}\n{stderr}");
@@ -335,6 +343,9 @@ fn check_config_against_a_live_autopilot_set_as_documented_passes() {
         let (code, stdout, stderr) = check_vehicle(flavour, &[], &[]);
         assert_eq!(code, 0, "{flavour}: {stdout}\n{stderr}");
         assert!(stdout.contains(says), "{flavour}: {stdout}");
+    }
+}
+
 /// A numeric key's range: section, key, lowest and highest accepted value, whether it is an
 /// integer, and other lines the section needs for the key to be checked at all.
 struct Range {

@@ -77,7 +77,10 @@ async fn fly_with(
     let mut text =
         crate::common::daemon::base_config(port, &dir.join("state"), "enabled = false", &sections);
     for (from, to) in options.edits {
-        assert!(text.contains(from), "{from:?} is not in the base configuration");
+        assert!(
+            text.contains(from),
+            "{from:?} is not in the base configuration"
+        );
         text = text.replacen(from, to, 1);
     }
     std::fs::write(&path, text).unwrap();
@@ -128,7 +131,11 @@ impl Flight {
     /// Waits for a mission log record whose message contains `needle`; returns its mission
     /// time and the record.
     async fn wait_for_record(&mut self, needle: &str, timeout: Duration) -> (f64, LogRecord) {
-        if let Some(found) = self.records.iter().find(|(_, r)| r.message.contains(needle)) {
+        if let Some(found) = self
+            .records
+            .iter()
+            .find(|(_, r)| r.message.contains(needle))
+        {
             return found.clone();
         }
         let deadline = tokio::time::Instant::now() + timeout;
@@ -454,7 +461,10 @@ async fn waits_for_the_prearm_checks(name: &str, autopilot: Autopilot) {
     )
     .await;
     flight
-        .wait_for("waiting for the autopilot's own pre-arm checks", Duration::from_secs(30))
+        .wait_for(
+            "waiting for the autopilot's own pre-arm checks",
+            Duration::from_secs(30),
+        )
         .await;
     let (_, _, sitl) = flight.finish(Duration::from_secs(120)).await;
     landed_at_home(&sitl);
@@ -572,7 +582,11 @@ async fn an_unsafe_companion_loss_setting_accepted_by_the_configuration_flies() 
     let (_, warning) = flight
         .wait_for_record("taking off although", Duration::from_secs(30))
         .await;
-    assert!(warning.message.contains("SARC_ENABLE"), "{}", warning.message);
+    assert!(
+        warning.message.contains("SARC_ENABLE"),
+        "{}",
+        warning.message
+    );
     let (_, _, sitl) = flight.finish(Duration::from_secs(120)).await;
     landed_at_home(&sitl);
 }

@@ -470,7 +470,9 @@ fn sar_cells_counts_the_cells_of_the_patrol() {
         ..Default::default()
     }));
     let cells = station.expect(Duration::from_secs(30), |m| match m {
-        Message::NAMED_VALUE_INT(v) if v.name.to_str().ok() == Some("SAR_CELLS") && v.value >= 3 => {
+        Message::NAMED_VALUE_INT(v)
+            if v.name.to_str().ok() == Some("SAR_CELLS") && v.value >= 3 =>
+        {
             Some(v.value)
         }
         _ => None,

@@ -13,8 +13,7 @@ use sarpilot_core::area::Area;
 use sarpilot_core::geo::Vec2;
 use sarpilot_core::mission::{
     Action, AreaSource, AreaUpdate, Event, FailsafeConfig, Mission, MissionConfig, Operation,
-    Phase, SearchConfig,
-    VehicleView,
+    Phase, SearchConfig, VehicleView,
 };
 use sarpilot_core::planner::{Grid, StrategyKind};
 use sarpilot_mavlink::dialect::{MavCmd, MavResult};

@@ -300,7 +300,10 @@ impl Mission {
 
     /// Whether the autopilot's straight return from here would cross a no-fly zone.
     pub(super) fn straight_home_blocked(&self) -> bool {
+        // A position that is not finite (the invalid-position failsafe) says nothing of the
+        // way home: the autopilot's own return, from its own estimate, flies it.
         self.position()
+            .filter(|from| from.x.is_finite() && from.y.is_finite())
             .is_some_and(|from| !self.flown.router.clear(from, Vec2::ZERO))
     }
 

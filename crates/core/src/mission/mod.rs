@@ -10,7 +10,9 @@ mod return_profile;
 mod start_gate;
 
 pub use area::AreaUpdate;
-pub use config::{AreaSource, FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig};
+pub use config::{
+    AreaSource, FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig,
+};
 pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
 pub use return_profile::ReturnProfile;
@@ -223,7 +225,10 @@ pub enum Event {
     /// The search area, read by the host (the autopilot's fence, a file) or changed in flight.
     Area(AreaUpdate),
     /// The host could not read or convert the area from `source` ("fence", "file").
-    AreaRefused { source: &'static str, reason: String },
+    AreaRefused {
+        source: &'static str,
+        reason: String,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -423,12 +428,8 @@ impl Mission {
         let rectangle = config.search.rectangle().map_err(area::area_error)?;
         let area_ready = config.search.area == AreaSource::Rectangle;
         let fingerprint = rectangle.fingerprint();
-        let flown = area::FlownArea::new(
-            rectangle,
-            &grid,
-            config.search.no_fly_margin_m,
-            fingerprint,
-        );
+        let flown =
+            area::FlownArea::new(rectangle, &grid, config.search.no_fly_margin_m, fingerprint);
         let strategy = config
             .search
             .strategy
@@ -663,9 +664,7 @@ impl Mission {
             Event::Shutdown { hold } => self.on_shutdown(hold, now, &mut out),
             Event::Fleet(message) => self.on_fleet(message, now, &mut out),
             Event::Area(update) => self.on_area(update, now, &mut out),
-            Event::AreaRefused { source, reason } => {
-                self.on_area_refused(source, reason, &mut out)
-            }
+            Event::AreaRefused { source, reason } => self.on_area_refused(source, reason, &mut out),
             Event::ReturnProfile(profile) => self.on_return_profile(profile, &mut out),
             Event::CompanionLoss(verdict) => self.on_companion_loss(verdict, now, &mut out),
             Event::FailsafeLimits(limits) => {
@@ -1616,7 +1615,9 @@ impl Mission {
                 ),
                 fields,
             );
-            out.push(Action::Status("sarpilot: report kept, patrol goes on".into()));
+            out.push(Action::Status(
+                "sarpilot: report kept, patrol goes on".into(),
+            ));
             self.persist(now, out);
             return true;
         }

@@ -132,10 +132,15 @@ mod tests {
         // An operator's start does not wait for it.
         assert_eq!(gate.check(false, Some(true), 0.0), Gate::Open);
         gate.set_companion_loss(CompanionLoss::stays_out("X 0", "set X 1"));
-        assert!(matches!(gate.check(true, Some(true), 1.0), Gate::Refuse(Some(t)) if t.contains("X 0")));
+        assert!(
+            matches!(gate.check(true, Some(true), 1.0), Gate::Refuse(Some(t)) if t.contains("X 0"))
+        );
         assert_eq!(gate.check(true, Some(true), 2.0), Gate::Refuse(None));
         gate.accept_unsafe = true;
-        assert!(matches!(gate.check(true, Some(true), 3.0), Gate::OpenAccepted(Some(_))));
+        assert!(matches!(
+            gate.check(true, Some(true), 3.0),
+            Gate::OpenAccepted(Some(_))
+        ));
         gate.set_companion_loss(CompanionLoss::comes_home("home"));
         assert_eq!(gate.check(true, Some(true), 4.0), Gate::Open);
     }
@@ -143,9 +148,15 @@ mod tests {
     #[test]
     fn failing_prearm_checks_hold_the_take_off_for_a_while() {
         let mut gate = StartGate::default();
-        assert!(matches!(gate.check(true, Some(false), 10.0), Gate::Wait(Some(_))));
+        assert!(matches!(
+            gate.check(true, Some(false), 10.0),
+            Gate::Wait(Some(_))
+        ));
         assert_eq!(gate.check(true, Some(false), 20.0), Gate::Wait(None));
-        assert_eq!(gate.check(true, Some(false), 10.0 + PREARM_PATIENCE_S), Gate::Open);
+        assert_eq!(
+            gate.check(true, Some(false), 10.0 + PREARM_PATIENCE_S),
+            Gate::Open
+        );
         assert_eq!(gate.check(true, Some(true), 80.0), Gate::Open);
         // No SYS_STATUS yet is not a pass.
         assert!(matches!(gate.check(true, None, 81.0), Gate::Wait(Some(_))));

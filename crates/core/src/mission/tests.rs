@@ -914,14 +914,15 @@ fn a_takeover_before_any_heartbeat_showed_our_mode_is_still_caught() {
     assert_eq!(m.takeover(), Some(TakeoverCause::Pilot));
 }
 
-/// A strategy that offers cells already looked at since the report (the lawn-mower's second
-/// pass, a moving-target belief) is flown there: the mission does not second-guess it and
-/// hover. 10 x 10 cells, so the first pass ends after 100 targets.
+/// A strategy that offers cells already looked at since the report (the patrol after an
+/// exhausted weighted lawn-mower route, a moving-target belief) is flown there: the mission
+/// does not second-guess it and hover. 10 x 10 cells, so the first pass ends after 100
+/// targets.
 #[test]
 fn a_second_pass_over_searched_cells_is_flown_not_hovered() {
-    let mut lawn_mower = config();
-    lawn_mower.search.strategy = crate::planner::StrategyKind::LawnMower;
-    let mut m = Mission::new(lawn_mower, true).unwrap();
+    let mut weighted = config();
+    weighted.search.strategy = crate::planner::StrategyKind::WeightedLawnMower;
+    let mut m = Mission::new(weighted, true).unwrap();
     m.handle(Event::LinkUp, 0.0);
     m.handle(Event::Vehicle(on_ground()), 0.1);
     m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
@@ -959,12 +960,32 @@ fn a_hold_is_named_after_who_chose_it() {
         ..in_mode(0.0, 0.0, FlightMode::Hold)
     };
     let cases = [
-        (hold(Some(0.5), None), TakeoverCause::AutopilotFailsafe, "failsafe"),
-        (hold(None, Some((255, 0.3))), TakeoverCause::GroundStation, "system 255"),
-        (hold(Some(0.5), Some((255, 0.3))), TakeoverCause::GroundStation, "system 255"),
-        (hold(None, None), TakeoverCause::ModeCommand, "no failsafe told"),
+        (
+            hold(Some(0.5), None),
+            TakeoverCause::AutopilotFailsafe,
+            "failsafe",
+        ),
+        (
+            hold(None, Some((255, 0.3))),
+            TakeoverCause::GroundStation,
+            "system 255",
+        ),
+        (
+            hold(Some(0.5), Some((255, 0.3))),
+            TakeoverCause::GroundStation,
+            "system 255",
+        ),
+        (
+            hold(None, None),
+            TakeoverCause::ModeCommand,
+            "no failsafe told",
+        ),
         // News older than the switch explains nothing.
-        (hold(Some(60.0), Some((255, 60.0))), TakeoverCause::ModeCommand, "mode command"),
+        (
+            hold(Some(60.0), Some((255, 60.0))),
+            TakeoverCause::ModeCommand,
+            "mode command",
+        ),
     ];
     for (view_in_hold, cause, says) in cases {
         let (mut m, now) = patrolling();
@@ -973,7 +994,9 @@ fn a_hold_is_named_after_who_chose_it() {
         assert_eq!(m.takeover(), Some(cause), "{view_in_hold:?}");
         let record = takeover_record(&a);
         assert!(
-            record.fields.contains(&("TAKEOVER", cause.name().to_string())),
+            record
+                .fields
+                .contains(&("TAKEOVER", cause.name().to_string())),
             "{record:?}"
         );
         assert!(record.message.contains(says), "{}", record.message);
@@ -1095,11 +1118,10 @@ fn an_automatic_start_waits_for_the_companion_loss_verdict_and_refuses_an_unsafe
                 && r.message.contains("COM_OBL_RC_ACT")),
         "{a:?}"
     );
-    assert!(
-        warned
-            .iter()
-            .all(|r| r.fields.contains(&("COMPANION_LOSS", "no-return".to_string())))
-    );
+    assert!(warned.iter().all(|r| {
+        r.fields
+            .contains(&("COMPANION_LOSS", "no-return".to_string()))
+    }));
     let told = statuses(&a);
     assert!(
         told.iter().any(|t| t.contains("set COM_OBL_RC_ACT 3")),

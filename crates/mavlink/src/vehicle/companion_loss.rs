@@ -50,18 +50,23 @@ fn px4_action(value: i64) -> &'static str {
 pub fn judge(flavour: Flavour, value: impl Fn(&str) -> Option<f64>) -> CompanionLoss {
     match flavour {
         Flavour::Px4 => {
-            let after = value("COM_OF_LOSS_T")
-                .map_or_else(|| "after COM_OF_LOSS_T".to_string(), |t| format!("{t:.1} s"));
+            let after = value("COM_OF_LOSS_T").map_or_else(
+                || "after COM_OF_LOSS_T".to_string(),
+                |t| format!("{t:.1} s"),
+            );
             match value("COM_OBL_RC_ACT").map(|v| v.round() as i64) {
                 Some(PX4_RETURN) => CompanionLoss::comes_home(format!(
                     "if sarpilot dies, PX4 returns home {after} after the setpoints stop \
                      (COM_OBL_RC_ACT 3, COM_OF_LOSS_T)"
                 )),
-                Some(action) => CompanionLoss::stays_out(format!(
-                    "if sarpilot dies, PX4 would not come home: COM_OBL_RC_ACT {action} ({}); \
+                Some(action) => CompanionLoss::stays_out(
+                    format!(
+                        "if sarpilot dies, PX4 would not come home: COM_OBL_RC_ACT {action} ({}); \
                      set COM_OBL_RC_ACT to 3 (Return)",
-                    px4_action(action)
-                ), "set COM_OBL_RC_ACT 3"),
+                        px4_action(action)
+                    ),
+                    "set COM_OBL_RC_ACT 3",
+                ),
                 None => CompanionLoss::stays_out(
                     "PX4 did not give COM_OBL_RC_ACT: nothing says it would come home if \
                      sarpilot dies; set COM_OBL_RC_ACT to 3 (Return)",
@@ -75,27 +80,35 @@ pub fn judge(flavour: Flavour, value: impl Fn(&str) -> Option<f64>) -> Companion
             match value("SCR_ENABLE").map(|v| v.round() as i64) {
                 Some(1) => {}
                 Some(v) => {
-                    return CompanionLoss::stays_out(format!(
-                        "{holds}: SCR_ENABLE {v}; set SCR_ENABLE to 1, install \
+                    return CompanionLoss::stays_out(
+                        format!(
+                            "{holds}: SCR_ENABLE {v}; set SCR_ENABLE to 1, install \
                          sarpilot_companion_loss.lua in APM/scripts and reboot"
-                    ), "set SCR_ENABLE 1");
+                        ),
+                        "set SCR_ENABLE 1",
+                    );
                 }
                 None => {
-                    return CompanionLoss::stays_out(format!(
-                        "{holds}: this firmware has no SCR_ENABLE (no Lua scripting)"
-                    ), "needs Lua scripting");
+                    return CompanionLoss::stays_out(
+                        format!("{holds}: this firmware has no SCR_ENABLE (no Lua scripting)"),
+                        "needs Lua scripting",
+                    );
                 }
             }
             let Some(enabled) = value("SARC_ENABLE") else {
-                return CompanionLoss::stays_out(format!(
-                    "{holds}: the companion-loss script is not running (no SARC_ENABLE \
+                return CompanionLoss::stays_out(
+                    format!(
+                        "{holds}: the companion-loss script is not running (no SARC_ENABLE \
                      parameter); install sarpilot_companion_loss.lua in APM/scripts and reboot"
-                ), "install the SARC script");
+                    ),
+                    "install the SARC script",
+                );
             };
             if enabled.round() as i64 != 1 {
-                return CompanionLoss::stays_out(format!(
-                    "{holds}: SARC_ENABLE {enabled}; set SARC_ENABLE to 1"
-                ), "set SARC_ENABLE 1");
+                return CompanionLoss::stays_out(
+                    format!("{holds}: SARC_ENABLE {enabled}; set SARC_ENABLE to 1"),
+                    "set SARC_ENABLE 1",
+                );
             }
             if let Some(component) = value("SARC_COMPID")
                 && component.round() as i64 != i64::from(ONBOARD_COMPONENT_ID)
@@ -191,7 +204,11 @@ mod tests {
         let disabled = [("SCR_ENABLE", 1.0), ("SARC_ENABLE", 0.0)];
         let disabled = judge(Flavour::ArduPilot, with(&disabled));
         assert!(!disabled.comes_home && disabled.summary.contains("set SARC_ENABLE to 1"));
-        let elsewhere = [("SCR_ENABLE", 1.0), ("SARC_ENABLE", 1.0), ("SARC_COMPID", 190.0)];
+        let elsewhere = [
+            ("SCR_ENABLE", 1.0),
+            ("SARC_ENABLE", 1.0),
+            ("SARC_COMPID", 190.0),
+        ];
         let elsewhere = judge(Flavour::ArduPilot, with(&elsewhere));
         assert!(!elsewhere.comes_home && elsewhere.fix == "set SARC_COMPID 191");
     }

@@ -6,7 +6,6 @@ use crate::dialect::{GpsFixType, MavLandedState, MavModeFlag, MavSysStatusSensor
 use serde::Serialize;
 use std::collections::BTreeMap;
 
-
 /// EXTENDED_SYS_STATE older than this (seconds on the link's clock) no longer says whether
 /// the vehicle flies.
 const LANDED_STATE_FRESH_S: f64 = 3.0;
@@ -258,8 +257,7 @@ impl VehicleState {
             Message::COMMAND_ACK(ack)
                 if ack.result == crate::dialect::MavResult::MAV_RESULT_ACCEPTED
                     && changes_mode(ack.command)
-                    && (ack.target_system, ack.target_component)
-                        != self.companion_ids(system) =>
+                    && (ack.target_system, ack.target_component) != self.companion_ids(system) =>
             {
                 self.foreign_mode_command = stamp(now, ack.target_system);
             }
@@ -351,6 +349,8 @@ fn changes_mode(command: crate::dialect::MavCmd) -> bool {
 /// The system a mode command is addressed to: SET_MODE, or a COMMAND_LONG / COMMAND_INT
 /// that sets the mode, to the autopilot or to every component (a component-less SET_MODE
 /// and a broadcast command are what an autopilot forwards to the companion's link).
+// SET_MODE is deprecated, and ground stations send it still (MAVProxy's `mode`).
+#[allow(deprecated)]
 fn mode_command_target(message: &Message) -> Option<u8> {
     let to_autopilot = |component: u8| component == super::AUTOPILOT_COMPONENT_ID || component == 0;
     match message {
@@ -556,7 +556,10 @@ mod tests {
         // ArduPilot: present always; enabled with arming checks on; healthy when they pass.
         assert!(!prearm_ok(bit, bit, none));
         assert!(prearm_ok(bit, bit, bit));
-        assert!(prearm_ok(bit, none, none), "ARMING_CHECK 0: nothing stops arming");
+        assert!(
+            prearm_ok(bit, none, none),
+            "ARMING_CHECK 0: nothing stops arming"
+        );
         // PX4: the health bit alone.
         assert!(!prearm_ok(none, none, none));
         assert!(prearm_ok(none, none, bit));
@@ -591,7 +594,12 @@ mod tests {
         };
         state.apply(1, 1, &text("Takeoff detected"), 2.0);
         assert!(state.failsafe_notice.is_none());
-        state.apply(1, 1, &text("Failsafe activated: entering Hold for 5 seconds"), 3.0);
+        state.apply(
+            1,
+            1,
+            &text("Failsafe activated: entering Hold for 5 seconds"),
+            3.0,
+        );
         assert_eq!(state.failsafe_notice.map(|n| n.at), Some(3.0));
         let ack = |target_system, target_component| {
             Message::COMMAND_ACK(COMMAND_ACK_DATA {

@@ -249,11 +249,7 @@ mod tests {
             watch.look(&seen, later + 0.02),
             vec![Finding::Arriving { wanted: 4 }]
         );
-        assert!(
-            watch
-                .look(&seen, later + 0.03)
-                .is_empty()
-        );
+        assert!(watch.look(&seen, later + 0.03).is_empty());
     }
 
     #[test]

@@ -367,7 +367,10 @@ async fn route_from_ground(
                         },
                     );
                     send_replies(&companion, Some(&ground), &config, replies).await;
-                    pass_on = carry_out(&message, sender, &ground, &companion, &shared, &config, wall_s).await;
+                    pass_on = carry_out(
+                        &message, sender, &ground, &companion, &shared, &config, wall_s,
+                    )
+                    .await;
                 }
                 if pass_on
                     && autopilot.knows_message(raw.message_id())
@@ -384,6 +387,8 @@ async fn route_from_ground(
 /// A ground station's mode command to the autopilot, carried out as the autopilot would.
 /// Returns whether the frame is passed on to the companion: a COMMAND_LONG addressed to the
 /// autopilot is not (and its COMMAND_ACK goes to the ground port alone), a SET_MODE is.
+// SET_MODE is deprecated, and ground stations send it still (MAVProxy's `mode`).
+#[allow(deprecated)]
 async fn carry_out(
     message: &Message,
     sender: (u8, u8),

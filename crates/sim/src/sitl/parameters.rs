@@ -227,7 +227,10 @@ mod tests {
         assert_eq!(p.get("SARC_ENABLE"), None);
         p.install_companion_loss_script();
         p.boot();
-        assert_eq!((p.get("SCR_ENABLE"), p.get("SARC_ENABLE")), (Some(1.0), Some(1.0)));
+        assert_eq!(
+            (p.get("SCR_ENABLE"), p.get("SARC_ENABLE")),
+            (Some(1.0), Some(1.0))
+        );
         p.set("SCR_ENABLE", 0.0).expect("known");
         p.boot();
         assert_eq!(p.get("SARC_TIMEOUT"), None);

@@ -365,9 +365,10 @@ impl SimVehicle {
                     (Autopilot::ArduCopter, false) => {
                         ("PreArm: GPS 1: Need 3D Fix", MavResult::MAV_RESULT_FAILED)
                     }
-                    (Autopilot::ArduCopter, true) => {
-                        ("PreArm: Need Position Estimate", MavResult::MAV_RESULT_FAILED)
-                    }
+                    (Autopilot::ArduCopter, true) => (
+                        "PreArm: Need Position Estimate",
+                        MavResult::MAV_RESULT_FAILED,
+                    ),
                 };
                 self.notice(why);
                 return result;
