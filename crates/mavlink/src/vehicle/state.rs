@@ -600,7 +600,7 @@ mod tests {
             &text("Failsafe activated: entering Hold for 5 seconds"),
             3.0,
         );
-        assert_eq!(state.failsafe_notice.map(|n| n.at), Some(3.0));
+        assert_eq!(state.failsafe_notice.as_ref().map(|n| n.at), Some(3.0));
         let ack = |target_system, target_component| {
             Message::COMMAND_ACK(COMMAND_ACK_DATA {
                 command: MavCmd::MAV_CMD_DO_SET_MODE,
