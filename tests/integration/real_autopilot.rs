@@ -609,11 +609,7 @@ async fn a_ground_station_holds(name: &str, autopilot: Autopilot, set_mode: bool
     let station = crate::common::ground::GroundStation::connect(telemetry);
     let hold = autopilot.mode_for(ModeBehaviour::Hold);
     let command = if set_mode {
-        sarpilot::vehicle::Message::SET_MODE(sarpilot::dialect::SET_MODE_DATA {
-            custom_mode: hold,
-            target_system: 1,
-            base_mode: sarpilot::dialect::MavMode::MAV_MODE_AUTO_DISARMED,
-        })
+        set_mode_message(hold)
     } else {
         let (main, sub) = match autopilot {
             Autopilot::Px4 => ((hold >> 16) & 0xff, hold >> 24),
@@ -646,6 +642,16 @@ async fn a_ground_station_holds(name: &str, autopilot: Autopilot, set_mode: bool
         })
         .expect("a TAKEOVER field");
     assert_ne!(named, "autopilot-failsafe", "{records:?}");
+}
+
+/// A SET_MODE to system 1, as MAVProxy's `mode` sends it (deprecated, and still sent).
+#[allow(deprecated)]
+fn set_mode_message(custom_mode: u32) -> sarpilot::vehicle::Message {
+    sarpilot::vehicle::Message::SET_MODE(sarpilot::dialect::SET_MODE_DATA {
+        custom_mode,
+        target_system: 1,
+        base_mode: sarpilot::dialect::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    })
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
