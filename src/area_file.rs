@@ -10,8 +10,8 @@
 //! Positions are `[longitude, latitude]` (RFC 7946 section 3.1.1), rings closed (the last
 //! position repeats the first).
 
-use crate::geo::LatLon;
 use crate::area::{GeoArea, GeoZone};
+use crate::geo::LatLon;
 use serde_json::Value;
 use std::path::Path;
 
@@ -35,6 +35,45 @@ pub enum AreaFileError {
 
 fn shape(reason: impl Into<String>) -> AreaFileError {
     AreaFileError::Shape(reason.into())
+}
+
+/// The area as a GeoJSON FeatureCollection that [`parse`] reads back: the area's polygon,
+/// then each no-fly zone as its own feature.
+pub fn to_geojson(area: &GeoArea) -> String {
+    let ring = |points: &[LatLon]| {
+        let mut ring: Vec<Value> = points
+            .iter()
+            .map(|p| serde_json::json!([p.lon_deg, p.lat_deg]))
+            .collect();
+        if let Some(first) = ring.first().cloned() {
+            ring.push(first);
+        }
+        Value::Array(ring)
+    };
+    let mut properties = serde_json::json!({ "role": "area" });
+    if let Some(ceiling) = area.ceiling_m {
+        properties["ceiling_m"] = serde_json::json!(ceiling);
+    }
+    let mut features = vec![serde_json::json!({
+        "type": "Feature",
+        "properties": properties,
+        "geometry": { "type": "Polygon", "coordinates": [ring(&area.inclusion)] },
+    })];
+    for zone in &area.exclusions {
+        features.push(match zone {
+            GeoZone::Polygon(points) => serde_json::json!({
+                "type": "Feature",
+                "properties": { "role": "no-fly" },
+                "geometry": { "type": "Polygon", "coordinates": [ring(points)] },
+            }),
+            GeoZone::Circle { centre, radius_m } => serde_json::json!({
+                "type": "Feature",
+                "properties": { "role": "no-fly", "radius_m": radius_m },
+                "geometry": { "type": "Point", "coordinates": [centre.lon_deg, centre.lat_deg] },
+            }),
+        });
+    }
+    serde_json::json!({ "type": "FeatureCollection", "features": features }).to_string()
 }
 
 /// Reads and parses an area file.
@@ -176,8 +215,8 @@ fn geometry_into(
             parts.iter().try_for_each(|p| polygon_into(p, role, found))
         }
         ("Point", Role::NoFly) => {
-            let radius_m =
-                radius_m.ok_or_else(|| shape("a no-fly Point needs \"radius_m\" in its properties"))?;
+            let radius_m = radius_m
+                .ok_or_else(|| shape("a no-fly Point needs \"radius_m\" in its properties"))?;
             let centre = position(coordinates()?)?;
             found.exclusions.push(GeoZone::Circle { centre, radius_m });
             Ok(())
@@ -193,7 +232,11 @@ fn polygon_into(rings: &Value, role: Role, found: &mut Found) -> Result<(), Area
         .as_array()
         .filter(|r| !r.is_empty())
         .ok_or_else(|| shape("a Polygon needs at least its exterior ring"))?;
-    let mut rings = rings.iter().map(ring).collect::<Result<Vec<_>, _>>()?.into_iter();
+    let mut rings = rings
+        .iter()
+        .map(ring)
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter();
     let exterior = rings.next().unwrap_or_default();
     match role {
         Role::Area => found.areas.push(exterior),
@@ -253,7 +296,13 @@ mod tests {
         let text = format!(r#"{{"type": "Polygon", "coordinates": [{SQUARE}, {hole}]}}"#);
         let area = parse(&text).unwrap();
         assert_eq!(area.inclusion.len(), 4);
-        assert_eq!(area.inclusion[1], LatLon { lat_deg: 47.0, lon_deg: 8.01 });
+        assert_eq!(
+            area.inclusion[1],
+            LatLon {
+                lat_deg: 47.0,
+                lon_deg: 8.01
+            }
+        );
         assert!(matches!(&area.exclusions[..], [GeoZone::Polygon(p)] if p.len() == 3));
     }
 
@@ -276,10 +325,39 @@ mod tests {
     }
 
     #[test]
+    fn what_is_written_reads_back_the_same() {
+        let at = |lat_deg: f64, lon_deg: f64| LatLon { lat_deg, lon_deg };
+        let area = GeoArea {
+            inclusion: vec![
+                at(47.0, 8.0),
+                at(47.0, 8.01),
+                at(47.01, 8.01),
+                at(47.01, 8.0),
+            ],
+            exclusions: vec![
+                GeoZone::Polygon(vec![
+                    at(47.004, 8.004),
+                    at(47.004, 8.006),
+                    at(47.006, 8.006),
+                ]),
+                GeoZone::Circle {
+                    centre: at(47.002, 8.002),
+                    radius_m: 25.0,
+                },
+            ],
+            ceiling_m: Some(80.0),
+        };
+        assert_eq!(parse(&to_geojson(&area)).unwrap(), area);
+    }
+
+    #[test]
     fn bad_files_say_what_is_wrong() {
         let cases = [
             ("{", "not JSON"),
-            (r#"{"type": "Point", "coordinates": [8, 47]}"#, "cannot be an area"),
+            (
+                r#"{"type": "Point", "coordinates": [8, 47]}"#,
+                "cannot be an area",
+            ),
             (
                 r#"{"type": "Polygon", "coordinates": [[[8, 47], [8.1, 47], [8, 47]]]}"#,
                 "at least 4 positions",
@@ -301,9 +379,7 @@ mod tests {
             let error = parse(text).unwrap_err().to_string();
             assert!(error.contains(expected), "{text}: {error}");
         }
-        let two = format!(
-            r#"{{"type": "MultiPolygon", "coordinates": [[{SQUARE}], [{SQUARE}]]}}"#
-        );
+        let two = format!(r#"{{"type": "MultiPolygon", "coordinates": [[{SQUARE}], [{SQUARE}]]}}"#);
         assert!(parse(&two).unwrap_err().to_string().contains("2 parts"));
     }
 }
