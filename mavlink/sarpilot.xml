@@ -55,7 +55,7 @@
       <field type="float" name="relative_alt" units="m">Vehicle altitude above home.</field>
       <field type="int32_t" name="search_lat" units="degE7">Latitude of the report being searched; INT32_MAX if none.</field>
       <field type="int32_t" name="search_lon" units="degE7">Longitude of the report being searched; INT32_MAX if none.</field>
-      <field type="uint32_t" name="cells_searched">Cells the camera has looked at in the current sweep: in the patrol, before any report, every cell flown over since take-off; from a report on, the cells searched since the latest report (0 again at each new report).</field>
+      <field type="uint32_t" name="cells_searched">Distinct cells the camera has looked at in the current sweep: before a report the strategy acts on, the patrol's since the daemon started; from such a report on, the cells searched since the latest report (0 again at each new report).</field>
       <field type="uint32_t" name="reports_accepted">Observer reports accepted since start (a report the lawn-mower keeps without acting on it counts).</field>
       <field type="uint32_t" name="reports_rejected">Observer reports and commands rejected since start (invalid, unsigned, replayed, rate-limited).</field>
       <field type="uint32_t" name="detections">Detections received since start.</field>

@@ -7,14 +7,17 @@ use sarpilot_core::report::SearchStatus;
 /// The NAMED_VALUE_INT names of the status, for links through an autopilot.
 /// SAR_PHASE: the SARPILOT_PHASE code.
 pub const NAMED_PHASE: &str = "SAR_PHASE";
-/// SAR_CELLS: SEARCH_STATUS `cells_searched`, the cells looked at in the current sweep (the
-/// patrol's since take-off until a report, then the search's since the latest report).
+/// SAR_CELLS: SEARCH_STATUS `cells_searched`, the distinct cells looked at in the current
+/// sweep (the patrol's until a report the strategy acts on, then the search's since the
+/// latest report).
 pub const NAMED_CELLS: &str = "SAR_CELLS";
 /// SAR_RPT_OK: observer reports accepted since start.
 pub const NAMED_ACCEPTED: &str = "SAR_RPT_OK";
 /// SAR_RPT_NO: reports and commands rejected since start.
 pub const NAMED_REJECTED: &str = "SAR_RPT_NO";
+/// SAR_AREA: the search area flown, square metres.
 pub const NAMED_AREA: &str = "SAR_AREA";
+/// SAR_ACELLS: its cells that can be searched.
 pub const NAMED_AREA_CELLS: &str = "SAR_ACELLS";
 
 /// The status as the ground is told it: the onboard status plus the search area's size,
