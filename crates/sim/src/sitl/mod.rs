@@ -57,6 +57,9 @@ pub enum Happening {
     /// The autopilot reboots: silent for a moment, then on the ground, disarmed, boot mode,
     /// stream rates back to their defaults.
     Reboot,
+    /// The estimator loses its position (a GPS and flow failure): LOCAL_POSITION_NED and
+    /// GLOBAL_POSITION_INT stop, everything else goes on.
+    PositionLost,
 }
 
 /// A field near Zurich, PX4 SITL's default home.
@@ -161,6 +164,8 @@ struct Shared {
     silent_until: f64,
     /// Wall time, for the knobs that act from outside the loops.
     wall_s: f64,
+    /// No position estimate to send (`Happening::PositionLost`).
+    position_lost: bool,
     /// The geofence and its mission protocol, kept across reboots as in the autopilot's storage.
     fence: fence::FenceServer,
 }
@@ -173,7 +178,9 @@ impl Shared {
             Happening::PilotGivesBack => {
                 self.vehicle.pilot_gives_back(wall_s);
             }
+            Happening::PositionLost => self.position_lost = true,
             Happening::Reboot => {
+                self.position_lost = false;
                 self.vehicle = self.vehicle.rebooted();
                 self.periods = boot_periods(autopilot);
                 self.next_due.clear();
@@ -219,6 +226,7 @@ impl Sitl {
             script,
             silent_until: 0.0,
             wall_s: 0.0,
+            position_lost: false,
             fence: fence::FenceServer::new(config.autopilot, config.system_id),
         }));
         let silent = Arc::new(AtomicBool::new(false));
@@ -327,7 +335,13 @@ fn header(config: &SitlConfig) -> MavHeader {
 
 /// Frames from the ground station go to the companion computer unchanged (signatures too),
 /// if the autopilot knows their message id: it needs the CRC extra to accept a frame. The
-/// fence's mission protocol addressed to the autopilot is answered on the ground port.
+/// fence's mission protocol addressed to the autopilot is answered on the ground port. A
+/// command to the autopilot itself (a mode, a return, a landing) is carried out and answered
+/// on the ground port alone: neither autopilot routes a message addressed to itself, and
+/// both send the COMMAND_ACK only where its target was heard (PX4 `forward_message` and its
+/// command-ACK stream, ArduPilot `MAVLink_routing`). A SET_MODE is carried out and passed on
+/// as well: it names no component, so both forward it to every link that reaches the system
+/// (the companion shares it).
 async fn route_from_ground(
     ground: Arc<mavlink::AsyncConnection<Message>>,
     companion: Arc<mavlink::AsyncConnection<Message>>,
@@ -345,6 +359,7 @@ async fn route_from_ground(
                     raw.message_id(),
                     raw.payload(),
                 );
+                let mut pass_on = true;
                 if let Ok(message) = parsed {
                     let wall_s = started.elapsed().as_secs_f64();
                     let from = fence::Peer {
@@ -359,8 +374,13 @@ async fn route_from_ground(
                         },
                     );
                     send_replies(&companion, Some(&ground), &config, replies).await;
+                    pass_on = carry_out(
+                        &message, sender, &ground, &companion, &shared, &config, wall_s,
+                    )
+                    .await;
                 }
-                if autopilot.knows_message(raw.message_id())
+                if pass_on
+                    && autopilot.knows_message(raw.message_id())
                     && autopilot.routes_sender(sender.0, sender.1, own_system)
                 {
                     let _ = companion.send_raw(&raw).await;
@@ -369,6 +389,62 @@ async fn route_from_ground(
             Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
         }
     }
+}
+
+/// A ground station's mode command to the autopilot, carried out as the autopilot would.
+/// Returns whether the frame is passed on to the companion: a COMMAND_LONG addressed to the
+/// autopilot is not (and its COMMAND_ACK goes to the ground port alone), a SET_MODE is.
+// SET_MODE is deprecated, and ground stations send it still (MAVProxy's `mode`).
+#[allow(deprecated)]
+async fn carry_out(
+    message: &Message,
+    sender: (u8, u8),
+    ground: &mavlink::AsyncConnection<Message>,
+    companion: &mavlink::AsyncConnection<Message>,
+    shared: &Mutex<Shared>,
+    config: &SitlConfig,
+    wall_s: f64,
+) -> bool {
+    let (pass_on, ack, notices) = match message {
+        Message::COMMAND_LONG(c)
+            if c.target_system == config.system_id
+                && c.target_component == AUTOPILOT_COMPONENT_ID =>
+        {
+            let params = [
+                c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+            ];
+            let Ok(mut s) = shared.lock() else {
+                return false;
+            };
+            let result = s.vehicle.command(c.command, params, wall_s);
+            let ack = Message::COMMAND_ACK(COMMAND_ACK_DATA {
+                command: c.command,
+                result,
+                target_system: sender.0,
+                target_component: sender.1,
+                ..Default::default()
+            });
+            (false, Some(ack), s.vehicle.notices.drain(..).collect())
+        }
+        Message::SET_MODE(m) if m.target_system == config.system_id => {
+            let Ok(mut s) = shared.lock() else {
+                return true;
+            };
+            s.vehicle.set_mode_from_ground(m.custom_mode, wall_s);
+            (true, None, s.vehicle.notices.drain(..).collect::<Vec<_>>())
+        }
+        _ => return true,
+    };
+    if let Some(ack) = ack {
+        let _ = ground.send(&header(config), &ack).await;
+    }
+    // Both autopilots send their STATUSTEXTs to every link.
+    for notice in notices {
+        let text = statustext(notice);
+        let _ = ground.send(&header(config), &text).await;
+        let _ = companion.send(&header(config), &text).await;
+    }
+    pass_on
 }
 
 /// Sends the fence protocol's replies out of the port each is for.
@@ -604,7 +680,11 @@ async fn physics_loop(
                 }
             }
             fence_replies = s.fence.poll(wall_s);
+            let position_ids = [id::LOCAL_POSITION_NED, id::GLOBAL_POSITION_INT];
             for id in due {
+                if s.position_lost && position_ids.contains(&id) {
+                    continue;
+                }
                 if id == id::MISSION_CURRENT {
                     outgoing.push(s.fence.mission_current());
                 } else if let Some(message) = telemetry(id, &s.vehicle, &config, &frame) {
@@ -738,7 +818,19 @@ fn telemetry(
         }
         id::SYS_STATUS => {
             let charge = v.battery_fraction();
+            // The pre-arm bit as each sets it: ArduPilot present always, enabled while
+            // ARMING_CHECK is on (its default), healthy when armed or passing; PX4 only the
+            // health bit, when it can arm.
+            let prearm = MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+            let none = MavSysStatusSensor::empty();
+            let listed = match config.autopilot {
+                Autopilot::ArduCopter => prearm,
+                Autopilot::Px4 => none,
+            };
             Message::SYS_STATUS(SYS_STATUS_DATA {
+                onboard_control_sensors_present: listed,
+                onboard_control_sensors_enabled: listed,
+                onboard_control_sensors_health: if v.prearm_ok() { prearm } else { none },
                 voltage_battery: ((14.0 + 2.8 * charge) * 1000.0) as u16,
                 current_battery: if v.armed { 1500 } else { 50 },
                 battery_remaining: (charge * 100.0).round() as i8,
