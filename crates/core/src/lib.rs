@@ -5,6 +5,7 @@
 #![forbid(unsafe_code)]
 
 pub mod area;
+pub mod camera;
 pub mod fleet;
 pub mod geo;
 pub mod kinematics;
