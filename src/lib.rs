@@ -9,7 +9,7 @@
 // `unsafe` only where iceoryx2's API asks for it: `ipc::Shared`.
 #![deny(unsafe_code)]
 
-pub use sarpilot_core::{geo, kinematics, mission, planner, report};
+pub use sarpilot_core::{camera, geo, kinematics, mission, planner, report};
 pub use sarpilot_mavlink::{dialect, ground, status, vehicle};
 pub use sarpilot_sim as sim;
 pub use sarpilot_sim::sitl;

@@ -34,6 +34,8 @@ enum Command {
     Plan(commands::plan::PlanArgs),
     /// Monte-Carlo comparison of search strategies on a scenario.
     Sim(commands::sim::SimArgs),
+    /// How far from the truth image detections are placed, over altitudes and camera angles.
+    CameraAccuracy(commands::camera::CameraAccuracyArgs),
     /// Validate the configuration and print the effective one (exit 78 if invalid).
     CheckConfig(commands::check_config::CheckConfigArgs),
     /// Send an observer report to the daemon (iceoryx2 on board, MAVLink from the ground).
@@ -63,6 +65,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => commands::demo::run(&args),
         Command::Plan(args) => commands::plan::run(&args),
         Command::Sim(args) => commands::sim::run(&args),
+        Command::CameraAccuracy(args) => commands::camera::run(&args),
         Command::Run(args) => commands::run::run(&args),
         Command::Report(args) => commands::report::run(&args),
         Command::Fleet(args) => commands::fleet::run(&args),

@@ -282,6 +282,7 @@ fn plan(args: &DemoArgs, scenario: &Scenario, port: u16, state_dir: PathBuf) -> 
         },
         ground: Default::default(),
         fleet: Default::default(),
+        camera: Default::default(),
         reports: Default::default(),
     };
     config.validate()?;

@@ -1,5 +1,6 @@
 //! One module a subcommand; each parses its arguments with clap and returns `anyhow::Result`.
 
+pub mod camera;
 pub mod check_config;
 pub mod demo;
 pub mod fleet;

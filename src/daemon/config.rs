@@ -187,6 +187,172 @@ fn one() -> f64 {
     1.0
 }
 
+/// The on-board camera whose detections arrive as boxes in an image
+/// (`<root>/image-detections`): its calibration, how it is mounted, and how well the pose
+/// it is placed from is known.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// Place image detections on the ground; off, they are dropped with a log line.
+    pub enabled: bool,
+    /// The calibrated resolution.
+    pub width_px: u32,
+    pub height_px: u32,
+    /// Horizontal field of view, used when `fx_px` is 0 (square pixels, centred).
+    pub horizontal_fov_deg: f64,
+    /// Focal lengths and principal point from a calibration, pixels; 0: from the field of
+    /// view and the image's centre.
+    pub fx_px: f64,
+    pub fy_px: f64,
+    pub cx_px: f64,
+    pub cy_px: f64,
+    /// The camera on the body (forward, right, down): Z-Y-X Euler angles, degrees. Pitch -90
+    /// looks straight down, the image's top toward the nose.
+    pub mount_roll_deg: f64,
+    pub mount_pitch_deg: f64,
+    pub mount_yaw_deg: f64,
+    /// Point the camera by GIMBAL_DEVICE_ATTITUDE_STATUS while one is heard (within 1 s);
+    /// the mount otherwise.
+    pub gimbal: bool,
+    /// 1-sigma of the height above the ground: the altitude estimate and the terrain.
+    pub altitude_sigma_m: f64,
+    /// 1-sigma of the camera's pointing: the autopilot's attitude and the mount's calibration.
+    pub attitude_sigma_deg: f64,
+    /// 1-sigma of the detection's place in the image.
+    pub pixel_sigma_px: f64,
+    /// Rays shallower than this below the horizon are refused.
+    pub min_depression_deg: f64,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            width_px: 640,
+            height_px: 512,
+            horizontal_fov_deg: 50.0,
+            fx_px: 0.0,
+            fy_px: 0.0,
+            cx_px: 0.0,
+            cy_px: 0.0,
+            mount_roll_deg: 0.0,
+            mount_pitch_deg: -90.0,
+            mount_yaw_deg: 0.0,
+            gimbal: false,
+            altitude_sigma_m: 1.0,
+            attitude_sigma_deg: 2.0,
+            pixel_sigma_px: 2.0,
+            min_depression_deg: 10.0,
+        }
+    }
+}
+
+impl CameraConfig {
+    /// The pinhole model: the calibration if given, else from the field of view.
+    pub fn intrinsics(&self) -> crate::camera::Intrinsics {
+        let mut i = crate::camera::Intrinsics::from_horizontal_fov(
+            self.width_px,
+            self.height_px,
+            self.horizontal_fov_deg,
+        );
+        if self.fx_px > 0.0 {
+            i.fx = self.fx_px;
+            i.fy = if self.fy_px > 0.0 {
+                self.fy_px
+            } else {
+                self.fx_px
+            };
+        }
+        if self.cx_px > 0.0 {
+            i.cx = self.cx_px;
+        }
+        if self.cy_px > 0.0 {
+            i.cy = self.cy_px;
+        }
+        i
+    }
+
+    pub fn camera(&self) -> crate::camera::Camera {
+        crate::camera::Camera {
+            intrinsics: self.intrinsics(),
+            uncertainty: crate::camera::Uncertainty {
+                height_m: self.altitude_sigma_m,
+                attitude_rad: self.attitude_sigma_deg.to_radians(),
+                pixel_px: self.pixel_sigma_px,
+            },
+            min_depression_deg: self.min_depression_deg,
+        }
+    }
+
+    /// The camera in the body frame.
+    pub fn mount(&self) -> crate::camera::Rotation {
+        crate::camera::Attitude::from_degrees(
+            self.mount_roll_deg,
+            self.mount_pitch_deg,
+            self.mount_yaw_deg,
+        )
+        .rotation()
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        let within = |key, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid {
+                    key,
+                    reason: format!("must be between {lo} and {hi}"),
+                })
+            }
+        };
+        within("camera.width_px", f64::from(self.width_px), 16.0, 16_384.0)?;
+        within(
+            "camera.height_px",
+            f64::from(self.height_px),
+            16.0,
+            16_384.0,
+        )?;
+        within(
+            "camera.horizontal_fov_deg",
+            self.horizontal_fov_deg,
+            1.0,
+            170.0,
+        )?;
+        let (w, h) = (f64::from(self.width_px), f64::from(self.height_px));
+        for (key, v, hi) in [
+            ("camera.fx_px", self.fx_px, 100.0 * w),
+            ("camera.fy_px", self.fy_px, 100.0 * w),
+            ("camera.cx_px", self.cx_px, w),
+            ("camera.cy_px", self.cy_px, h),
+        ] {
+            within(key, v, 0.0, hi)?;
+        }
+        if self.fy_px > 0.0 && self.fx_px == 0.0 {
+            return Err(ConfigError::Invalid {
+                key: "camera.fy_px",
+                reason: "needs fx_px: a calibration gives both (fy_px = 0: square pixels)".into(),
+            });
+        }
+        within("camera.mount_roll_deg", self.mount_roll_deg, -180.0, 180.0)?;
+        within("camera.mount_pitch_deg", self.mount_pitch_deg, -90.0, 90.0)?;
+        within("camera.mount_yaw_deg", self.mount_yaw_deg, -180.0, 180.0)?;
+        within("camera.altitude_sigma_m", self.altitude_sigma_m, 0.0, 100.0)?;
+        within(
+            "camera.attitude_sigma_deg",
+            self.attitude_sigma_deg,
+            0.0,
+            30.0,
+        )?;
+        within("camera.pixel_sigma_px", self.pixel_sigma_px, 0.0, 100.0)?;
+        within(
+            "camera.min_depression_deg",
+            self.min_depression_deg,
+            1.0,
+            89.0,
+        )
+    }
+}
+
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DaemonConfig {
@@ -211,6 +377,8 @@ pub struct DaemonConfig {
     /// Searching with other drones over Zenoh; off by default.
     #[serde(default)]
     pub fleet: crate::fleet::FleetConfig,
+    #[serde(default)]
+    pub camera: CameraConfig,
     pub virtual_survivor: Option<VirtualSurvivorConfig>,
 }
 
@@ -554,6 +722,7 @@ impl DaemonConfig {
                 return Err(invalid("virtual_survivor.speed_mps", "must be >= 0"));
             }
         }
+        self.camera.validate()?;
         if self.fleet.enabled {
             self.fleet
                 .validate()

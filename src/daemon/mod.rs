@@ -2,6 +2,7 @@
 //! the setpoint streamer together as tokio tasks, and turns the mission's actions into
 //! MAVLink. The mission itself is `crate::mission`, the same code the tests drive by hand.
 
+pub mod camera;
 mod clock;
 mod config;
 pub(crate) mod inputs;
@@ -10,8 +11,8 @@ mod virtual_survivor;
 
 pub use clock::Clock;
 pub use config::{
-    ConfigError, ControlConfig, DaemonConfig, ENV_PREFIX, GroundConfig, IpcConfig, ShutdownAction,
-    StateConfig, VehicleConfig, VirtualSurvivorConfig,
+    CameraConfig, ConfigError, ControlConfig, DaemonConfig, ENV_PREFIX, GroundConfig, IpcConfig,
+    ShutdownAction, StateConfig, VehicleConfig, VirtualSurvivorConfig,
 };
 pub use inputs::{InputCounters, InputGate};
 pub use state_store::{Loaded, RecordWriter, StateStore};
@@ -234,16 +235,21 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     ));
     // Held to the end of the run: dropping it stops the thread.
     let _ipc = if config.ipc.enabled {
+        let camera = Arc::new(camera::CameraPose::new(&config.camera));
+        tasks.spawn(camera::follow_pose(link.clone(), camera.clone()));
         let sink = Arc::new(IpcSink {
             gate: gate.clone(),
             status: status_updates,
+            link: link.clone(),
+            camera,
         });
         match crate::ipc::Bridge::start(&config.ipc.directory, &config.ipc.service_root, sink) {
             Ok(bridge) => {
                 log::info!(
-                    "iceoryx2: listening on {root}/{}, {root}/{}; status on {root}/{}",
+                    "iceoryx2: listening on {root}/{}, {root}/{}, {root}/{}; status on {root}/{}",
                     crate::ipc::REPORTS,
                     crate::ipc::DETECTIONS,
+                    crate::ipc::IMAGE_DETECTIONS,
                     crate::ipc::STATUS,
                     root = config.ipc.service_root
                 );
@@ -709,6 +715,8 @@ async fn send_search_status(
 struct IpcSink {
     gate: Arc<InputGate>,
     status: watch::Receiver<SearchStatus>,
+    link: VehicleLink,
+    camera: Arc<camera::CameraPose>,
 }
 
 impl crate::ipc::Sink for IpcSink {
@@ -718,6 +726,66 @@ impl crate::ipc::Sink for IpcSink {
 
     fn detection(&self, detection: &crate::report::Detection) {
         let _ = self.gate.detection(detection, Source::Ipc);
+    }
+
+    /// Placed from the pose at the frame's time, then checked as a detection that came
+    /// placed: the same gate, the same checks.
+    fn image_detection(&self, detection: &crate::report::ImageDetection) {
+        use crate::report::{Detection, class, to_e7, utc_now_us};
+        let frame = self.link.snapshot().mission_frame();
+        let now_us = crate::ipc::monotonic_us();
+        let placed = match self.camera.place(detection, frame.as_ref(), now_us) {
+            Ok(placed) => placed,
+            Err(refusal) => return self.camera.refused(&refusal, detection),
+        };
+        let Some(frame) = frame else { return };
+        let g = placed.geolocation;
+        let global = frame.to_global(g.position);
+        let (Some(lat_e7), Some(lon_e7)) = (to_e7(global.lat_deg), to_e7(global.lon_deg)) else {
+            let refusal = camera::Refusal::Geometry(crate::camera::GeolocationError::NotFinite);
+            return self.camera.refused(&refusal, detection);
+        };
+        self.camera
+            .placed
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        log::info!(
+            target: "sarpilot::reports",
+            REPORT_SOURCE = "ipc",
+            DETECTION_EAST_M = g.position.x,
+            DETECTION_NORTH_M = g.position.y,
+            DETECTION_SIGMA_M = g.sigma_m,
+            DETECTION_SIGMA_CROSS_M = g.sigma_cross_m;
+            "image detection {} of detector {} ({}, confidence {:.2}) placed at ({:.1}, {:.1}) m \
+             from home, 1-sigma {:.1} m along the line of sight and {:.1} m across; {:.0} m \
+             away, {:.0} deg below the horizon, seen from ({:.1}, {:.1}) m, {:.1} m up, frame \
+             {:.0} ms old{}",
+            detection.sequence,
+            detection.detector_id,
+            class::name(detection.class_id),
+            detection.confidence,
+            g.position.x,
+            g.position.y,
+            g.sigma_m,
+            g.sigma_cross_m,
+            g.range_m,
+            g.depression_deg,
+            placed.pose.position.x,
+            placed.pose.position.y,
+            placed.pose.height_m,
+            placed.age_s * 1e3,
+            if placed.by_gimbal { ", by the gimbal" } else { "" }
+        );
+        let age_us = (placed.age_s * 1e6) as u64;
+        let placed_detection = Detection {
+            time_usec: utc_now_us().saturating_sub(age_us),
+            detector_id: detection.detector_id,
+            sequence: detection.sequence,
+            lat_e7,
+            lon_e7,
+            confidence: detection.confidence,
+            reserved: 0,
+        };
+        let _ = self.gate.detection(&placed_detection, Source::Ipc);
     }
 
     fn status(&self) -> SearchStatus {

@@ -2,7 +2,9 @@
 //!
 //! - `<root>/observer-reports`: [`ObserverReport`]s from other processes (a radio bridge, a
 //!   script, `sarpilot report --via ipc`);
-//! - `<root>/detections`: [`Detection`]s from the vision pipeline;
+//! - `<root>/detections`: [`Detection`]s from a vision pipeline that places its own;
+//! - `<root>/image-detections`: [`ImageDetection`]s, boxes in a camera frame, which the
+//!   daemon places on the ground from the vehicle's pose at the frame's time;
 //! - `<root>/status`: our [`SearchStatus`], once a second, for local tools.
 //!
 //! Each input is a publish-subscribe service plus an event service of the same name: a
@@ -16,7 +18,7 @@
 //! publisher, waits for a status sample (so the daemon has connected), sends, and stays until
 //! the status counts the report, since a publisher's samples go when it exits.
 
-use crate::report::{Detection, ObserverReport, SearchStatus};
+use crate::report::{Detection, ImageDetection, ObserverReport, SearchStatus};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -25,7 +27,17 @@ use std::time::Duration;
 
 pub const REPORTS: &str = "observer-reports";
 pub const DETECTIONS: &str = "detections";
+pub const IMAGE_DETECTIONS: &str = "image-detections";
 pub const STATUS: &str = "status";
+
+/// The host's CLOCK_MONOTONIC in microseconds: the clock of
+/// [`ImageDetection::frame_time_us`], shared by every process on the board.
+pub fn monotonic_us() -> u64 {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::Monotonic);
+    let seconds = u64::try_from(t.tv_sec).unwrap_or(0);
+    let micros = u64::try_from(t.tv_nsec).unwrap_or(0) / 1_000;
+    seconds.saturating_mul(1_000_000).saturating_add(micros)
+}
 
 /// Publishers per input service: a radio bridge, a vision pipeline, scripts.
 const MAX_PUBLISHERS: usize = 16;
@@ -55,6 +67,10 @@ unsafe impl Plain for ObserverReport {
 // SAFETY: `#[repr(C)]`, fields u64, u32, i32 and f32 only.
 unsafe impl Plain for Detection {
     const TYPE_NAME: &'static str = "sarpilot::Detection";
+}
+// SAFETY: `#[repr(C)]`, fields u64, u32 and f32 only, no padding (see its layout test).
+unsafe impl Plain for ImageDetection {
+    const TYPE_NAME: &'static str = "sarpilot::ImageDetection";
 }
 // SAFETY: `#[repr(C)]`, fields u32, u8, [u8; 3], i32 and f32 only.
 unsafe impl Plain for SearchStatus {
@@ -265,6 +281,7 @@ pub const STATUS_PERIOD: Duration = Duration::from_secs(1);
 pub trait Sink: Send + Sync {
     fn report(&self, report: &ObserverReport);
     fn detection(&self, detection: &Detection);
+    fn image_detection(&self, detection: &ImageDetection);
     fn status(&self) -> SearchStatus;
 }
 
@@ -293,10 +310,19 @@ impl Bridge {
                     let node = node(&directory)?;
                     let reports = Input::<ObserverReport>::open(&node, &root, REPORTS)?;
                     let detections = Input::<Detection>::open(&node, &root, DETECTIONS)?;
+                    let images = Input::<ImageDetection>::open(&node, &root, IMAGE_DETECTIONS)?;
                     let status = status_publisher(&node, &root)?;
-                    Ok::<_, IpcError>((node, reports, detections, status))
+                    Ok::<_, IpcError>((
+                        node,
+                        Inputs {
+                            reports,
+                            detections,
+                            images,
+                        },
+                        status,
+                    ))
                 })();
-                let (_node, reports, detections, status) = match setup {
+                let (_node, inputs, status) = match setup {
                     Ok(parts) => {
                         let _ = opened.send(Ok(()));
                         parts
@@ -306,7 +332,7 @@ impl Bridge {
                         return;
                     }
                 };
-                let result = serve(&reports, &detections, &status, sink.as_ref(), || {
+                let result = serve(&inputs, &status, sink.as_ref(), || {
                     stopping.load(Ordering::Relaxed)
                 });
                 if let Err(e) = result {
@@ -334,9 +360,23 @@ impl Drop for Bridge {
     }
 }
 
+/// The services the bridge listens to.
+struct Inputs {
+    reports: Input<ObserverReport>,
+    detections: Input<Detection>,
+    images: Input<ImageDetection>,
+}
+
+impl Inputs {
+    fn drain_all(&self, sink: &dyn Sink) -> Result<(), IpcError> {
+        self.reports.drain(|r| sink.report(r))?;
+        self.detections.drain(|d| sink.detection(d))?;
+        self.images.drain(|d| sink.image_detection(d))
+    }
+}
+
 fn serve(
-    reports: &Input<ObserverReport>,
-    detections: &Input<Detection>,
+    inputs: &Inputs,
     status: &Publisher<ipc::Service, Shared<SearchStatus>, ()>,
     sink: &dyn Sink,
     stopped: impl Fn() -> bool,
@@ -345,11 +385,19 @@ fn serve(
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
         .map_err(|e| error("waitset")(format!("{e:?}")))?;
+    let Inputs {
+        reports,
+        detections,
+        images,
+    } = inputs;
     let reports_guard = waitset
         .attach_notification(&reports.listener)
         .map_err(|e| error("waitset")(format!("{e:?}")))?;
     let detections_guard = waitset
         .attach_notification(&detections.listener)
+        .map_err(|e| error("waitset")(format!("{e:?}")))?;
+    let images_guard = waitset
+        .attach_notification(&images.listener)
         .map_err(|e| error("waitset")(format!("{e:?}")))?;
     let tick = waitset
         .attach_interval(STATUS_PERIOD)
@@ -360,20 +408,19 @@ fn serve(
             reports.drain(|r| sink.report(r))
         } else if id.has_event_from(&detections_guard) {
             detections.drain(|d| sink.detection(d))
+        } else if id.has_event_from(&images_guard) {
+            images.drain(|d| sink.image_detection(d))
         } else if id.has_event_from(&tick) {
             if stopped() {
                 return CallbackProgression::Stop;
             }
             // A publisher that sends without notifying is still heard, once a second.
-            reports
-                .drain(|r| sink.report(r))
-                .and_then(|()| detections.drain(|d| sink.detection(d)))
-                .and_then(|()| {
-                    status
-                        .send_copy(Shared(sink.status()))
-                        .map(drop)
-                        .map_err(|e| error("status")(e.to_string()))
-                })
+            inputs.drain_all(sink).and_then(|()| {
+                status
+                    .send_copy(Shared(sink.status()))
+                    .map(drop)
+                    .map_err(|e| error("status")(e.to_string()))
+            })
         } else {
             Ok(())
         };

@@ -124,6 +124,19 @@ fn bad_configs_fail_with_ex_config_and_name_the_key() {
         ),
         ("[reports]\nmax_senders = 0\n", &[], "reports.max_senders"),
         (
+            "[camera]\nhorizontal_fov_deg = 200.0\n",
+            &[],
+            "camera.horizontal_fov_deg",
+        ),
+        (
+            "[camera]\nmount_pitch_deg = -120.0\n",
+            &[],
+            "camera.mount_pitch_deg",
+        ),
+        ("[camera]\ncx_px = 900.0\n", &[], "camera.cx_px"),
+        ("[camera]\nfy_px = 500.0\n", &[], "camera.fy_px"),
+        ("[camera]\nwidth_px = 0\n", &[], "camera.width_px"),
+        (
             "[reports]\nmax_senders = 10000000\n",
             &[],
             "reports.max_senders",

@@ -7,6 +7,7 @@
 mod common;
 
 mod ardupilot_script;
+mod camera_e2e;
 mod config_cli;
 mod daemon_e2e;
 mod demo_cli;

@@ -184,6 +184,7 @@ fn the_daemon_asks_a_silent_ardupilot_for_its_telemetry_and_asks_again() {
         (242.0, "HOME_POSITION"),
         (245.0, "EXTENDED_SYS_STATE"),
         (24.0, "GPS_RAW_INT"),
+        (30.0, "ATTITUDE"),
     ] {
         let times = asked(SET_MESSAGE_INTERVAL, id);
         assert!(!times.is_empty(), "never asked for {name}: {commands:?}");

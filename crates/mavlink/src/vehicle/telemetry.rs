@@ -20,7 +20,7 @@ pub struct Wanted {
 }
 
 /// What the mission reads, at the rates it needs (MAV_CMD_SET_MESSAGE_INTERVAL).
-pub const WANTED: [Wanted; 6] = [
+pub const WANTED: [Wanted; 7] = [
     Wanted {
         id: 32,
         name: "LOCAL_POSITION_NED",
@@ -56,6 +56,14 @@ pub const WANTED: [Wanted; 6] = [
         name: "GPS_RAW_INT",
         rate_hz: 1.0,
         without_it: "no GPS fix report: preflight waits",
+    },
+    Wanted {
+        id: 30,
+        name: "ATTITUDE",
+        // With LOCAL_POSITION_NED, the pose an image detection is placed from: fast enough
+        // to interpolate between two samples at a frame's time.
+        rate_hz: 50.0,
+        without_it: "no attitude: image detections cannot be placed on the ground",
     },
 ];
 

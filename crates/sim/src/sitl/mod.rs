@@ -89,6 +89,7 @@ mod id {
     pub const HEARTBEAT: u32 = 0;
     pub const SYS_STATUS: u32 = 1;
     pub const GPS_RAW_INT: u32 = 24;
+    pub const ATTITUDE: u32 = 30;
     pub const LOCAL_POSITION_NED: u32 = 32;
     pub const GLOBAL_POSITION_INT: u32 = 33;
     pub const BATTERY_STATUS: u32 = 147;
@@ -119,10 +120,11 @@ fn boot_periods(autopilot: Autopilot) -> HashMap<u32, Option<f64>> {
 }
 
 /// What SET_MESSAGE_INTERVAL can turn on.
-const STREAMABLE: [u32; 8] = [
+const STREAMABLE: [u32; 9] = [
     id::HEARTBEAT,
     id::SYS_STATUS,
     id::GPS_RAW_INT,
+    id::ATTITUDE,
     id::LOCAL_POSITION_NED,
     id::GLOBAL_POSITION_INT,
     id::BATTERY_STATUS,
@@ -582,6 +584,19 @@ fn telemetry(
                 vx: vn as f32,
                 vy: ve as f32,
                 vz: vd as f32,
+            })
+        }
+        id::ATTITUDE => {
+            let [roll, pitch, yaw] = v.attitude().map(|a| a as f32);
+            let [rollspeed, pitchspeed, yawspeed] = v.attitude_rates().map(|r| r as f32);
+            Message::ATTITUDE(ATTITUDE_DATA {
+                time_boot_ms,
+                roll,
+                pitch,
+                yaw,
+                rollspeed,
+                pitchspeed,
+                yawspeed,
             })
         }
         id::GLOBAL_POSITION_INT => {

@@ -130,6 +130,9 @@ pub struct SimVehicle {
     failsafe_since: Option<f64>,
     /// STATUSTEXT lines waiting to be sent.
     pub notices: Vec<String>,
+    /// Roll, pitch, yaw (rad) and their rates (rad/s), as ATTITUDE carries them.
+    attitude: [f64; 3],
+    attitude_rates: [f64; 3],
 }
 
 impl SimVehicle {
@@ -155,6 +158,8 @@ impl SimVehicle {
             last_setpoint: None,
             failsafe_since: None,
             notices: Vec::new(),
+            attitude: [0.0; 3],
+            attitude_rates: [0.0; 3],
         }
     }
 
@@ -204,6 +209,18 @@ impl SimVehicle {
 
     pub fn altitude_m(&self) -> f64 {
         -self.down_m
+    }
+
+    /// Roll, pitch and yaw, radians: a multicopter tilts toward its horizontal acceleration
+    /// (pitch nose down to speed up northward, roll right wing down eastward); the nose stays
+    /// north, as the daemon's setpoints leave yaw to the autopilot.
+    pub fn attitude(&self) -> [f64; 3] {
+        self.attitude
+    }
+
+    /// The attitude's rates, rad/s.
+    pub fn attitude_rates(&self) -> [f64; 3] {
+        self.attitude_rates
     }
 
     pub fn battery_fraction(&self) -> f64 {
@@ -527,8 +544,13 @@ impl SimVehicle {
             }
             _ => Vec2::ZERO,
         };
+        let velocity_before = self.horizontal.velocity;
         self.horizontal
             .step_following(horizontal_target, feed_forward, dt);
+        self.tilt(
+            (self.horizontal.velocity - velocity_before) * (1.0 / dt),
+            dt,
+        );
         let rate = if down_target > self.down_m {
             descent_rate
         } else if self.activity == Activity::Returning {
@@ -558,6 +580,18 @@ impl SimVehicle {
             self.notice("Battery empty: landing");
             self.enter(ModeBehaviour::Land, Activity::Landing);
         }
+    }
+
+    /// The attitude that gives the horizontal acceleration `a` (north, east), yaw held.
+    fn tilt(&mut self, a: Vec2, dt: f64) {
+        const G: f64 = 9.806_65;
+        let pitch = -a.x.atan2(G);
+        let roll = (a.y * pitch.cos()).atan2(G);
+        let next = [roll, pitch, self.attitude[2]];
+        for i in 0..3 {
+            self.attitude_rates[i] = (next[i] - self.attitude[i]) / dt;
+        }
+        self.attitude = next;
     }
 
     /// PX4: setpoints silent for COM_OF_LOSS_T in OFFBOARD means hold, then return.
