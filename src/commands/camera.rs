@@ -4,7 +4,9 @@
 use super::parse_finite;
 use anyhow::{Context, Result};
 use sarpilot::daemon::CameraConfig;
-use sarpilot::daemon::camera::accuracy::{IMAGE_POINTS, error_directions, sweep_one};
+use sarpilot::daemon::camera::accuracy::{
+    EXPOSURES_AFTER_S, IMAGE_POINTS, error_directions, sweep_one,
+};
 
 #[derive(clap::Args)]
 #[command(allow_negative_numbers = true)]
@@ -37,15 +39,18 @@ pub fn run(args: &CameraAccuracyArgs) -> Result<()> {
     };
     println!(
         "Placement error of an image detection: {} attitude errors of {} deg x {} places in a \
-         {}x{} image ({} deg wide), frame stamped {} ms late, flying at {} m/s",
+         {}x{} image ({} deg wide) x {} moments (speeding up, cruising), frame stamped {} ms \
+         late, flying at {} m/s; the 1-sigma is the daemon's own, with attitude_sigma_deg = {}",
         error_directions(args.attitude_error).len(),
         args.attitude_error,
         IMAGE_POINTS.len(),
         config.width_px,
         config.height_px,
         args.fov,
+        EXPOSURES_AFTER_S.len(),
         args.frame_late_ms,
-        args.speed
+        args.speed,
+        args.attitude_error
     );
     println!("altitude_m  mount_pitch_deg  max_error_m  mean_error_m  mean_sigma_m");
     for &altitude in &args.altitudes {

@@ -31,8 +31,11 @@ pub struct Trial {
     pub attitude_error_deg: [f64; 3],
     /// The frame is stamped this long after its exposure.
     pub frame_late_ms: f64,
-    /// The vehicle flies north at this speed when the frame is taken.
+    /// The vehicle flies north at this speed when the frame is taken (at most 30 m/s).
     pub speed_mps: f64,
+    /// The frame is exposed this long after the vehicle set off: within the first seconds
+    /// it is still speeding up, tilted by up to 17 deg (3 m/s²).
+    pub exposure_after_s: f64,
 }
 
 /// The trial's result.
@@ -45,6 +48,8 @@ pub struct Outcome {
     /// The uncertainty the daemon gave, 1-sigma along and across the line of sight.
     pub sigma_m: f64,
     pub sigma_cross_m: f64,
+    /// The vehicle's ground speed at the exposure.
+    pub speed_mps: f64,
 }
 
 /// Why a trial gave no placement.
@@ -78,16 +83,22 @@ pub fn run(config: &CameraConfig, trial: &Trial) -> Result<Outcome, TrialError> 
     // Fly north: the vehicle accelerates (and tilts), then cruises.
     let mut wall_s = vehicle.time_s;
     let mut telemetry = Telemetry::default();
-    let cruise_after_s = vehicle.time_s + 4.0;
+    let exposure_at_s = vehicle.time_s + trial.exposure_after_s;
+    let [n0, e0, d0] = vehicle.position_ned();
+    // A target far north, the airframe's top speed the trial's: it speeds up (tilting), then
+    // cruises at that speed.
+    let target = if trial.speed_mps > 0.0 {
+        vehicle.params.max_speed_mps = trial.speed_mps;
+        [n0 + 100_000.0, e0, d0]
+    } else {
+        [n0, e0, d0]
+    };
     let exposure_s = loop {
         wall_s += STEP_S;
-        let speed = trial.speed_mps.min(vehicle.params.max_speed_mps);
-        let [n, e, d] = vehicle.position_ned();
-        // A carrot a second ahead, with the speed fed forward: the vehicle flies at it.
-        vehicle.setpoint([n + speed, e, d], [speed, 0.0], wall_s);
+        vehicle.setpoint(target, [0.0; 2], wall_s);
         vehicle.step(STEP_S, wall_s);
         telemetry.send(&vehicle, &daemon, trial.attitude_error_deg);
-        if vehicle.time_s >= cruise_after_s {
+        if vehicle.time_s >= exposure_at_s {
             break vehicle.time_s;
         }
     };
@@ -96,6 +107,8 @@ pub fn run(config: &CameraConfig, trial: &Trial) -> Result<Outcome, TrialError> 
     let [n, e, d] = vehicle.position_ned();
     let (position, height_m) = frame.local_to_mission(n, e, d);
     let [roll, pitch, yaw] = vehicle.attitude();
+    let [vn, ve, _] = vehicle.velocity_ned();
+    let speed_mps = vn.hypot(ve);
     let true_pose = Pose {
         position,
         height_m,
@@ -153,6 +166,7 @@ pub fn run(config: &CameraConfig, trial: &Trial) -> Result<Outcome, TrialError> 
         error_m: g.position.distance(truth),
         sigma_m: g.sigma_m,
         sigma_cross_m: g.sigma_cross_m,
+        speed_mps,
     })
 }
 
@@ -271,7 +285,11 @@ pub struct Summary {
     pub mean_sigma_m: f64,
 }
 
-/// Every error direction at every image point, at one altitude and mount pitch.
+/// When the frames of a sweep are exposed: speeding up (tilted), and cruising.
+pub const EXPOSURES_AFTER_S: [f64; 2] = [1.0, 8.0];
+
+/// Every error direction at every image point, speeding up and cruising, at one altitude
+/// and mount pitch.
 pub fn sweep_one(
     config: &CameraConfig,
     altitude_m: f64,
@@ -282,21 +300,24 @@ pub fn sweep_one(
 ) -> Result<Summary, TrialError> {
     let mut errors = Vec::new();
     let mut sigmas = Vec::new();
-    for image_point in IMAGE_POINTS {
-        for attitude_error_deg in error_directions(attitude_error_deg) {
-            let outcome = run(
-                config,
-                &Trial {
-                    altitude_m,
-                    mount_pitch_deg,
-                    image_point,
-                    attitude_error_deg,
-                    frame_late_ms,
-                    speed_mps,
-                },
-            )?;
-            errors.push(outcome.error_m);
-            sigmas.push(outcome.sigma_m);
+    for exposure_after_s in EXPOSURES_AFTER_S {
+        for image_point in IMAGE_POINTS {
+            for attitude_error_deg in error_directions(attitude_error_deg) {
+                let outcome = run(
+                    config,
+                    &Trial {
+                        altitude_m,
+                        mount_pitch_deg,
+                        image_point,
+                        attitude_error_deg,
+                        frame_late_ms,
+                        speed_mps,
+                        exposure_after_s,
+                    },
+                )?;
+                errors.push(outcome.error_m);
+                sigmas.push(outcome.sigma_m);
+            }
         }
     }
     let n = errors.len() as f64;
@@ -316,7 +337,7 @@ mod tests {
     fn at_20_m_with_5_deg_of_attitude_error_and_a_late_frame_it_is_within_3_m() {
         let config = CameraConfig::default();
         let summary = sweep_one(&config, 20.0, -90.0, 5.0, 8.0, 5.0).expect("placed");
-        assert_eq!(summary.trials, 50);
+        assert_eq!(summary.trials, 100);
         assert!(summary.max_error_m < 3.0, "{summary:?}");
         // Not by luck: the error is there, and the daemon's own 1-sigma is of its size.
         assert!(summary.mean_error_m > 1.0, "{summary:?}");
@@ -337,6 +358,7 @@ mod tests {
                         attitude_error_deg: [0.0; 3],
                         frame_late_ms: 0.0,
                         speed_mps: 5.0,
+                        exposure_after_s: 1.0,
                     },
                 )
                 .expect("placed");
@@ -360,10 +382,13 @@ mod tests {
             attitude_error_deg: [0.0; 3],
             frame_late_ms: 100.0,
             speed_mps: 8.0,
+            exposure_after_s: 8.0,
         };
         let outcome = run(&config, &trial).expect("placed");
-        // 100 ms at 8 m/s.
-        assert!((outcome.error_m - 0.8).abs() < 0.15, "{outcome:?}");
+        // 100 ms at the vehicle's speed (less the clock's 3 ms of transport delay).
+        assert!((outcome.speed_mps - 8.0).abs() < 0.5, "{outcome:?}");
+        let flown = outcome.speed_mps * 0.097;
+        assert!((outcome.error_m - flown).abs() < 0.05, "{outcome:?}");
         assert!(outcome.placed.y > outcome.truth.y, "{outcome:?}");
     }
 }

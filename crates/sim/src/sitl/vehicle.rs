@@ -582,12 +582,16 @@ impl SimVehicle {
         }
     }
 
-    /// The attitude that gives the horizontal acceleration `a` (north, east), yaw held.
+    /// Toward the attitude that gives the horizontal acceleration `a` (north, east), yaw
+    /// held: an attitude loop takes a fraction of a second, it does not jump.
     fn tilt(&mut self, a: Vec2, dt: f64) {
         const G: f64 = 9.806_65;
+        const TIME_CONSTANT_S: f64 = 0.15;
         let pitch = -a.x.atan2(G);
         let roll = (a.y * pitch.cos()).atan2(G);
-        let next = [roll, pitch, self.attitude[2]];
+        let k = (dt / TIME_CONSTANT_S).min(1.0);
+        let [r, p, y] = self.attitude;
+        let next = [r + (roll - r) * k, p + (pitch - p) * k, y];
         for i in 0..3 {
             self.attitude_rates[i] = (next[i] - self.attitude[i]) / dt;
         }
