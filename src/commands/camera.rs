@@ -15,7 +15,7 @@ pub struct CameraAccuracyArgs {
     #[arg(long, value_delimiter = ',', default_value = "10,20,40,60,100", value_parser = parse_finite)]
     altitudes: Vec<f64>,
     /// Mount pitches, degrees (-90: straight down; -60: 30 deg ahead of nadir).
-    #[arg(long, value_delimiter = ',', default_value = "-90,-75,-60,-45", value_parser = parse_finite)]
+    #[arg(long, value_delimiter = ',', default_value = "-90,-75,-60,-45", value_parser = parse_finite, allow_hyphen_values = true)]
     pitches: Vec<f64>,
     /// The reported attitude's error, degrees, in each of several directions.
     #[arg(long, default_value = "5", value_parser = parse_finite)]
