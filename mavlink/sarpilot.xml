@@ -28,6 +28,7 @@
       <entry value="1" name="SARPILOT_OPERATOR_START"><description>Start the mission (take off and patrol).</description></entry>
       <entry value="2" name="SARPILOT_OPERATOR_ABORT"><description>Abort the search and return home.</description></entry>
       <entry value="3" name="SARPILOT_OPERATOR_RESUME"><description>Resume the search after the autopilot link came back, or after a takeover.</description></entry>
+      <entry value="4" name="SARPILOT_OPERATOR_RELOAD_AREA"><description>Read the search area again: the autopilot's geofence (area = "fence") or the area file (area = "file"). A changed area is replanned in flight.</description></entry>
     </enum>
   </enums>
   <messages>
@@ -59,6 +60,9 @@
       <field type="uint32_t" name="reports_rejected">Observer reports and commands rejected since start (invalid, unsigned, replayed, rate-limited).</field>
       <field type="uint32_t" name="detections">Detections received since start.</field>
       <field type="float" name="flight_time" units="s">Flight time of this mission.</field>
+      <extensions/>
+      <field type="uint32_t" name="area" units="m^2">Size of the search area flown; 0 until it is known.</field>
+      <field type="uint32_t" name="area_cells">Cells of the search area that can be searched; 0 until it is known.</field>
     </message>
   </messages>
 </mavlink>

@@ -2,6 +2,7 @@
 //! the setpoint streamer together as tokio tasks, and turns the mission's actions into
 //! MAVLink. The mission itself is `crate::mission`, the same code the tests drive by hand.
 
+mod area;
 pub mod camera;
 mod clock;
 mod config;
@@ -21,7 +22,7 @@ use crate::geo::{MissionFrame, Vec2};
 use crate::ground::GroundHandler;
 use crate::mission::{Action, Event, Level, LogRecord, Mission, Operation, Phase, VehicleView};
 use crate::report::{SearchStatus, Source, Validator};
-use crate::status::StatusMessages;
+use crate::status::{GroundStatus, StatusMessages};
 use crate::vehicle::{
     Flight, LinkConfig, LinkStatus, Setpoint, VehicleLink, VehicleState, return_parameters,
 };
@@ -201,7 +202,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     let (events, inbox) = mpsc::unbounded_channel::<Event>();
     let clock = options.clock.clone().unwrap_or_else(Clock::system);
     let mut tasks = tokio::task::JoinSet::new();
-    let validator = Validator::new(config.reports.clone(), config.search.grid()?);
+    let validator = Validator::new(config.reports.clone(), mission.area().clone());
     let gate = Arc::new(InputGate::new(
         validator,
         link.clone(),
@@ -225,7 +226,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     } else {
         None
     };
-    let (status, status_updates) = watch::channel(SearchStatus::default());
+    let (status, status_updates) = watch::channel(GroundStatus::default());
     let ground = start_ground(&config, &link, &gate, &mut tasks)?;
     tasks.spawn(send_search_status(
         ground.clone(),
@@ -264,6 +265,19 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     } else {
         None
     };
+    let area_reload = Arc::new(tokio::sync::Notify::new());
+    if config.search.area != crate::mission::AreaSource::Rectangle {
+        tasks.spawn(
+            area::AreaKeeper {
+                source: config.search.area,
+                file: config.search.area_file.clone().into(),
+                link: link.clone(),
+                events: events.clone(),
+                reload: area_reload.clone(),
+            }
+            .run(),
+        );
+    }
     tasks.spawn(forward_vehicle_state(link.clone(), events.clone()));
     tasks.spawn(forward_link_status(link.clone(), events.clone()));
     tasks.spawn(forward_return_profile(link.clone(), events.clone()));
@@ -302,6 +316,8 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         operations: tokio::task::JoinSet::new(),
         take_off: None,
         fleet,
+        area_reload,
+        area_fingerprint: None,
     };
     let mission_task = tokio::spawn(host.serve(inbox));
     let outcome = mission_task.await;
@@ -342,7 +358,7 @@ struct Host {
     /// The ground radio's own link, if configured.
     ground: Option<VehicleLink>,
     gate: Arc<InputGate>,
-    status: watch::Sender<SearchStatus>,
+    status: watch::Sender<GroundStatus>,
     events: mpsc::UnboundedSender<Event>,
     store: RecordWriter,
     clock: Clock,
@@ -355,6 +371,10 @@ struct Host {
     take_off: Option<tokio::task::AbortHandle>,
     /// The fleet bus, when the drone searches with others.
     fleet: Option<Arc<crate::fleet::FleetLink>>,
+    /// Poked on the operator's "reload area": the area keeper reads it again.
+    area_reload: Arc<tokio::sync::Notify>,
+    /// The area the input gate checks reports against, once the mission has one.
+    area_fingerprint: Option<u64>,
 }
 
 impl Host {
@@ -408,10 +428,20 @@ impl Host {
                 self.found = Some((now, at));
                 self.tell(HostEvent::Found { time_s: now, at });
             }
+            if let Some(Event::Operator(crate::mission::OperatorCommand::ReloadArea)) = event {
+                self.area_reload.notify_one();
+            }
             let actions = match event {
                 Some(event) => self.mission.handle(event, now),
                 None => self.mission.handle_timeout(now),
             };
+            // Reports are checked against the area flown.
+            if self.mission.area_ready()
+                && self.area_fingerprint != Some(self.mission.area_fingerprint())
+            {
+                self.area_fingerprint = Some(self.mission.area_fingerprint());
+                self.gate.set_area(self.mission.area().clone());
+            }
             for action in actions {
                 self.execute(action, now).await;
             }
@@ -466,7 +496,8 @@ impl Host {
                             .await?;
                         if climb.stalled {
                             log::warn!(
-                                "climb stalled at {:.1} m of {altitude_m:.1} m: taking control there",
+                                "climb stalled at {:.1} m of {altitude_m:.1} m: \
+                                 taking control there",
                                 climb.altitude_m
                             );
                         }
@@ -478,14 +509,14 @@ impl Host {
                                 east: 0.0,
                                 down: -altitude_m as f32,
                                 velocity: None,
- yaw_rad: None,
+                                yaw_rad: None,
                             },
                             |l| Setpoint {
                                 north: l.x,
                                 east: l.y,
                                 down: l.z,
                                 velocity: None,
- yaw_rad: None,
+                                yaw_rad: None,
                             },
                         );
                         flight.start_external_control(hold).await?;
@@ -632,7 +663,19 @@ impl Host {
             flight_time_s: self.mission.flight_time_s(now) as f32,
             ..SearchStatus::default()
         };
-        self.status.send_replace(status);
+        let (area_m2, area_cells) = if self.mission.area_ready() {
+            (
+                self.mission.area().area_m2().round() as u32,
+                u32::try_from(self.mission.grid().searchable_count()).unwrap_or(u32::MAX),
+            )
+        } else {
+            (0, 0)
+        };
+        self.status.send_replace(GroundStatus {
+            search: status,
+            area_m2,
+            area_cells,
+        });
     }
 }
 
@@ -686,7 +729,7 @@ fn start_ground(
 async fn send_search_status(
     direct: Option<VehicleLink>,
     routed: Option<VehicleLink>,
-    status: watch::Receiver<SearchStatus>,
+    status: watch::Receiver<GroundStatus>,
     rate_hz: f64,
 ) {
     if direct.is_none() && routed.is_none() {
@@ -714,7 +757,7 @@ async fn send_search_status(
 /// What the iceoryx2 thread hands in and reads out.
 struct IpcSink {
     gate: Arc<InputGate>,
-    status: watch::Receiver<SearchStatus>,
+    status: watch::Receiver<GroundStatus>,
     link: VehicleLink,
     camera: Arc<camera::CameraPose>,
 }
@@ -789,7 +832,7 @@ impl crate::ipc::Sink for IpcSink {
     }
 
     fn status(&self) -> SearchStatus {
-        *self.status.borrow()
+        self.status.borrow().search
     }
 }
 

@@ -7,10 +7,12 @@
 mod common;
 
 mod ardupilot_script;
+mod area_e2e;
 mod camera_e2e;
 mod config_cli;
 mod daemon_e2e;
 mod demo_cli;
+mod fence;
 mod fleet_cli;
 mod fleet_e2e;
 mod fleet_sim;

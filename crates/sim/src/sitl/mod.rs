@@ -2,6 +2,7 @@
 //! like PX4 or ArduPilot copter, for the demo and the tests. It stands in for the Pixhawk and
 //! nothing else: the daemon talks to it exactly as to a real one.
 
+pub mod fence;
 mod modes;
 pub mod parameters;
 mod vehicle;
@@ -38,7 +39,13 @@ pub struct SitlConfig {
     pub unsupported_messages: Vec<u32>,
     /// Things that happen to the vehicle at set simulated times since start.
     pub script: Vec<(f64, Happening)>,
+    /// A flight track written here, as a real autopilot's log keeps one: one CSV line every
+    /// [`TRACK_PERIOD_S`] of simulated time.
+    pub track: Option<std::path::PathBuf>,
 }
+
+/// Simulated seconds between two lines of the flight track.
+pub const TRACK_PERIOD_S: f64 = 0.2;
 
 /// What can happen to a vehicle in flight, besides the companion's commands.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,6 +80,7 @@ impl SitlConfig {
             telemetry: None,
             unsupported_messages: Vec::new(),
             script: Vec::new(),
+            track: None,
         }
     }
 }
@@ -94,6 +102,7 @@ mod id {
     pub const GLOBAL_POSITION_INT: u32 = 33;
     pub const BATTERY_STATUS: u32 = 147;
     pub const AUTOPILOT_VERSION: u32 = 148;
+    pub const MISSION_CURRENT: u32 = 42;
     pub const HOME_POSITION: u32 = 242;
     pub const EXTENDED_SYS_STATE: u32 = 245;
 }
@@ -110,6 +119,8 @@ fn boot_periods(autopilot: Autopilot) -> HashMap<u32, Option<f64>> {
         (id::HOME_POSITION, 2.0),
         (id::EXTENDED_SYS_STATE, 1.0),
         (id::GPS_RAW_INT, 1.0),
+        // MavlinkMissionManager::send(), at 1 Hz on every link.
+        (id::MISSION_CURRENT, 1.0),
     ];
     let ardupilot: &[(u32, f64)] = &[(id::HEARTBEAT, 1.0)];
     let set = match autopilot {
@@ -130,6 +141,7 @@ const STREAMABLE: [u32; 9] = [
     id::BATTERY_STATUS,
     id::HOME_POSITION,
     id::EXTENDED_SYS_STATE,
+    id::MISSION_CURRENT,
 ];
 
 /// Wall seconds a rebooting autopilot is silent.
@@ -151,6 +163,8 @@ struct Shared {
     silent_until: f64,
     /// Wall time, for the knobs that act from outside the loops.
     wall_s: f64,
+    /// The geofence and its mission protocol, kept across reboots as in the autopilot's storage.
+    fence: fence::FenceServer,
 }
 
 impl Shared {
@@ -166,6 +180,7 @@ impl Shared {
                 self.periods = boot_periods(autopilot);
                 self.next_due.clear();
                 self.requested.clear();
+                self.fence.reboot();
                 self.silent_until = wall_s + REBOOT_SILENCE_S;
             }
         }
@@ -206,6 +221,7 @@ impl Sitl {
             script,
             silent_until: 0.0,
             wall_s: 0.0,
+            fence: fence::FenceServer::new(config.autopilot, config.system_id),
         }));
         let silent = Arc::new(AtomicBool::new(false));
         let started = Instant::now();
@@ -229,14 +245,15 @@ impl Sitl {
             tasks.push(tokio::spawn(route_from_ground(
                 port.clone(),
                 connection.clone(),
-                config.autopilot,
-                config.system_id,
+                shared.clone(),
+                config.clone(),
+                started,
             )));
         }
         tasks.extend([
             tokio::spawn(receive_loop(
                 connection.clone(),
-                telemetry,
+                telemetry.clone(),
                 shared.clone(),
                 silent.clone(),
                 config.clone(),
@@ -244,6 +261,7 @@ impl Sitl {
             )),
             tokio::spawn(physics_loop(
                 connection,
+                telemetry,
                 shared.clone(),
                 silent.clone(),
                 config,
@@ -282,6 +300,13 @@ impl Sitl {
         }
     }
 
+    /// The fence the autopilot holds, and the plan id it publishes for it (0: none).
+    pub fn fence(&self) -> (Vec<fence::StoredItem>, u32) {
+        self.shared.lock().map_or((Vec::new(), 0), |s| {
+            (s.fence.items().to_vec(), s.fence.plan_id())
+        })
+    }
+
     pub fn setpoints_received(&self) -> u64 {
         self.shared.lock().map_or(0, |s| s.setpoints_received)
     }
@@ -303,17 +328,40 @@ fn header(config: &SitlConfig) -> MavHeader {
 }
 
 /// Frames from the ground station go to the companion computer unchanged (signatures too),
-/// if the autopilot knows their message id: it needs the CRC extra to accept a frame.
+/// if the autopilot knows their message id: it needs the CRC extra to accept a frame. The
+/// fence's mission protocol addressed to the autopilot is answered on the ground port.
 async fn route_from_ground(
     ground: Arc<mavlink::AsyncConnection<Message>>,
     companion: Arc<mavlink::AsyncConnection<Message>>,
-    autopilot: Autopilot,
-    own_system: u8,
+    shared: Arc<Mutex<Shared>>,
+    config: Arc<SitlConfig>,
+    started: Instant,
 ) {
+    let (autopilot, own_system) = (config.autopilot, config.system_id);
     loop {
         match ground.recv_raw().await {
             Ok(raw) => {
                 let sender = (raw.system_id() as u8, raw.component_id());
+                let parsed = <Message as mavlink::Message>::parse(
+                    raw.version(),
+                    raw.message_id(),
+                    raw.payload(),
+                );
+                if let Ok(message) = parsed {
+                    let wall_s = started.elapsed().as_secs_f64();
+                    let from = fence::Peer {
+                        system: sender.0,
+                        component: sender.1,
+                    };
+                    let replies = shared.lock().map_or_else(
+                        |_| Vec::new(),
+                        |mut s| {
+                            s.fence
+                                .handle(fence::Channel::Ground, from, &message, wall_s)
+                        },
+                    );
+                    send_replies(&companion, Some(&ground), &config, replies).await;
+                }
                 if autopilot.knows_message(raw.message_id())
                     && autopilot.routes_sender(sender.0, sender.1, own_system)
                 {
@@ -321,6 +369,24 @@ async fn route_from_ground(
                 }
             }
             Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
+        }
+    }
+}
+
+/// Sends the fence protocol's replies out of the port each is for.
+async fn send_replies(
+    companion: &mavlink::AsyncConnection<Message>,
+    ground: Option<&mavlink::AsyncConnection<Message>>,
+    config: &SitlConfig,
+    replies: Vec<fence::Reply>,
+) {
+    for reply in replies {
+        let port = match reply.channel {
+            fence::Channel::Companion => Some(companion),
+            fence::Channel::Ground => ground,
+        };
+        if let Some(port) = port {
+            let _ = port.send(&header(config), &reply.message).await;
         }
     }
 }
@@ -362,6 +428,18 @@ async fn receive_loop(
         }
         let ours = |target: u8| target == 0 || target == config.system_id;
         let mut replies = Vec::new();
+        let fence_replies = shared.lock().map_or_else(
+            |_| Vec::new(),
+            |mut s| {
+                let peer = fence::Peer {
+                    system: u8::try_from(from.system_id).unwrap_or(0),
+                    component: from.component_id,
+                };
+                s.fence
+                    .handle(fence::Channel::Companion, peer, &message, wall_s)
+            },
+        );
+        send_replies(&connection, telemetry.as_deref(), &config, fence_replies).await;
         match message {
             Message::COMMAND_LONG(c) if ours(c.target_system) => {
                 let params = [
@@ -471,6 +549,7 @@ fn set_interval(s: &mut Shared, params: [f32; 7], config: &SitlConfig) -> MavRes
 
 async fn physics_loop(
     connection: Arc<mavlink::AsyncConnection<Message>>,
+    telemetry_port: Option<Arc<mavlink::AsyncConnection<Message>>>,
     shared: Arc<Mutex<Shared>>,
     silent: Arc<AtomicBool>,
     config: Arc<SitlConfig>,
@@ -484,10 +563,12 @@ async fn physics_loop(
     let [home_n, home_e] = config.params.home_ned;
     let origin = LocalFrame::new(config.home).to_global(Vec2::new(-home_e, -home_n));
     let frame = LocalFrame::new(origin);
+    let mut track = config.track.as_deref().and_then(FlightTrack::create);
     loop {
         tick.tick().await;
         let wall_s = started.elapsed().as_secs_f64();
         let mut outgoing = Vec::new();
+        let fence_replies;
         let rebooting;
         {
             let Ok(mut s) = shared.lock() else { return };
@@ -505,6 +586,9 @@ async fn physics_loop(
             }
             s.vehicle.step(dt, wall_s);
             let now = s.vehicle.time_s;
+            if let Some(track) = track.as_mut() {
+                track.record(&s.vehicle);
+            }
             let mut due = std::mem::take(&mut s.requested);
             let periods: Vec<(u32, f64)> = s
                 .periods
@@ -521,8 +605,11 @@ async fn physics_loop(
                     due.push(id);
                 }
             }
+            fence_replies = s.fence.poll(wall_s);
             for id in due {
-                if let Some(message) = telemetry(id, &s.vehicle, &config, &frame) {
+                if id == id::MISSION_CURRENT {
+                    outgoing.push(s.fence.mission_current());
+                } else if let Some(message) = telemetry(id, &s.vehicle, &config, &frame) {
                     outgoing.push(message);
                 }
             }
@@ -533,6 +620,57 @@ async fn physics_loop(
         }
         for message in outgoing {
             let _ = connection.send(&header(&config), &message).await;
+        }
+        send_replies(
+            &connection,
+            telemetry_port.as_deref(),
+            &config,
+            fence_replies,
+        )
+        .await;
+    }
+}
+
+/// The vehicle's track as a CSV file: `time_s,north_m,east_m,up_m,armed`, positions from
+/// home. Written a line at a time, unbuffered, so that a killed simulator leaves it whole.
+struct FlightTrack {
+    file: std::fs::File,
+    next_s: f64,
+}
+
+impl FlightTrack {
+    fn create(path: &std::path::Path) -> Option<Self> {
+        use std::io::Write;
+        let mut file = match std::fs::File::create(path) {
+            Ok(file) => file,
+            Err(error) => {
+                log::warn!("flight track {}: {error}; not recorded", path.display());
+                return None;
+            }
+        };
+        writeln!(file, "time_s,north_m,east_m,up_m,armed").ok()?;
+        Some(Self { file, next_s: 0.0 })
+    }
+
+    fn record(&mut self, vehicle: &SimVehicle) {
+        use std::io::Write;
+        if vehicle.time_s + 1e-9 < self.next_s {
+            return;
+        }
+        self.next_s = vehicle.time_s + TRACK_PERIOD_S;
+        let [n, e, d] = vehicle.position_ned();
+        let [home_n, home_e, _] = vehicle.home_ned();
+        let line = format!(
+            "{:.2},{:.2},{:.2},{:.2},{}",
+            vehicle.time_s,
+            n - home_n,
+            e - home_e,
+            -d,
+            u8::from(vehicle.armed)
+        );
+        // A full disk ends the track, not the simulation.
+        if writeln!(self.file, "{line}").is_err() {
+            self.next_s = f64::INFINITY;
         }
     }
 }
