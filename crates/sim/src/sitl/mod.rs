@@ -131,7 +131,7 @@ fn boot_periods(autopilot: Autopilot) -> HashMap<u32, Option<f64>> {
 }
 
 /// What SET_MESSAGE_INTERVAL can turn on.
-const STREAMABLE: [u32; 9] = [
+const STREAMABLE: [u32; 10] = [
     id::HEARTBEAT,
     id::SYS_STATUS,
     id::GPS_RAW_INT,
