@@ -166,7 +166,7 @@ pub fn utc_now_us() -> u64 {
 }
 
 #[cfg(test)]
-mod layout_tests {
+mod image_detection_layout {
     use super::*;
     use std::mem::{align_of, offset_of, size_of};
 
