@@ -1,6 +1,7 @@
 //! One module a subcommand; each parses its arguments with clap and returns `anyhow::Result`.
 
 pub mod area;
+pub mod camera;
 pub mod check_config;
 pub mod demo;
 pub mod fleet;
