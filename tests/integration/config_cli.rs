@@ -382,7 +382,8 @@ const fn range(section: &'static str, key: &'static str, low: f64, high: f64) ->
 }
 
 const SURVIVOR: &str = "start_m = [0.0, 0.0]\nheading_deg = 90.0\nspeed_mps = 1.0\n";
-const FLEET: &str = "enabled = true\n";
+/// A fleet enabled, unsigned by choice: the ranges are checked, not the key.
+const FLEET: &str = "enabled = true\nrequire_signing = false\nmulticast_scouting = true\n";
 
 /// Every numeric key with a range of its own (the search area's size and cells, the observers
 /// and the battery reserve's open bound are tested above).
@@ -411,7 +412,7 @@ const RANGES: &[Range] = &[
     range("failsafe", "link_regained_grace_s", 0.0, 600.0),
     range("ground", "status_rate_hz", 0.1, 10.0),
     Range {
-        context: "enabled = true\nstatus_interval_s = 0.1\n",
+        context: "enabled = true\nrequire_signing = false\nmulticast_scouting = true\nstatus_interval_s = 0.1\n",
         ..range("fleet", "silence_timeout_s", 0.5, 600.0)
     },
     Range {
@@ -419,7 +420,7 @@ const RANGES: &[Range] = &[
         ..range("fleet", "look_staleness_s", 1.0, 3600.0)
     },
     Range {
-        context: "enabled = true\nsilence_timeout_s = 600.0\n",
+        context: "enabled = true\nrequire_signing = false\nmulticast_scouting = true\nsilence_timeout_s = 600.0\n",
         ..range("fleet", "status_interval_s", 0.1, 60.0)
     },
     range("reports", "area_margin_m", 0.0, 10_000.0),

@@ -47,10 +47,12 @@ fn a_survivor_under_the_take_off_point_is_found_once_the_search_flies() {
     let grid = s.grid().unwrap();
     let outcome = run_once(&s, &grid, StrategyKind::LawnMower, 1, 0, None);
     assert!(outcome.found);
-    // The autopilot's start-up (PX4: 2 s to a GPS fix), the climb at 3 m/s to 90 % of the
-    // search altitude (where the host hands over), the 1.2 s OFFBOARD pre-stream: the patrol
-    // starts over the survivor.
-    let take_off_s = 2.0 + 0.9 * s.uav.altitude_m / 3.0 + 1.2;
+    // The autopilot's start-up (PX4: 2 s to a GPS fix, its pre-arm checks passing after
+    // that), the climb at 3 m/s to 90 % of the search altitude (where the host hands over),
+    // the 1.2 s OFFBOARD pre-stream: the patrol starts over the survivor.
+    let prearm_s =
+        sarpilot::sitl::VehicleParams::new(sarpilot::sitl::Autopilot::Px4).prearm_delay_s;
+    let take_off_s = 2.0 + prearm_s + 0.9 * s.uav.altitude_m / 3.0 + 1.2;
     let found = outcome.time_to_find_s.unwrap();
     assert!(
         found >= take_off_s - 0.5 && found <= take_off_s + 2.0,

@@ -38,9 +38,11 @@ async fn full_flight(flavour: Flavour) {
     // rates are 0, and asks again until the EKF has an origin and home comes.
     flight
         .link
-        .wait_for(WAIT, |s| s.has_3d_fix() && s.home.is_some())
+        .wait_for(WAIT, |s| {
+            s.has_3d_fix() && s.home.is_some() && s.prearm_ok.is_some_and(|p| p.value)
+        })
         .await
-        .expect("GPS fix and home");
+        .expect("GPS fix, home and the pre-arm checks passed");
     flight.arm_and_take_off(10.0, WAIT).await.unwrap();
     let hold = Setpoint {
         north: 0.0,

@@ -179,7 +179,9 @@ fn host_us(boot_s: f64) -> u64 {
 fn flying(altitude_m: f64) -> Result<SimVehicle, TrialError> {
     let mut v = SimVehicle::new(VehicleParams::new(Autopilot::ArduCopter));
     let mut wall_s = 0.0;
-    while !v.ready() {
+    // Armed once the autopilot's pre-arm checks pass, as the daemon waits for them.
+    while !(v.ready() && v.prearm_ok()) {
+        wall_s += STEP_S;
         v.step(STEP_S, wall_s);
     }
     let guided = [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -230,7 +232,7 @@ impl Telemetry {
         });
         daemon.observe(&attitude, true, arrival_us);
         // LOCAL_POSITION_NED at every third step (16.7 Hz), close to the 20 Hz asked for.
-        if self.count % 3 == 0 {
+        if self.count.is_multiple_of(3) {
             let [n, e, d] = v.position_ned();
             let [vn, ve, vd] = v.velocity_ned();
             let position = Message::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {

@@ -863,7 +863,7 @@ impl Mission {
         };
         let leg = target - from;
         let length = leg.length();
-        if !(length > 1e-6 && after.is_finite()) || !self.straight_clear(target, after) {
+        if !(length > 1e-6 && after.is_finite() && self.straight_clear(target, after)) {
             return Vec2::ZERO;
         }
         let pass_speed = corner_speed(

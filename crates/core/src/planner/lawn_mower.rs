@@ -98,7 +98,7 @@ impl<'a> Lanes<'a> {
     }
 
     fn cell(&self) -> Cell {
-        let along = if self.flown % 2 == 0 {
+        let along = if self.flown.is_multiple_of(2) {
             self.step
         } else {
             self.lane_len - 1 - self.step

@@ -168,15 +168,15 @@ impl Download {
 
     fn finish(&mut self, result: Result<Fence, FenceError>) -> Step {
         self.finished = true;
-        let send = result.is_ok().then(|| {
-            Message::MISSION_ACK(MISSION_ACK_DATA {
+        let send = result
+            .is_ok()
+            .then_some(Message::MISSION_ACK(MISSION_ACK_DATA {
                 target_system: self.autopilot.0,
                 target_component: self.autopilot.1,
                 mavtype: MavMissionResult::MAV_MISSION_ACCEPTED,
                 mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
                 opaque_id: 0,
-            })
-        });
+            }));
         Step {
             send,
             done: Some(result),

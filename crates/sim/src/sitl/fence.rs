@@ -247,11 +247,10 @@ impl FenceServer {
             }
             Message::MISSION_ACK(m)
                 if m.mission_type == FENCE
-                    && self.addressed_to_us(m.target_system, m.target_component) =>
+                    && self.addressed_to_us(m.target_system, m.target_component)
+                    && self.download.as_ref().is_some_and(|d| d.partner == from) =>
             {
-                if self.download.as_ref().is_some_and(|d| d.partner == from) {
-                    self.download = None;
-                }
+                self.download = None;
             }
             Message::MISSION_CLEAR_ALL(m)
                 if self.addressed_to_us(m.target_system, m.target_component)
@@ -854,7 +853,10 @@ fn ardupilot_validate(items: &[StoredItem]) -> Result<(), String> {
             if left > 0 {
                 return Err("Received incorrect type".into());
             }
-            if is_circle(item.command) && !(item.param1 > 0.0) {
+            // NaN is not a positive radius either.
+            if is_circle(item.command)
+                && item.param1.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+            {
                 return Err("Non-positive circle radius".into());
             }
             if item.command == MavCmd::MAV_CMD_NAV_FENCE_RETURN_POINT {

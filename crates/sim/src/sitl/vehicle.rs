@@ -644,8 +644,8 @@ impl SimVehicle {
         let k = (dt / TIME_CONSTANT_S).min(1.0);
         let [r, p, y] = self.attitude;
         let next = [r + (roll - r) * k, p + (pitch - p) * k, y];
-        for i in 0..3 {
-            self.attitude_rates[i] = (next[i] - self.attitude[i]) / dt;
+        for ((rate, to), from) in self.attitude_rates.iter_mut().zip(next).zip(self.attitude) {
+            *rate = (to - from) / dt;
         }
         self.attitude = next;
     }
