@@ -701,9 +701,12 @@ async fn the_stale_position_failsafe_triggers_on_mission_time_at_a_speedup() {
     let (at, record) = flight
         .wait_for_record("stale-position", Duration::from_secs(30))
         .await;
+    // The age counts from the last position heard, up to one sample (LOCAL_POSITION_NED at
+    // 20 Hz) before the loss was made to happen.
+    const SAMPLE_S: f64 = 0.05;
     let after = at - lost_at;
     assert!(
-        (TIMEOUT_S..TIMEOUT_S + 1.5).contains(&after),
+        (TIMEOUT_S - SAMPLE_S..TIMEOUT_S + 1.5).contains(&after),
         "stale after {after:.2} s of mission time, not {TIMEOUT_S} s: {}",
         record.message
     );
