@@ -82,6 +82,25 @@ impl LogBudget {
     }
 }
 
+/// Whether one more line of a possible flood may be logged now, through `budget`; first
+/// logs how many lines about `what` the last window dropped. A poisoned lock drops the line.
+pub fn budget_allows(budget: &Mutex<LogBudget>, what: &str) -> bool {
+    let taken = budget
+        .lock()
+        .map_or(Budgeted::Drop, |mut b| b.take(Instant::now()));
+    let Budgeted::Log { suppressed_before } = taken else {
+        return false;
+    };
+    if suppressed_before > 0 {
+        log::warn!(
+            target: "sarpilot::reports",
+            "{suppressed_before} more {what} in the last {} s not logged one by one",
+            LogBudget::WINDOW.as_secs()
+        );
+    }
+    true
+}
+
 /// The ground handler delivers to the gate like every other input does.
 impl crate::ground::ReportSink for InputGate {
     fn report(&self, report: &ObserverReport, source: Source) -> Result<(), Rejection> {
@@ -244,19 +263,8 @@ impl InputGate {
     pub fn rejected(&self, rejection: &Rejection, source: Source, what: &str) {
         self.counters.rejected.fetch_add(1, Ordering::Relaxed);
         // Every rejection is counted (SEARCH_STATUS); a flood is not logged line by line.
-        let budget = self
-            .rejection_log
-            .lock()
-            .map_or(Budgeted::Drop, |mut b| b.take(Instant::now()));
-        let Budgeted::Log { suppressed_before } = budget else {
+        if !budget_allows(&self.rejection_log, "rejections") {
             return;
-        };
-        if suppressed_before > 0 {
-            log::warn!(
-                target: "sarpilot::reports",
-                "{suppressed_before} more rejections in the last {} s not logged one by one",
-                LogBudget::WINDOW.as_secs()
-            );
         }
         log::warn!(
             target: "sarpilot::reports",

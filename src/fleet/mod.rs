@@ -821,16 +821,7 @@ impl FleetLink {
 
     fn rejected(&self, error: &WireError, key: &str) {
         self.counters.rejected.fetch_add(1, Ordering::Relaxed);
-        let budget = self
-            .rejection_log
-            .lock()
-            .map_or(crate::daemon::inputs::Budgeted::Drop, |mut b| {
-                b.take(std::time::Instant::now())
-            });
-        if let crate::daemon::inputs::Budgeted::Log { suppressed_before } = budget {
-            if suppressed_before > 0 {
-                log::warn!("fleet: {suppressed_before} more rejections not logged one by one");
-            }
+        if crate::daemon::inputs::budget_allows(&self.rejection_log, "fleet rejections") {
             log::warn!(
                 target: "sarpilot::reports",
                 REJECT_REASON = error.kind(),

@@ -5,7 +5,7 @@
 pub mod accuracy;
 
 use super::config::CameraConfig;
-use super::inputs::{Budgeted, LogBudget};
+use super::inputs::{LogBudget, budget_allows};
 use crate::camera::pose::{BootClock, PoseError, PoseHistory};
 use crate::camera::{Attitude, Camera, Geolocation, GeolocationError, Pointing, Pose, Rotation};
 use crate::geo::MissionFrame;
@@ -228,19 +228,8 @@ impl CameraPose {
     /// Counts a refusal and logs it, a flood at most [`LogBudget::LINES`] lines a window.
     pub fn refused(&self, refusal: &Refusal, detection: &ImageDetection) {
         self.refused.fetch_add(1, Ordering::Relaxed);
-        let budget = self
-            .refusals
-            .lock()
-            .map_or(Budgeted::Drop, |mut b| b.take(Instant::now()));
-        let Budgeted::Log { suppressed_before } = budget else {
+        if !budget_allows(&self.refusals, "image detections refused") {
             return;
-        };
-        if suppressed_before > 0 {
-            log::warn!(
-                target: "sarpilot::reports",
-                "{suppressed_before} more image detections refused in the last {} s",
-                LogBudget::WINDOW.as_secs()
-            );
         }
         log::warn!(
             target: "sarpilot::reports",
