@@ -8,7 +8,9 @@ use anyhow::Result;
 use sarpilot::area::{Area, GeoArea};
 use sarpilot::geo::{LatLon, MissionFrame, Vec2};
 use sarpilot::mission::{AreaSource, SearchConfig};
-use sarpilot::planner::{Grid, StrategyKind};
+use sarpilot::planner::Grid;
+#[cfg(feature = "plot")]
+use sarpilot::planner::StrategyKind;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]

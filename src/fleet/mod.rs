@@ -334,8 +334,14 @@ pub fn zenoh_config(
     file: Option<&Path>,
 ) -> Result<zenoh::Config> {
     let mut config = match file {
-        Some(path) => zenoh::Config::from_file(path)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+        // JSON5 only, read here: Zenoh's own file reader would also take YAML, and link a
+        // YAML parser into the daemon for a format the docs do not offer.
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            zenoh::Config::from_json5(&text)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        }
         None => zenoh::Config::default(),
     };
     let mode = match role {
@@ -994,6 +1000,26 @@ mod tests {
     use super::*;
 
     const T0: u64 = 1_700_000_000_000_000;
+
+    #[test]
+    fn a_zenoh_configuration_file_is_read_as_json5_and_a_yaml_one_is_refused_with_its_path() {
+        let dir =
+            std::env::temp_dir().join(format!("sarpilot-zenoh-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let json5 = dir.join("zenoh.json5");
+        // JSON5: comments and unquoted keys; the timeout is ours to keep or override.
+        std::fs::write(&json5, "{ // the site's settings\n  mode: 'router', }\n").expect("write");
+        let config = zenoh_config(SessionRole::Client, &[], &[], false, Some(&json5))
+            .expect("a JSON5 file is read");
+        assert_eq!(config.get_json("mode").expect("mode"), "\"client\"");
+        let yaml = dir.join("zenoh.yaml");
+        std::fs::write(&yaml, "mode: router\nlisten:\n  endpoints: []\n").expect("write");
+        let error = zenoh_config(SessionRole::Client, &[], &[], false, Some(&yaml))
+            .expect_err("YAML is not a format sarpilot reads")
+            .to_string();
+        assert!(error.contains("zenoh.yaml"), "{error}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn each_message_is_taken_once_and_no_sequence_locks_a_sender_out() {
