@@ -149,18 +149,15 @@ impl Autopilot {
     }
 
     /// Whether this autopilot knows a message id (its CRC extra): a message it does not know
-    /// is not routed between its ports. ArduPilot is built with ardupilotmega.xml, PX4 with
-    /// its development set on top of common.xml.
+    /// is not routed between its ports. Both know common.xml (PX4 is built with its
+    /// development set on top of it, ArduPilot with ardupilotmega.xml), and neither knows
+    /// sarpilot's own messages. Of the frames the simulated ports carry (sarpilot's dialect,
+    /// common.xml and our own), that is all that tells them apart, so the autopilot's wider
+    /// sets are not compiled in.
     pub fn knows_message(self, id: u32) -> bool {
         use mavlink::Message;
-        match self {
-            Autopilot::Px4 => {
-                mavlink::dialects::common::MavMessage::default_message_from_id(id).is_some()
-            }
-            Autopilot::ArduCopter => {
-                mavlink::dialects::ardupilotmega::MavMessage::default_message_from_id(id).is_some()
-            }
-        }
+        sarpilot_mavlink::dialect::MavMessage::default_message_from_id(id).is_some()
+            && !sarpilot_mavlink::dialect::OWN_MESSAGE_IDS.contains(&id)
     }
 }
 
