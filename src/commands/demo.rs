@@ -22,7 +22,7 @@ pub struct DemoArgs {
     scenario: String,
     #[arg(long, value_parser = super::strategy_parser(), default_value = "weight-based")]
     strategy: StrategyKind,
-    #[arg(long, value_enum, default_value = "px4")]
+    #[arg(long, value_parser = super::autopilot_parser(), default_value = "px4")]
     flavour: Autopilot,
     /// Which random survivor of the scenario (as `sim --seed --run`).
     #[arg(long, default_value_t = 1)]

@@ -10,7 +10,7 @@ pub struct VehicleSimArgs {
     /// MAVLink endpoint to serve.
     #[arg(long, default_value = "udpin:127.0.0.1:14540")]
     listen: String,
-    #[arg(long, value_enum, default_value = "px4")]
+    #[arg(long, value_parser = super::autopilot_parser(), default_value = "px4")]
     flavour: Autopilot,
     /// Home position LAT,LON in degrees.
     #[arg(long, value_parser = parse_lat_lon, allow_hyphen_values = true)]

@@ -26,6 +26,9 @@ def beat():
 deadline = time.time() + 20
 last_beat = 0.0
 gps_ok = False
+# A ground station arms once the autopilot says its pre-arm checks pass (QGroundControl's
+# "Ready To Fly"): the SYS_STATUS health bit, as PX4 and ArduPilot set it.
+prearm_ok = False
 arm_sent = 0.0
 while time.time() < deadline:
     if time.time() - last_beat > 0.5:
@@ -46,11 +49,12 @@ while time.time() < deadline:
         seen["lon"] = msg.lon / 1e7
     elif kind == "SYS_STATUS":
         seen["battery_remaining"] = msg.battery_remaining
+        prearm_ok = bool(msg.onboard_control_sensors_health & mavutil.mavlink.MAV_SYS_STATUS_PREARM_CHECK)
     elif kind == "LOCAL_POSITION_NED":
         seen["local_z"] = msg.z
     elif kind == "COMMAND_ACK" and msg.command == mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
         result["arm_result"] = msg.result
-    if gps_ok and result["arm_result"] is None and time.time() - arm_sent > 1.0:
+    if gps_ok and prearm_ok and result["arm_result"] is None and time.time() - arm_sent > 1.0:
         mav.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
         arm_sent = time.time()
     if result["armed"] and len(seen) >= 4:

@@ -4,11 +4,10 @@ use crate::dialect::MavAutopilot;
 pub use sarpilot_core::mission::FlightMode;
 use serde::Serialize;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Flavour {
     Px4,
-    #[value(name = "ardupilot")]
     ArduPilot,
 }
 

@@ -3,11 +3,26 @@
 //! purpose: the simulator must not share the daemon's assumptions about what a mode means.
 
 /// Which autopilot the simulator plays.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Autopilot {
     Px4,
-    #[value(name = "ardupilot")]
     ArduCopter,
+}
+
+impl Autopilot {
+    pub const ALL: [Autopilot; 2] = [Autopilot::Px4, Autopilot::ArduCopter];
+
+    /// The name on the command line (`--flavour`), as the daemon's `[vehicle] flavour` says.
+    pub fn name(self) -> &'static str {
+        match self {
+            Autopilot::Px4 => "px4",
+            Autopilot::ArduCopter => "ardupilot",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|a| a.name() == name)
+    }
 }
 
 /// PX4: main mode in bits 16-23 of `custom_mode`, AUTO sub mode in bits 24-31.
