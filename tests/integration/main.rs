@@ -12,6 +12,7 @@ mod camera_e2e;
 mod config_cli;
 mod daemon_e2e;
 mod demo_cli;
+mod detector_e2e;
 mod fence;
 mod fleet_cli;
 mod fleet_e2e;
