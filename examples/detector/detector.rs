@@ -12,7 +12,7 @@ use blobs::{Params, Threshold};
 use clap::Parser;
 use sarpilot::daemon::DaemonConfig;
 use sarpilot::ipc;
-use sarpilot::report::{ImageDetection, SearchStatus, class};
+use sarpilot::report::{ImageDetection, class};
 use source::{FfmpegOptions, Input, Source};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -208,7 +208,7 @@ fn run(args: &Args) -> Result<()> {
     let mut next_frame = Instant::now();
     let mut sequence = 0u32;
     let mut checked_size = false;
-    while let Some(captured) = source.next()? {
+    while let Some(captured) = source.next_frame()? {
         let frame = &captured.frame;
         if !checked_size {
             checked_size = true;
@@ -251,7 +251,7 @@ fn run(args: &Args) -> Result<()> {
             );
         }
         // A folder is paced here; ffmpeg paces a video (-re) and a camera paces itself.
-        if let (Some(period), true) = (period, paced) {
+        if let Some(period) = period.filter(|_| paced) {
             next_frame += period;
             let now = Instant::now();
             if next_frame > now {
@@ -331,8 +331,7 @@ fn statuses(
     let deadline = Instant::now() + timeout;
     let mut seen = 0;
     loop {
-        while let Some(sample) = status.receive().context("the daemon's status")? {
-            let ipc::Shared::<SearchStatus>(_) = *sample.payload();
+        while status.receive().context("the daemon's status")?.is_some() {
             seen += 1;
         }
         if seen >= count {

@@ -50,7 +50,7 @@ impl Source {
     }
 
     /// The next frame; `None` at the end of the folder or the video.
-    pub fn next(&mut self) -> Result<Option<Captured>> {
+    pub fn next_frame(&mut self) -> Result<Option<Captured>> {
         match self {
             Source::Images { files, next } => {
                 let Some(path) = files.get(*next) else {
@@ -69,7 +69,7 @@ impl Source {
                     time_us,
                 }))
             }
-            Source::Ffmpeg(ffmpeg) => ffmpeg.next(),
+            Source::Ffmpeg(ffmpeg) => ffmpeg.next_frame(),
         }
     }
 }
@@ -209,7 +209,7 @@ impl Source {
 }
 
 impl FfmpegSource {
-    fn next(&mut self) -> Result<Option<Captured>> {
+    fn next_frame(&mut self) -> Result<Option<Captured>> {
         if self.finished {
             return Ok(None);
         }
