@@ -80,7 +80,9 @@ struct Args {
     /// 50-degree image from 20 m up, four times that from 10 m).
     #[arg(long, default_value_t = 10_000)]
     max_area: u32,
-    /// At most this many detections a frame, the most confident.
+    /// At most this many blobs a frame, the most confident (the daemon's `[reports]
+    /// min_interval_s`, 1 s, lets one detection a second through: the most confident blob
+    /// of the first frame after each interval is published).
     #[arg(long, default_value_t = 8)]
     max_per_frame: usize,
     /// Publish only blobs of at least this confidence (0..1).
@@ -206,7 +208,22 @@ fn run(args: &Args) -> Result<()> {
     let period = (args.fps > 0.0).then(|| Duration::from_secs_f64(1.0 / args.fps));
     let paced = matches!(source, Source::Images { .. });
     let mut next_frame = Instant::now();
-    let mut sequence = 0u32;
+    // The daemon refuses a sequence number at or below the last it accepted from this
+    // detector id (for 10 minutes: `[reports] max_age_s` + `max_future_s`), so a restarted
+    // detector must not count from 1 again. Milliseconds since boot start above any number a
+    // previous run reached at one detection a second; they wrap after 49 days of uptime.
+    let mut sequence = (sarpilot::ipc::monotonic_us() / 1_000) as u32;
+    let first_sequence = sequence;
+    // And it accepts one detection a detector per `[reports] min_interval_s`: publish no
+    // faster (a little slower, for the scheduling of the two processes), and the rest would
+    // only be refused and logged as such.
+    let interval = Duration::from_secs_f64(config.reports.min_interval_s);
+    let interval = if interval.is_zero() {
+        interval
+    } else {
+        interval + Duration::from_millis(50)
+    };
+    let mut last_sent: Option<Instant> = None;
     let mut checked_size = false;
     while let Some(captured) = source.next_frame()? {
         let frame = &captured.frame;
@@ -218,6 +235,11 @@ fn run(args: &Args) -> Result<()> {
             if f64::from(blob.confidence) < args.min_confidence {
                 continue;
             }
+            // Blobs come most confident first: within the interval, the rest wait.
+            if last_sent.is_some_and(|at| at.elapsed() < interval) {
+                break;
+            }
+            last_sent = Some(Instant::now());
             sequence = sequence.wrapping_add(1);
             let detection = ImageDetection {
                 frame_time_us: captured.time_us,
@@ -263,7 +285,7 @@ fn run(args: &Args) -> Result<()> {
     }
     // A publisher's samples leave with it: stay until the daemon has had a full status period
     // to take the last ones.
-    if !wait.is_zero() && sequence > 0 && !statuses(&node, &status, 2, wait)? {
+    if !wait.is_zero() && sequence != first_sequence && !statuses(&node, &status, 2, wait)? {
         eprintln!("sarpilot-detector: no daemon status after the last detection");
     }
     Ok(())

@@ -85,10 +85,41 @@ fn the_detector_finds_a_hot_spot_in_frames_and_the_daemon_places_it() {
         let pixels = frame(640, 512, Some((320, 256, 6)), 1 + k);
         write_pgm(&frames.join(format!("frame-{k:02}.pgm")), 640, 512, &pixels);
     }
-    // Service root and iceoryx2 directory from the daemon's own configuration file.
+    // Service root and iceoryx2 directory from the daemon's own configuration file. Twice,
+    // as a detector restarted in flight: its numbers go on from where the first left off.
+    for run in 0..2 {
+        let sequence = detect_once(&daemon, &frames);
+        // The daemon placed it under the vehicle, give or take its tilt (camera_e2e's
+        // bound), and took it through the same checks as any detection.
+        let placed = format!("image detection {sequence} of detector 100 (hot spot");
+        daemon.wait_for_log(&placed);
+        daemon.wait_for_log(&format!(
+            "detection {sequence} of detector 100 via ipc accepted"
+        ));
+        let log = daemon.log();
+        let line = log
+            .lines()
+            .find(|l| l.contains(&placed))
+            .unwrap_or_else(|| panic!("run {run}: {log}"));
+        let at = pair_after(line, "placed at (").expect("a placed position");
+        let from = pair_after(line, "seen from (").expect("the vehicle's position");
+        let off = (at.0 - from.0).hypot(at.1 - from.1);
+        assert!(off < 3.5, "{line}");
+        assert!(from.0.abs() <= 100.0 && from.1.abs() <= 100.0, "{line}");
+    }
+    let log = daemon.log();
+    assert!(
+        !log.contains("of detector 100 not placed")
+            && !log.contains("of detector 100 via ipc rejected"),
+        "a detection was refused:\n{log}"
+    );
+}
+
+/// Runs the detector over `frames` against `daemon`; returns the one detection's sequence.
+fn detect_once(daemon: &Daemon, frames: &Path) -> u32 {
     let output = Command::new(DETECTOR)
         .arg("--images")
-        .arg(&frames)
+        .arg(frames)
         .arg("--config")
         .arg(&daemon.config)
         .args(["--fps", "20", "--wait-for-daemon", "20"])
@@ -104,43 +135,19 @@ fn the_detector_finds_a_hot_spot_in_frames_and_the_daemon_places_it() {
         )),
         "{stderr}"
     );
+    // The spot is in three frames 50 ms apart: the daemon takes one detection a second from
+    // a detector, so the first frame's is published and the next two wait.
     let lines: Vec<&str> = stdout.lines().collect();
-    assert_eq!(
-        lines.len(),
-        3,
-        "one detection a frame with the spot:\n{stdout}"
-    );
-    for (k, line) in lines.iter().enumerate() {
-        let expected = format!(
-            "frame-{:02}.pgm: hot spot at (314, 250)-(327, 263) px of 640x512, 113 px",
-            k + 1
-        );
-        assert!(line.starts_with(&expected), "{line}");
-        assert!(
-            line.ends_with(&format!("detection {} to 1 subscriber(s)", k + 1)),
-            "{line}"
-        );
-    }
-
-    // The daemon placed it: under the vehicle, give or take its tilt (camera_e2e's bound).
-    daemon.wait_for_log("image detection 1 of detector 100 (hot spot");
-    let log = daemon.log();
-    let placed_lines: Vec<&str> = log
-        .lines()
-        .filter(|l| l.contains("of detector 100 (hot spot") && l.contains("placed at ("))
-        .collect();
-    assert!(!placed_lines.is_empty(), "{log}");
-    for line in placed_lines {
-        let placed = pair_after(line, "placed at (").expect("a placed position");
-        let from = pair_after(line, "seen from (").expect("the vehicle's position");
-        let off = (placed.0 - from.0).hypot(placed.1 - from.1);
-        assert!(off < 3.5, "{line}");
-        assert!(from.0.abs() <= 100.0 && from.1.abs() <= 100.0, "{line}");
-    }
+    assert_eq!(lines.len(), 1, "one detection:\n{stdout}");
+    let line = lines[0];
     assert!(
-        !log.contains("of detector 100 not placed"),
-        "a detection was refused:\n{log}"
+        line.starts_with("frame-01.pgm: hot spot at (314, 250)-(327, 263) px of 640x512, 113 px"),
+        "{line}"
     );
+    line.strip_suffix(" to 1 subscriber(s)")
+        .and_then(|rest| rest.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("not delivered to the daemon: {line}"))
 }
 
 /// A stand-in for ffmpeg: records its arguments, then writes `frames` (raw) to its output.
@@ -194,12 +201,14 @@ fn the_detector_reads_ffmpeg_frames_from_a_pipe_and_says_when_ffmpeg_is_missing(
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stdout}\n{stderr}");
     // No daemon here: published, to nobody.
-    assert_eq!(
-        stdout.trim(),
-        "frame 2: hot spot at (37, 17)-(44, 24) px of 64x48, 29 px, confidence 0.90: \
-         detection 1 to 0 subscriber(s)",
-        "{stderr}"
+    let line = stdout.trim();
+    assert!(
+        line.starts_with(
+            "frame 2: hot spot at (37, 17)-(44, 24) px of 64x48, 29 px, confidence 0.90: detection "
+        ),
+        "{stdout}\n{stderr}"
     );
+    assert!(line.ends_with(" to 0 subscriber(s)"), "{line}");
     let args = std::fs::read_to_string(dir.join("args")).expect("ffmpeg's arguments");
     assert!(args.contains("-i flight.mp4"), "{args}");
     assert!(args.contains("scale=64:48"), "{args}");
