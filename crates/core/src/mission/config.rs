@@ -61,8 +61,11 @@ pub struct SearchConfig {
     /// The horizontal acceleration the autopilot turns with (ArduPilot WPNAV_ACCEL, PX4
     /// MPC_ACC_HOR), for the speed at a turn.
     pub turn_accel_mps2: f64,
-    /// After a detection, hover over the survivor this long before returning.
+    /// Over a survivor found, hover this long (for the ground team) before going on.
     pub found_hover_s: f64,
+    /// How many survivors to find: the search ends (home) when this many are confirmed; with
+    /// "unknown" it goes on until a flight limit or the operator ends it.
+    pub survivors: super::Survivors,
     /// The on-ground observers the team has posted, where known: the moving-target planner
     /// reads their silence as evidence.
     pub observers: Vec<ObserverConfig>,
@@ -99,6 +102,7 @@ impl Default for SearchConfig {
             feed_forward: true,
             turn_accel_mps2: 2.5,
             found_hover_s: 10.0,
+            survivors: super::Survivors::Count(1),
             observers: Vec::new(),
         }
     }

@@ -4,6 +4,7 @@
 
 mod area;
 mod config;
+mod detection;
 mod flight_mode;
 mod record;
 mod return_profile;
@@ -12,6 +13,10 @@ mod start_gate;
 pub use area::AreaUpdate;
 pub use config::{
     AreaSource, FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig,
+};
+pub use detection::{
+    Answer, Candidate, DetectionConfig, DetectionRecord, DetectionState, FalseAlarm,
+    MAX_DETECTIONS, OnUnconfirmed, SurvivorRecord, Survivors, ZONE_SIGMAS,
 };
 pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
@@ -50,10 +55,13 @@ pub enum Phase {
     /// The pilot or the autopilot's own logic took the vehicle out of our mode: nothing is
     /// commanded that would fight it; the search resumes when control is given back.
     TakenOver = 12,
+    /// A detection: over its estimated point at the confirmation altitude, waiting for the
+    /// operator's confirm or reject.
+    Confirming = 13,
 }
 
 impl Phase {
-    pub const ALL: [Phase; 13] = [
+    pub const ALL: [Phase; 14] = [
         Phase::WaitingForVehicle,
         Phase::Preflight,
         Phase::TakingOff,
@@ -67,6 +75,7 @@ impl Phase {
         Phase::Landing,
         Phase::Landed,
         Phase::TakenOver,
+        Phase::Confirming,
     ];
 
     /// The SARPILOT_PHASE value.
@@ -89,6 +98,7 @@ impl Phase {
             Phase::ReturningBySetpoints => "returning-by-setpoints",
             Phase::Landing => "landing",
             Phase::Landed => "landed",
+            Phase::Confirming => "confirming",
         }
     }
 
@@ -96,7 +106,7 @@ impl Phase {
     pub fn is_searching(self) -> bool {
         matches!(
             self,
-            Phase::Patrol | Phase::Dash | Phase::Search | Phase::Found
+            Phase::Patrol | Phase::Dash | Phase::Search | Phase::Found | Phase::Confirming
         )
     }
 }
@@ -175,6 +185,30 @@ pub enum OperatorCommand {
     Resume,
     /// Read the search area again (the autopilot's fence, or the area file).
     ReloadArea,
+    /// The detection of this id is a survivor.
+    Confirm(u32),
+    /// The detection of this id is a false alarm.
+    Reject(u32),
+}
+
+impl OperatorCommand {
+    pub fn name(self) -> String {
+        match self {
+            OperatorCommand::Start => "start".into(),
+            OperatorCommand::Abort => "abort".into(),
+            OperatorCommand::Resume => "resume".into(),
+            OperatorCommand::ReloadArea => "reload".into(),
+            OperatorCommand::Confirm(id) => format!("confirm {id}"),
+            OperatorCommand::Reject(id) => format!("reject {id}"),
+        }
+    }
+}
+
+/// What an operator or observer asks, answered with an [`Answer`] (`Event::Request`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Request {
+    Operator(OperatorCommand),
+    Sighting(Sighting),
 }
 
 /// A host operation that can fail, for `Event::CommandFailed`.
@@ -195,8 +229,18 @@ pub enum Event {
     LinkUp,
     LinkLost,
     Sighting(Sighting),
-    /// The camera (or the virtual survivor) saw the survivor here.
+    /// The simulated camera saw the survivor here: it knows, nobody is asked.
     Detection(Vec2),
+    /// A detection from a real camera: a question for the operator.
+    Candidate(Candidate),
+    /// A command or report whose answer the sender waits for: the mission's [`Verdict`]
+    /// comes out of [`Mission::take_answers`] under `id`; `from` names the sender for the
+    /// record (who confirmed a survivor).
+    Request {
+        id: u64,
+        from: String,
+        request: Request,
+    },
     Operator(OperatorCommand),
     /// Anything from the ground station.
     GroundHeard,
@@ -369,6 +413,12 @@ pub struct Mission {
     leg: area::Leg,
     /// A restored record's area fingerprint, until the area is known to compare it with.
     record_area: Option<Option<u64>>,
+    /// Detections, their questions, false alarms and survivors.
+    book: detection::Book,
+    /// Who sent the request being handled.
+    requester: Option<String>,
+    /// Answers to requests, for the host to send.
+    answers: Vec<(u64, Answer)>,
 }
 
 /// A deadline that belongs to one phase.
@@ -485,6 +535,9 @@ impl Mission {
             area_wait_logged: false,
             leg: area::Leg::default(),
             record_area: None,
+            book: detection::Book::default(),
+            requester: None,
+            answers: Vec::new(),
         })
     }
 
@@ -594,6 +647,7 @@ impl Mission {
         mission.searched = record.searched.iter().copied().collect();
         mission.searched_before_restart = mission.searched.clone();
         mission.record_area = Some(record.area_fingerprint);
+        mission.restore_detections(&record, 0.0);
         mission.restored = Some((record, policy));
         Ok(mission)
     }
@@ -654,6 +708,10 @@ impl Mission {
             flight_time_s: self.flight_time_s(now),
             return_reason: self.return_reason.clone(),
             area_fingerprint: self.area_ready.then_some(self.flown.fingerprint),
+            next_detection_id: self.book.next_id,
+            detections: self.book.detections.clone(),
+            survivors: self.book.survivors.clone(),
+            false_alarms: self.false_alarms(now),
         }
     }
 
@@ -664,9 +722,28 @@ impl Mission {
             Event::Vehicle(view) => self.on_vehicle(view, now, &mut out),
             Event::LinkUp => self.on_link_up(now, &mut out),
             Event::LinkLost => self.on_link_lost(now, &mut out),
-            Event::Sighting(sighting) => self.on_sighting(sighting, now, &mut out),
-            Event::Detection(at) => self.on_detection(at, now, &mut out),
-            Event::Operator(command) => self.on_operator(command, now, &mut out),
+            Event::Sighting(sighting) => {
+                let _ = self.on_sighting(sighting, now, &mut out);
+            }
+            Event::Detection(at) => self.on_certain_detection(at, now, &mut out),
+            Event::Candidate(candidate) => self.on_candidate(candidate, now, &mut out),
+            Event::Operator(command) => {
+                self.on_operator(command, now, &mut out);
+            }
+            Event::Request { id, from, request } => {
+                self.requester = Some(from);
+                let verdict = match request {
+                    Request::Operator(command) => self.on_operator(command, now, &mut out),
+                    Request::Sighting(sighting) => {
+                        match self.on_sighting(sighting, now, &mut out) {
+                            Ok(()) => Answer::Accepted,
+                            Err(reason) => Answer::Denied(reason),
+                        }
+                    }
+                };
+                self.requester = None;
+                self.answers.push((id, verdict));
+            }
             Event::GroundHeard => self.last_ground_heard = now,
             Event::TookOff { altitude_m } => self.on_took_off(altitude_m, now, &mut out),
             Event::ControlTaken => self.control_since = Some(now),
@@ -695,6 +772,11 @@ impl Mission {
         out
     }
 
+    /// The answers to the requests handled since the last call, in order.
+    pub fn take_answers(&mut self) -> Vec<(u64, Answer)> {
+        std::mem::take(&mut self.answers)
+    }
+
     /// The latest time the host must call [`Mission::handle_timeout`] if no event comes
     /// first; `None` if nothing is due without an event. Deadlines already looked at are
     /// not offered again.
@@ -702,11 +784,17 @@ impl Mission {
         let f = &self.config.failsafe;
         let flying = matches!(
             self.phase,
-            Phase::TakingOff | Phase::Patrol | Phase::Dash | Phase::Search | Phase::Found
+            Phase::TakingOff
+                | Phase::Patrol
+                | Phase::Dash
+                | Phase::Search
+                | Phase::Found
+                | Phase::Confirming
         );
         let airborne = self.airborne_since;
         let candidates = [
             self.phase_timer.map(PhaseTimer::at),
+            self.confirm_deadline(),
             airborne.map(|_| self.persisted_at + PERSIST_EVERY_S),
             airborne
                 .filter(|_| flying)
@@ -839,6 +927,17 @@ impl Mission {
         self.fly_to(position, Vec2::ZERO, out);
     }
 
+    /// Fly to `position` at `altitude_m` and stop there (a closer look at a detection).
+    fn fly_to_at(&mut self, position: Vec2, altitude_m: f64, out: &mut Vec<Action>) {
+        self.target = Some(position);
+        self.passing = None;
+        out.push(Action::Goto {
+            position,
+            altitude_m,
+            velocity: Vec2::ZERO,
+        });
+    }
+
     fn fly_to(&mut self, position: Vec2, velocity: Vec2, out: &mut Vec<Action>) {
         self.target = Some(position);
         let speed = velocity.length();
@@ -914,6 +1013,13 @@ impl Mission {
             };
             let cell = self.grid.nearest_cell(next);
             if searching && self.searched_before_restart.remove(&cell) {
+                continue;
+            }
+            // A rejected detection's zone was looked at, and was empty.
+            if self.in_false_alarm(self.grid.center(cell), now) {
+                if !split {
+                    self.strategy.on_looked(next, &ctx);
+                }
                 continue;
             }
             last = Some(next);
@@ -1013,7 +1119,7 @@ impl Mission {
                 }
                 self.progress(now, out);
             }
-            Phase::Found => {
+            Phase::Found | Phase::Confirming => {
                 self.failsafes(now, out);
             }
             Phase::ReturningBySetpoints => {
@@ -1098,6 +1204,7 @@ impl Mission {
                 | Phase::Dash
                 | Phase::Search
                 | Phase::Found
+                | Phase::Confirming
                 | Phase::ReturningBySetpoints
         );
         let rebooted = self.reboots_seen.is_some_and(|r| view.reboots > r);
@@ -1563,10 +1670,18 @@ impl Mission {
     }
 
     /// A report from the ground or a local process: the fleet hears of it once accepted.
-    fn on_sighting(&mut self, sighting: Sighting, now: f64, out: &mut Vec<Action>) {
-        if self.accept_sighting(sighting, now, out) && self.fleet.is_some() {
+    /// Ok when the mission acted on it; else why not.
+    fn on_sighting(
+        &mut self,
+        sighting: Sighting,
+        now: f64,
+        out: &mut Vec<Action>,
+    ) -> Result<(), String> {
+        self.accept_sighting(sighting, now, out)?;
+        if self.fleet.is_some() {
             out.push(Action::Fleet(FleetNews::Report(sighting)));
         }
+        Ok(())
     }
 
     /// A sighting to search from: one is known and the strategy acts on reports.
@@ -1588,29 +1703,39 @@ impl Mission {
     }
 
     /// Plans from a sighting; true if it was accepted.
-    fn accept_sighting(&mut self, sighting: Sighting, now: f64, out: &mut Vec<Action>) -> bool {
+    fn accept_sighting(
+        &mut self,
+        sighting: Sighting,
+        now: f64,
+        out: &mut Vec<Action>,
+    ) -> Result<(), String> {
         let ctx = self.context(now);
         let fields = vec![
             ("REPORT_X", format!("{:.1}", sighting.position.x)),
             ("REPORT_Y", format!("{:.1}", sighting.position.y)),
             ("REPORT_HEADING", format!("{:.0}", sighting.heading_deg)),
         ];
-        if !matches!(
-            self.phase,
-            Phase::Patrol
-                | Phase::Dash
-                | Phase::Search
-                | Phase::TakingOff
-                | Phase::Preflight
-                | Phase::WaitingForVehicle
-        ) {
+        // Over a detection or a survivor, a report is planned from, and flown once that is
+        // over.
+        let interrupted = matches!(self.phase, Phase::Confirming | Phase::Found);
+        if !interrupted
+            && !matches!(
+                self.phase,
+                Phase::Patrol
+                    | Phase::Dash
+                    | Phase::Search
+                    | Phase::TakingOff
+                    | Phase::Preflight
+                    | Phase::WaitingForVehicle
+            )
+        {
             self.log(
                 out,
                 Level::Info,
                 format!("report kept, not acted on in phase {}", self.phase),
                 fields,
             );
-            return false;
+            return Err(format!("report: not acted on ({})", self.phase));
         }
         if self.knows(&sighting) {
             self.log(
@@ -1619,7 +1744,17 @@ impl Mission {
                 "report repeats a known sighting; plan kept".into(),
                 fields,
             );
-            return false;
+            return Err("report: repeats a known one".into());
+        }
+        if let Some(survivor) = self.book.survivor_near(sighting.position) {
+            let id = survivor.id;
+            self.log(
+                out,
+                Level::Info,
+                format!("report explained by survivor {id}, found there: search goes on"),
+                fields,
+            );
+            return Err(format!("report: survivor {id} found there"));
         }
         if let Err(error) = self.strategy.on_sighting(&sighting, &ctx) {
             let mut fields = fields;
@@ -1630,7 +1765,7 @@ impl Mission {
                 format!("report rejected by the planner: {error}"),
                 fields,
             );
-            return false;
+            return Err("report: the planner refused it".into());
         }
         self.sightings.push(SightingRecord {
             sighting,
@@ -1657,7 +1792,7 @@ impl Mission {
                 "sarpilot: report kept, patrol goes on".into(),
             ));
             self.persist(now, out);
-            return true;
+            return Ok(());
         }
         self.searched.clear();
         self.searched_before_restart.clear();
@@ -1670,36 +1805,21 @@ impl Mission {
             "report accepted, replanning".into(),
             fields,
         );
-        if self.phase.is_searching() {
+        if interrupted {
+            // The detection or the hover ends first; then the dash to the new plan.
+            self.book.resume = Some(detection::ResumePoint {
+                phase: Phase::Dash,
+                target: None,
+                passing: None,
+                leg: area::Leg::default(),
+            });
+        } else if self.phase.is_searching() {
             self.set_phase(Phase::Dash, "observer report", now, out);
             self.advance(now, out);
         }
         // Written whatever the phase: a second report during a dash changes no phase.
         self.persist(now, out);
-        true
-    }
-
-    fn on_detection(&mut self, at: Vec2, now: f64, out: &mut Vec<Action>) {
-        if !matches!(self.phase, Phase::Patrol | Phase::Dash | Phase::Search) {
-            return;
-        }
-        self.log(
-            out,
-            Level::Info,
-            format!("survivor found at ({:.1}, {:.1})", at.x, at.y),
-            vec![
-                ("FOUND_X", format!("{:.1}", at.x)),
-                ("FOUND_Y", format!("{:.1}", at.y)),
-            ],
-        );
-        self.goto(at, out);
-        if self.fleet.is_some() {
-            out.push(Action::Fleet(FleetNews::Detection { at }));
-        }
-        self.set_phase(Phase::Found, "detection", now, out);
-        self.phase_timer = Some(PhaseTimer::HoverUntil {
-            at: now + self.config.search.found_hover_s,
-        });
+        Ok(())
     }
 
     fn on_fleet(&mut self, message: FleetMessage, now: f64, out: &mut Vec<Action>) {
@@ -1725,7 +1845,7 @@ impl Mission {
                     format!("report from drone {from} of the fleet"),
                     vec![("FLEET_FROM", from.to_string())],
                 );
-                self.accept_sighting(sighting, now, out);
+                let _ = self.accept_sighting(sighting, now, out);
             }
             FleetNews::Detection { at } if self.phase.is_searching() && at.is_finite() => {
                 self.log(
@@ -1758,46 +1878,96 @@ impl Mission {
         }
     }
 
-    fn on_operator(&mut self, command: OperatorCommand, now: f64, out: &mut Vec<Action>) {
+    /// An operator's command, and what the mission did with it: accepted only when it acted.
+    fn on_operator(&mut self, command: OperatorCommand, now: f64, out: &mut Vec<Action>) -> Answer {
+        let verdict = self.operator_verdict(command, now, out);
+        let (level, text) = match verdict.reason() {
+            None => (Level::Info, format!("operator {}: done", command.name())),
+            Some(reason) => (
+                Level::Warn,
+                format!("operator {}: refused: {reason}", command.name()),
+            ),
+        };
+        self.log(out, level, text, vec![("OPERATOR_COMMAND", command.name())]);
+        verdict
+    }
+
+    fn operator_verdict(
+        &mut self,
+        command: OperatorCommand,
+        now: f64,
+        out: &mut Vec<Action>,
+    ) -> Answer {
+        let flying_home = matches!(
+            self.phase,
+            Phase::Returning | Phase::ReturningBySetpoints | Phase::Landing
+        );
         match command {
-            OperatorCommand::Start => {
-                self.start_requested = true;
-                if self.phase == Phase::Preflight {
-                    self.preflight(now, out);
+            OperatorCommand::Start => match self.phase {
+                Phase::WaitingForVehicle | Phase::Preflight if self.start_requested => {
+                    Answer::Denied("start: already asked, waiting for checks".into())
+                }
+                Phase::WaitingForVehicle | Phase::Preflight => {
+                    self.start_requested = true;
+                    if self.phase == Phase::Preflight {
+                        self.preflight(now, out);
+                    }
+                    Answer::Accepted
+                }
+                Phase::Landed => Answer::Denied("start: mission over, restart sarpilot".into()),
+                phase => Answer::Denied(format!("start: already flying ({phase})")),
+            },
+            OperatorCommand::Abort if flying_home || self.phase == Phase::Landed => {
+                Answer::Denied(format!("abort: already {}", self.phase))
+            }
+            OperatorCommand::Abort if self.airborne_since.is_none() => {
+                // On the ground: no take-off follows.
+                let asked = std::mem::take(&mut self.start_requested);
+                if asked {
+                    Answer::Accepted
+                } else {
+                    Answer::Denied("abort: on the ground, not flying".into())
                 }
             }
-            OperatorCommand::Abort => self.return_home("operator abort", now, out),
+            OperatorCommand::Abort => {
+                self.return_home("operator abort", now, out);
+                Answer::Accepted
+            }
             OperatorCommand::Resume => {
-                if self.phase == Phase::TakenOver
-                    && self.link_up
-                    && self.vehicle.is_some_and(|v| v.armed && v.in_air)
-                {
+                let resumable = matches!(self.phase, Phase::TakenOver | Phase::LinkLost);
+                if !resumable {
+                    return Answer::Denied(format!("resume: nothing to resume ({})", self.phase));
+                }
+                if !self.link_up {
+                    return Answer::TemporarilyRejected("resume: autopilot link is down".into());
+                }
+                if self.phase == Phase::TakenOver {
+                    if !self.vehicle.is_some_and(|v| v.armed && v.in_air) {
+                        return Answer::Denied("resume: vehicle not flying".into());
+                    }
                     let at = self.position().unwrap_or(Vec2::ZERO);
                     self.take_control(at, out);
                     self.resume_after_takeover("operator resumed after a takeover", now, out);
-                    return;
+                    return Answer::Accepted;
                 }
-                if self.phase == Phase::LinkLost && self.link_up {
-                    let phase = self.resume_phase.take().unwrap_or(Phase::Patrol);
-                    let at = self.position().unwrap_or(Vec2::ZERO);
-                    self.take_control(at, out);
-                    self.set_phase(phase, "operator resumed after link loss", now, out);
-                    match self.target {
-                        Some(t) => self.goto(t, out),
-                        None => self.advance(now, out),
-                    }
+                let phase = self.resume_phase.take().unwrap_or(Phase::Patrol);
+                let at = self.position().unwrap_or(Vec2::ZERO);
+                self.take_control(at, out);
+                self.set_phase(phase, "operator resumed after link loss", now, out);
+                match self.target {
+                    Some(t) => self.goto(t, out),
+                    None => self.advance(now, out),
                 }
+                Answer::Accepted
             }
             // The host reads the area again; the mission hears the result as `Event::Area`.
-            OperatorCommand::ReloadArea => self.log(
-                out,
-                Level::Info,
-                format!(
-                    "operator asked to read the search area again ({})",
-                    self.config.search.area.name()
-                ),
-                vec![],
-            ),
+            OperatorCommand::ReloadArea if self.config.search.area == AreaSource::Rectangle => {
+                Answer::Denied("reload: area is the configured rectangle".into())
+            }
+            OperatorCommand::ReloadArea => Answer::Accepted,
+            OperatorCommand::Confirm(_) | OperatorCommand::Reject(_) => {
+                self.on_answer(command, now, out)
+            }
         }
     }
 
@@ -1932,8 +2102,14 @@ impl Mission {
                 if let Some(PhaseTimer::HoverUntil { at }) = self.phase_timer
                     && now >= at
                 {
-                    self.return_home("survivor found", now, out);
+                    self.hover_done(now, out);
                 }
+            }
+            Phase::Confirming => {
+                if self.failsafes(now, out) {
+                    return;
+                }
+                self.confirm_timed_out(now, out);
             }
             Phase::LinkLost => {
                 if let Some(PhaseTimer::ReturnUnlessResumed { at }) = self.phase_timer
@@ -2096,7 +2272,7 @@ impl Mission {
         // The autopilot's return flies straight home: around a no-fly zone, we fly home.
         if matches!(
             self.phase,
-            Phase::Patrol | Phase::Dash | Phase::Search | Phase::Found
+            Phase::Patrol | Phase::Dash | Phase::Search | Phase::Found | Phase::Confirming
         ) && self.straight_home_blocked()
         {
             self.set_phase(

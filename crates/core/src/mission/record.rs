@@ -1,6 +1,6 @@
 //! What survives a crash: the mission's state as written to the state directory.
 
-use super::Phase;
+use super::{DetectionRecord, FalseAlarm, Phase, SurvivorRecord};
 use crate::geo::Vec2;
 use crate::planner::{Cell, Sighting, StrategyKind};
 use serde::{Deserialize, Serialize};
@@ -31,4 +31,17 @@ pub struct MissionRecord {
     /// `searched`. Absent in records written before areas had one.
     #[serde(default)]
     pub area_fingerprint: Option<u64>,
+    /// The id the next detection gets: ids stay unique across restarts, so an operator's
+    /// late answer names the detection it meant.
+    #[serde(default)]
+    pub next_detection_id: u32,
+    /// The detections asked about, and their answers.
+    #[serde(default)]
+    pub detections: Vec<DetectionRecord>,
+    /// The survivors found: where, when, who confirmed.
+    #[serde(default)]
+    pub survivors: Vec<SurvivorRecord>,
+    /// Rejected zones still holding.
+    #[serde(default)]
+    pub false_alarms: Vec<FalseAlarm>,
 }

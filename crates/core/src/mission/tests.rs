@@ -1223,3 +1223,306 @@ fn the_autopilots_prearm_checks_hold_the_take_off_and_a_refused_arm_is_no_error(
     m.handle(Event::Vehicle(silent), PREARM_PATIENCE_S + 0.2);
     assert_eq!(m.phase(), Phase::TakingOff);
 }
+
+// Detections: a question for the operator.
+
+fn candidate(x: f64, y: f64) -> Event {
+    Event::Candidate(Candidate {
+        position: Vec2::new(x, y),
+        sigma_m: Some(4.0),
+        class_id: 0,
+        confidence: 0.8,
+    })
+}
+
+fn ask(m: &mut Mission, id: u64, command: OperatorCommand, now: f64) -> (Answer, Vec<Action>) {
+    let a = m.handle(
+        Event::Request {
+            id,
+            from: "ground system 255".into(),
+            request: Request::Operator(command),
+        },
+        now,
+    );
+    let answers = m.take_answers();
+    assert_eq!(answers.len(), 1, "one answer a request: {answers:?}");
+    assert_eq!(answers[0].0, id);
+    (answers[0].1.clone(), a)
+}
+
+fn goto_altitude(actions: &[Action]) -> Option<f64> {
+    actions.iter().rev().find_map(|a| match a {
+        Action::Goto { altitude_m, .. } => Some(*altitude_m),
+        _ => None,
+    })
+}
+
+#[test]
+fn a_detection_is_flown_over_low_and_asked_about_by_its_id() {
+    let (mut m, now) = patrolling();
+    m.set_detection_config(DetectionConfig {
+        confirm_altitude_m: 8.0,
+        ..DetectionConfig::default()
+    });
+    let a = m.handle(candidate(25.0, -12.0), now + 1.0);
+    assert_eq!(m.phase(), Phase::Confirming);
+    assert_eq!(goto(&a), Some(Vec2::new(25.0, -12.0)));
+    assert_eq!(goto_altitude(&a), Some(8.0));
+    let asking = m.confirming().expect("a question");
+    assert_eq!((asking.id, asking.state), (1, DetectionState::Confirming));
+    assert!(
+        a.iter()
+            .any(|a| matches!(a, Action::Status(t) if t.contains("detection 1") && t.len() <= 50)),
+        "{a:?}"
+    );
+    // The same thing seen again is the same question.
+    m.handle(candidate(27.0, -11.0), now + 2.0);
+    assert_eq!(m.detections().len(), 1);
+}
+
+#[test]
+fn an_unanswered_detection_under_the_default_policy_is_recorded_and_the_search_goes_on() {
+    let (mut m, now) = patrolling();
+    let now = fly(&mut m, now, 3);
+    let before = m.target();
+    m.handle(candidate(25.0, -12.0), now);
+    let timeout = DetectionConfig::default().confirm_timeout_s;
+    let a = run_until(&mut m, now + timeout - 1.0);
+    assert_eq!(m.phase(), Phase::Confirming, "{a:?}");
+    let a = run_until(&mut m, now + timeout + 0.1);
+    assert_eq!(m.phase(), Phase::Patrol);
+    // Where it was: the same target, at the search altitude.
+    assert_eq!(goto(&a), before);
+    assert_eq!(goto_altitude(&a), Some(15.0));
+    assert_eq!(m.detections()[0].state, DetectionState::Unconfirmed);
+    assert!(m.survivors().is_empty());
+    assert!(m.record(now + timeout + 1.0).detections[0].state == DetectionState::Unconfirmed);
+    // It may still be confirmed by id.
+    let (answer, _) = ask(&mut m, 7, OperatorCommand::Confirm(1), now + timeout + 5.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert_eq!(m.survivors().len(), 1);
+}
+
+#[test]
+fn the_hold_policy_waits_for_the_answer_and_the_found_policy_takes_it_as_found() {
+    let (mut m, now) = patrolling();
+    m.set_detection_config(DetectionConfig {
+        on_unconfirmed: OnUnconfirmed::Hold,
+        ..DetectionConfig::default()
+    });
+    m.handle(candidate(25.0, -12.0), now);
+    run_until(&mut m, now + 1000.0);
+    assert_eq!(m.phase(), Phase::Confirming);
+
+    let (mut m, now) = patrolling();
+    m.set_detection_config(DetectionConfig {
+        on_unconfirmed: OnUnconfirmed::Found,
+        confirm_timeout_s: 10.0,
+        ..DetectionConfig::default()
+    });
+    m.handle(candidate(25.0, -12.0), now);
+    run_until(&mut m, now + 10.5);
+    assert_eq!(m.phase(), Phase::Found);
+    assert_eq!(m.survivors()[0].confirmed_by, "policy");
+}
+
+#[test]
+fn a_rejected_detection_is_a_false_alarm_and_the_search_resumes_where_it_was() {
+    let (mut m, now) = patrolling();
+    let now = fly(&mut m, now, 2);
+    let a = m.handle(Event::Sighting(sighting(30.0, 30.0, 45.0, now)), now);
+    assert_eq!(goto(&a), Some(Vec2::new(30.0, 30.0)));
+    let now = fly(&mut m, now, 3);
+    assert_eq!(m.phase(), Phase::Search);
+    let before = m.target();
+    let searched = m.searched_cells().len();
+    m.handle(candidate(-50.0, -50.0), now);
+    assert_eq!(m.phase(), Phase::Confirming);
+    let (answer, a) = ask(&mut m, 1, OperatorCommand::Reject(1), now + 3.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert_eq!(
+        m.phase(),
+        Phase::Search,
+        "the search, not the patrol's start"
+    );
+    assert_eq!(goto(&a), before, "the same target");
+    // The zone's cells (3 sigma of 4 m, at least half a cell) count as searched.
+    assert!(
+        m.searched_cells().len() > searched,
+        "{:?}",
+        m.searched_cells()
+    );
+    assert_eq!(m.false_alarms(now + 3.0).len(), 1);
+    // A new detection inside it is dropped, one outside is a new question.
+    m.handle(candidate(-48.0, -52.0), now + 4.0);
+    assert_eq!(m.phase(), Phase::Search);
+    assert_eq!(m.detections().len(), 1);
+    m.handle(candidate(60.0, 60.0), now + 5.0);
+    assert_eq!(m.phase(), Phase::Confirming);
+    assert_eq!(m.confirming().map(|d| d.id), Some(2));
+    // The zone lapses after false_alarm_ttl_s.
+    let ttl = DetectionConfig::default().false_alarm_ttl_s;
+    assert!(m.false_alarms(now + 3.0 + ttl + 1.0).is_empty());
+    // An answer twice is refused the second time, with its reason.
+    let (answer, _) = ask(&mut m, 2, OperatorCommand::Reject(1), now + 6.0);
+    assert_eq!(answer, Answer::Denied("reject 1: already rejected".into()));
+}
+
+#[test]
+fn a_rejected_zone_is_skipped_by_the_route() {
+    let (mut m, now) = patrolling();
+    // The lawn-mower's first row runs along the south edge: reject a zone on it.
+    let first = m.target().expect("a target");
+    m.handle(candidate(first.x + 40.0, first.y), now);
+    ask(&mut m, 1, OperatorCommand::Reject(1), now + 1.0);
+    let zone = m.false_alarms(now + 1.0)[0].clone();
+    let mut t = now + 1.0;
+    for _ in 0..30 {
+        let Some(target) = m.target() else { break };
+        assert!(
+            target.distance(zone.centre) > zone.radius_m,
+            "{target:?} is in the rejected zone {zone:?}"
+        );
+        t = fly(&mut m, t, 1);
+    }
+}
+
+#[test]
+fn a_confirmed_survivor_is_recorded_and_with_one_wanted_the_drone_goes_home() {
+    let (mut m, now) = patrolling();
+    m.handle(candidate(25.0, -12.0), now);
+    let (answer, a) = ask(&mut m, 1, OperatorCommand::Confirm(1), now + 2.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert_eq!(m.phase(), Phase::Found);
+    assert_eq!(goto(&a), Some(Vec2::new(25.0, -12.0)));
+    let survivor = &m.survivors()[0];
+    assert_eq!(survivor.confirmed_by, "ground system 255");
+    assert_eq!(survivor.time_s, now + 2.0);
+    let written = a.iter().rev().find_map(|a| match a {
+        Action::Persist(r) => Some(r.clone()),
+        _ => None,
+    });
+    assert_eq!(written.expect("written").survivors.len(), 1);
+    let a = run_until(&mut m, now + 2.0 + 5.5);
+    assert!(has(&a, &Action::ReturnToLaunch));
+    assert_eq!(m.return_reason(), Some("survivor found"));
+}
+
+#[test]
+fn with_two_wanted_the_search_goes_on_and_a_report_of_the_found_one_changes_nothing() {
+    let mut c = config();
+    c.search.survivors = Survivors::Count(2);
+    let mut m = Mission::new(c, true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
+    let now = fly(&mut m, 10.0, 2);
+    m.handle(Event::Sighting(sighting(30.0, 30.0, 45.0, now)), now);
+    let now = fly(&mut m, now, 3);
+    m.handle(candidate(32.0, 28.0), now);
+    ask(&mut m, 1, OperatorCommand::Confirm(1), now + 1.0);
+    let a = run_until(&mut m, now + 7.0);
+    assert_eq!(m.phase(), Phase::Search, "{a:?}");
+    assert!(!has(&a, &Action::ReturnToLaunch));
+    // A report the found survivor explains does not restart the search...
+    let searched = m.searched_cells().len();
+    let (answer, _) = {
+        let a = m.handle(
+            Event::Request {
+                id: 9,
+                from: "observer".into(),
+                request: Request::Sighting(sighting(33.0, 29.0, 90.0, now + 8.0)),
+            },
+            now + 8.0,
+        );
+        (m.take_answers().remove(0).1, a)
+    };
+    assert!(
+        matches!(&answer, Answer::Denied(r) if r.contains("survivor 1")),
+        "{answer:?}"
+    );
+    assert_eq!(m.searched_cells().len(), searched);
+    // ...a new one does.
+    m.handle(
+        Event::Sighting(sighting(-60.0, -60.0, 0.0, now + 9.0)),
+        now + 9.0,
+    );
+    assert_eq!(m.phase(), Phase::Dash);
+    let now = fly(&mut m, now + 9.0, 2);
+    m.handle(candidate(-58.0, -61.0), now);
+    ask(&mut m, 2, OperatorCommand::Confirm(2), now + 1.0);
+    let a = run_until(&mut m, now + 7.0);
+    assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
+    assert_eq!(m.return_reason(), Some("all 2 survivors found"));
+}
+
+#[test]
+fn survivors_and_false_alarms_outlive_a_restart() {
+    let (mut m, now) = patrolling();
+    m.handle(candidate(25.0, -12.0), now);
+    ask(&mut m, 1, OperatorCommand::Reject(1), now + 1.0);
+    m.handle(candidate(-40.0, 40.0), now + 2.0);
+    ask(&mut m, 2, OperatorCommand::Confirm(2), now + 3.0);
+    let record = m.record(now + 4.0);
+    let restored = Mission::restore(config(), true, record, ResumePolicy::Search).unwrap();
+    assert_eq!(restored.survivors().len(), 1);
+    assert_eq!(restored.survivors()[0].position, Vec2::new(-40.0, 40.0));
+    assert_eq!(restored.false_alarms(0.0).len(), 1);
+    assert_eq!(restored.detections().len(), 2);
+}
+
+#[test]
+fn every_command_is_answered_with_what_the_mission_did() {
+    let (mut m, now) = patrolling();
+    let (answer, _) = ask(&mut m, 1, OperatorCommand::Resume, now);
+    assert_eq!(
+        answer,
+        Answer::Denied("resume: nothing to resume (patrol)".into())
+    );
+    let (answer, _) = ask(&mut m, 2, OperatorCommand::Confirm(4), now);
+    assert_eq!(
+        answer,
+        Answer::Denied("confirm 4: no such detection".into())
+    );
+    let (answer, _) = ask(&mut m, 3, OperatorCommand::ReloadArea, now);
+    assert!(matches!(answer, Answer::Denied(_)), "{answer:?}");
+    let (answer, _) = ask(&mut m, 4, OperatorCommand::Start, now);
+    assert!(matches!(answer, Answer::Denied(_)), "{answer:?}");
+    // Link lost: a resume while it is still down is refused for now, not accepted.
+    m.handle(Event::LinkLost, now + 1.0);
+    let (answer, a) = ask(&mut m, 5, OperatorCommand::Resume, now + 2.0);
+    assert_eq!(
+        answer,
+        Answer::TemporarilyRejected("resume: autopilot link is down".into())
+    );
+    assert!(!a.iter().any(|a| matches!(a, Action::TakeControl { .. })));
+    m.handle(Event::LinkUp, now + 3.0);
+    let (answer, a) = ask(&mut m, 6, OperatorCommand::Resume, now + 4.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert!(a.iter().any(|a| matches!(a, Action::TakeControl { .. })));
+    let (answer, _) = ask(&mut m, 7, OperatorCommand::Abort, now + 5.0);
+    assert_eq!(answer, Answer::Accepted);
+    let (answer, _) = ask(&mut m, 8, OperatorCommand::Abort, now + 6.0);
+    assert_eq!(answer, Answer::Denied("abort: already returning".into()));
+    // A report while returning is kept, and said to be.
+    let a = m.handle(
+        Event::Request {
+            id: 9,
+            from: "observer".into(),
+            request: Request::Sighting(sighting(30.0, 30.0, 45.0, now + 7.0)),
+        },
+        now + 7.0,
+    );
+    assert!(!a.iter().any(|a| matches!(a, Action::Goto { .. })));
+    assert_eq!(
+        m.take_answers(),
+        vec![(9, Answer::Denied("report: not acted on (returning)".into()))]
+    );
+}
+
+#[test]
+fn survivors_all_found() {
+    assert!(Survivors::Count(2).all_found(2));
+    assert!(!Survivors::Count(2).all_found(1));
+    assert!(!Survivors::Unknown.all_found(100));
+}
