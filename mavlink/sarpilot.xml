@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!-- sarpilot: observer reports to a search-and-rescue drone and its search status back.
-     Message ids 42500-42501 are used by no dialect shipped with MAVLink (common.xml,
+     Message ids 42500-42502 are used by no dialect shipped with MAVLink (common.xml,
      ardupilotmega.xml and the rest of message_definitions/v1.0). MAVLink 2 only. -->
 <mavlink>
   <include>common.xml</include>
@@ -22,6 +22,7 @@
       <entry value="10" name="SARPILOT_PHASE_LANDING"><description>Landing.</description></entry>
       <entry value="11" name="SARPILOT_PHASE_LANDED"><description>Landed after a mission.</description></entry>
       <entry value="12" name="SARPILOT_PHASE_TAKEN_OVER"><description>The pilot or the autopilot's own failsafe took the vehicle out of offboard/guided: sarpilot commands nothing until control is given back or the operator resumes.</description></entry>
+      <entry value="13" name="SARPILOT_PHASE_CONFIRMING"><description>A detection: over its estimated point, waiting for the operator's confirm or reject (SAR_DETECTION).</description></entry>
     </enum>
     <enum name="SARPILOT_OPERATOR_COMMAND">
       <description>param1 of MAV_CMD_USER_2 sent to sarpilot (component 191).</description>
@@ -29,6 +30,15 @@
       <entry value="2" name="SARPILOT_OPERATOR_ABORT"><description>Abort the search and return home.</description></entry>
       <entry value="3" name="SARPILOT_OPERATOR_RESUME"><description>Resume the search after the autopilot link came back, or after a takeover.</description></entry>
       <entry value="4" name="SARPILOT_OPERATOR_RELOAD_AREA"><description>Read the search area again: the autopilot's geofence (area = "fence") or the area file (area = "file"). A changed area is replanned in flight.</description></entry>
+      <entry value="5" name="SARPILOT_OPERATOR_CONFIRM"><description>The detection whose id is param2 (SAR_DETECTION id) is a survivor.</description></entry>
+      <entry value="6" name="SARPILOT_OPERATOR_REJECT"><description>The detection whose id is param2 is a false alarm: its zone counts as searched and empty for a while.</description></entry>
+    </enum>
+    <enum name="SARPILOT_DETECTION_STATE">
+      <description>Where a detection's question to the operator stands.</description>
+      <entry value="0" name="SARPILOT_DETECTION_CONFIRMING"><description>The drone is over it, waiting for the answer.</description></entry>
+      <entry value="1" name="SARPILOT_DETECTION_UNCONFIRMED"><description>Nobody answered in time; it may still be answered by id.</description></entry>
+      <entry value="2" name="SARPILOT_DETECTION_CONFIRMED"><description>Confirmed: a survivor.</description></entry>
+      <entry value="3" name="SARPILOT_DETECTION_REJECTED"><description>Rejected: a false alarm.</description></entry>
     </enum>
   </enums>
   <messages>
@@ -63,6 +73,16 @@
       <extensions/>
       <field type="uint32_t" name="area" units="m^2">Size of the search area flown; 0 until it is known.</field>
       <field type="uint32_t" name="area_cells">Cells of the search area that can be searched; 0 until it is known.</field>
+    </message>
+    <message id="42502" name="SAR_DETECTION">
+      <description>A detection sarpilot asks the operator about, once a second while it is asked (and a STATUSTEXT when it starts). Answer with MAV_CMD_USER_2, param1 SARPILOT_OPERATOR_CONFIRM or SARPILOT_OPERATOR_REJECT, param2 the id.</description>
+      <field type="uint32_t" name="id">The detection's id, unique in a mission (across restarts).</field>
+      <field type="int32_t" name="lat" units="degE7">Estimated latitude of what was seen, WGS84.</field>
+      <field type="int32_t" name="lon" units="degE7">Estimated longitude of what was seen, WGS84.</field>
+      <field type="float" name="uncertainty" units="m">1-sigma horizontal uncertainty of the position.</field>
+      <field type="uint32_t" name="class_id">What was seen: 0 a person, 1 a hot spot, others the detector's own.</field>
+      <field type="float" name="confidence">The detector's confidence, [0, 1].</field>
+      <field type="uint8_t" name="state" enum="SARPILOT_DETECTION_STATE">Where its question stands.</field>
     </message>
   </messages>
 </mavlink>

@@ -12,19 +12,25 @@ Commands:
     sar report here HEADING [SPEED]      ... at the map's last click (or `click LAT LON`)
     sar start | abort | resume           operator commands
     sar reload                           read the search area again (the fence or the file)
+    sar confirm ID | reject ID           answer the drone's question about detection ID
     sar status                           the latest search status
     sar set observer N                   the observer id reports carry (default 1)
     sar set system N                     the drone's system id (default: the first heard)
 
 Reports go as COMMAND_INT MAV_CMD_USER_1 to component 191 and are repeated until the drone
 acknowledges them (it answers a repeat as it answered the first), and again a second after a
-TEMPORARILY_REJECTED (the drone's rate limit: one report per observer a second). Signing is MAVProxy's own
+TEMPORARILY_REJECTED (the drone's rate limit: one report per observer a second). Every answer
+is printed as the drone gave it, ACCEPTED only when the mission acted, with the reason of a
+refusal (the drone's "refused: ..." STATUSTEXT just before its ACK).
+
+A detection the drone asks about (SAR_DETECTION: id, position, uncertainty, class,
+confidence) is printed with the commands that answer it. Signing is MAVProxy's own
 (`signing key PASSPHRASE`): the drone's key file holds sha256(PASSPHRASE) in hex.
 
 The status comes from SEARCH_STATUS (the drone's own radio link, sarpilot's dialect, generated
 here with mavgen from sarpilot.xml) or from the NAMED_VALUE_INT values SAR_PHASE, SAR_CELLS,
-SAR_RPT_OK, SAR_RPT_NO, SAR_AREA (m2) and SAR_ACELLS (routed by the autopilot). Each change of
-phase is printed.
+SAR_RPT_OK, SAR_RPT_NO, SAR_AREA (m2), SAR_ACELLS, SAR_DET (the detection asked about) and
+SAR_FOUND (survivors confirmed), routed by the autopilot. Each change of phase is printed.
 """
 
 import hashlib
@@ -40,10 +46,12 @@ from MAVProxy.modules.lib import mp_module, mp_settings
 
 SARPILOT_COMPONENT = 191
 OPERATOR_COMMANDS = {"start": 1, "abort": 2, "resume": 3, "reload": 4}
+ANSWERS = {"confirm": 5, "reject": 6}
+DETECTION_CLASSES = {0: "person", 1: "hot spot"}
 # A command unacknowledged this long is sent again, at most this often.
 RESEND_AFTER_S = 1.0
 MAX_SENDS = 5
-USAGE = "usage: sar <report LAT LON HEADING [SPEED] | report here HEADING [SPEED] | start | abort | resume | reload | status | set NAME VALUE>"
+USAGE = "usage: sar <report LAT LON HEADING [SPEED] | report here HEADING [SPEED] | start | abort | resume | reload | confirm ID | reject ID | status | set NAME VALUE>"
 
 
 def dialect_file():
@@ -120,11 +128,15 @@ class SarpilotModule(mp_module.MPModule):
         super().__init__(mpstate, "sarpilot", "sarpilot search control", public=True, multi_vehicle=True)
         # system 0: the system of the first sarpilot heard.
         self.sar_settings = mp_settings.MPSettings([("observer", int, 1), ("system", int, 0)])
-        self.add_command("sar", self.cmd_sar, "sarpilot search", ["<report|start|abort|resume|reload|status|set>"])
+        self.add_command("sar", self.cmd_sar, "sarpilot search",
+                         ["<report|start|abort|resume|reload|confirm|reject|status|set>"])
         self.search = {}
         self.phase_names = {}
         self.pending = None
         self.queue = []
+        # The reason of the drone's latest refusal, for the ACK that follows it.
+        self.refusal = None
+        self.detections_told = set()
         self.dialect = None
         xml = dialect_file()
         if xml is None:
@@ -149,7 +161,8 @@ class SarpilotModule(mp_module.MPModule):
             return
         for link in self.mpstate.mav_master:
             known = sys.modules[type(link.mav).__module__].mavlink_map
-            for message in (self.dialect.MAVLink_search_status_message, self.dialect.MAVLink_observer_report_message):
+            for message in (self.dialect.MAVLink_search_status_message, self.dialect.MAVLink_observer_report_message,
+                            self.dialect.MAVLink_sar_detection_message):
                 known.setdefault(message.id, message)
 
     def cmd_sar(self, args):
@@ -160,6 +173,12 @@ class SarpilotModule(mp_module.MPModule):
         elif args[0] in OPERATOR_COMMANDS:
             self.send_command("operator " + args[0], mavutil.mavlink.MAV_CMD_USER_2,
                               [OPERATOR_COMMANDS[args[0]], 0, 0, 0], 0, 0)
+        elif args[0] in ANSWERS:
+            if len(args) != 2 or not args[1].isdigit() or not 1 <= int(args[1]) < 2 ** 24:
+                print(f"usage: sar {args[0]} ID (the detection's id, as the drone told it)")
+                return
+            self.send_command(f"{args[0]} {int(args[1])}", mavutil.mavlink.MAV_CMD_USER_2,
+                              [ANSWERS[args[0]], float(int(args[1])), 0, 0], 0, 0)
         elif args[0] == "status":
             print("sarpilot status: " + (self.status_line() if self.search else "none heard yet"))
         elif args[0] == "set":
@@ -197,6 +216,7 @@ class SarpilotModule(mp_module.MPModule):
 
     def send_pending(self):
         p = self.pending
+        self.refusal = None
         p["sends"] += 1
         p["last"] = time.monotonic()
         self.master.mav.command_int_send(
@@ -231,19 +251,35 @@ class SarpilotModule(mp_module.MPModule):
         elif kind == "NAMED_VALUE_INT":
             name = m.name.rstrip("\x00") if isinstance(m.name, str) else m.name
             key = {"SAR_PHASE": "phase", "SAR_CELLS": "cells", "SAR_RPT_OK": "accepted",
-                   "SAR_RPT_NO": "rejected", "SAR_AREA": "area", "SAR_ACELLS": "area_cells"}.get(name)
+                   "SAR_RPT_NO": "rejected", "SAR_AREA": "area", "SAR_ACELLS": "area_cells",
+                   "SAR_FOUND": "found"}.get(name)
             if key is not None:
                 self.update_status(**{key: m.value})
+            elif name == "SAR_DET" and m.value > 0 and m.value not in self.detections_told:
+                self.detections_told.add(m.value)
+                print(f"sarpilot: detection {m.value} asked about: sar confirm {m.value} | sar reject {m.value}")
+        elif kind == "SAR_DETECTION":
+            if m.id not in self.detections_told:
+                self.detections_told.add(m.id)
+                what = DETECTION_CLASSES.get(m.class_id, f"class {m.class_id}")
+                print(f"sarpilot: detection {m.id}: {what} {m.confidence:.2f} at {m.lat / 1e7:.7f} {m.lon / 1e7:.7f} "
+                      f"+-{m.uncertainty:.1f} m: sar confirm {m.id} | sar reject {m.id}")
+        elif kind == "STATUSTEXT":
+            text = m.text.rstrip("\x00") if isinstance(m.text, str) else str(m.text)
+            if text.startswith("refused: "):
+                self.refusal = text[len("refused: "):]
         elif kind == "COMMAND_ACK" and self.pending is not None and m.command == self.pending["command"]:
             result = mavutil.mavlink.enums["MAV_RESULT"].get(m.result)
             name = result.name.replace("MAV_RESULT_", "").lower() if result else str(m.result)
+            reason = f" ({self.refusal})" if self.refusal and m.result != mavutil.mavlink.MAV_RESULT_ACCEPTED else ""
+            self.refusal = None
             if m.result == mavutil.mavlink.MAV_RESULT_TEMPORARILY_REJECTED and self.pending["sends"] < MAX_SENDS:
                 # Too soon after this observer's last report, say: the drone decides afresh
                 # on the next send.
-                print(f"sarpilot: {self.pending['what']}: {name}, sending again")
+                print(f"sarpilot: {self.pending['what']}: {name}{reason}, sending again")
                 self.pending["last"] = time.monotonic()
                 return
-            print(f"sarpilot: {self.pending['what']}: {name}")
+            print(f"sarpilot: {self.pending['what']}: {name}{reason}")
             self.send_next()
 
     def update_status(self, **values):
@@ -262,6 +298,8 @@ class SarpilotModule(mp_module.MPModule):
                  f"reports {s.get('accepted', '?')} accepted {s.get('rejected', '?')} rejected"]
         if "detections" in s:
             parts.append(f"detections {s['detections']}")
+        if s.get("found"):
+            parts.append(f"survivors found {s['found']}")
         if s.get("area"):
             parts.append(f"area {s['area'] / 1e6:.2f} km2 in {s.get('area_cells', '?')} cells")
         return ", ".join(parts)

@@ -295,6 +295,7 @@ fn plan(args: &DemoArgs, scenario: &Scenario, port: u16, state_dir: PathBuf) -> 
         ground: Default::default(),
         fleet: Default::default(),
         camera: Default::default(),
+        detection: Default::default(),
         reports: Default::default(),
     };
     // A polygon scenario's area comes to the daemon as a team's file would.

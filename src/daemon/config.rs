@@ -384,6 +384,9 @@ pub struct DaemonConfig {
     pub fleet: crate::fleet::FleetConfig,
     #[serde(default)]
     pub camera: CameraConfig,
+    /// How a detection is confirmed by the operator.
+    #[serde(default)]
+    pub detection: crate::mission::DetectionConfig,
     pub virtual_survivor: Option<VirtualSurvivorConfig>,
 }
 
@@ -565,6 +568,34 @@ impl DaemonConfig {
         )?;
         within("search.turn_accel_mps2", s.turn_accel_mps2, 0.1, 20.0)?;
         within("search.found_hover_s", s.found_hover_s, 0.0, 3_600.0)?;
+        if let crate::mission::Survivors::Count(n) = s.survivors
+            && !(1..=10_000).contains(&n)
+        {
+            return Err(invalid(
+                "search.survivors",
+                "must be between 1 and 10000, or \"unknown\"",
+            ));
+        }
+        let d = &self.detection;
+        within(
+            "detection.confirm_altitude_m",
+            d.confirm_altitude_m,
+            2.0,
+            500.0,
+        )?;
+        within(
+            "detection.confirm_timeout_s",
+            d.confirm_timeout_s,
+            1.0,
+            3_600.0,
+        )?;
+        within(
+            "detection.false_alarm_ttl_s",
+            d.false_alarm_ttl_s,
+            0.0,
+            86_400.0,
+        )?;
+        within("detection.placed_sigma_m", d.placed_sigma_m, 0.1, 1_000.0)?;
         if s.observers.len() > crate::mission::MAX_OBSERVERS {
             return Err(invalid("search.observers", "lists more than 256 observers"));
         }

@@ -2,10 +2,12 @@
 //! (iceoryx2, the ground link, the autopilot's routing): validated, counted, logged, then
 //! handed to the mission as events.
 
-use crate::mission::{Event, OperatorCommand};
+use crate::ground::Reply;
+use crate::mission::{Answer, Candidate, Event, OperatorCommand, Request};
 use crate::planner::Sighting;
 use crate::report::{Detection, ObserverReport, Rejection, Source, Validator, utc_now_us};
 use crate::vehicle::VehicleLink;
+use std::collections::HashMap;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::time::Instant;
@@ -31,6 +33,11 @@ pub struct InputGate {
     ground_heard_us: AtomicU64,
     /// How many rejections may be logged one by one.
     rejection_log: Mutex<LogBudget>,
+    /// Requests waiting for the mission's answer, by id.
+    waiting: Mutex<HashMap<u64, tokio::sync::oneshot::Sender<Answer>>>,
+    next_request: AtomicU64,
+    /// The mission's state as the host last summed it up (the ACK cache's "same state").
+    mission_state: AtomicU64,
 }
 
 /// Lines a flood may write: at most `LINES` a window, the rest counted and summed up in one
@@ -103,11 +110,23 @@ pub fn budget_allows(budget: &Mutex<LogBudget>, what: &str) -> bool {
 
 /// The ground handler delivers to the gate like every other input does.
 impl crate::ground::ReportSink for InputGate {
-    fn report(&self, report: &ObserverReport, source: Source) -> Result<(), Rejection> {
-        InputGate::report(self, report, source)
+    fn report(&self, report: &ObserverReport, source: Source) -> Result<Reply, Rejection> {
+        let sighting = self.check_report(report, source)?;
+        let from = format!("observer {}", report.observer_id);
+        Ok(self.request(from, Request::Sighting(sighting)))
     }
-    fn operator(&self, command: OperatorCommand, source: Source) {
-        InputGate::operator(self, command, source);
+    fn operator(&self, command: OperatorCommand, source: Source, from: String) -> Reply {
+        log::warn!(
+            target: "sarpilot::reports",
+            REPORT_SOURCE = source.name();
+            "operator {} via {} from {from}",
+            command.name(),
+            source.name()
+        );
+        self.request(from, Request::Operator(command))
+    }
+    fn state(&self) -> u64 {
+        self.mission_state.load(Ordering::Relaxed)
     }
     fn rejected(&self, rejection: &Rejection, source: Source, what: &str) {
         InputGate::rejected(self, rejection, source, what);
@@ -134,7 +153,48 @@ impl InputGate {
             counters: InputCounters::default(),
             ground_heard_us: AtomicU64::new(0),
             rejection_log: Mutex::new(LogBudget::new(started)),
+            waiting: Mutex::new(HashMap::new()),
+            next_request: AtomicU64::new(0),
+            mission_state: AtomicU64::new(0),
         }
+    }
+
+    /// Hands a request to the mission; its answer comes back through [`InputGate::answer`].
+    pub fn request(&self, from: String, request: Request) -> Reply {
+        let id = self.next_request.fetch_add(1, Ordering::Relaxed) + 1;
+        let (sender, receiver) = tokio::sync::oneshot::channel();
+        let Ok(mut waiting) = self.waiting.lock() else {
+            return Reply::Now(Answer::TemporarilyRejected("busy".into()));
+        };
+        // Answers nobody waits for any more (a timed-out sender) are not kept.
+        waiting.retain(|_, s| !s.is_closed());
+        waiting.insert(id, sender);
+        drop(waiting);
+        if self
+            .events
+            .send(Event::Request { id, from, request })
+            .is_err()
+        {
+            self.take_waiting(id);
+            return Reply::Now(Answer::TemporarilyRejected("mission not running".into()));
+        }
+        Reply::Later(receiver)
+    }
+
+    fn take_waiting(&self, id: u64) -> Option<tokio::sync::oneshot::Sender<Answer>> {
+        self.waiting.lock().ok().and_then(|mut w| w.remove(&id))
+    }
+
+    /// The mission's answer to request `id`.
+    pub fn answer(&self, id: u64, answer: Answer) {
+        if let Some(sender) = self.take_waiting(id) {
+            let _ = sender.send(answer);
+        }
+    }
+
+    /// The mission's state after the event just handled.
+    pub fn set_mission_state(&self, state: u64) {
+        self.mission_state.store(state, Ordering::Relaxed);
     }
 
     /// A new search area for the reports' checks (the mission took a new one).
@@ -205,7 +265,19 @@ impl InputGate {
         Ok(sighting)
     }
 
+    /// A detection placed by its detector: no uncertainty given, no class.
     pub fn detection(&self, detection: &Detection, source: Source) -> Result<(), Rejection> {
+        self.candidate(detection, source, None, crate::report::class::PERSON)
+    }
+
+    /// Validates a detection; if it passes, the mission asks the operator about it.
+    pub fn candidate(
+        &self,
+        detection: &Detection,
+        source: Source,
+        sigma_m: Option<f64>,
+        class_id: u32,
+    ) -> Result<(), Rejection> {
         let frame = self.link.snapshot().mission_frame();
         let checked = self
             .validator()
@@ -224,7 +296,12 @@ impl InputGate {
                     source.name(),
                     detection.confidence
                 );
-                let _ = self.events.send(Event::Detection(position));
+                let _ = self.events.send(Event::Candidate(Candidate {
+                    position,
+                    sigma_m,
+                    class_id,
+                    confidence: detection.confidence,
+                }));
                 Ok(())
             }
             Err(rejection) => {

@@ -192,6 +192,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         }
     };
     mission.set_resume_policy(config.state.resume);
+    mission.set_detection_config(config.detection.clone());
     mission.check_companion_loss(config.control.accept_unsafe_companion_loss);
 
     let clock = options.clock.clone().unwrap_or_else(Clock::system);
@@ -329,6 +330,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         clock,
         options,
         found: None,
+        survivors_told: 0,
         operations: tokio::task::JoinSet::new(),
         take_off: None,
         fleet,
@@ -380,6 +382,8 @@ struct Host {
     clock: Clock,
     options: RunOptions,
     found: Option<(f64, Vec2)>,
+    /// Survivors told to the follower so far.
+    survivors_told: usize,
     /// Commands in flight (take-off, return, land), each reporting back by an event.
     operations: tokio::task::JoinSet<()>,
     /// The take-off, stopped if the mission returns, lands or holds meanwhile (it would hand
@@ -437,13 +441,6 @@ impl Host {
             if let Some(Event::Shutdown { .. }) = event {
                 shutting_down = true;
             }
-            if let Some(Event::Detection(at)) = event
-                && self.mission.phase().is_searching()
-                && self.found.is_none()
-            {
-                self.found = Some((now, at));
-                self.tell(HostEvent::Found { time_s: now, at });
-            }
             if let Some(Event::Operator(crate::mission::OperatorCommand::ReloadArea)) = event {
                 self.area_reload.notify_one();
             }
@@ -451,6 +448,12 @@ impl Host {
                 Some(event) => self.mission.handle(event, now),
                 None => self.mission.handle_timeout(now),
             };
+            // The state first: a resend of a command just answered is answered alike.
+            self.gate.set_mission_state(self.mission.answer_state());
+            for (id, answer) in self.mission.take_answers() {
+                self.gate.answer(id, answer);
+            }
+            self.tell_survivors();
             // Reports are checked against the area flown.
             if self.mission.area_ready()
                 && self.area_fingerprint != Some(self.mission.area_fingerprint())
@@ -631,6 +634,23 @@ impl Host {
 }
 
 impl Host {
+    /// Each survivor newly found, to the follower of the flight; the first is the run's.
+    fn tell_survivors(&mut self) {
+        let survivors = self.mission.survivors();
+        if survivors.len() <= self.survivors_told {
+            return;
+        }
+        let new: Vec<_> = survivors[self.survivors_told..]
+            .iter()
+            .map(|s| (s.time_s, s.position))
+            .collect();
+        self.survivors_told = survivors.len();
+        for (time_s, at) in new {
+            self.found.get_or_insert((time_s, at));
+            self.tell(HostEvent::Found { time_s, at });
+        }
+    }
+
     /// Tells the follower of the flight, if there is one.
     fn tell(&self, event: HostEvent) {
         if let Some(events) = &self.options.events {
@@ -693,10 +713,24 @@ impl Host {
         } else {
             (0, 0)
         };
+        let detection = self.mission.confirming().and_then(|d| {
+            let (lat_e7, lon_e7) = global(Some(d.position));
+            (lat_e7 != UNKNOWN_E7).then_some(crate::status::GroundDetection {
+                id: d.id,
+                lat_e7,
+                lon_e7,
+                sigma_m: d.sigma_m as f32,
+                class_id: d.class_id,
+                confidence: d.confidence,
+                state: d.state,
+            })
+        });
         self.status.send_replace(GroundStatus {
             search: status,
             area_m2,
             area_cells,
+            detection,
+            survivors: u32::try_from(self.mission.survivors().len()).unwrap_or(u32::MAX),
         });
     }
 }
@@ -767,6 +801,13 @@ async fn send_search_status(
             let _ = link
                 .send(&crate::vehicle::Message::SEARCH_STATUS(now.to_mavlink()))
                 .await;
+            if let Some(detection) = now.detection {
+                let _ = link
+                    .send(&crate::vehicle::Message::SAR_DETECTION(
+                        detection.to_mavlink(),
+                    ))
+                    .await;
+            }
         }
         if let Some(link) = &routed {
             for value in now.named_values() {
@@ -850,7 +891,12 @@ impl crate::ipc::Sink for IpcSink {
             confidence: detection.confidence,
             reserved: 0,
         };
-        let _ = self.gate.detection(&placed_detection, Source::Ipc);
+        let _ = self.gate.candidate(
+            &placed_detection,
+            Source::Ipc,
+            Some(g.sigma_m),
+            detection.class_id,
+        );
     }
 
     fn status(&self) -> SearchStatus {

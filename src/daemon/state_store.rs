@@ -202,7 +202,50 @@ mod tests {
             flight_time_s: 12.5,
             return_reason: None,
             area_fingerprint: None,
+            next_detection_id: 0,
+            detections: vec![],
+            survivors: vec![],
+            false_alarms: vec![],
         }
+    }
+
+    #[test]
+    fn a_survivor_is_kept_and_a_record_from_before_detections_still_reads() {
+        let dir = temp_dir("survivor");
+        let store = StateStore::new(&dir);
+        let survivor = crate::mission::SurvivorRecord {
+            id: 3,
+            position: crate::geo::Vec2::new(12.0, -4.0),
+            time_s: 81.5,
+            confirmed_by: "ground-link system 255 component 190".into(),
+            radius_m: 12.0,
+        };
+        let writer = RecordWriter::start(StateStore::new(&dir));
+        writer.save(MissionRecord {
+            next_detection_id: 4,
+            survivors: vec![survivor.clone()],
+            ..record()
+        });
+        writer.flush();
+        match store.load() {
+            Loaded::Record(r) => {
+                assert_eq!(r.survivors, vec![survivor]);
+                assert_eq!(r.next_detection_id, 4);
+            }
+            other => panic!("{other:?}"),
+        }
+        // Written by a daemon before detections were asked about: no such keys.
+        let mut old = serde_json::to_value(record()).unwrap();
+        for key in [
+            "next_detection_id",
+            "detections",
+            "survivors",
+            "false_alarms",
+        ] {
+            old.as_object_mut().unwrap().remove(key);
+        }
+        let old: MissionRecord = serde_json::from_value(old).unwrap();
+        assert!(old.survivors.is_empty() && old.detections.is_empty());
     }
 
     fn temp_dir(name: &str) -> PathBuf {

@@ -1,6 +1,6 @@
 //! An image detection, a box in a camera frame, published over iceoryx2 by another process
 //! as a detector would: the daemon places it on the ground from vehicle-sim's ATTITUDE and
-//! LOCAL_POSITION_NED at the frame's time, and the mission acts on it.
+//! LOCAL_POSITION_NED at the frame's time, and the mission asks the operator about it.
 
 use crate::common::daemon::{Daemon, Running, SMALL_AREA, VehicleSim};
 use sarpilot::report::{ImageDetection, class};
@@ -21,7 +21,7 @@ fn phase(daemon: &Daemon) -> Option<String> {
 }
 
 #[test]
-fn an_image_detection_from_another_process_is_placed_and_found() {
+fn an_image_detection_from_another_process_is_placed_and_asked_about() {
     let sim = VehicleSim::start("px4", &[]);
     let camera = "[camera]\nwidth_px = 640\nheight_px = 512\nhorizontal_fov_deg = 60.0\n";
     let daemon = Daemon::new("camera", &sim, &format!("{SMALL_AREA}\n{camera}"));
@@ -82,13 +82,10 @@ fn an_image_detection_from_another_process_is_placed_and_found() {
     let frame_time_us = sarpilot::ipc::monotonic_us().saturating_sub(30_000);
     assert_eq!(images.send(centre(2, frame_time_us)).expect("sent"), 1);
     let deadline = Instant::now() + Duration::from_secs(20);
-    while !matches!(
-        phase(&daemon).as_deref(),
-        Some("found" | "returning" | "landing" | "landed")
-    ) {
+    while !matches!(phase(&daemon).as_deref(), Some("confirming")) {
         assert!(
             Instant::now() < deadline,
-            "the image detection did not end the search:\n{}",
+            "the image detection was not asked about:\n{}",
             daemon.log()
         );
         std::thread::sleep(Duration::from_millis(50));
@@ -115,8 +112,8 @@ fn an_image_detection_from_another_process_is_placed_and_found() {
     assert!((8.0..=12.0).contains(&height), "{line}");
     let found = log
         .lines()
-        .find_map(|l| pair_after(l, "survivor found at ("))
-        .unwrap_or_else(|| panic!("no survivor found:\n{log}"));
+        .find_map(|l| pair_after(l, "detection 1 at ("))
+        .unwrap_or_else(|| panic!("no detection asked about:\n{log}"));
     assert!(
         (found.0 - placed.0).abs() < 0.11 && (found.1 - placed.1).abs() < 0.11,
         "placed at {placed:?}, found at {found:?}"

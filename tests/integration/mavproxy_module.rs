@@ -104,8 +104,13 @@ fn mavproxy_sends_signed_reports_and_an_abort_and_shows_the_phases() {
     let patrol = console.wait_for("sarpilot status: patrol", &log);
     // SMALL_AREA: 180 m by 180 m in 18 m cells.
     assert!(patrol.contains("area 0.03 km2 in 100 cells"), "{patrol}");
+    // The configured rectangle has nothing to read again: refused, with the reason.
     console.type_line("sar reload");
-    console.wait_for("operator reload: accepted", &log);
+    let reload = console.wait_for("operator reload: ", &log);
+    assert!(
+        reload.contains("denied (reload: area is the configured rectangle)"),
+        "{reload}"
+    );
     let first = crate::common::near_home(50.0, 40.0);
     console.type_line(&format!(
         "sar report {} {} 90 0.5",

@@ -150,7 +150,7 @@ fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
         .unwrap_or(0);
     assert!(services >= 3, "{services} service files under {directory}");
 
-    // The vision pipeline's detection ends the search.
+    // The vision pipeline's detection is a question for the operator.
     let detections =
         sarpilot::ipc::Sender::<sarpilot::report::Detection>::open(&node, &root, "detections")
             .expect("detections publisher");
@@ -171,11 +171,11 @@ fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
             .record()
             .and_then(|r| r["phase"].as_str().map(str::to_string))
             .as_deref(),
-        Some("found" | "returning" | "landing" | "landed")
+        Some("confirming")
     ) {
         assert!(
             Instant::now() < deadline,
-            "the detection did not end the search"
+            "the detection was not asked about"
         );
         std::thread::sleep(Duration::from_millis(50));
     }

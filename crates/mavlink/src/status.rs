@@ -1,7 +1,11 @@
 //! The mission's status on MAVLink: SEARCH_STATUS for a ground station that speaks our
 //! dialect, NAMED_VALUE_INT for one that hears us through the autopilot's routing.
 
-use crate::dialect::{MavMessage, NAMED_VALUE_INT_DATA, SEARCH_STATUS_DATA, SarpilotPhase};
+use crate::dialect::{
+    MavMessage, NAMED_VALUE_INT_DATA, SAR_DETECTION_DATA, SEARCH_STATUS_DATA,
+    SarpilotDetectionState, SarpilotPhase,
+};
+use sarpilot_core::mission::DetectionState;
 use sarpilot_core::report::SearchStatus;
 
 /// The NAMED_VALUE_INT names of the status, for links through an autopilot.
@@ -19,6 +23,44 @@ pub const NAMED_REJECTED: &str = "SAR_RPT_NO";
 pub const NAMED_AREA: &str = "SAR_AREA";
 /// SAR_ACELLS: its cells that can be searched.
 pub const NAMED_AREA_CELLS: &str = "SAR_ACELLS";
+/// SAR_DET: the id of the detection asked about now (0: none), for ground stations that
+/// hear SAR_DETECTION nowhere (the autopilot does not route it).
+pub const NAMED_DETECTION: &str = "SAR_DET";
+/// SAR_FOUND: survivors confirmed so far.
+pub const NAMED_FOUND: &str = "SAR_FOUND";
+
+/// A detection as the ground is told it: placed in WGS84.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundDetection {
+    pub id: u32,
+    pub lat_e7: i32,
+    pub lon_e7: i32,
+    pub sigma_m: f32,
+    pub class_id: u32,
+    pub confidence: f32,
+    pub state: DetectionState,
+}
+
+impl GroundDetection {
+    pub fn to_mavlink(&self) -> SAR_DETECTION_DATA {
+        SAR_DETECTION_DATA {
+            id: self.id,
+            lat: self.lat_e7,
+            lon: self.lon_e7,
+            uncertainty: self.sigma_m,
+            class_id: self.class_id,
+            confidence: self.confidence,
+            state: match self.state {
+                DetectionState::Confirming => SarpilotDetectionState::SARPILOT_DETECTION_CONFIRMING,
+                DetectionState::Unconfirmed => {
+                    SarpilotDetectionState::SARPILOT_DETECTION_UNCONFIRMED
+                }
+                DetectionState::Confirmed => SarpilotDetectionState::SARPILOT_DETECTION_CONFIRMED,
+                DetectionState::Rejected => SarpilotDetectionState::SARPILOT_DETECTION_REJECTED,
+            },
+        }
+    }
+}
 
 /// The status as the ground is told it: the onboard status plus the search area's size,
 /// which the iceoryx2 type leaves out (its layout is fixed for the C programs that read it).
@@ -29,6 +71,10 @@ pub struct GroundStatus {
     pub area_m2: u32,
     /// Its cells that can be searched; 0 until it is known.
     pub area_cells: u32,
+    /// The detection asked about now, told once a second while it is.
+    pub detection: Option<GroundDetection>,
+    /// Survivors confirmed so far.
+    pub survivors: u32,
 }
 
 /// The two MAVLink encodings of a [`GroundStatus`].
@@ -38,7 +84,7 @@ pub trait StatusMessages {
     /// The status as common.xml NAMED_VALUE_INT messages (phase code, cells searched,
     /// reports accepted and rejected, the area's size and cells), which autopilots route to
     /// the ground.
-    fn named_values(&self) -> [MavMessage; 6];
+    fn named_values(&self) -> [MavMessage; 8];
 }
 
 impl StatusMessages for GroundStatus {
@@ -65,7 +111,7 @@ impl StatusMessages for GroundStatus {
         }
     }
 
-    fn named_values(&self) -> [MavMessage; 6] {
+    fn named_values(&self) -> [MavMessage; 8] {
         let status = &self.search;
         let value = |name: &str, value: u32| {
             MavMessage::NAMED_VALUE_INT(NAMED_VALUE_INT_DATA {
@@ -81,6 +127,8 @@ impl StatusMessages for GroundStatus {
             value(NAMED_REJECTED, status.reports_rejected),
             value(NAMED_AREA, self.area_m2),
             value(NAMED_AREA_CELLS, self.area_cells),
+            value(NAMED_DETECTION, self.detection.map_or(0, |d| d.id)),
+            value(NAMED_FOUND, self.survivors),
         ]
     }
 }
@@ -123,6 +171,7 @@ mod tests {
             search: status,
             area_m2: 4_000_000,
             area_cells: 12_345,
+            ..GroundStatus::default()
         }
         .to_mavlink();
         assert_eq!((sent.area, sent.area_cells), (4_000_000, 12_345));

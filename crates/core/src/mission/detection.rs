@@ -317,6 +317,30 @@ impl Mission {
         self.config.search.survivors = survivors;
     }
 
+    /// A summary of what decides the answer to a command (the phase, the autopilot link,
+    /// the detections and survivors): an answer given in one state is repeated to a resend
+    /// only in the same state.
+    pub fn answer_state(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        (
+            self.phase.code(),
+            self.link_up,
+            self.start_requested,
+            self.book.confirming.map(|(id, _)| id),
+            self.book.detections.len(),
+            self.book.survivors.len(),
+            self.book
+                .detections
+                .iter()
+                .map(|d| d.state.name())
+                .collect::<Vec<_>>(),
+            self.sightings.len(),
+        )
+            .hash(&mut h);
+        h.finish()
+    }
+
     /// The detection the drone is asking about now.
     pub fn confirming(&self) -> Option<&DetectionRecord> {
         self.book.confirming.and_then(|(id, _)| self.book.get(id))

@@ -5,12 +5,16 @@
 //! Reports arrive as the dialect's OBSERVER_REPORT, or, for ground stations without the
 //! dialect, as MAV_CMD_USER_1 (COMMAND_INT: x = lat 1e7, y = lon 1e7, param1 = heading,
 //! param2 = speed, param3 = observer id, param4 = sequence; COMMAND_LONG: param5/6 = lat/lon
-//! degrees). MAV_CMD_USER_2 carries operator commands (param1, SARPILOT_OPERATOR_COMMAND).
+//! degrees). MAV_CMD_USER_2 carries operator commands (param1, SARPILOT_OPERATOR_COMMAND;
+//! param2 the detection's id for confirm and reject).
+//!
+//! Every command is answered with what the mission did: ACCEPTED only when it acted, else
+//! TEMPORARILY_REJECTED or DENIED, after a STATUSTEXT that gives the reason.
 
 use crate::dialect::{COMMAND_ACK_DATA, MavCmd, MavResult, OBSERVER_REPORT_DATA};
 use crate::vehicle::{Frame, Message, ONBOARD_COMPONENT_ID, Signing, VehicleLink};
 use mavlink::MavHeader;
-use sarpilot_core::mission::OperatorCommand;
+use sarpilot_core::mission::{Answer, OperatorCommand};
 use sarpilot_core::report::{ObserverReport, Rejection, Source, to_e7, utc_now_us};
 use std::sync::atomic::{AtomicU8, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
@@ -19,11 +23,41 @@ use tokio::sync::broadcast;
 /// A command as sent, to answer a resend (lost ACK) with the same result instead of acting
 /// twice.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct CommandKey {
+pub struct CommandKey {
     system: u32,
     component: u8,
     command: MavCmd,
     params: [u32; 7],
+}
+
+/// How long a command waits for the mission's answer before it is told to try again.
+const ANSWER_WAIT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// The mission's answer to a command: at once (the input's own checks), or to come.
+pub enum Reply {
+    Now(Answer),
+    Later(tokio::sync::oneshot::Receiver<Answer>),
+}
+
+/// A command waiting for the mission's answer: [`GroundHandler::answer`] awaits it.
+pub struct PendingAnswer {
+    key: CommandKey,
+    header: MavHeader,
+    reply: Reply,
+}
+
+impl std::fmt::Debug for PendingAnswer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PendingAnswer")
+            .field("key", &self.key)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The answer to send back: the ACK, and before it the reason of a refusal.
+pub struct Answered {
+    pub ack: Message,
+    pub reason: Option<String>,
 }
 
 /// A ground station resends an unanswered command within about this long (QGroundControl and
@@ -33,9 +67,16 @@ const RESEND_WINDOW: std::time::Duration = std::time::Duration::from_secs(5);
 /// Where the ground's reports and commands go once their frames are genuine: the daemon's
 /// input gate (validation, counters, the mission), or in the fuzzer a validator alone.
 pub trait ReportSink: Send + Sync {
-    /// Validates a report and, if it passes, acts on it.
-    fn report(&self, report: &ObserverReport, source: Source) -> Result<(), Rejection>;
-    fn operator(&self, command: OperatorCommand, source: Source);
+    /// Validates a report and, if it passes, hands it to the mission, whose answer comes
+    /// in the reply.
+    fn report(&self, report: &ObserverReport, source: Source) -> Result<Reply, Rejection>;
+    /// An operator's command from `from` (for the record: who confirmed a survivor).
+    fn operator(&self, command: OperatorCommand, source: Source, from: String) -> Reply;
+    /// A summary of the mission's state: a resent command is answered from the cache only
+    /// while it is the same as when the answer was given.
+    fn state(&self) -> u64 {
+        0
+    }
     /// Counts and logs a report or command refused before validation.
     fn rejected(&self, rejection: &Rejection, source: Source, what: &str);
     /// A genuine frame from a ground station arrived (the ground-silence failsafe).
@@ -48,7 +89,16 @@ pub enum Outcome {
     /// Not ground traffic for us, or not genuine (signature missing or wrong).
     Ignored,
     /// A genuine frame from a ground station, and the answer to send back, if any.
-    Heard(Option<Box<Message>>),
+    Heard(Option<Box<PendingAnswer>>),
+}
+
+#[derive(Debug, Clone)]
+struct LastCommand {
+    key: CommandKey,
+    result: MavResult,
+    reason: Option<String>,
+    state: u64,
+    at: std::time::Instant,
 }
 
 /// The ground station's side of the daemon: checks frames, acts, and answers.
@@ -57,8 +107,9 @@ pub struct GroundHandler {
     signing: Arc<Signing>,
     system_id: u8,
     sequence: AtomicU8,
-    /// The last command answered, its verdict and when.
-    last_command: Mutex<Option<(CommandKey, MavResult, std::time::Instant)>>,
+    /// The last command answered, its verdict and reason, the mission's state after it, and
+    /// when.
+    last_command: Mutex<Option<LastCommand>>,
     /// Sequence numbers for COMMAND forms that carry none: one counter for all observers
     /// still increases for each of them, and stays bounded whatever ids arrive.
     next_sequence: AtomicU32,
@@ -102,7 +153,7 @@ impl GroundHandler {
         Outcome::Heard(self.act(frame, source).map(Box::new))
     }
 
-    fn act(&self, frame: &Frame, source: Source) -> Option<Message> {
+    fn act(&self, frame: &Frame, source: Source) -> Option<PendingAnswer> {
         match &frame.message {
             Message::OBSERVER_REPORT(r) => {
                 let _ = self.gate.report(&from_dialect(r), source);
@@ -112,20 +163,18 @@ impl GroundHandler {
                 let params = [
                     c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
                 ];
-                let result = self.command(frame.header, c.command, params, source, || (c.x, c.y));
-                Some(ack(c.command, result, frame.header))
+                Some(self.command(frame.header, c.command, params, source, || (c.x, c.y)))
             }
             Message::COMMAND_LONG(c) => {
                 let params = [
                     c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
                 ];
-                let result = self.command(frame.header, c.command, params, source, || {
+                Some(self.command(frame.header, c.command, params, source, || {
                     (
                         to_e7(f64::from(c.param5)).unwrap_or(i32::MAX),
                         to_e7(f64::from(c.param6)).unwrap_or(i32::MAX),
                     )
-                });
-                Some(ack(c.command, result, frame.header))
+                }))
             }
             _ => None,
         }
@@ -174,77 +223,135 @@ impl GroundHandler {
         params: [f32; 7],
         source: Source,
         position: impl FnOnce() -> (i32, i32),
-    ) -> MavResult {
+    ) -> PendingAnswer {
         let key = CommandKey {
             system: header.system_id,
             component: header.component_id,
             command,
             params: params.map(f32::to_bits),
         };
+        let pending = |reply| PendingAnswer { key, header, reply };
         // A resend after a lost ACK (same sender, command and parameters, within the
-        // ground station's retry window) gets the first verdict and is not acted on twice. A
-        // later identical command is a new one, and a temporary refusal is decided afresh.
+        // ground station's retry window, the mission in the state the answer left it in)
+        // gets the first answer and is not acted on twice. Once the state has moved on, or
+        // later, the same command is a new one; a temporary refusal is decided afresh.
         if let Ok(last) = self.last_command.lock()
-            && let Some((known, result, at)) = *last
-            && known == key
-            && at.elapsed() < RESEND_WINDOW
-            && result != MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+            && let Some(last) = last.as_ref()
+            && last.key == key
+            && last.at.elapsed() < RESEND_WINDOW
+            && last.result != MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+            && last.state == self.gate.state()
         {
-            return result;
+            let answer = match (last.result, last.reason.clone()) {
+                (MavResult::MAV_RESULT_ACCEPTED, _) => Answer::Accepted,
+                (_, reason) => Answer::Denied(reason.unwrap_or_default()),
+            };
+            return pending(Reply::Now(answer));
         }
-        let outcome = match command {
+        let reply = match command {
             MavCmd::MAV_CMD_USER_1 => {
                 let (lat_e7, lon_e7) = position();
                 self.command_report(params, lat_e7, lon_e7, source)
             }
-            MavCmd::MAV_CMD_USER_2 => self.operator_command(params[0], source),
-            _ => return MavResult::MAV_RESULT_UNSUPPORTED,
+            MavCmd::MAV_CMD_USER_2 => {
+                let from = format!(
+                    "{} system {} component {}",
+                    source.name(),
+                    header.system_id,
+                    header.component_id
+                );
+                self.operator_command(params, source, from)
+            }
+            _ => {
+                return pending(Reply::Now(Answer::Denied(format!(
+                    "{command:?} is not supported"
+                ))));
+            }
         };
-        let result = match outcome {
-            Ok(()) => MavResult::MAV_RESULT_ACCEPTED,
-            Err(r) if r.is_temporary() => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
-            Err(_) => MavResult::MAV_RESULT_DENIED,
-        };
-        if let Ok(mut last) = self.last_command.lock() {
-            *last = Some((key, result, std::time::Instant::now()));
-        }
-        result
+        pending(reply)
     }
 
-    fn command_report(
-        &self,
-        params: [f32; 7],
-        lat_e7: i32,
-        lon_e7: i32,
-        source: Source,
-    ) -> Result<(), Rejection> {
+    /// Waits for the mission's answer (the resend window's cache is filled here), and
+    /// makes the ACK.
+    pub async fn answer(&self, pending: PendingAnswer) -> Answered {
+        let PendingAnswer { key, header, reply } = pending;
+        let unsupported =
+            key.command != MavCmd::MAV_CMD_USER_1 && key.command != MavCmd::MAV_CMD_USER_2;
+        let answer = match reply {
+            Reply::Now(answer) => answer,
+            Reply::Later(receiver) => match tokio::time::timeout(ANSWER_WAIT, receiver).await {
+                Ok(Ok(answer)) => answer,
+                _ => Answer::TemporarilyRejected("no answer from the mission".into()),
+            },
+        };
+        let result = match &answer {
+            _ if unsupported => MavResult::MAV_RESULT_UNSUPPORTED,
+            Answer::Accepted => MavResult::MAV_RESULT_ACCEPTED,
+            Answer::TemporarilyRejected(_) => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+            Answer::Denied(_) => MavResult::MAV_RESULT_DENIED,
+        };
+        let reason = answer.reason().map(str::to_string);
+        if !unsupported && let Ok(mut last) = self.last_command.lock() {
+            *last = Some(LastCommand {
+                key,
+                result,
+                reason: reason.clone(),
+                state: self.gate.state(),
+                at: std::time::Instant::now(),
+            });
+        }
+        Answered {
+            ack: ack(key.command, result, header),
+            reason: reason.filter(|_| !unsupported),
+        }
+    }
+
+    fn command_report(&self, params: [f32; 7], lat_e7: i32, lon_e7: i32, source: Source) -> Reply {
         // No sequence given: replays are then caught by the signature timestamps (and
         // repeats by the mission).
         let next = || self.next_sequence.fetch_add(1, Ordering::Relaxed) + 1;
-        match report_from_command(params, lat_e7, lon_e7, utc_now_us(), next) {
-            Ok(report) => self.gate.report(&report, source),
-            Err(rejection) => {
+        let checked = report_from_command(params, lat_e7, lon_e7, utc_now_us(), next)
+            .inspect_err(|rejection| {
                 self.gate
-                    .rejected(&rejection, source, "MAV_CMD_USER_1 report");
-                Err(rejection)
+                    .rejected(rejection, source, "MAV_CMD_USER_1 report");
+            })
+            .and_then(|report| self.gate.report(&report, source));
+        match checked {
+            Ok(reply) => reply,
+            Err(r) if r.is_temporary() => {
+                Reply::Now(Answer::TemporarilyRejected(format!("report: {r}")))
             }
+            Err(r) => Reply::Now(Answer::Denied(format!("report: {r}"))),
         }
     }
 
-    fn operator_command(&self, code: f32, source: Source) -> Result<(), Rejection> {
-        let command = match code {
-            1.0 => OperatorCommand::Start,
-            2.0 => OperatorCommand::Abort,
-            3.0 => OperatorCommand::Resume,
-            4.0 => OperatorCommand::ReloadArea,
-            other => {
+    fn operator_command(&self, params: [f32; 7], source: Source, from: String) -> Reply {
+        let id = params[1];
+        // Ids are whole numbers a float carries exactly (below 2^24).
+        let id = (id.is_finite() && id >= 1.0 && id < 16_777_216.0 && id.fract() == 0.0)
+            .then_some(id as u32);
+        let command = match (params[0], id) {
+            (1.0, _) => OperatorCommand::Start,
+            (2.0, _) => OperatorCommand::Abort,
+            (3.0, _) => OperatorCommand::Resume,
+            (4.0, _) => OperatorCommand::ReloadArea,
+            (5.0, Some(id)) => OperatorCommand::Confirm(id),
+            (6.0, Some(id)) => OperatorCommand::Reject(id),
+            (5.0 | 6.0, None) => {
+                let rejection = Rejection::NotFinite("detection id (param2)");
+                self.gate.rejected(&rejection, source, "MAV_CMD_USER_2");
+                return Reply::Now(Answer::Denied(format!(
+                    "param2 {} is not a detection id",
+                    params[1]
+                )));
+            }
+            (other, _) => {
                 let rejection = Rejection::UnknownCommand(other);
                 self.gate.rejected(&rejection, source, "MAV_CMD_USER_2");
-                return Err(rejection);
+                return Reply::Now(Answer::Denied(format!("unknown command {other}")));
             }
         };
-        self.gate.operator(command, source);
-        Ok(())
+        self.gate.operator(command, source, from)
     }
 
     /// Our frame for `message`, signed when we have a key.
@@ -327,16 +434,18 @@ impl ValidatingSink {
 }
 
 impl ReportSink for ValidatingSink {
-    fn report(&self, report: &ObserverReport, _: Source) -> Result<(), Rejection> {
+    fn report(&self, report: &ObserverReport, _: Source) -> Result<Reply, Rejection> {
         let mut validator = self
             .validator
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         validator.check_report(report, Some(&self.frame), utc_now_us())?;
         self.accepted.fetch_add(1, Ordering::Relaxed);
-        Ok(())
+        Ok(Reply::Now(Answer::Accepted))
     }
-    fn operator(&self, _: OperatorCommand, _: Source) {}
+    fn operator(&self, _: OperatorCommand, _: Source, _: String) -> Reply {
+        Reply::Now(Answer::Accepted)
+    }
     fn rejected(&self, _: &Rejection, _: Source, _: &str) {}
     fn ground_heard(&self) {}
 }
@@ -395,7 +504,7 @@ pub async fn serve(link: VehicleLink, handler: Arc<GroundHandler>, source: Sourc
             }
             Err(broadcast::error::RecvError::Closed) => return,
         };
-        let Outcome::Heard(reply) = handler.handle(&frame, source) else {
+        let Outcome::Heard(pending) = handler.handle(&frame, source) else {
             continue;
         };
         // A genuine frame names the ground station to answer: on a UDP server, junk or an
@@ -403,11 +512,20 @@ pub async fn serve(link: VehicleLink, handler: Arc<GroundHandler>, source: Sourc
         if let Some(from) = frame.from {
             link.answer(from);
         }
-        if let Some(reply) = reply {
-            let raw = handler.encode(&reply);
+        let Some(pending) = pending else { continue };
+        // The answer comes from the mission's loop: waited for aside, so that the frames
+        // after it (and their answers) are not held up.
+        let (handler, link) = (handler.clone(), link.clone());
+        tokio::spawn(async move {
+            let answered = handler.answer(*pending).await;
+            // The reason first, so that a ground station has it when the ACK comes.
+            if let Some(reason) = &answered.reason {
+                let _ = link.send_status_text(&format!("refused: {reason}")).await;
+            }
+            let raw = handler.encode(&answered.ack);
             if let Err(e) = link.send_raw(&raw).await {
                 log::warn!("{}: reply not sent: {e}", source.name());
             }
-        }
+        });
     }
 }
