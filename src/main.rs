@@ -42,6 +42,8 @@ enum Command {
     CheckConfig(commands::check_config::CheckConfigArgs),
     /// Send an observer report to the daemon (iceoryx2 on board, MAVLink from the ground).
     Report(commands::report::ReportArgs),
+    /// Answer a detection the drone asks about: confirm or reject it by id, over the radio.
+    Detection(commands::detection::DetectionArgs),
     /// The ground's view of a fleet of drones on the Zenoh bus.
     Fleet(commands::fleet::FleetArgs),
     /// The on-board daemon: flies the search on the vehicle.
@@ -71,6 +73,7 @@ fn main() -> ExitCode {
         Command::CameraAccuracy(args) => commands::camera::run(&args),
         Command::Run(args) => commands::run::run(&args),
         Command::Report(args) => commands::report::run(&args),
+        Command::Detection(args) => commands::detection::run(&args),
         Command::Fleet(args) => commands::fleet::run(&args),
         Command::CheckConfig(args) => {
             commands::check_config::run(&args).map_err(anyhow::Error::from)

@@ -4,6 +4,7 @@ pub mod area;
 pub mod camera;
 pub mod check_config;
 pub mod demo;
+pub mod detection;
 pub mod fleet;
 pub mod manuals;
 pub mod plan;

@@ -12,6 +12,8 @@ mod camera_e2e;
 mod config_cli;
 mod daemon_e2e;
 mod demo_cli;
+mod detection_config;
+mod detection_e2e;
 mod fence;
 mod fleet_cli;
 mod fleet_e2e;

@@ -1,0 +1,86 @@
+//! `[detection]` and `[search] survivors` in `sarpilot check-config`: good values pass, bad
+//! ones fail with exit 78 (EX_CONFIG) and a line naming the key.
+
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_sarpilot");
+
+fn check(name: &str, text: &str, env: &[(&str, &str)]) -> (i32, String, String) {
+    let dir = std::env::temp_dir().join(format!(
+        "sarpilot-detection-config-{}-{name}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("sarpilot.toml");
+    std::fs::write(&path, text).unwrap();
+    let mut command = Command::new(BIN);
+    command.args(["check-config", "--config", path.to_str().unwrap()]);
+    for (k, v) in env {
+        command.env(k, v);
+    }
+    let out = command.output().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn detection_keys_and_survivors_are_checked() {
+    let (code, stdout, stderr) = check(
+        "good",
+        "[search]\nsurvivors = \"unknown\"\n[detection]\non_unconfirmed = \"hold\"\n\
+         confirm_timeout_s = 30.0\n",
+        &[],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("survivors = \"unknown\""), "{stdout}");
+    assert!(stdout.contains("on_unconfirmed = \"hold\""), "{stdout}");
+    let (code, stdout, stderr) = check("env", "", &[("SARPILOT__SEARCH__SURVIVORS", "3")]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("survivors = 3"), "{stdout}");
+    for (name, text, key) in [
+        (
+            "policy",
+            "[detection]\non_unconfirmed = \"maybe\"\n",
+            "on_unconfirmed",
+        ),
+        (
+            "timeout",
+            "[detection]\nconfirm_timeout_s = 0.0\n",
+            "detection.confirm_timeout_s",
+        ),
+        (
+            "altitude",
+            "[detection]\nconfirm_altitude_m = 1e300\n",
+            "detection.confirm_altitude_m",
+        ),
+        (
+            "ttl",
+            "[detection]\nfalse_alarm_ttl_s = -1.0\n",
+            "detection.false_alarm_ttl_s",
+        ),
+        (
+            "sigma",
+            "[detection]\nplaced_sigma_m = 0.0\n",
+            "detection.placed_sigma_m",
+        ),
+        (
+            "unknown-key",
+            "[detection]\nconfirm_after_s = 3.0\n",
+            "confirm_after_s",
+        ),
+        ("none", "[search]\nsurvivors = 0\n", "survivors"),
+        ("many", "[search]\nsurvivors = 20000\n", "search.survivors"),
+        ("word", "[search]\nsurvivors = \"several\"\n", "survivors"),
+    ] {
+        let (code, _, stderr) = check(name, text, &[]);
+        assert_eq!(code, 78, "{text}: {stderr}");
+        assert!(
+            stderr.contains(key),
+            "{text}: {stderr:?} does not name {key}"
+        );
+    }
+}

@@ -1,0 +1,240 @@
+//! A detection is a question for the operator, end to end: `sarpilot run` over vehicle-sim,
+//! a detection published over iceoryx2 as a detector would, MAVProxy with the package's
+//! module on the drone's radio link answering it (or nobody answering), and the commands the
+//! mission cannot act on refused with their reason.
+
+use crate::common::daemon::{Daemon, Running, SMALL_AREA, VehicleSim};
+use std::io::{BufRead, BufReader, Write};
+use std::process::{ChildStdin, Command, Stdio};
+use std::sync::mpsc::{Receiver, channel};
+use std::time::{Duration, Instant};
+
+const MODULE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/deploy/mavproxy");
+
+/// MAVProxy's console, line by line.
+struct Console {
+    stdin: ChildStdin,
+    lines: Receiver<String>,
+    seen: Vec<String>,
+}
+
+impl Console {
+    /// MAVProxy on `udpout:127.0.0.1:port` with the sarpilot module loaded.
+    fn start(port: u16, state_dir: &std::path::Path) -> (Self, Running) {
+        let mut mavproxy = Command::new("python3")
+            .args([
+                "-m",
+                "MAVProxy.mavproxy",
+                &format!("--master=udpout:127.0.0.1:{port}"),
+                "--mav20",
+                "--state-basedir",
+                state_dir.to_str().expect("a UTF-8 path"),
+                "--default-modules=signing",
+                "--cmd",
+                "module load sarpilot",
+            ])
+            .env("PYTHONPATH", MODULE_DIR)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("MAVProxy runs (bash .ci/setup installs it)");
+        let stdout = mavproxy.stdout.take().expect("stdout");
+        let stdin = mavproxy.stdin.take().expect("stdin");
+        let (sender, lines) = channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if sender.send(line.replace("MAV> ", "")).is_err() {
+                    break;
+                }
+            }
+        });
+        let console = Self {
+            stdin,
+            lines,
+            seen: Vec::new(),
+        };
+        (console, Running(mavproxy))
+    }
+
+    fn type_line(&mut self, line: &str) {
+        writeln!(self.stdin, "{line}").expect("MAVProxy reads its prompt");
+    }
+
+    /// Waits for a console line containing `text`; returns it.
+    fn wait_for(&mut self, text: &str, daemon: &Daemon) -> String {
+        let deadline = Instant::now() + Duration::from_secs(40);
+        while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+            match self.lines.recv_timeout(left) {
+                Ok(line) => {
+                    self.seen.push(line.clone());
+                    if line.contains(text) {
+                        return line;
+                    }
+                }
+                Err(_) => break,
+            }
+        }
+        panic!(
+            "MAVProxy never printed {text:?}; it printed:\n{}\ndaemon log:\n{}",
+            self.seen.join("\n"),
+            daemon.log()
+        );
+    }
+}
+
+/// A detector's placed detections, once the daemon listens (its status arrives).
+struct Detector {
+    /// The iceoryx2 node the publisher lives on, kept for as long as it.
+    _node: Box<dyn std::any::Any>,
+    sender: sarpilot::ipc::Sender<sarpilot::report::Detection>,
+}
+
+impl Detector {
+    fn open(daemon: &Daemon) -> Self {
+        let node = sarpilot::ipc::node(&daemon.ipc_directory).expect("node");
+        let status =
+            sarpilot::ipc::status_subscriber(&node, &daemon.ipc_root).expect("status subscriber");
+        let sender = sarpilot::ipc::Sender::<sarpilot::report::Detection>::open(
+            &node,
+            &daemon.ipc_root,
+            "detections",
+        )
+        .expect("detections publisher");
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while !matches!(status.receive(), Ok(Some(_))) {
+            assert!(Instant::now() < deadline, "no status from the daemon");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        Self {
+            _node: Box::new(node),
+            sender,
+        }
+    }
+
+    /// A detection of `detector` at (east, north) metres from home.
+    fn send(&self, detector: u32, east: f64, north: f64) {
+        let at = crate::common::near_home(east, north);
+        let detection = sarpilot::report::Detection {
+            time_usec: sarpilot::report::utc_now_us(),
+            detector_id: detector,
+            sequence: 1,
+            lat_e7: sarpilot::report::to_e7(at.lat_deg).expect("lat"),
+            lon_e7: sarpilot::report::to_e7(at.lon_deg).expect("lon"),
+            confidence: 0.9,
+            reserved: 0,
+        };
+        assert_eq!(self.sender.send(detection).expect("sent"), 1);
+    }
+}
+
+fn phase(daemon: &Daemon) -> Option<String> {
+    daemon
+        .record()
+        .and_then(|r| r["phase"].as_str().map(str::to_string))
+}
+
+fn wait_for_phase_in(daemon: &Daemon, phases: &[&str]) -> serde_json::Value {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        if let Some(record) = daemon.record()
+            && record["phase"]
+                .as_str()
+                .is_some_and(|p| phases.contains(&p))
+        {
+            return record;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "never reached {phases:?}; log:\n{}",
+            daemon.log()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_false_alarm_rejected_through_mavproxy_is_dropped_and_the_search_finds_the_survivor() {
+    let sim = VehicleSim::start("px4", &[]);
+    let ground_port = crate::common::free_udp_port();
+    // A survivor on the patrol's first row, seen by the virtual camera when flown over; no
+    // observer reports them.
+    let daemon = Daemon::new(
+        "detection-reject",
+        &sim,
+        &format!(
+            "{SMALL_AREA}\n[ground]\nurl = \"udpin:127.0.0.1:{ground_port}\"\n\n\
+             [virtual_survivor]\nstart_m = [45.0, -81.0]\nheading_deg = 0.0\nspeed_mps = 0.0\n"
+        ),
+    );
+    let _running = Running(daemon.spawn());
+    daemon.wait_for_phase("patrol");
+    let (mut console, _mavproxy) = Console::start(ground_port, &daemon.dir.join("mavproxy"));
+    console.wait_for("sarpilot status: patrol", &daemon);
+
+    // Commands the mission cannot act on: refused, with the reason printed.
+    console.type_line("sar resume");
+    let resume = console.wait_for("operator resume: ", &daemon);
+    assert!(
+        resume.contains("denied (resume: nothing to resume (patrol))"),
+        "{resume}"
+    );
+    console.type_line("sar confirm 9");
+    let confirm = console.wait_for("confirm 9: ", &daemon);
+    assert!(
+        confirm.contains("denied (confirm 9: no such detection)"),
+        "{confirm}"
+    );
+
+    // A false alarm off the patrol's path: the drone goes to look and asks.
+    let detector = Detector::open(&daemon);
+    detector.send(1, -60.0, -60.0);
+    let asked = console.wait_for("sarpilot: detection 1: person 0.90", &daemon);
+    assert!(asked.contains("sar reject 1"), "{asked}");
+    assert!(asked.contains("+-5.0 m"), "{asked}");
+    wait_for_phase_in(&daemon, &["confirming"]);
+    console.type_line("sar reject 1");
+    console.wait_for("reject 1: accepted", &daemon);
+    daemon.wait_for_log("detection 1 rejected by ground-link system 255");
+
+    // Seen again inside its zone: logged and dropped, no new question.
+    detector.send(2, -58.0, -61.0);
+    daemon.wait_for_log("inside the false alarm zone of detection 1: dropped");
+
+    // The search went on where it was, and the camera found the survivor.
+    let record = wait_for_phase_in(&daemon, &["found"]);
+    let survivors = record["survivors"].as_array().expect("survivors");
+    assert_eq!(survivors.len(), 1, "{record}");
+    let x = survivors[0]["position"]["x"].as_f64().expect("x");
+    assert!((x - 45.0).abs() < 1.0, "{record}");
+    assert_eq!(record["detections"][0]["state"], "rejected", "{record}");
+    assert_eq!(record["false_alarms"].as_array().map(Vec::len), Some(1));
+    let log = daemon.log();
+    assert!(log.contains("phase confirming -> patrol"), "{log}");
+    assert_eq!(log.matches("asking the operator").count(), 1, "{log}");
+    wait_for_phase_in(&daemon, &["returning", "landing", "landed"]);
+    assert!(phase(&daemon).is_some());
+}
+
+#[test]
+fn an_unanswered_detection_under_the_default_policy_is_recorded_and_the_patrol_goes_on() {
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new(
+        "detection-unanswered",
+        &sim,
+        &format!("{SMALL_AREA}\n[detection]\nconfirm_timeout_s = 2.0\n"),
+    );
+    let _running = Running(daemon.spawn());
+    daemon.wait_for_phase("patrol");
+    let detector = Detector::open(&daemon);
+    detector.send(1, 30.0, 30.0);
+    wait_for_phase_in(&daemon, &["confirming"]);
+    daemon.wait_for_log("detection 1 not answered in 2 s: continue");
+    let record = wait_for_phase_in(&daemon, &["patrol"]);
+    assert_eq!(record["detections"][0]["state"], "unconfirmed", "{record}");
+    assert_eq!(record["survivors"].as_array().map(Vec::len), Some(0));
+    // The same thing seen again is not asked about again.
+    detector.send(2, 31.0, 29.0);
+    daemon.wait_for_log("is detection 1 again (unconfirmed): dropped");
+    assert_eq!(phase(&daemon).as_deref(), Some("patrol"));
+}
