@@ -170,7 +170,7 @@ fn a_false_alarm_rejected_through_mavproxy_is_dropped_and_the_search_finds_the_s
     let _running = Running(daemon.spawn());
     daemon.wait_for_phase("patrol");
     let (mut console, _mavproxy) = Console::start(ground_port, &daemon.dir.join("mavproxy"));
-    console.wait_for("sarpilot status: patrol", &daemon);
+    console.wait_for("sarpilot: drone 1 heard", &daemon);
 
     // Commands the mission cannot act on: refused, with the reason printed.
     console.type_line("sar resume");
@@ -180,7 +180,7 @@ fn a_false_alarm_rejected_through_mavproxy_is_dropped_and_the_search_finds_the_s
         "{resume}"
     );
     console.type_line("sar confirm 9");
-    let confirm = console.wait_for("confirm 9: ", &daemon);
+    let confirm = console.wait_for("sarpilot: confirm 9: ", &daemon);
     assert!(
         confirm.contains("denied (confirm 9: no such detection)"),
         "{confirm}"
@@ -194,7 +194,7 @@ fn a_false_alarm_rejected_through_mavproxy_is_dropped_and_the_search_finds_the_s
     assert!(asked.contains("+-5.0 m"), "{asked}");
     wait_for_phase_in(&daemon, &["confirming"]);
     console.type_line("sar reject 1");
-    console.wait_for("reject 1: accepted", &daemon);
+    console.wait_for("sarpilot: reject 1: accepted", &daemon);
     daemon.wait_for_log("detection 1 rejected by ground-link system 255");
 
     // Seen again inside its zone: logged and dropped, no new question.
