@@ -328,7 +328,7 @@ impl GroundHandler {
     fn operator_command(&self, params: [f32; 7], source: Source, from: String) -> Reply {
         let id = params[1];
         // Ids are whole numbers a float carries exactly (below 2^24).
-        let id = (id.is_finite() && id >= 1.0 && id < 16_777_216.0 && id.fract() == 0.0)
+        let id = (id.is_finite() && (1.0..16_777_216.0).contains(&id) && id.fract() == 0.0)
             .then_some(id as u32);
         let command = match (params[0], id) {
             (1.0, _) => OperatorCommand::Start,
