@@ -280,18 +280,23 @@ fn reports_over_the_ground_link_as_message_and_command_with_status_back() {
         MavResult::MAV_RESULT_DENIED
     );
     station.send(&user_2(2.0));
-    assert_eq!(
-        station.ack(MavCmd::MAV_CMD_USER_2),
-        MavResult::MAV_RESULT_ACCEPTED
-    );
-    let text = station.expect(Duration::from_secs(5), |m| match m {
-        Message::STATUSTEXT(t) => {
-            let text = String::from_utf8_lossy(&t.text.to_vec()).into_owned();
-            text.contains("return").then_some(text)
+    // The ACK carries what the mission did, so the mission's STATUSTEXT may come first.
+    let (mut ack, mut text) = (None, None);
+    station.expect(Duration::from_secs(5), |m| {
+        match m {
+            Message::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_USER_2 => ack = Some(a.result),
+            Message::STATUSTEXT(t) => {
+                let said = String::from_utf8_lossy(&t.text.to_vec()).into_owned();
+                if said.contains("return") {
+                    text = Some(said);
+                }
+            }
+            _ => {}
         }
-        _ => None,
+        (ack.is_some() && text.is_some()).then_some(())
     });
-    assert!(text.contains("return"), "{text}");
+    assert_eq!(ack, Some(MavResult::MAV_RESULT_ACCEPTED));
+    assert!(text.is_some_and(|t| t.contains("return")));
     daemon.wait_for_phase("returning");
 }
 
