@@ -186,10 +186,37 @@ fn point(p: Option<crate::geo::LatLon>) -> String {
     p.map_or("-".into(), |p| format!("{:.6},{:.6}", p.lat_deg, p.lon_deg))
 }
 
+/// The area most drones fly (ties: the lowest id's), which the others differ from.
+fn fleet_area(rows: &BTreeMap<u16, DroneRow>) -> Option<&str> {
+    let mut counts: BTreeMap<&str, (usize, u16)> = BTreeMap::new();
+    for (&id, row) in rows {
+        if let Some(area) = row.status.area.as_deref() {
+            let entry = counts.entry(area).or_insert((0, id));
+            entry.0 += 1;
+            entry.1 = entry.1.min(id);
+        }
+    }
+    counts
+        .into_iter()
+        .max_by(|a, b| a.1.0.cmp(&b.1.0).then(b.1.1.cmp(&a.1.1)))
+        .map(|(area, _)| area)
+}
+
+/// A drone's area column: its fingerprint's first digits, or "area differs" from the
+/// fleet's (a drone that does not count the others in its split, nor they it).
+fn area_cell(area: Option<&str>, fleet: Option<&str>) -> String {
+    match area {
+        None => "-".into(),
+        Some(a) if fleet.is_some_and(|f| f != a) => "area differs".into(),
+        Some(a) => a.chars().take(8).collect(),
+    }
+}
+
 /// The latest status of each drone heard.
 pub fn status_table(rows: &BTreeMap<u16, DroneRow>, now: Instant) -> String {
+    let fleet = fleet_area(rows);
     let mut out = format!(
-        "{:>5}  {:<22} {:>21} {:>7} {:>8} {:>21} {:>21} {:>6} {:>7} {:>10} {:>8} {:>5} {:>10}\n",
+        "{:>5}  {:<22} {:>21} {:>7} {:>8} {:>21} {:>21} {:>6} {:>7} {:>10} {:>8} {:>5} {:<12} {:>10}\n",
         "drone",
         "phase",
         "position",
@@ -202,12 +229,13 @@ pub fn status_table(rows: &BTreeMap<u16, DroneRow>, now: Instant) -> String {
         "detections",
         "rejected",
         "links",
+        "area",
         "last heard"
     );
     for (id, row) in rows {
         let s = &row.status;
         out.push_str(&format!(
-            "{id:>5}  {:<22} {:>21} {:>7} {:>8} {:>21} {:>21} {:>6} {:>7} {:>10} {:>8} {:>5} {:>8.1} s\n",
+            "{id:>5}  {:<22} {:>21} {:>7} {:>8} {:>21} {:>21} {:>6} {:>7} {:>10} {:>8} {:>5} {:<12} {:>8.1} s\n",
             s.phase.name(),
             point(s.position),
             s.altitude_m.map_or("-".into(), |a| format!("{a:.1} m")),
@@ -219,8 +247,74 @@ pub fn status_table(rows: &BTreeMap<u16, DroneRow>, now: Instant) -> String {
             s.detections,
             s.rejected,
             s.links,
+            area_cell(s.area.as_deref(), fleet),
             now.saturating_duration_since(row.heard).as_secs_f64(),
         ));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(area: Option<&str>, heard: Instant) -> DroneRow {
+        DroneRow {
+            status: wire::WireStatus {
+                phase: crate::mission::Phase::Patrol,
+                position: None,
+                battery_percent: None,
+                target: None,
+                cells_searched: 0,
+                rejected: 0,
+                altitude_m: None,
+                survivor: None,
+                reports_accepted: 0,
+                detections: 0,
+                links: 1,
+                area: area.map(str::to_string),
+            },
+            heard,
+        }
+    }
+
+    #[test]
+    fn the_table_names_a_drone_flying_another_area() {
+        let now = Instant::now();
+        let a = "00000000000000aa";
+        let b = "00000000000000bb";
+        let rows: BTreeMap<u16, DroneRow> = [
+            (1, row(Some(a), now)),
+            (2, row(Some(b), now)),
+            (3, row(Some(a), now)),
+            (4, row(None, now)),
+        ]
+        .into_iter()
+        .collect();
+        let table = status_table(&rows, now);
+        let line = |id: &str| {
+            table
+                .lines()
+                .find(|l| l.split_whitespace().next() == Some(id))
+                .unwrap_or_default()
+                .to_string()
+        };
+        assert!(line("2").contains("area differs"), "{table}");
+        for id in ["1", "3", "4"] {
+            assert!(!line(id).contains("area differs"), "{table}");
+        }
+        assert!(line("1").contains("00000000"), "{table}");
+        // Two drones, two areas: the lower id's is the fleet's.
+        let two: BTreeMap<u16, DroneRow> = [(1, row(Some(a), now)), (2, row(Some(b), now))]
+            .into_iter()
+            .collect();
+        let table = status_table(&two, now);
+        assert!(
+            table
+                .lines()
+                .nth(2)
+                .is_some_and(|l| l.contains("area differs")),
+            "{table}"
+        );
+    }
 }

@@ -62,6 +62,9 @@ pub struct FleetConfig {
     pub layer_spacing_m: f64,
     /// Between two drones' take-offs, the top layer first.
     pub take_off_stagger_s: f64,
+    /// The horizontal keep-out around a drone less than a layer apart vertically: no leg is
+    /// flown into it, and landings at a shared home go one at a time, the lowest first.
+    pub keep_out_m: f64,
     /// A message sent further than this from this drone's clock, either way, is refused: a
     /// replay from an earlier flight, or a sender whose clock is wrong.
     pub max_clock_offset_s: f64,
@@ -115,6 +118,7 @@ impl Default for FleetConfig {
             members: Vec::new(),
             layer_spacing_m: core.layer_spacing_m,
             take_off_stagger_s: core.take_off_stagger_s,
+            keep_out_m: core.keep_out_m,
             max_clock_offset_s: 30.0,
             zenoh_config: PathBuf::new(),
         }
@@ -202,6 +206,7 @@ impl FleetConfig {
                 0.0,
                 120.0,
             ),
+            ("fleet.keep_out_m", self.keep_out_m, 5.0, 200.0),
         ] {
             if !(v.is_finite() && (lo..=hi).contains(&v)) {
                 return Err(format!("{key}: must be between {lo} and {hi}"));
@@ -287,6 +292,7 @@ impl FleetConfig {
             layers: u16::try_from(layers).unwrap_or(u16::MAX),
             layer_spacing_m: self.layer_spacing_m,
             take_off_stagger_s: self.take_off_stagger_s,
+            keep_out_m: self.keep_out_m,
         }
     }
 
@@ -1122,6 +1128,7 @@ mod tests {
                 altitude_m: Some(20.0),
                 target: None,
                 cells_searched: cells,
+                area: None,
             })
         };
         assert_eq!(check_news(&status(Some(80.0), 3), &area, 200.0), Ok(()));

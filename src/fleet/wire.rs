@@ -96,6 +96,23 @@ pub struct WireStatus {
     pub detections: u32,
     /// Zenoh sessions it has (peers and routers): 0 is a drone cut off from the fleet.
     pub links: u32,
+    /// The fingerprint of the search area it flies, 16 hex digits (a JSON number would
+    /// lose bits in most readers); absent until it has an area.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub area: Option<String>,
+}
+
+/// An area fingerprint as the status carries it.
+pub fn area_hex(fingerprint: u64) -> String {
+    format!("{fingerprint:016x}")
+}
+
+/// The fingerprint from a status's `area`: 16 hex digits.
+pub fn parse_area(hex: &str) -> Result<u64, WireError> {
+    if hex.len() != 16 {
+        return Err(WireError::Invalid("area"));
+    }
+    u64::from_str_radix(hex, 16).map_err(|_| WireError::Invalid("area"))
 }
 
 /// An observer report, as on the radio and over iceoryx2 (`ObserverReport`), with unknown
@@ -338,6 +355,7 @@ pub fn body_of(news: &FleetNews, frame: &MissionFrame, report: Option<WireReport
             reports_accepted: 0,
             detections: 0,
             links: 0,
+            area: s.area.map(area_hex),
         }),
         FleetNews::Report(_) => Body::Report(report?),
         FleetNews::Looked { centre } => Body::Looked(point(frame, centre)?),
@@ -367,6 +385,7 @@ pub fn news_of(body: &Body, frame: &MissionFrame) -> Result<Option<FleetNews>, W
             altitude_m: s.altitude_m.filter(|a| a.is_finite()),
             target: s.target.as_ref().map(|p| local(p, "target")).transpose()?,
             cells_searched: s.cells_searched,
+            area: s.area.as_deref().map(parse_area).transpose()?,
         }),
         Body::Looked(p) => FleetNews::Looked {
             centre: local(p, "looked")?,
@@ -540,6 +559,58 @@ mod tests {
             panic!("{got:?}");
         };
         assert!(centre.distance(Vec2::new(50.0, 40.0)) < 0.05, "{centre:?}");
+    }
+
+    #[test]
+    fn a_status_carries_its_area_fingerprint_whole() {
+        let frame = MissionFrame::new(
+            LatLon {
+                lat_deg: 47.0,
+                lon_deg: 8.0,
+            },
+            Vec2::ZERO,
+        );
+        // Above 2^53: a JSON number would lose its low bits in most readers.
+        let fingerprint = 0xF00D_0000_0000_0001_u64;
+        let news = FleetNews::Status(MemberStatus {
+            phase: Phase::Patrol,
+            position: Some(Vec2::new(10.0, 20.0)),
+            battery_percent: Some(80.0),
+            altitude_m: Some(20.0),
+            target: None,
+            cells_searched: 3,
+            area: Some(fingerprint),
+        });
+        let Some(body) = body_of(&news, &frame, None) else {
+            panic!("a status has a body")
+        };
+        let e = envelope(body);
+        let (payload, _) = encode(&e, None);
+        let text = String::from_utf8_lossy(&payload).into_owned();
+        assert!(text.contains("\"area\":\"f00d000000000001\""), "{text}");
+        let got = decode(
+            "sarpilot/alpha/drone/2/status",
+            &payload,
+            None,
+            &checks(None, false),
+        );
+        let Ok(got) = got else { panic!("{got:?}") };
+        let Ok(Some(FleetNews::Status(status))) = news_of(&got.body, &frame) else {
+            panic!("{:?}", got.body)
+        };
+        assert_eq!(status.area, Some(fingerprint));
+        // Before its area is known a drone sends none; a bad one is refused by name.
+        let Body::Status(mut wire) = got.body else {
+            panic!("a status")
+        };
+        wire.area = Some("xyz".into());
+        assert_eq!(
+            news_of(&Body::Status(wire.clone()), &frame),
+            Err(WireError::Invalid("area"))
+        );
+        wire.area = None;
+        let (payload, _) = encode(&envelope(Body::Status(wire)), None);
+        assert!(!String::from_utf8_lossy(&payload).contains("area"));
     }
 
     #[test]

@@ -76,7 +76,7 @@ fn read_track(path: &std::path::Path) -> Vec<TrackPoint> {
         .skip(1)
         .filter_map(|line| {
             let v: Vec<f64> = line.split(',').filter_map(|f| f.parse().ok()).collect();
-            (v.len() == 5).then(|| TrackPoint {
+            (v.len() >= 5).then(|| TrackPoint {
                 time_s: v[0],
                 at: Vec2::new(v[2], v[1]),
                 up_m: v[3],

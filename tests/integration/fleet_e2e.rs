@@ -20,7 +20,14 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
     let fleet = format!("e2e{}", std::process::id());
     let ports: Vec<u16> = (0..4).map(|_| free_tcp_port()).collect();
     let radio = crate::common::free_udp_port();
-    let sims: Vec<VehicleSim> = (0..3).map(|_| VehicleSim::start("px4", &[])).collect();
+    // Each autopilot's own flight track, for the separation between them.
+    let tracks: Vec<std::path::PathBuf> = (1..=3)
+        .map(|id| std::env::temp_dir().join(format!("{fleet}-track{id}.csv")))
+        .collect();
+    let sims: Vec<VehicleSim> = tracks
+        .iter()
+        .map(|track| VehicleSim::start("px4", &["--track", track.to_str().unwrap()]))
+        .collect();
     let mut daemons = Vec::new();
     for (index, sim) in sims.iter().enumerate() {
         let id = index + 1;
@@ -43,7 +50,8 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
                 "{}\n{ground}\n[virtual_survivor]\nstart_m = [60.0, 70.0]\nheading_deg = 45.0\n\
                  speed_mps = 0.0\ntime_scale = 5.0\n\n[fleet]\nenabled = true\nname = \"{fleet}\"\n\
                  drone_id = {id}\nlisten = [\"tcp/127.0.0.1:{}\"]\nconnect = [{}]\n\
-                 silence_timeout_s = 3.0\nrequire_signing = true\nsigning_key_file = \"KEYFILE\"\n",
+                 silence_timeout_s = 3.0\nrequire_signing = true\nsigning_key_file = \"KEYFILE\"\n\
+                 members = [1, 2, 3]\ntake_off_stagger_s = 2.0\n",
                 crate::common::daemon::SMALL_AREA,
                 ports[index],
                 connect.join(", ")
@@ -206,4 +214,87 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         );
     }
     drop(ground);
+    // From arming to landing, including the autopilot's own return of the drone killed, no
+    // two airborne vehicles were closer than the keep-out horizontally unless a layer apart
+    // vertically (all three share one home).
+    let tracks_paths = tracks;
+    let tracks: Vec<Vec<TrackPoint>> = tracks_paths.iter().map(|t| read_track(t)).collect();
+    let (keep_out_m, same_layer_m) = (15.0, 8.0);
+    let mut least_3d = f64::INFINITY;
+    let mut pairs = 0;
+    for a in 0..3 {
+        for b in a + 1..3 {
+            for p in tracks[a].iter().filter(|p| p.airborne()) {
+                let Some(q) = at_time(&tracks[b], p.unix_s).filter(|q| q.airborne()) else {
+                    continue;
+                };
+                pairs += 1;
+                let horizontal = (p.north_m - q.north_m).hypot(p.east_m - q.east_m);
+                let vertical = (p.up_m - q.up_m).abs();
+                least_3d = least_3d.min(horizontal.hypot(vertical));
+                assert!(
+                    horizontal >= keep_out_m || vertical >= same_layer_m,
+                    "drones {} and {} at {:.1} m horizontally, {:.1} m vertically, at {:.2}",
+                    a + 1,
+                    b + 1,
+                    horizontal,
+                    vertical,
+                    p.unix_s
+                );
+            }
+        }
+    }
+    assert!(pairs > 100, "the tracks hardly overlap: {pairs} points");
+    println!("least 3-D distance between two airborne drones: {least_3d:.1} m");
+    assert!(least_3d >= same_layer_m, "{least_3d:.1} m");
+    for track in &tracks_paths {
+        let _ = std::fs::remove_file(track);
+    }
+}
+
+/// One line of a simulated autopilot's flight track, on the wall clock.
+struct TrackPoint {
+    unix_s: f64,
+    north_m: f64,
+    east_m: f64,
+    up_m: f64,
+    armed: bool,
+}
+
+impl TrackPoint {
+    fn airborne(&self) -> bool {
+        self.armed && self.up_m > 0.5
+    }
+}
+
+fn read_track(path: &std::path::Path) -> Vec<TrackPoint> {
+    let text = std::fs::read_to_string(path).expect("vehicle-sim wrote its flight track");
+    text.lines()
+        .skip(1)
+        .filter_map(|line| {
+            let v: Vec<f64> = line.split(',').filter_map(|f| f.parse().ok()).collect();
+            (v.len() == 6).then(|| TrackPoint {
+                unix_s: v[5],
+                north_m: v[1],
+                east_m: v[2],
+                up_m: v[3],
+                armed: v[4] > 0.5,
+            })
+        })
+        .collect()
+}
+
+/// The point of `track` nearest in time to `unix_s`, within a track period of it.
+fn at_time(track: &[TrackPoint], unix_s: f64) -> Option<&TrackPoint> {
+    let i = track.partition_point(|p| p.unix_s < unix_s);
+    [i.checked_sub(1), Some(i)]
+        .into_iter()
+        .flatten()
+        .filter_map(|i| track.get(i))
+        .min_by(|a, b| {
+            (a.unix_s - unix_s)
+                .abs()
+                .total_cmp(&(b.unix_s - unix_s).abs())
+        })
+        .filter(|p| (p.unix_s - unix_s).abs() <= 0.1)
 }

@@ -8,7 +8,7 @@ pub mod allocation;
 mod state;
 
 pub use allocation::DroneId;
-pub use state::{FleetState, Verdict};
+pub use state::{AreaNotice, FleetState, LandingTurn, Separation, Verdict};
 
 use crate::geo::Vec2;
 use crate::mission::Phase;
@@ -35,6 +35,10 @@ pub struct FleetSettings {
     /// so no climb crosses another drone. Kept by each drone's own clock from its checks
     /// passing, so it needs no network.
     pub take_off_stagger_s: f64,
+    /// The horizontal keep-out around another drone less than a layer apart vertically
+    /// (or landing, which comes down through every layer below it): no leg is flown into
+    /// it, and landings at a shared home go one at a time.
+    pub keep_out_m: f64,
 }
 
 impl FleetSettings {
@@ -48,7 +52,14 @@ impl FleetSettings {
             layers: 1,
             layer_spacing_m: 10.0,
             take_off_stagger_s: 5.0,
+            keep_out_m: 15.0,
         }
+    }
+
+    /// Two drones closer than this vertically are in the same layer (80 % of the spacing:
+    /// altitudes hold to a metre or two).
+    pub fn same_layer_m(&self) -> f64 {
+        0.8 * self.layer_spacing_m
     }
 
     /// How much higher than the search altitude this drone flies.
@@ -74,6 +85,9 @@ pub struct MemberStatus {
     pub target: Option<Vec2>,
     /// Cells searched since the latest report.
     pub cells_searched: u32,
+    /// The fingerprint of the area it flies (`Mission::area_fingerprint`), once it has one:
+    /// a member flying another area is not counted in this drone's split.
+    pub area: Option<u64>,
 }
 
 /// What one mission tells the others.

@@ -40,6 +40,22 @@ struct SearchSplit {
     bucket_m: f64,
 }
 
+/// A member flying another area is said so again at most this often (a log line).
+const AREA_NOTICE_EVERY_S: f64 = 60.0;
+
+/// What the host should log about a member's area, at most once a minute per member.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AreaNotice {
+    /// The member flies another area: left out of the split, its looks and claims ignored.
+    Differs {
+        from: DroneId,
+        theirs: u64,
+        ours: u64,
+    },
+    /// The member that flew another area flies this drone's again.
+    Agrees { from: DroneId },
+}
+
 /// The latest report is repeated with every this many statuses (10 s at 1 Hz).
 const REANNOUNCE_EVERY: u64 = 10;
 /// Deferred cells kept at most: a grid's worth would do, this bounds a huge one.
@@ -58,6 +74,10 @@ pub struct FleetState {
     deferred: Vec<Cell>,
     status_sent_at: f64,
     statuses_sent: u64,
+    /// The fingerprint of the area this drone flies, from its latest status.
+    own_area: Option<u64>,
+    /// Members known to fly another area, and when that was last said.
+    area_noted: BTreeMap<DroneId, f64>,
     /// Messages bearing this drone's own id from elsewhere: a misconfigured fleet.
     pub id_clashes: u64,
 }
@@ -73,6 +93,8 @@ impl FleetState {
             deferred: Vec::new(),
             status_sent_at: f64::NEG_INFINITY,
             statuses_sent: 0,
+            own_area: None,
+            area_noted: BTreeMap::new(),
             id_clashes: 0,
         }
     }
@@ -97,8 +119,11 @@ impl FleetState {
             claim: None,
         });
         member.heard_at = member.heard_at.max(now);
+        let other_area = differs(self.own_area, member);
         match message.news {
             FleetNews::Status(status) => member.status = Some(status),
+            // A member searching another area says nothing of this one's cells.
+            FleetNews::Claim { .. } | FleetNews::Looked { .. } if other_area => {}
             FleetNews::Claim { centre } if centre.is_finite() => {
                 member.claim = Some(grid.nearest_cell(centre))
             }
@@ -115,17 +140,56 @@ impl FleetState {
         true
     }
 
-    /// The other members heard within the silence timeout and searching or about to: a
-    /// drone counts from its preflight (waiting for its take-off slot) and its climb, so
-    /// the split does not send everyone airborne to the same cells meanwhile.
+    /// The other members heard within the silence timeout, searching or about to, and
+    /// flying this drone's area: a drone counts from its preflight (waiting for its take-off
+    /// slot) and its climb, so the split does not send everyone airborne to the same cells
+    /// meanwhile. One whose area is not known yet counts (its first status is on its way).
     fn others_alive(&self, now: f64) -> impl Iterator<Item = (DroneId, &Member)> {
         let timeout = self.settings.silence_timeout_s;
+        let own_area = self.own_area;
         self.members.iter().filter_map(move |(&id, m)| {
             let searching = m.status.is_none_or(|s| {
                 s.phase.is_searching() || matches!(s.phase, Phase::Preflight | Phase::TakingOff)
             });
-            (now - m.heard_at <= timeout && searching).then_some((id, m))
+            (now - m.heard_at <= timeout && searching && !differs(own_area, m)).then_some((id, m))
         })
+    }
+
+    /// The area this drone flies, from its own status: members flying another one are
+    /// left out of the split from now on.
+    pub fn set_own_area(&mut self, area: Option<u64>) {
+        self.own_area = area;
+    }
+
+    /// Whether `id` is known to fly another area than this drone.
+    pub fn area_differs(&self, id: DroneId) -> bool {
+        self.members
+            .get(&id)
+            .is_some_and(|m| differs(self.own_area, m))
+    }
+
+    /// What to log about `from`'s area after hearing it: that it differs, the first time
+    /// and once a minute while it does, and that it agrees again once.
+    pub fn area_notice(&mut self, from: DroneId, now: f64) -> Option<AreaNotice> {
+        let theirs = self.members.get(&from).and_then(|m| m.status?.area);
+        match (self.area_differs(from), self.own_area, theirs) {
+            (true, Some(ours), Some(theirs)) => {
+                let due = self
+                    .area_noted
+                    .get(&from)
+                    .is_none_or(|&at| now - at >= AREA_NOTICE_EVERY_S);
+                if !due {
+                    return None;
+                }
+                self.area_noted.insert(from, now);
+                Some(AreaNotice::Differs { from, theirs, ours })
+            }
+            (false, ..) => self
+                .area_noted
+                .remove(&from)
+                .map(|_| AreaNotice::Agrees { from }),
+            _ => None,
+        }
     }
 
     /// The drones alive, this one included, by id.
@@ -307,6 +371,160 @@ impl FleetState {
     }
 }
 
+/// What keeps this drone out of another's keep-out on its way to its target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Separation {
+    Clear,
+    /// The leg from here would enter `from`'s keep-out: wait here (the target stands).
+    Hold {
+        from: DroneId,
+    },
+    /// `from`, of a lower id and in this layer, flies a leg through this drone's keep-out:
+    /// step aside to `to`, off its leg, until it has passed.
+    Sidestep {
+        from: DroneId,
+        to: Vec2,
+    },
+}
+
+/// Whether this drone may start its descent at home.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LandingTurn {
+    Land,
+    /// `after` lands first: it is coming down near this home, or waits lower above it.
+    Wait {
+        after: DroneId,
+    },
+}
+
+/// The point of segment `a`-`b` nearest `p`.
+fn nearest_on_segment(a: Vec2, b: Vec2, p: Vec2) -> Vec2 {
+    let ab = b - a;
+    let length2 = ab.dot(ab);
+    if !(length2 > 1e-9) {
+        return a;
+    }
+    let t = ((p - a).dot(ab) / length2).clamp(0.0, 1.0);
+    a + ab * t
+}
+
+/// Whether a leg from `from` to `to` brings it within `radius` of `p`, closer than it is
+/// now: a leg that leads away from a drone already near is no threat.
+fn leg_enters(from: Vec2, to: Vec2, p: Vec2, radius: f64) -> bool {
+    let closest = nearest_on_segment(from, to, p).distance(p);
+    closest < radius && closest < from.distance(p) - 1.0
+}
+
+impl FleetState {
+    /// The members that may be in this drone's way: heard within the silence timeout, in
+    /// the air, with a position and an altitude; whatever area they fly.
+    fn airborne_others(&self, now: f64) -> impl Iterator<Item = (DroneId, MemberStatus)> + '_ {
+        let timeout = self.settings.silence_timeout_s;
+        self.members.iter().filter_map(move |(&id, m)| {
+            let s = m.status?;
+            let flying = !matches!(
+                s.phase,
+                Phase::WaitingForVehicle | Phase::Preflight | Phase::Landed
+            );
+            let up = s.altitude_m.is_some_and(|a| a > 1.0);
+            let placed = s.position.is_some_and(|p| p.is_finite());
+            (now - m.heard_at <= timeout && flying && up && placed).then_some((id, s))
+        })
+    }
+
+    /// Whether `s` is in this drone's layer at `altitude_m`: less than a layer apart, or
+    /// coming down (landing, or the autopilot's return, which ends in a descent) from above
+    /// through it.
+    fn in_my_layer(&self, s: &MemberStatus, altitude_m: f64) -> bool {
+        let Some(theirs) = s.altitude_m else {
+            return false;
+        };
+        let apart = self.settings.same_layer_m();
+        let descending = matches!(s.phase, Phase::Landing | Phase::Returning);
+        (theirs - altitude_m).abs() < apart || (descending && theirs > altitude_m - apart)
+    }
+
+    /// What this drone at `me`, `altitude_m` up, does about the others on its leg to
+    /// `target`, by a rule every drone computes alike from the same statuses: a drone whose
+    /// leg passes through another's keep-out holds short of it; a drone in the leg of one
+    /// with a lower id steps aside, so that one of two drones in each other's way always
+    /// moves on.
+    pub fn separation(&self, me: Vec2, altitude_m: f64, target: Vec2, now: f64) -> Separation {
+        let radius = self.settings.keep_out_m;
+        if !(me.is_finite() && target.is_finite() && altitude_m.is_finite()) {
+            return Separation::Clear;
+        }
+        let mut hold = None;
+        for (id, s) in self.airborne_others(now) {
+            if !self.in_my_layer(&s, altitude_m) {
+                continue;
+            }
+            let Some(at) = s.position else { continue };
+            if id < self.id()
+                && let Some(theirs) = s.target.filter(|t| t.is_finite())
+                && leg_enters(at, theirs, me, radius)
+            {
+                // Off its leg, on this drone's side, half the keep-out again beyond it.
+                let on_leg = nearest_on_segment(at, theirs, me);
+                let away = me - on_leg;
+                let side = if away.length() > 1e-6 {
+                    away * (1.0 / away.length())
+                } else {
+                    let leg = theirs - at;
+                    Vec2::new(-leg.y, leg.x) * (1.0 / leg.length().max(1e-6))
+                };
+                return Separation::Sidestep {
+                    from: id,
+                    to: on_leg + side * (1.5 * radius),
+                };
+            }
+            if hold.is_none() && leg_enters(me, target, at, radius) {
+                hold = Some(id);
+            }
+        }
+        match hold {
+            Some(from) => Separation::Hold { from },
+            None => Separation::Clear,
+        }
+    }
+
+    /// Whether this drone, above its home (`me`, `altitude_m` up), may come down now: not
+    /// while another drone within the keep-out of it is landing (or on the autopilot's
+    /// return), nor while one there waits lower (the lowest layer lands first, a drone
+    /// still on its way counts once it has arrived). Those within a metre go by id.
+    pub fn landing_turn(&self, me: Vec2, altitude_m: f64, now: f64) -> LandingTurn {
+        let radius = self.settings.keep_out_m;
+        for (id, s) in self.airborne_others(now) {
+            let (Some(at), Some(theirs)) = (s.position, s.altitude_m) else {
+                continue;
+            };
+            if at.distance(me) > radius {
+                continue;
+            }
+            let first = match s.phase {
+                Phase::Landing | Phase::Returning => true,
+                Phase::ReturningBySetpoints => {
+                    theirs < altitude_m - 1.0
+                        || ((theirs - altitude_m).abs() <= 1.0 && id < self.id())
+                }
+                _ => false,
+            };
+            if first {
+                return LandingTurn::Wait { after: id };
+            }
+        }
+        LandingTurn::Land
+    }
+}
+
+/// Both areas are known and they are not the same.
+fn differs(own_area: Option<u64>, member: &Member) -> bool {
+    match (own_area, member.status.and_then(|s| s.area)) {
+        (Some(ours), Some(theirs)) => ours != theirs,
+        _ => false,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -327,6 +545,7 @@ mod tests {
             altitude_m: Some(20.0),
             target: None,
             cells_searched: 0,
+            area: None,
         })
     }
 
@@ -517,5 +736,232 @@ mod tests {
             .filter(|&i| fleet.verdict(&g, g.cell_at_index(i), false, true, 9.0) == Verdict::Fly)
             .count();
         assert_eq!(owned, g.cell_count());
+    }
+
+    fn status_over(at: Vec2, area: u64) -> FleetNews {
+        let FleetNews::Status(s) = status(at, Phase::Patrol) else {
+            unreachable!("status() makes a status")
+        };
+        FleetNews::Status(MemberStatus {
+            area: Some(area),
+            ..s
+        })
+    }
+
+    #[test]
+    fn a_member_flying_another_area_is_left_out_and_said_so_once_a_minute() {
+        let g = grid();
+        let mut fleet = FleetState::new(FleetSettings::new(1));
+        fleet.set_own_area(Some(0xA));
+        fleet.hear(
+            &g,
+            &message(2, 0.0, status_over(Vec2::new(190.0, 10.0), 0xA)),
+            0.0,
+        );
+        fleet.hear(
+            &g,
+            &message(3, 0.0, status_over(Vec2::new(10.0, 190.0), 0xB)),
+            0.0,
+        );
+        assert_eq!(fleet.alive(0.5), vec![1, 2]);
+        assert!(fleet.area_differs(3) && !fleet.area_differs(2));
+        // The patrol is split in two, not three.
+        let owned = (0..g.cell_count())
+            .filter(|&i| fleet.verdict(&g, g.cell_at_index(i), false, true, 0.5) == Verdict::Fly)
+            .count();
+        assert!((190..=210).contains(&owned), "{owned}");
+        // Its looks and claims say nothing of this area's cells.
+        let centre = Vec2::new(55.0, 55.0);
+        let cell = g.nearest_cell(centre);
+        fleet.hear(&g, &message(3, 1.0, FleetNews::Looked { centre }), 1.0);
+        fleet.hear(&g, &message(3, 1.0, FleetNews::Claim { centre }), 1.0);
+        assert!(!fleet.looked_recently(cell, 1.5));
+        assert_eq!(fleet.verdict(&g, cell, false, false, 1.5), Verdict::Fly);
+        // Said the first time, not again within the minute, again after it.
+        assert_eq!(
+            fleet.area_notice(3, 1.0),
+            Some(AreaNotice::Differs {
+                from: 3,
+                theirs: 0xB,
+                ours: 0xA
+            })
+        );
+        assert_eq!(fleet.area_notice(3, 30.0), None);
+        assert_eq!(fleet.area_notice(2, 30.0), None);
+        assert!(matches!(
+            fleet.area_notice(3, 61.5),
+            Some(AreaNotice::Differs { .. })
+        ));
+        // It takes this drone's area: counted again, and said so once.
+        fleet.hear(
+            &g,
+            &message(3, 62.0, status_over(Vec2::new(10.0, 190.0), 0xA)),
+            62.0,
+        );
+        assert_eq!(fleet.alive(62.0), vec![1, 3], "2 is silent by now");
+        assert_eq!(
+            fleet.area_notice(3, 62.0),
+            Some(AreaNotice::Agrees { from: 3 })
+        );
+        assert_eq!(fleet.area_notice(3, 63.0), None);
+        // A drone that does not know its own area yet leaves nobody out.
+        fleet.set_own_area(None);
+        fleet.hear(
+            &g,
+            &message(3, 63.0, status_over(Vec2::new(10.0, 190.0), 0xC)),
+            63.0,
+        );
+        assert_eq!(fleet.alive(63.0), vec![1, 3]);
+    }
+
+    fn flying(at: Vec2, altitude_m: f64, target: Option<Vec2>, phase: Phase) -> FleetNews {
+        FleetNews::Status(MemberStatus {
+            phase,
+            position: Some(at),
+            battery_percent: Some(90.0),
+            altitude_m: Some(altitude_m),
+            target,
+            cells_searched: 0,
+            area: None,
+        })
+    }
+
+    #[test]
+    fn a_leg_into_a_drone_of_the_same_layer_holds_and_the_one_in_the_way_steps_aside() {
+        let g = grid();
+        // Drone 1 flies east along y = 100 through where drone 2 hovers at (100, 100).
+        let leg = (Vec2::new(0.0, 100.0), Vec2::new(200.0, 100.0));
+        let mut one = FleetState::new(FleetSettings::new(1));
+        let mut two = FleetState::new(FleetSettings::new(2));
+        two.hear(
+            &g,
+            &message(1, 0.0, flying(leg.0, 20.0, Some(leg.1), Phase::Patrol)),
+            0.0,
+        );
+        one.hear(
+            &g,
+            &message(
+                2,
+                0.0,
+                flying(
+                    Vec2::new(100.0, 100.0),
+                    22.0,
+                    Some(Vec2::new(100.0, 180.0)),
+                    Phase::Patrol,
+                ),
+            ),
+            0.0,
+        );
+        // Drone 1 holds short of drone 2.
+        assert_eq!(
+            one.separation(leg.0, 20.0, leg.1, 0.5),
+            Separation::Hold { from: 2 }
+        );
+        // Drone 2, whose leg north is clear of drone 1, steps off drone 1's leg: north, 1.5
+        // keep-outs off it, rather than wait in its way.
+        let Separation::Sidestep { from: 1, to } =
+            two.separation(Vec2::new(100.0, 100.0), 22.0, Vec2::new(100.0, 180.0), 0.5)
+        else {
+            panic!("drone 2 should step aside")
+        };
+        assert!(to.distance(Vec2::new(100.0, 100.0 + 22.5)) < 1e-6, "{to:?}");
+        // Once drone 2 has stepped aside drone 1's leg is clear.
+        one.hear(
+            &g,
+            &message(
+                2,
+                1.0,
+                flying(to, 22.0, Some(Vec2::new(100.0, 180.0)), Phase::Patrol),
+            ),
+            1.0,
+        );
+        assert_eq!(one.separation(leg.0, 20.0, leg.1, 1.5), Separation::Clear);
+        // A layer apart, nobody is in anybody's way.
+        one.hear(
+            &g,
+            &message(
+                2,
+                2.0,
+                flying(Vec2::new(100.0, 100.0), 30.0, None, Phase::Patrol),
+            ),
+            2.0,
+        );
+        assert_eq!(one.separation(leg.0, 20.0, leg.1, 2.5), Separation::Clear);
+        // But a drone landing above comes down through this layer: its column is kept out of.
+        one.hear(
+            &g,
+            &message(
+                2,
+                3.0,
+                flying(Vec2::new(100.0, 100.0), 40.0, None, Phase::Landing),
+            ),
+            3.0,
+        );
+        assert_eq!(
+            one.separation(leg.0, 20.0, leg.1, 3.5),
+            Separation::Hold { from: 2 }
+        );
+        // A leg away from a drone already near is flown; one that is silent is not in the way.
+        assert_eq!(
+            one.separation(Vec2::new(95.0, 100.0), 20.0, Vec2::new(0.0, 100.0), 3.5),
+            Separation::Clear
+        );
+        assert_eq!(one.separation(leg.0, 20.0, leg.1, 9.0), Separation::Clear);
+    }
+
+    #[test]
+    fn at_a_shared_home_the_lowest_lands_first_and_the_others_wait_for_it() {
+        let g = grid();
+        let home = Vec2::ZERO;
+        let waiting = |fleet: &mut FleetState, id: DroneId, alt: f64, phase: Phase, t: f64| {
+            fleet.hear(
+                &g,
+                &message(id, t, flying(Vec2::new(5.0, 0.0), alt, Some(home), phase)),
+                t,
+            );
+        };
+        // Drone 2 at 30 m above home; drone 1 waits at 20 m beside it, drone 3 at 40 m.
+        let mut two = FleetState::new(FleetSettings::new(2));
+        waiting(&mut two, 1, 20.0, Phase::ReturningBySetpoints, 0.0);
+        waiting(&mut two, 3, 40.0, Phase::ReturningBySetpoints, 0.0);
+        assert_eq!(
+            two.landing_turn(home, 30.0, 0.5),
+            LandingTurn::Wait { after: 1 }
+        );
+        let mut one = FleetState::new(FleetSettings::new(1));
+        waiting(&mut one, 2, 30.0, Phase::ReturningBySetpoints, 0.0);
+        assert_eq!(one.landing_turn(home, 20.0, 0.5), LandingTurn::Land);
+        // Drone 1 comes down: 2 still waits, until drone 1 is on the ground.
+        waiting(&mut two, 1, 12.0, Phase::Landing, 1.0);
+        assert_eq!(
+            two.landing_turn(home, 30.0, 1.5),
+            LandingTurn::Wait { after: 1 }
+        );
+        waiting(&mut two, 1, 0.2, Phase::Landing, 2.0);
+        assert_eq!(two.landing_turn(home, 30.0, 2.5), LandingTurn::Land);
+        // A drone still far from home holds nobody up.
+        let mut three = FleetState::new(FleetSettings::new(3));
+        three.hear(
+            &g,
+            &message(
+                1,
+                0.0,
+                flying(
+                    Vec2::new(150.0, 0.0),
+                    20.0,
+                    Some(home),
+                    Phase::ReturningBySetpoints,
+                ),
+            ),
+            0.0,
+        );
+        assert_eq!(three.landing_turn(home, 40.0, 0.5), LandingTurn::Land);
+        // Two at one altitude: the lower id first.
+        let mut four = FleetState::new(FleetSettings::new(4));
+        waiting(&mut four, 3, 40.5, Phase::ReturningBySetpoints, 0.0);
+        assert_eq!(
+            four.landing_turn(home, 40.0, 0.5),
+            LandingTurn::Wait { after: 3 }
+        );
     }
 }

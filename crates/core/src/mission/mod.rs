@@ -7,6 +7,7 @@ mod config;
 mod flight_mode;
 mod record;
 mod return_profile;
+mod separation;
 mod start_gate;
 
 pub use area::AreaUpdate;
@@ -18,7 +19,9 @@ pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
 pub use return_profile::ReturnProfile;
 pub use start_gate::{CompanionLoss, PREARM_PATIENCE_S};
 
-use crate::fleet::{FleetMessage, FleetNews, FleetSettings, FleetState, MemberStatus, Verdict};
+use crate::fleet::{
+    AreaNotice, FleetMessage, FleetNews, FleetSettings, FleetState, MemberStatus, Verdict,
+};
 use crate::geo::Vec2;
 use crate::kinematics::{corner_speed, turn_angle};
 use crate::planner::{Cell, Context, Grid, PlanError, Sighting, Strategy};
@@ -365,6 +368,8 @@ pub struct Mission {
     area_ready: bool,
     /// Preflight has said it waits for the area.
     area_wait_logged: bool,
+    /// What this drone does to keep apart from the fleet's others (`separation`).
+    keep_apart: separation::KeepApart,
     /// The leg flown: corners around the no-fly zones, then its end.
     leg: area::Leg,
     /// A restored record's area fingerprint, until the area is known to compare it with.
@@ -483,6 +488,7 @@ impl Mission {
             flown,
             area_ready,
             area_wait_logged: false,
+            keep_apart: separation::KeepApart::default(),
             leg: area::Leg::default(),
             record_area: None,
         })
@@ -523,6 +529,7 @@ impl Mission {
             altitude_m: self.vehicle.map(|v| v.altitude_m),
             target: self.target,
             cells_searched: u32::try_from(self.searched.len()).unwrap_or(u32::MAX),
+            area: self.area_ready.then_some(self.flown.fingerprint),
         }
     }
 
@@ -738,6 +745,7 @@ impl Mission {
             let status = self.member_status();
             let mut announce = false;
             if let Some(fleet) = &mut self.fleet {
+                fleet.set_own_area(status.area);
                 announce = fleet.status_sent(now);
             }
             out.push(Action::Fleet(FleetNews::Status(status)));
@@ -1008,7 +1016,7 @@ impl Mission {
                 }
             }
             Phase::Patrol | Phase::Dash | Phase::Search => {
-                if self.failsafes(now, out) {
+                if self.failsafes(now, out) || self.keep_apart(now, out) {
                     return;
                 }
                 self.progress(now, out);
@@ -1017,6 +1025,9 @@ impl Mission {
                 self.failsafes(now, out);
             }
             Phase::ReturningBySetpoints => {
+                if self.keep_apart(now, out) {
+                    return;
+                }
                 if let (Some(p), Some(target)) = (view.position, self.target)
                     && self.reached(p, target)
                     && self.corner_reached(out)
@@ -1025,6 +1036,7 @@ impl Mission {
                 }
                 if let Some(p) = view.position
                     && p.length() <= self.config.search.acceptance_radius_m
+                    && self.landing_turn(p, now, out)
                 {
                     out.push(Action::Land);
                     self.set_phase(Phase::Landing, "home reached by setpoints", now, out);
@@ -1716,6 +1728,9 @@ impl Mission {
             return;
         }
         let from = message.from;
+        let notice = fleet.area_notice(from, now);
+        let other_area = fleet.area_differs(from);
+        self.log_area_notice(notice, out);
         match message.news {
             FleetNews::Report(sighting) if self.knows(&sighting) => {}
             FleetNews::Report(sighting) => {
@@ -1748,13 +1763,41 @@ impl Mission {
                 }
             }
             FleetNews::Looked { centre }
-                if self.phase.is_searching() && !self.config.search.strategy.follows_route() =>
+                if self.phase.is_searching()
+                    && !other_area
+                    && !self.config.search.strategy.follows_route() =>
             {
                 // A greedy planner's belief hears the others' empty looks as its own.
                 let ctx = self.context(now);
                 self.strategy.on_looked(centre, &ctx);
             }
             _ => {}
+        }
+    }
+
+    /// A member flying another area is left out of the split (`FleetState`): said here,
+    /// at most once a minute per member.
+    fn log_area_notice(&self, notice: Option<AreaNotice>, out: &mut Vec<Action>) {
+        match notice {
+            Some(AreaNotice::Differs { from, theirs, ours }) => self.log(
+                out,
+                Level::Warn,
+                format!(
+                    "drone {from} flies another search area ({theirs:016x}, this drone {ours:016x}): left out of the split and its looks ignored"
+                ),
+                vec![
+                    ("FLEET_FROM", from.to_string()),
+                    ("AREA_FINGERPRINT", format!("{ours:016x}")),
+                    ("FLEET_AREA", format!("{theirs:016x}")),
+                ],
+            ),
+            Some(AreaNotice::Agrees { from }) => self.log(
+                out,
+                Level::Info,
+                format!("drone {from} flies this drone's search area again: counted in the split"),
+                vec![("FLEET_FROM", from.to_string())],
+            ),
+            None => {}
         }
     }
 
@@ -2097,11 +2140,16 @@ impl Mission {
         if matches!(
             self.phase,
             Phase::Patrol | Phase::Dash | Phase::Search | Phase::Found
-        ) && self.straight_home_blocked()
+        ) && (self.straight_home_blocked() || self.lands_in_turn())
         {
+            let how = if self.straight_home_blocked() {
+                "home around the no-fly zones"
+            } else {
+                "home at this drone's layer, to land in turn"
+            };
             self.set_phase(
                 Phase::ReturningBySetpoints,
-                &format!("{reason}; home around the no-fly zones"),
+                &format!("{reason}; {how}"),
                 now,
                 out,
             );

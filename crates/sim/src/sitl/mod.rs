@@ -711,7 +711,7 @@ async fn physics_loop(
     }
 }
 
-/// The vehicle's track as a CSV file: `time_s,north_m,east_m,up_m,armed`, positions from
+/// The vehicle's track as a CSV file: `time_s,north_m,east_m,up_m,armed,unix_s`, positions from
 /// home. Written a line at a time, unbuffered, so that a killed simulator leaves it whole.
 struct FlightTrack {
     file: std::fs::File,
@@ -728,7 +728,9 @@ impl FlightTrack {
                 return None;
             }
         };
-        writeln!(file, "time_s,north_m,east_m,up_m,armed").ok()?;
+        // unix_s: the wall clock, on which the tracks of several simulators line up (each
+        // one's simulated time lags by its own amount on a loaded machine).
+        writeln!(file, "time_s,north_m,east_m,up_m,armed,unix_s").ok()?;
         Some(Self { file, next_s: 0.0 })
     }
 
@@ -740,8 +742,11 @@ impl FlightTrack {
         self.next_s = vehicle.time_s + TRACK_PERIOD_S;
         let [n, e, d] = vehicle.position_ned();
         let [home_n, home_e, _] = vehicle.home_ned();
+        let unix_s = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
         let line = format!(
-            "{:.2},{:.2},{:.2},{:.2},{}",
+            "{:.2},{:.2},{:.2},{:.2},{},{unix_s:.3}",
             vehicle.time_s,
             n - home_n,
             e - home_e,
