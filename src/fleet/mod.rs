@@ -531,6 +531,20 @@ impl Replays {
     }
 }
 
+/// A message sent before this daemon started is refused. The replay memory lives in the
+/// process; a restart forgets what was taken, so a genuine signed message recorded just
+/// before it (inside the time window) would otherwise pass again. What is lost is what was
+/// in flight at the restart, and, from a drone whose clock is behind this one's, what it sends
+/// in the first moments (the drones keep GPS or NTP time); statuses repeat every second.
+fn sent_after_start(sent_us: u64, started_us: u64) -> Result<(), WireError> {
+    if sent_us < started_us {
+        return Err(WireError::Invalid(
+            "send time: before this drone started (a replay, or a clock behind: nothing from before a start is taken)",
+        ));
+    }
+    Ok(())
+}
+
 /// A member's news checked as any input: places inside the area plus `margin_m` (a
 /// status's position within `STATUS_MARGIN_M`: a drone flies from its home), a battery of
 /// 0-100 %, no more cells than the area has.
@@ -594,6 +608,9 @@ pub struct FleetLink {
     key: Option<[u8; 32]>,
     inputs: FleetInputs,
     epoch: u64,
+    /// When this daemon started, UTC microseconds: a message sent before it is refused, as
+    /// the replay memory knows nothing of what came before.
+    started_us: u64,
     seq: AtomicU64,
     /// The last sequence put on a report this drone passed on.
     report_sequence: Mutex<u32>,
@@ -618,6 +635,7 @@ impl FleetLink {
             ),
             (Some(_), true) => {}
         }
+        let started_us = utc_now_us();
         let epoch = next_epoch(&inputs.state_dir);
         Ok(Self {
             session: OnceLock::new(),
@@ -625,6 +643,7 @@ impl FleetLink {
             key,
             inputs,
             epoch,
+            started_us,
             seq: AtomicU64::new(0),
             report_sequence: Mutex::new(0),
             links: AtomicU32::new(0),
@@ -901,6 +920,10 @@ impl FleetLink {
                 continue;
             }
             let sent_us = (envelope.sent_unix_s.max(0.0) * 1e6) as u64;
+            if let Err(error) = sent_after_start(sent_us, self.started_us) {
+                self.rejected(&error, &key);
+                continue;
+            }
             match replays.take(
                 &envelope.from,
                 envelope.epoch,
@@ -1058,6 +1081,16 @@ mod tests {
             replays.take(&Sender::Ground("gcs".into()), 1, 10, T0, T0),
             Ok(())
         );
+    }
+
+    #[test]
+    fn nothing_sent_before_this_start_is_taken() {
+        let started = T0 + 5_000_000;
+        assert!(sent_after_start(T0, started).is_err_and(
+            |e| e.kind() == "invalid" && e.to_string().contains("before this drone started")
+        ));
+        assert_eq!(sent_after_start(started, started), Ok(()));
+        assert_eq!(sent_after_start(started + 1, started), Ok(()));
     }
 
     #[test]

@@ -7,7 +7,7 @@ use crate::common::daemon::{
     Daemon, FleetRouter, Running, SMALL_AREA, VehicleSim, fleet_key_file, wait_for_log,
 };
 use crate::common::{free_tcp_port, near_home, sarpilot};
-use sarpilot::fleet::wire::{Body, Envelope, Sender, WIRE_VERSION};
+use sarpilot::fleet::wire::{Body, Envelope, Sender, WIRE_VERSION, WireReport};
 use sarpilot::geo::LatLon;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -255,6 +255,101 @@ fn forged_and_replayed_messages_change_nothing() {
         "drone 2 found the survivor",
         1,
         Duration::from_secs(10),
+    );
+}
+
+/// A genuine signed report from a member, taken once, recorded off the bus, and replayed
+/// into the receiving daemon after it restarted (its replay memory gone, the message still
+/// inside the time window): refused, and said why.
+#[test]
+fn a_message_recorded_before_a_restart_is_refused_after_it() {
+    let fleet = format!("restart{}", std::process::id());
+    let port = free_tcp_port();
+    let router = FleetRouter::start(port);
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new(
+        "fleetrestart",
+        &sim,
+        &format!(
+            "{SMALL_AREA}\n[fleet]\nenabled = true\nname = \"{fleet}\"\ndrone_id = 1\n\
+             mode = \"client\"\nconnect = [\"{}\"]\nsigning_key_file = \"KEYFILE\"\n\
+             members = [1, 2]\n",
+            router.endpoint
+        ),
+    );
+    let key_file = fleet_key_file(&daemon.dir, KEY_HEX);
+    let text = std::fs::read_to_string(&daemon.config).unwrap();
+    std::fs::write(
+        &daemon.config,
+        text.replace("KEYFILE", &key_file.display().to_string()),
+    )
+    .unwrap();
+    let child = Running(daemon.spawn());
+    daemon.wait_for_phase("patrol");
+    wait_for_log(&daemon, "fleet link up", 1, Duration::from_secs(30));
+    let at = near_home(20.0, 30.0);
+    let recorded = envelope(
+        &fleet,
+        2,
+        now_s(),
+        Body::Report(WireReport {
+            time_unix_s: now_s(),
+            observer_id: sarpilot::fleet::FLEET_OBSERVER_BASE + 2,
+            sequence: 1,
+            lat_deg: at.lat_deg,
+            lon_deg: at.lon_deg,
+            heading_deg: 90.0,
+            speed_mps: None,
+            position_sigma_m: None,
+            heading_sigma_deg: None,
+        }),
+    );
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    let send = |e: Envelope| {
+        runtime.block_on(async {
+            let args = sarpilot::fleet::ground::BusArgs {
+                fleet: fleet.clone(),
+                connect: vec![router.endpoint.clone()],
+                listen: vec![],
+                mode: sarpilot::fleet::ground::BusMode::Client,
+                key: None,
+            };
+            let bus = sarpilot::fleet::ground::GroundBus::open(&args)
+                .await
+                .unwrap();
+            sarpilot::fleet::put(&bus.session, &e, Some(&key()))
+                .await
+                .unwrap();
+        })
+    };
+    // Genuine: taken.
+    send(recorded.clone());
+    wait_for_log(
+        &daemon,
+        "report from drone 2 of the fleet",
+        1,
+        Duration::from_secs(10),
+    );
+    // The daemon restarts (killed, as a crash would), well inside the 30 s window.
+    drop(child);
+    let _child = Running(daemon.spawn());
+    wait_for_log(&daemon, "fleet link up", 2, Duration::from_secs(30));
+    send(recorded);
+    wait_for_log(
+        &daemon,
+        "before this drone started",
+        1,
+        Duration::from_secs(10),
+    );
+    let log = daemon.log();
+    assert_eq!(
+        log.matches("report from drone 2 of the fleet").count(),
+        1,
+        "{log}"
     );
 }
 
