@@ -55,13 +55,13 @@ pub fn parse_finite(text: &str) -> Result<f64, String> {
 
 /// Parses a strategy by its name (the core crate knows nothing of the command line).
 /// `--flavour`: which autopilot the simulator plays.
-pub fn autopilot_parser()
--> impl clap::builder::TypedValueParser<Value = sarpilot::sitl::Autopilot> {
+pub fn autopilot_parser() -> impl clap::builder::TypedValueParser<Value = sarpilot::sitl::Autopilot>
+{
     use clap::builder::TypedValueParser;
     use sarpilot::sitl::Autopilot;
-    clap::builder::PossibleValuesParser::new(Autopilot::ALL.map(Autopilot::name)).try_map(
-        |name| Autopilot::from_name(&name).ok_or_else(|| format!("unknown autopilot {name:?}")),
-    )
+    clap::builder::PossibleValuesParser::new(Autopilot::ALL.map(Autopilot::name)).try_map(|name| {
+        Autopilot::from_name(&name).ok_or_else(|| format!("unknown autopilot {name:?}"))
+    })
 }
 
 pub fn strategy_parser()

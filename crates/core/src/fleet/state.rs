@@ -401,7 +401,7 @@ pub enum LandingTurn {
 fn nearest_on_segment(a: Vec2, b: Vec2, p: Vec2) -> Vec2 {
     let ab = b - a;
     let length2 = ab.dot(ab);
-    if !(length2 > 1e-9) {
+    if length2.is_nan() || length2 <= 1e-9 {
         return a;
     }
     let t = ((p - a).dot(ab) / length2).clamp(0.0, 1.0);
