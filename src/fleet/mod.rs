@@ -62,6 +62,9 @@ pub struct FleetConfig {
     pub layer_spacing_m: f64,
     /// Between two drones' take-offs, the top layer first.
     pub take_off_stagger_s: f64,
+    /// The horizontal keep-out around a drone less than a layer apart vertically: no leg is
+    /// flown into it, and landings at a shared home go one at a time, the lowest first.
+    pub keep_out_m: f64,
     /// A message sent further than this from this drone's clock, either way, is refused: a
     /// replay from an earlier flight, or a sender whose clock is wrong.
     pub max_clock_offset_s: f64,
@@ -115,6 +118,7 @@ impl Default for FleetConfig {
             members: Vec::new(),
             layer_spacing_m: core.layer_spacing_m,
             take_off_stagger_s: core.take_off_stagger_s,
+            keep_out_m: core.keep_out_m,
             max_clock_offset_s: 30.0,
             zenoh_config: PathBuf::new(),
         }
@@ -202,6 +206,7 @@ impl FleetConfig {
                 0.0,
                 120.0,
             ),
+            ("fleet.keep_out_m", self.keep_out_m, 5.0, 200.0),
         ] {
             if !(v.is_finite() && (lo..=hi).contains(&v)) {
                 return Err(format!("{key}: must be between {lo} and {hi}"));
@@ -287,6 +292,7 @@ impl FleetConfig {
             layers: u16::try_from(layers).unwrap_or(u16::MAX),
             layer_spacing_m: self.layer_spacing_m,
             take_off_stagger_s: self.take_off_stagger_s,
+            keep_out_m: self.keep_out_m,
         }
     }
 
@@ -525,6 +531,20 @@ impl Replays {
     }
 }
 
+/// A message sent before this daemon started is refused. The replay memory lives in the
+/// process; a restart forgets what was taken, so a genuine signed message recorded just
+/// before it (inside the time window) would otherwise pass again. What is lost is what was
+/// in flight at the restart, and, from a drone whose clock is behind this one's, what it sends
+/// in the first moments (the drones keep GPS or NTP time); statuses repeat every second.
+fn sent_after_start(sent_us: u64, started_us: u64) -> Result<(), WireError> {
+    if sent_us < started_us {
+        return Err(WireError::Invalid(
+            "send time: before this drone started (a replay, or a clock behind: nothing from before a start is taken)",
+        ));
+    }
+    Ok(())
+}
+
 /// A member's news checked as any input: places inside the area plus `margin_m` (a
 /// status's position within `STATUS_MARGIN_M`: a drone flies from its home), a battery of
 /// 0-100 %, no more cells than the area has.
@@ -588,6 +608,9 @@ pub struct FleetLink {
     key: Option<[u8; 32]>,
     inputs: FleetInputs,
     epoch: u64,
+    /// When this daemon started, UTC microseconds: a message sent before it is refused, as
+    /// the replay memory knows nothing of what came before.
+    started_us: u64,
     seq: AtomicU64,
     /// The last sequence put on a report this drone passed on.
     report_sequence: Mutex<u32>,
@@ -612,6 +635,7 @@ impl FleetLink {
             ),
             (Some(_), true) => {}
         }
+        let started_us = utc_now_us();
         let epoch = next_epoch(&inputs.state_dir);
         Ok(Self {
             session: OnceLock::new(),
@@ -619,6 +643,7 @@ impl FleetLink {
             key,
             inputs,
             epoch,
+            started_us,
             seq: AtomicU64::new(0),
             report_sequence: Mutex::new(0),
             links: AtomicU32::new(0),
@@ -895,6 +920,10 @@ impl FleetLink {
                 continue;
             }
             let sent_us = (envelope.sent_unix_s.max(0.0) * 1e6) as u64;
+            if let Err(error) = sent_after_start(sent_us, self.started_us) {
+                self.rejected(&error, &key);
+                continue;
+            }
             match replays.take(
                 &envelope.from,
                 envelope.epoch,
@@ -1055,6 +1084,16 @@ mod tests {
     }
 
     #[test]
+    fn nothing_sent_before_this_start_is_taken() {
+        let started = T0 + 5_000_000;
+        assert!(sent_after_start(T0, started).is_err_and(
+            |e| e.kind() == "invalid" && e.to_string().contains("before this drone started")
+        ));
+        assert_eq!(sent_after_start(started, started), Ok(()));
+        assert_eq!(sent_after_start(started + 1, started), Ok(()));
+    }
+
+    #[test]
     fn the_replay_memory_is_bounded_and_forgets_what_the_window_refuses() {
         let mut replays = Replays::new(60.0);
         let a = Sender::Drone(2);
@@ -1122,6 +1161,7 @@ mod tests {
                 altitude_m: Some(20.0),
                 target: None,
                 cells_searched: cells,
+                area: None,
             })
         };
         assert_eq!(check_news(&status(Some(80.0), 3), &area, 200.0), Ok(()));
