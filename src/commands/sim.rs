@@ -292,6 +292,9 @@ fn write_table(out: &mut impl Write, c: &Comparison) -> Result<()> {
         };
         writeln!(out, "{}", table_row(name, s))?;
     }
+    if c.models_detections {
+        write_detections(out, c)?;
+    }
     if c.drones > 1 {
         for name in &c.order {
             let Some(s) = c.strategies.get(name) else {
@@ -311,6 +314,55 @@ fn write_table(out: &mut impl Write, c: &Comparison) -> Result<()> {
     writeln!(
         out,
         "times: Kaplan-Meier over all runs (after: over the runs with a report), a run not found counting as not found within the flight; - = not reached. dist (all drones), iter: found runs. again: looks at a cell looked at since the latest report within the staleness window. handle: one Mission::handle call, mean and max"
+    )?;
+    Ok(())
+}
+
+/// The detection loop's figures: every survivor found, and what the false alarms cost.
+fn write_detections(out: &mut impl Write, c: &Comparison) -> Result<()> {
+    writeln!(
+        out,
+        "{:20} {:>10} {:>16} {:>9} {:>9} {:>8} {:>11} {:>12} {:>8}",
+        "strategy",
+        "survivors",
+        "all found (CI)",
+        "med all s",
+        "p90 all s",
+        "found/run",
+        "false/flight",
+        "lost s/flight",
+        "unanswered",
+    )?;
+    for name in &c.order {
+        let Some(s) = c.strategies.get(name) else {
+            continue;
+        };
+        writeln!(
+            out,
+            "{:20} {:>10} {:>5.1}% {:>4.1}-{:<4.1} {:>9} {:>9} {:>8.2} {:>11.2} {:>12.1} {:>8.2}",
+            name,
+            s.survivors,
+            s.all_found_rate * 100.0,
+            s.all_found_rate_ci95[0] * 100.0,
+            s.all_found_rate_ci95[1] * 100.0,
+            seconds(s.median_all_found_s),
+            seconds(s.p90_all_found_s),
+            s.mean_survivors_found,
+            s.mean_false_alarms,
+            s.mean_false_alarm_time_s,
+            s.mean_unconfirmed,
+        )?;
+        if s.false_finds > 0 {
+            writeln!(
+                out,
+                "{name}: {} false alarm(s) taken for survivors (on_unconfirmed = found)",
+                s.false_finds
+            )?;
+        }
+    }
+    writeln!(
+        out,
+        "found (above): the first survivor, once the operator confirms. all found: every survivor within the flight (Kaplan-Meier). false: detours for false alarms; lost: from each detection to searching again"
     )?;
     Ok(())
 }

@@ -5,6 +5,7 @@
 #![forbid(unsafe_code)]
 
 pub mod bus;
+pub mod detect;
 pub mod models;
 pub mod pair;
 pub mod run;
@@ -32,6 +33,9 @@ pub struct Comparison {
     pub runs: u64,
     pub seed: u64,
     pub drones: usize,
+    /// The scenario models detections beyond a find at first sight (several survivors,
+    /// false alarms, an operator who takes time or does not answer).
+    pub models_detections: bool,
     pub strategies: BTreeMap<&'static str, StrategySummary>,
     #[serde(skip)]
     pub order: Vec<&'static str>,
@@ -92,6 +96,7 @@ pub fn compare_fleet(
         runs,
         seed,
         drones: fleet.drones,
+        models_detections: scenario.models_detections(),
         strategies: summaries,
         order: strategies.iter().map(|k| k.name()).collect(),
         outcomes,

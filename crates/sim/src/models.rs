@@ -93,26 +93,77 @@ impl Survivor {
     }
 }
 
-/// An on-ground observer watching a circle; reports the survivor once, when first seen.
+/// An on-ground observer watching a circle; reports each survivor once, when first seen.
 #[derive(Debug, Clone)]
 pub struct Observer {
     pub position: Vec2,
     pub radius_m: f64,
-    pub reported: bool,
+    /// Which survivors (by index) this observer has reported.
+    pub reported: Vec<bool>,
+}
+
+impl Observer {
+    pub fn new(position: Vec2, radius_m: f64) -> Self {
+        Self {
+            position,
+            radius_m,
+            reported: Vec::new(),
+        }
+    }
+
+    fn has_reported(&self, survivor: usize) -> bool {
+        self.reported.get(survivor).copied().unwrap_or(false)
+    }
+
+    fn mark_reported(&mut self, survivor: usize) {
+        if self.reported.len() <= survivor {
+            self.reported.resize(survivor + 1, false);
+        }
+        self.reported[survivor] = true;
+    }
 }
 
 /// A report on its way to the drone.
 #[derive(Debug, Clone, Copy)]
 pub struct PendingReport {
     pub observer: usize,
+    /// The survivor it is about (the world's index).
+    pub survivor: usize,
     pub deliver_at_s: f64,
     pub sighting: Sighting,
 }
 
-/// Reports from every observer whose circle the survivor is in, with the scenario's errors.
+/// Reports from every observer whose circle a survivor still missing (`found[i]` false) is
+/// in, with the scenario's errors.
+#[allow(clippy::too_many_arguments)]
 pub fn observe(
     observers: &mut [Observer],
+    survivors: &[Survivor],
+    found: &[bool],
+    now_s: f64,
+    scenario: &Scenario,
+    area: &Area,
+    rng: &mut impl Rng,
+    out: &mut Vec<PendingReport>,
+) {
+    for (index, observer) in observers.iter_mut().enumerate() {
+        for (which, survivor) in survivors.iter().enumerate() {
+            if found.get(which).copied().unwrap_or(false) {
+                continue;
+            }
+            observe_one(
+                observer, index, survivor, which, now_s, scenario, area, rng, out,
+            );
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn observe_one(
+    observer: &mut Observer,
+    index: usize,
     survivor: &Survivor,
+    which: usize,
     now_s: f64,
     scenario: &Scenario,
     area: &Area,
@@ -120,36 +171,35 @@ pub fn observe(
     out: &mut Vec<PendingReport>,
 ) {
     let config = &scenario.observers;
-    for (index, observer) in observers.iter_mut().enumerate() {
-        if observer.reported || survivor.position.distance(observer.position) > observer.radius_m {
-            continue;
-        }
-        observer.reported = true;
-        let position = survivor.position
-            + Vec2::new(
-                gaussian(rng, config.position_error_m),
-                gaussian(rng, config.position_error_m),
-            );
-        // A report is always of a point in the area: observers know where the area is.
-        let position = area.clamp(position);
-        let heading_deg =
-            normalize_bearing_deg(survivor.heading_deg + gaussian(rng, config.heading_error_deg));
-        out.push(PendingReport {
-            observer: index,
-            deliver_at_s: now_s + config.delay_s,
-            sighting: Sighting {
-                position,
-                heading_deg,
-                time_s: now_s,
-                speed_mps: None,
-                // Observers know how good they are.
-                position_sigma_m: (config.position_error_m > 0.0)
-                    .then_some(config.position_error_m),
-                heading_sigma_deg: (config.heading_error_deg > 0.0)
-                    .then_some(config.heading_error_deg),
-            },
-        });
+    if observer.has_reported(which)
+        || survivor.position.distance(observer.position) > observer.radius_m
+    {
+        return;
     }
+    observer.mark_reported(which);
+    let position = survivor.position
+        + Vec2::new(
+            gaussian(rng, config.position_error_m),
+            gaussian(rng, config.position_error_m),
+        );
+    // A report is always of a point in the area: observers know where the area is.
+    let position = area.clamp(position);
+    let heading_deg =
+        normalize_bearing_deg(survivor.heading_deg + gaussian(rng, config.heading_error_deg));
+    out.push(PendingReport {
+        observer: index,
+        survivor: which,
+        deliver_at_s: now_s + config.delay_s,
+        sighting: Sighting {
+            position,
+            heading_deg,
+            time_s: now_s,
+            speed_mps: None,
+            // Observers know how good they are.
+            position_sigma_m: (config.position_error_m > 0.0).then_some(config.position_error_m),
+            heading_sigma_deg: (config.heading_error_deg > 0.0).then_some(config.heading_error_deg),
+        },
+    });
 }
 
 fn gaussian(rng: &mut impl Rng, sigma: f64) -> f64 {
@@ -241,18 +291,41 @@ mod tests {
         let s = scenario();
         let area = s.area().unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let mut observers = vec![Observer {
-            position: Vec2::new(50.0, 50.0),
-            radius_m: 30.0,
-            reported: false,
-        }];
+        let mut observers = vec![Observer::new(Vec2::new(50.0, 50.0), 30.0)];
         let mut out = Vec::new();
-        let far = Survivor::new(&s, Vec2::new(90.0, 50.0), 270.0);
-        observe(&mut observers, &far, 1.0, &s, &area, &mut rng, &mut out);
+        let far = [Survivor::new(&s, Vec2::new(90.0, 50.0), 270.0)];
+        observe(
+            &mut observers,
+            &far,
+            &[false],
+            1.0,
+            &s,
+            &area,
+            &mut rng,
+            &mut out,
+        );
         assert!(out.is_empty());
-        let near = Survivor::new(&s, Vec2::new(70.0, 50.0), 270.0);
-        observe(&mut observers, &near, 2.0, &s, &area, &mut rng, &mut out);
-        observe(&mut observers, &near, 3.0, &s, &area, &mut rng, &mut out);
+        let near = [Survivor::new(&s, Vec2::new(70.0, 50.0), 270.0)];
+        observe(
+            &mut observers,
+            &near,
+            &[false],
+            2.0,
+            &s,
+            &area,
+            &mut rng,
+            &mut out,
+        );
+        observe(
+            &mut observers,
+            &near,
+            &[false],
+            3.0,
+            &s,
+            &area,
+            &mut rng,
+            &mut out,
+        );
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].sighting.position, Vec2::new(70.0, 50.0));
         assert_eq!(out[0].sighting.heading_deg, 270.0);

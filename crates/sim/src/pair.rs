@@ -130,6 +130,9 @@ pub struct Pair {
     /// Targets the mission set outside the area while searching, or in a no-fly zone: none,
     /// ever, is the rule.
     pub targets_outside: u64,
+    /// A confirming detour (north-east-down from home) the host flies in place of the
+    /// mission's target, which it keeps and streams again when the detour ends.
+    detour: Option<[f64; 3]>,
 }
 
 impl Pair {
@@ -177,6 +180,7 @@ impl Pair {
             fleet_out: Vec::new(),
             area,
             targets_outside: 0,
+            detour: None,
         };
         pair.give_area(0.0);
         Ok(pair)
@@ -274,10 +278,13 @@ impl Pair {
     /// Advances the vehicle by `dt` to `now`, streams the setpoint, finishes what the host
     /// was waiting for, and gives the mission its view (every `VIEW_EVERY_S`) and, when due, its timeout.
     pub fn step(&mut self, dt: f64, now: f64, view_due: bool) {
-        if let Some(ned) = self.streaming
-            && self.link_up
-        {
-            self.vehicle.setpoint(ned, self.feed_forward, now);
+        if self.link_up {
+            match (self.detour, self.streaming) {
+                // A stop over the point, while the mission's own target waits.
+                (Some(ned), Some(_)) => self.vehicle.setpoint(ned, [0.0; 2], now),
+                (_, Some(ned)) => self.vehicle.setpoint(ned, self.feed_forward, now),
+                (_, None) => {}
+            }
         }
         self.vehicle.step(dt, now);
         self.finish_pending(now);
@@ -293,6 +300,16 @@ impl Pair {
                 self.notes.push((now, format!("autopilot: {notice}")));
             }
         }
+    }
+
+    /// Flies over `at` (scenario frame) at `altitude_m` instead of the mission's target, or
+    /// (`None`) back to the mission's target. Only while the mission streams setpoints: a
+    /// return or a landing stops the stream, and the detour with it.
+    pub fn set_detour(&mut self, at: Option<(Vec2, f64)>) {
+        self.detour = at.map(|(p, altitude_m)| {
+            let local = p - self.home;
+            [local.y, local.x, -altitude_m]
+        });
     }
 
     /// A report, in the scenario's frame.
@@ -506,23 +523,34 @@ impl Pair {
     }
 }
 
-/// Steps the survivor and observers, and delivers due reports to the pair.
+/// Steps the survivors and observers, and delivers due reports to the pair.
 pub struct Ground<'a> {
     pub scenario: &'a Scenario,
-    /// The area in the scenario's frame: where the survivor walks and observers report.
+    /// The area in the scenario's frame: where the survivors walk and observers report.
     pub area: Area,
-    pub survivor: Survivor,
+    pub survivors: Vec<Survivor>,
+    /// Survivors confirmed found: no longer reported, and no longer a detection.
+    pub found: Vec<bool>,
     pub observers: Vec<Observer>,
     pub pending: Vec<PendingReport>,
 }
 
 impl Ground<'_> {
-    /// One step of the world; returns the reports due now.
+    /// One step of the world; returns the reports due now. A found survivor walks on (so
+    /// the world's random draws do not depend on who found whom when), but is reported no
+    /// more, and a report about them still on its way is dropped: the mission knows that
+    /// survivor, and a report they explain does not restart the search.
     pub fn step(&mut self, now: f64, dt: f64, rng: &mut impl rand::Rng) -> Vec<PendingReport> {
-        self.survivor.step(&self.area, dt, rng);
+        for survivor in &mut self.survivors {
+            survivor.step(&self.area, dt, rng);
+        }
+        let found = &self.found;
+        self.pending
+            .retain(|r| !found.get(r.survivor).copied().unwrap_or(false));
         observe(
             &mut self.observers,
-            &self.survivor,
+            &self.survivors,
+            &self.found,
             now,
             self.scenario,
             &self.area,

@@ -1,6 +1,7 @@
 //! One seeded run of one strategy in one scenario, flown by the mission through `Pair`.
 
 use crate::bus::{Bus, BusParams};
+use crate::detect::{Answer, Confirmer, Seen, false_alarm_sites};
 use crate::models::{Camera, Observer, Survivor};
 use crate::pair::{Ground, Pair, VIEW_EVERY_S};
 use crate::scenario::Scenario;
@@ -25,7 +26,9 @@ pub struct RunOutcome {
     pub strategy: &'static str,
     /// Drones searching together.
     pub drones: usize,
+    /// At least one survivor found (confirmed) within the flight.
     pub found: bool,
+    /// When the first survivor was found.
     pub time_to_find_s: Option<f64>,
     /// When the first report reached the drone.
     pub first_report_s: Option<f64>,
@@ -59,6 +62,19 @@ pub struct RunOutcome {
     /// Targets set outside the area while searching, or in a no-fly zone (a polygon
     /// scenario's); must be 0.
     pub targets_outside: u64,
+    /// Survivors in the run, and how many were found (confirmed) within the flight.
+    pub survivors: u32,
+    pub survivors_found: u32,
+    /// When the last of them was found, if all were.
+    pub all_found_s: Option<f64>,
+    /// Detours flown for false alarms, and the time from each detection to the search going
+    /// on again, summed.
+    pub false_alarms: u32,
+    pub false_alarm_time_s: f64,
+    /// Detections nobody answered within the timeout.
+    pub unconfirmed: u32,
+    /// False alarms taken for survivors (`on_unconfirmed = "found"`).
+    pub false_finds: u32,
 }
 
 /// A timeline entry for `--trace`.
@@ -81,6 +97,9 @@ pub struct Recording {
 /// strategies are compared on the same survivors.
 pub struct World {
     pub survivor: Survivor,
+    /// The scenario's other survivors (`survivor.survivors` above 1), drawn after the first
+    /// one's start and heading, so that the first is the same whatever their number.
+    pub others: Vec<Survivor>,
     pub observers: Vec<Observer>,
     /// What the survivor's wandering and the observers' errors draw from next.
     pub rng: ChaCha8Rng,
@@ -104,30 +123,34 @@ pub fn world(scenario: &Scenario, seed: u64, run: u64) -> World {
         .observers
         .positions_m
         .iter()
-        .map(|p| Observer {
-            position: Vec2::new(p[0], p[1]),
-            radius_m,
-            reported: false,
-        })
+        .map(|p| Observer::new(Vec2::new(p[0], p[1]), radius_m))
         .collect();
     for _ in 0..scenario.observers.count {
-        observers.push(Observer {
-            position: random_point(&mut rng),
-            radius_m,
-            reported: false,
-        });
+        observers.push(Observer::new(random_point(&mut rng), radius_m));
     }
     let s = &scenario.survivor;
-    let start = match (s.start_m, s.start_at_observer, observers.first()) {
-        (Some(p), _, _) => Vec2::new(p[0], p[1]),
-        (None, true, Some(first)) => first.position,
-        _ => random_point(&mut rng),
+    let fixed = s
+        .start_at_observer
+        .then_some(scenario.observers.positions_m.len());
+    let draw = |k: usize, rng: &mut ChaCha8Rng| {
+        let start = match (s.start_m, fixed) {
+            (Some(p), _) => Vec2::new(p[0], p[1]),
+            // Survivor k at fixed observer k (of as many as there are).
+            (None, Some(n)) if n > 0 => observers[k % n].position,
+            _ => random_point(rng),
+        };
+        let heading = s
+            .heading_deg
+            .unwrap_or_else(|| rng.random_range(0.0..360.0));
+        Survivor::new(scenario, start, heading)
     };
-    let heading = s
-        .heading_deg
-        .unwrap_or_else(|| rng.random_range(0.0..360.0));
+    let survivor = draw(0, &mut rng);
+    let others = (1..s.survivors as usize)
+        .map(|k| draw(k, &mut rng))
+        .collect();
     World {
-        survivor: Survivor::new(scenario, start, heading),
+        survivor,
+        others,
         observers,
         rng,
     }
@@ -210,6 +233,51 @@ impl LookLog {
     }
 }
 
+/// "drone N: " in a fleet, nothing for one drone.
+fn drone_prefix(drones: usize, index: usize) -> String {
+    if drones > 1 {
+        format!("drone {}: ", Bus::id_of(index))
+    } else {
+        String::new()
+    }
+}
+
+fn describe(answer: Answer) -> String {
+    match answer {
+        Answer::Confirmed {
+            seen, by_operator, ..
+        } => format!(
+            "{} taken for a survivor{}",
+            what(seen),
+            if by_operator {
+                " (operator's confirm)"
+            } else {
+                " (nobody answered: on_unconfirmed = found)"
+            }
+        ),
+        Answer::Rejected { seen, .. } => format!("operator rejects {}", what(seen)),
+        Answer::Unconfirmed { seen, .. } => {
+            format!(
+                "nobody answered about {}: recorded, searching on",
+                what(seen)
+            )
+        }
+        Answer::Over { seen, lost_s } => {
+            format!(
+                "detour over {} done after {lost_s:.1} s, searching on",
+                what(seen)
+            )
+        }
+    }
+}
+
+fn what(seen: Seen) -> String {
+    match seen {
+        Seen::Survivor(w) => format!("survivor {w}"),
+        Seen::FalseAlarm(i) => format!("false alarm {i}"),
+    }
+}
+
 /// Keeps the closest approaches of every two drones in the air (`RunOutcome`).
 fn separation(pairs: &[Pair], dead: &[bool], outcome: &mut RunOutcome) {
     let flying: Vec<(Vec2, f64)> = pairs
@@ -248,9 +316,13 @@ pub fn run_fleet_once(
 ) -> RunOutcome {
     let World {
         survivor,
+        others,
         observers,
         mut rng,
     } = world(scenario, seed, run);
+    let survivors: Vec<Survivor> = std::iter::once(survivor).chain(others).collect();
+    let survivor_count = survivors.len();
+    let sites = false_alarm_sites(scenario, seed, run);
     // Detection draws come from their own stream so they do not shift the world's.
     let mut detection_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_DE7E_C7ED);
     detection_rng.set_stream(run);
@@ -264,7 +336,8 @@ pub fn run_fleet_once(
     let mut ground = Ground {
         scenario,
         area,
-        survivor,
+        found: vec![false; survivors.len()],
+        survivors,
         observers,
         pending: Vec::new(),
     };
@@ -328,6 +401,13 @@ pub fn run_fleet_once(
     let u = &scenario.uav;
     let detect_per_step = 1.0 - (1.0 - u.detection_probability).powf(u.looks_per_s * dt);
     let camera = Camera::new(scenario);
+    let detection = &scenario.detection;
+    let confirm_altitude_m = scenario.confirm_altitude_m();
+    let acceptance_m = config.search.acceptance_radius_m;
+    // The zone a false alarm leaves alone: the footprint the hold over it looked at.
+    let zone_m = scenario.footprint_m() / 2.0;
+    let mut confirmers: Vec<Confirmer> = (0..drones).map(|_| Confirmer::new(sites.len())).collect();
+    let (mut fired, mut answers) = (Vec::new(), Vec::new());
 
     let mut outcome = RunOutcome {
         run,
@@ -350,6 +430,13 @@ pub fn run_fleet_once(
         decisions: 0,
         decision_max_s: 0.0,
         targets_outside: 0,
+        survivors: u32::try_from(survivor_count).unwrap_or(u32::MAX),
+        survivors_found: 0,
+        all_found_s: None,
+        false_alarms: 0,
+        false_alarm_time_s: 0.0,
+        unconfirmed: 0,
+        false_finds: 0,
     };
     let gotos = |pairs: &[Pair]| pairs.iter().map(|p| p.gotos).sum::<u64>();
     let mut gotos_at_report = 0;
@@ -428,33 +515,132 @@ pub fn run_fleet_once(
             && let Some(r) = recording.as_deref_mut()
         {
             r.uav_track.push(pairs[0].position());
-            r.survivor_track.push(ground.survivor.position);
+            r.survivor_track.push(ground.survivors[0].position);
         }
         for (index, pair) in pairs.iter_mut().enumerate() {
             // The camera looks down from the air; a look may miss (detection probability).
             let position = pair.position();
-            let seen = !dead[index]
-                && pair.in_air()
-                && camera.sees(position, ground.survivor.position)
-                && (detect_per_step >= 1.0 || detection_rng.random::<f64>() < detect_per_step);
-            if seen && pair.mission.phase().is_searching() {
-                pair.detection(ground.survivor.position, now);
-                outcome.found = true;
-                outcome.found_by = Some(index);
-                outcome.time_to_find_s = Some(now);
-                outcome.time_after_report_s = outcome.first_report_s.map(|r| now - r);
-                let who = if drones > 1 {
-                    format!("drone {} ", Bus::id_of(index))
-                } else {
-                    String::new()
-                };
+            let flying = !dead[index] && pair.in_air();
+            let searching = !dead[index] && pair.mission.phase().is_searching();
+            let confirmer = &mut confirmers[index];
+            if !searching {
+                // A return or a failsafe ends a detour as it ends the search.
+                confirmer.cancel();
+            }
+            let mut seen = None;
+            for (which, survivor) in ground.survivors.iter().enumerate() {
+                if ground.found[which] {
+                    continue;
+                }
+                let sees = flying
+                    && camera.sees(position, survivor.position)
+                    && (detect_per_step >= 1.0 || detection_rng.random::<f64>() < detect_per_step);
+                if sees && seen.is_none() {
+                    seen = Some((Seen::Survivor(which), survivor.position));
+                }
+            }
+            fired.clear();
+            if flying && !sites.is_empty() {
+                confirmer.false_alarms_in_view(&sites, &camera, position, &mut fired);
+            }
+            if searching && !confirmer.busy() {
+                // One question at a time; a zone already answered is not asked about again.
+                let question = seen
+                    .into_iter()
+                    .chain(fired.iter().map(|&i| (Seen::FalseAlarm(i), sites[i])))
+                    .find(|&(_, at)| !confirmer.ignores(at, now));
+                if let Some((what, at)) = question {
+                    confirmer.start(what, at, now, &scenario.detection);
+                    if matches!(what, Seen::FalseAlarm(_)) {
+                        outcome.false_alarms += 1;
+                    }
+                    if let Some(r) = recording.as_deref_mut() {
+                        r.events.push(TraceEvent {
+                            time_s: now,
+                            what: format!(
+                                "{}detection at ({:.1}, {:.1}), {}: confirming",
+                                drone_prefix(drones, index),
+                                at.x,
+                                at.y,
+                                match what {
+                                    Seen::Survivor(w) => format!("survivor {w}"),
+                                    Seen::FalseAlarm(_) => "a false alarm".to_string(),
+                                }
+                            ),
+                        });
+                    }
+                }
+            }
+            answers.clear();
+            confirmer.step(
+                now,
+                position,
+                pair.altitude_m(),
+                detection,
+                confirm_altitude_m,
+                acceptance_m,
+                zone_m,
+                &mut answers,
+            );
+            pair.set_detour(confirmer.hold_point(confirm_altitude_m));
+            for &answer in &answers {
+                if let Some(r) = recording.as_deref_mut() {
+                    r.events.push(TraceEvent {
+                        time_s: now,
+                        what: format!("{}{}", drone_prefix(drones, index), describe(answer)),
+                    });
+                }
+                match answer {
+                    Answer::Confirmed {
+                        seen: Seen::Survivor(which),
+                        at,
+                        ..
+                    } if !ground.found[which] => {
+                        ground.found[which] = true;
+                        outcome.survivors_found += 1;
+                        if !outcome.found {
+                            outcome.found = true;
+                            outcome.found_by = Some(index);
+                            outcome.time_to_find_s = Some(now);
+                            outcome.time_after_report_s = outcome.first_report_s.map(|r| now - r);
+                        }
+                        if ground.found.iter().all(|&f| f) {
+                            pair.detection(at, now);
+                            outcome.all_found_s = Some(now);
+                            end = format!(
+                                "{}found {} at ({:.1}, {:.1}); drone at ({:.1}, {:.1}), {:.0} m flown",
+                                drone_prefix(drones, index),
+                                if survivor_count > 1 {
+                                    format!("the last of {survivor_count} survivors")
+                                } else {
+                                    "the survivor".to_string()
+                                },
+                                at.x,
+                                at.y,
+                                position.x,
+                                position.y,
+                                outcome.distance_flown_m
+                            );
+                            break 'flight;
+                        }
+                    }
+                    Answer::Confirmed {
+                        seen: Seen::FalseAlarm(_),
+                        ..
+                    } => outcome.false_finds += 1,
+                    Answer::Unconfirmed { .. } => outcome.unconfirmed += 1,
+                    Answer::Over {
+                        seen: Seen::FalseAlarm(_),
+                        lost_s,
+                    } => outcome.false_alarm_time_s += lost_s,
+                    _ => {}
+                }
+            }
+            // The mission ends when it believes all are found, false finds counted.
+            if outcome.survivors_found + outcome.false_finds >= outcome.survivors {
                 end = format!(
-                    "{who}found the survivor at ({:.1}, {:.1}); drone at ({:.1}, {:.1}), {:.0} m flown",
-                    ground.survivor.position.x,
-                    ground.survivor.position.y,
-                    position.x,
-                    position.y,
-                    outcome.distance_flown_m
+                    "the mission took {} false alarm(s) for survivors and ended",
+                    outcome.false_finds
                 );
                 break 'flight;
             }
@@ -515,7 +701,7 @@ pub fn run_fleet_once(
         });
         r.events.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
         r.uav_track.push(pairs[0].position());
-        r.survivor_track.push(ground.survivor.position);
+        r.survivor_track.push(ground.survivors[0].position);
     }
     outcome
 }

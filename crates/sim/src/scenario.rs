@@ -83,6 +83,14 @@ pub const BUILT_IN: &[(&str, &str)] = &[
         "no-fly-centre-v2.0",
         include_str!("../../../scenarios/no-fly-centre-v2.0.toml"),
     ),
+    (
+        "false-alarms-v0.6",
+        include_str!("../../../scenarios/false-alarms-v0.6.toml"),
+    ),
+    (
+        "three-survivors-v0.6",
+        include_str!("../../../scenarios/three-survivors-v0.6.toml"),
+    ),
 ];
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -94,6 +102,11 @@ pub enum ScenarioError {
     #[error("no built-in scenario {0:?} (built in: {1})")]
     Unknown(String, String),
 }
+
+/// At most this many survivors a scenario.
+pub const MAX_SURVIVORS: u32 = 100;
+/// At most this many false alarms expected over a run's area.
+pub const MAX_FALSE_ALARMS: f64 = 100_000.0;
 
 fn invalid(key: &'static str, reason: impl Into<String>) -> ScenarioError {
     ScenarioError::Invalid {
@@ -112,6 +125,9 @@ pub struct Scenario {
     pub uav: UavConfig,
     pub survivor: SurvivorConfig,
     pub observers: ObserversConfig,
+    /// What follows a detection: the confirming detour and the operator's answer.
+    #[serde(default)]
+    pub detection: DetectionConfig,
     #[serde(default)]
     pub sim: SimConfig,
 }
@@ -160,9 +176,14 @@ pub struct UavConfig {
     /// Ground footprint side; when absent, `2 * altitude * tan(fov / 2)`.
     pub footprint_m: Option<f64>,
     pub flight_time_s: f64,
-    /// Chance that one look at a survivor inside the footprint sees them.
+    /// Chance that one look at a survivor inside the footprint sees them (0: never).
     #[serde(default = "one")]
     pub detection_probability: f64,
+    /// False alarms per km² of ground the footprint passes over: debris, animals, warm
+    /// stones the detector takes for a person. They lie at fixed places, drawn for each run
+    /// (the same for every strategy), so flying over one again sees it again.
+    #[serde(default)]
+    pub false_alarms_per_km2: f64,
     /// Looks a second while the survivor is in the footprint.
     #[serde(default = "one")]
     pub looks_per_s: f64,
@@ -203,6 +224,92 @@ pub struct SurvivorConfig {
     pub heading_noise_deg: f64,
     /// Drifting: where the survivor heads for.
     pub goal_m: Option<[f64; 2]>,
+    /// How many survivors; each is drawn as the first (a fixed start, goal or heading is
+    /// every survivor's), and the search goes on until all are found.
+    #[serde(default = "one_survivor")]
+    pub survivors: u32,
+}
+
+fn one_survivor() -> u32 {
+    1
+}
+
+/// What a nobody-answered detection becomes at the timeout (the daemon's
+/// `[detection] on_unconfirmed`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Unconfirmed {
+    /// Recorded, and the search goes on; its zone is not flown to again within the ttl.
+    Continue,
+    /// The drone holds over it until an answer comes (or the flight ends).
+    Hold,
+    /// Taken as a survivor found.
+    Found,
+}
+
+/// A detection is a question to the operator: the drone flies over the point at
+/// `confirm_altitude_m` and holds up to `confirm_timeout_s` for the answer. The defaults (an
+/// operator who answers at once) make a detection a find at the moment it is seen, as
+/// before the loop existed, so the scenarios that set none of this keep their figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DetectionConfig {
+    /// The height of the confirming hold; the search altitude when absent.
+    #[serde(default)]
+    pub confirm_altitude_m: Option<f64>,
+    /// How long the drone holds over a detection, once there, for the operator's answer.
+    #[serde(default = "default_confirm_timeout")]
+    pub confirm_timeout_s: f64,
+    /// The hover over a confirmed survivor, for the ground team, before searching on.
+    #[serde(default = "default_found_hover")]
+    pub found_hover_s: f64,
+    /// A rejected (or unanswered) detection's zone is not flown to again for this long.
+    #[serde(default = "default_false_alarm_ttl")]
+    pub false_alarm_ttl_s: f64,
+    #[serde(default = "default_unconfirmed")]
+    pub on_unconfirmed: Unconfirmed,
+    /// Whether the operator answers at all.
+    #[serde(default = "yes")]
+    pub operator_answers: bool,
+    /// From the detection reaching the ground to the operator's confirm or reject. The
+    /// operator is never wrong: a survivor is confirmed, a false alarm rejected.
+    #[serde(default)]
+    pub operator_delay_s: f64,
+}
+
+impl Default for DetectionConfig {
+    fn default() -> Self {
+        Self {
+            confirm_altitude_m: None,
+            confirm_timeout_s: default_confirm_timeout(),
+            found_hover_s: default_found_hover(),
+            false_alarm_ttl_s: default_false_alarm_ttl(),
+            on_unconfirmed: default_unconfirmed(),
+            operator_answers: true,
+            operator_delay_s: 0.0,
+        }
+    }
+}
+
+fn default_confirm_timeout() -> f64 {
+    60.0
+}
+
+/// The daemon's own default.
+fn default_found_hover() -> f64 {
+    sarpilot_core::mission::SearchConfig::default().found_hover_s
+}
+
+fn default_false_alarm_ttl() -> f64 {
+    300.0
+}
+
+fn default_unconfirmed() -> Unconfirmed {
+    Unconfirmed::Continue
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn straight() -> Motion {
@@ -276,6 +383,23 @@ impl Scenario {
         self.uav.footprint_m.unwrap_or_else(|| {
             camera_footprint_m(self.uav.altitude_m, self.uav.fov_deg).unwrap_or(1.0)
         })
+    }
+
+    /// The height of the confirming hold.
+    pub fn confirm_altitude_m(&self) -> f64 {
+        self.detection
+            .confirm_altitude_m
+            .unwrap_or(self.uav.altitude_m)
+    }
+
+    /// Whether anything of the detection model differs from a find at first sight of the one
+    /// survivor: the figures beyond the first find are then worth a table.
+    pub fn models_detections(&self) -> bool {
+        let d = &self.detection;
+        self.survivor.survivors > 1
+            || self.uav.false_alarms_per_km2 > 0.0
+            || d.operator_delay_s > 0.0
+            || !d.operator_answers
     }
 
     pub fn acceptance_radius_m(&self) -> f64 {
@@ -423,8 +547,20 @@ impl Scenario {
             positive("uav.footprint_m", f)?;
         }
         positive("uav.flight_time_s", u.flight_time_s)?;
-        if !(u.detection_probability > 0.0 && u.detection_probability <= 1.0) {
-            return Err(invalid("uav.detection_probability", "must be in (0, 1]"));
+        if !(0.0..=1.0).contains(&u.detection_probability) {
+            return Err(invalid("uav.detection_probability", "must be in [0, 1]"));
+        }
+        non_negative("uav.false_alarms_per_km2", u.false_alarms_per_km2)?;
+        // The false alarms of one run are drawn whole: bounded, as the observers are.
+        let km2 = self.area.width_m * self.area.height_m / 1e6;
+        if u.false_alarms_per_km2 * km2 > MAX_FALSE_ALARMS {
+            return Err(invalid(
+                "uav.false_alarms_per_km2",
+                format!(
+                    "{} per km² over {km2:.2} km² is more than {MAX_FALSE_ALARMS} false alarms a run",
+                    u.false_alarms_per_km2
+                ),
+            ));
         }
         positive("uav.looks_per_s", u.looks_per_s)?;
         if let Some(r) = u.acceptance_radius_m {
@@ -448,6 +584,12 @@ impl Scenario {
         }
         non_negative("survivor.speed_mps", s.speed_mps)?;
         non_negative("survivor.heading_noise_deg", s.heading_noise_deg)?;
+        if !(1..=MAX_SURVIVORS).contains(&s.survivors) {
+            return Err(invalid(
+                "survivor.survivors",
+                format!("must be 1 to {MAX_SURVIVORS}, got {}", s.survivors),
+            ));
+        }
         match (s.motion, s.goal_m) {
             (Motion::Drifting, None) => {
                 return Err(invalid(
@@ -479,6 +621,14 @@ impl Scenario {
         if o.count > 10_000 {
             return Err(invalid("observers.count", "must be at most 10000"));
         }
+        let d = &self.detection;
+        if let Some(h) = d.confirm_altitude_m {
+            positive("detection.confirm_altitude_m", h)?;
+        }
+        positive("detection.confirm_timeout_s", d.confirm_timeout_s)?;
+        non_negative("detection.found_hover_s", d.found_hover_s)?;
+        non_negative("detection.false_alarm_ttl_s", d.false_alarm_ttl_s)?;
+        non_negative("detection.operator_delay_s", d.operator_delay_s)?;
         let dt = self.sim.dt_s;
         if !(dt.is_finite() && dt > 0.0 && dt <= 1.0) {
             return Err(invalid("sim.dt_s", "must be in (0, 1] seconds"));

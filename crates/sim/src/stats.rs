@@ -43,6 +43,24 @@ pub struct StrategySummary {
     pub min_vertical_separation_m: Option<f64>,
     /// Targets set outside the area while searching or inside a no-fly zone, over all runs.
     pub targets_outside: u64,
+    /// Survivors a run holds (the scenario's), and the share of runs that found them all
+    /// within the flight, with its 95% interval.
+    pub survivors: u32,
+    pub all_found: usize,
+    pub all_found_rate: f64,
+    pub all_found_rate_ci95: [f64; 2],
+    /// Time to the last survivor over all runs (Kaplan-Meier, a run that did not find them
+    /// all counting as not within the flight).
+    pub median_all_found_s: Option<f64>,
+    pub p90_all_found_s: Option<f64>,
+    /// Survivors found a run, on average.
+    pub mean_survivors_found: f64,
+    /// False alarms a flight, the time lost to them (detection to searching again) a
+    /// flight, detections nobody answered a flight, and false alarms taken for survivors.
+    pub mean_false_alarms: f64,
+    pub mean_false_alarm_time_s: f64,
+    pub mean_unconfirmed: f64,
+    pub false_finds: u64,
 }
 
 impl StrategySummary {
@@ -70,6 +88,19 @@ impl StrategySummary {
             })
             .collect();
         let reported_runs = after_report.len();
+        let all_found = outcomes.iter().filter(|o| o.all_found_s.is_some()).count();
+        let to_all: Vec<(f64, bool)> = outcomes
+            .iter()
+            .map(|o| {
+                (
+                    o.all_found_s.unwrap_or(o.flight_time_s),
+                    o.all_found_s.is_some(),
+                )
+            })
+            .collect();
+        let per_run = |f: &dyn Fn(&RunOutcome) -> f64| {
+            mean(&outcomes.iter().map(|o| f(o)).collect::<Vec<_>>()).unwrap_or(0.0)
+        };
         Self {
             runs,
             found: found.len(),
@@ -107,6 +138,17 @@ impl StrategySummary {
                 .filter_map(|o| o.min_vertical_m)
                 .reduce(f64::min),
             targets_outside: outcomes.iter().map(|o| o.targets_outside).sum(),
+            survivors: outcomes.iter().map(|o| o.survivors).max().unwrap_or(1),
+            all_found,
+            all_found_rate: ratio(all_found, runs),
+            all_found_rate_ci95: wilson_interval(all_found, runs),
+            median_all_found_s: km_quantile(&to_all, 0.5),
+            p90_all_found_s: km_quantile(&to_all, 0.9),
+            mean_survivors_found: per_run(&|o| f64::from(o.survivors_found)),
+            mean_false_alarms: per_run(&|o| f64::from(o.false_alarms)),
+            mean_false_alarm_time_s: per_run(&|o| o.false_alarm_time_s),
+            mean_unconfirmed: per_run(&|o| f64::from(o.unconfirmed)),
+            false_finds: outcomes.iter().map(|o| u64::from(o.false_finds)).sum(),
         }
     }
 }

@@ -16,7 +16,7 @@ pub use lawn_mower::{
     CellRect, boustrophedon, lawn_mower_plan, quadrant_rect, weighted_lawn_mower_plan,
 };
 pub use moving_target::{Belief, BeliefParams};
-pub use strategy::{Context, ObserverPost, Sighting, Strategy, StrategyKind};
+pub use strategy::{Context, EMPTY_ZONE_MISS, ObserverPost, Sighting, Strategy, StrategyKind};
 pub use weight_based::{WeightField, weight_based_plan};
 pub use weights::{Quadrant, QuadrantPriority, Weights};
 
@@ -84,6 +84,21 @@ impl Waypoint {
 
 fn serialize_quadrant<S: serde::Serializer>(q: &Option<Quadrant>, s: S) -> Result<S::Ok, S::Error> {
     s.serialize_str(q.map_or("survivor", Quadrant::name))
+}
+
+/// The cells whose centre lies within `radius_m` of `centre` (a zone said to be empty), by
+/// index; at least the cell holding `centre`, when it is in the grid.
+pub(crate) fn cells_within(grid: &Grid, centre: Vec2, radius_m: f64) -> Vec<usize> {
+    let mut cells: Vec<usize> = (0..grid.cell_count())
+        .filter(|&i| grid.center(grid.cell_at_index(i)).distance(centre) <= radius_m)
+        .collect();
+    if let Some(cell) = grid.looked_cell(centre) {
+        let index = grid.index(cell);
+        if !cells.contains(&index) {
+            cells.push(index);
+        }
+    }
+    cells
 }
 
 /// A whole ordered plan over a grid.

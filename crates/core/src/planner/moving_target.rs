@@ -7,7 +7,7 @@
 //! detection per second of flight, judged at the time the drone would get there (an
 //! intercept, not a chase).
 
-use super::strategy::{Context, ObserverPost, SearchPlanner, Sighting};
+use super::strategy::{Context, EMPTY_ZONE_MISS, ObserverPost, SearchPlanner, Sighting};
 use super::{CellRect, Grid, PlanError, boustrophedon, weight_based_plan};
 use crate::geo::{Vec2, normalize_bearing_deg};
 use rand::{Rng, SeedableRng};
@@ -439,6 +439,22 @@ impl Belief {
         chance
     }
 
+    /// Nobody is within `radius_m` of `centre` at time `t` (the operator rejected a detection
+    /// there): each particle inside keeps `miss` of its weight, then the belief is
+    /// renormalised. Returns the share the zone held before.
+    pub fn emptied(&mut self, centre: Vec2, radius_m: f64, t: f64, miss: f64) -> f64 {
+        let miss = miss.clamp(0.0, 1.0);
+        let mut held = 0.0;
+        for p in &mut self.particles {
+            if p.position(t, &self.area).distance(centre) <= radius_m {
+                held += p.weight;
+                p.weight *= miss;
+            }
+        }
+        self.normalise();
+        held
+    }
+
     /// A second report: weight each hypothesis by how well it explains it (position within
     /// the report's uncertainty, heading within its spread), then resample the lucky ones,
     /// restarting them from where they were at the report.
@@ -829,6 +845,19 @@ impl SearchPlanner for MovingTargetPlanner {
             .map(|(index, _)| grid.center(grid.cell_at_index(index)))
     }
 
+    fn empty_zone(&mut self, grid: &Grid, centre: Vec2, radius_m: f64, ctx: &Context) {
+        if let Some(belief) = &mut self.belief {
+            let held = belief.emptied(centre, radius_m, ctx.now_s, EMPTY_ZONE_MISS);
+            self.evidence *= 1.0 - held * (1.0 - EMPTY_ZONE_MISS);
+        }
+        // Its cells count as looked at now, for the revisit rule and the background.
+        for index in super::cells_within(grid, centre, radius_m) {
+            if let Some(seen) = self.last_look_s.get_mut(index) {
+                *seen = ctx.now_s;
+            }
+        }
+    }
+
     fn looked(&mut self, grid: &Grid, centre: Vec2, ctx: &Context) {
         if let Some(belief) = &mut self.belief {
             self.evidence *= 1.0 - belief.looked(centre, grid.cell_m(), ctx.now_s);
@@ -1137,6 +1166,22 @@ mod tests {
             b.total()
         );
         assert!(1.0 - after_here > before_elsewhere);
+    }
+
+    #[test]
+    fn an_empty_zone_leaves_a_hundredth_of_its_mass_and_conserves_the_rest() {
+        let g = grid();
+        let s = sighting();
+        let mut b = Belief::from_sighting(&g, &s, BeliefParams::default());
+        let (centre, t) = (s.position, 5.0);
+        let before = b.mass_in(centre, 40.0, t);
+        assert!(before > 0.3, "{before}");
+        let held = b.emptied(centre, 30.0, t, EMPTY_ZONE_MISS);
+        assert!(held >= before * 0.5, "{held} {before}");
+        assert!((b.total() - 1.0).abs() < 1e-9);
+        // What is left inside is the miss share, renormalised: far under a camera's look.
+        let after = b.mass_in(centre, 20.0, t);
+        assert!(after < 0.02 * before, "{after} of {before}");
     }
 
     #[test]

@@ -82,6 +82,14 @@ impl SearchPlanner for ProbabilityPlanner {
             *p = 0.0;
         }
     }
+
+    fn empty_zone(&mut self, grid: &Grid, centre: Vec2, radius_m: f64, _ctx: &Context) {
+        for index in super::cells_within(grid, centre, radius_m) {
+            if let Some(p) = self.probability.get_mut(index) {
+                *p = 0.0;
+            }
+        }
+    }
 }
 
 #[cfg(test)]

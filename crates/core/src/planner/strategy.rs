@@ -64,11 +64,22 @@ pub trait Strategy: Send {
     /// The camera looked at the footprint around `centre` and found nobody.
     fn on_looked(&mut self, _centre: Vec2, _ctx: &Context) {}
 
+    /// The operator rejected a detection: nobody is within `radius_m` of `centre` now. A
+    /// strong empty look, far surer than the camera's own ([`EMPTY_ZONE_MISS`]): a planner
+    /// with a belief empties the zone, one with a map marks its cells searched. A route is
+    /// flown as planned (the paper's strategies have no belief to correct).
+    fn on_empty_zone(&mut self, _centre: Vec2, _radius_m: f64, _ctx: &Context) {}
+
     /// Whether a sighting changes where it flies (the lawn-mower's does not).
     fn acts_on_reports(&self) -> bool {
         true
     }
 }
+
+/// What is left of the belief inside a zone the operator said was empty (a rejected
+/// detection): they looked at the image, so the miss is far rarer than the camera's own
+/// (1 - 0.9), but not nil, since the detection's place is uncertain.
+pub const EMPTY_ZONE_MISS: f64 = 0.01;
 
 /// The strategies this crate ships, by their command-line and scenario-file names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -156,6 +167,8 @@ pub(super) trait SearchPlanner: Send {
     fn next(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2>;
     /// The camera saw nobody around `centre`.
     fn looked(&mut self, _grid: &Grid, _centre: Vec2, _ctx: &Context) {}
+    /// Nobody is within `radius_m` of `centre` ([`Strategy::on_empty_zone`]).
+    fn empty_zone(&mut self, _grid: &Grid, _centre: Vec2, _radius_m: f64, _ctx: &Context) {}
     /// What `next` would give, if already known.
     fn peek(&self) -> Option<Vec2> {
         None
@@ -242,6 +255,15 @@ impl Strategy for Patrolling {
     fn on_looked(&mut self, centre: Vec2, ctx: &Context) {
         if let (true, Some(search)) = (self.searching || self.planner_patrols, &mut self.search) {
             search.looked(&self.grid, centre, ctx);
+        }
+    }
+
+    fn on_empty_zone(&mut self, centre: Vec2, radius_m: f64, ctx: &Context) {
+        if !(centre.is_finite() && radius_m.is_finite() && radius_m > 0.0) {
+            return;
+        }
+        if let (true, Some(search)) = (self.searching || self.planner_patrols, &mut self.search) {
+            search.empty_zone(&self.grid, centre, radius_m, ctx);
         }
     }
 
@@ -385,5 +407,56 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn an_empty_zone_keeps_the_belief_planners_away_from_it() {
+        let grid = Grid::new(Vec2::ZERO, 600.0, 600.0, 18.0).unwrap();
+        let report = Vec2::new(300.0, 300.0);
+        let sighting = Sighting {
+            position: report,
+            heading_deg: 90.0,
+            time_s: 0.0,
+            speed_mps: Some(0.0),
+            position_sigma_m: None,
+            heading_sigma_deg: None,
+        };
+        let ctx = Context {
+            now_s: 0.0,
+            uav: Vec2::new(250.0, 300.0),
+            cruise_speed_mps: 12.0,
+        };
+        let radius = 30.0;
+        for kind in [
+            StrategyKind::ProbabilityBased,
+            StrategyKind::MovingTarget,
+            StrategyKind::MovingTargetPatrol,
+        ] {
+            let mut strategy = kind.build(grid.clone(), &[]);
+            strategy.on_sighting(&sighting, &ctx).unwrap();
+            // Without the zone, the first target is at the report.
+            let mut fresh = kind.build(grid.clone(), &[]);
+            fresh.on_sighting(&sighting, &ctx).unwrap();
+            let first = fresh.next_target(&ctx).unwrap();
+            assert!(
+                first.distance(report) <= radius,
+                "{}: {first:?}",
+                kind.name()
+            );
+            strategy.on_empty_zone(report, radius, &ctx);
+            let next = strategy.next_target(&ctx).unwrap();
+            assert!(
+                next.distance(report) > radius,
+                "{}: {next:?} is in the emptied zone",
+                kind.name()
+            );
+        }
+        // A non-finite zone is ignored, and a route is flown as planned.
+        let mut route = StrategyKind::WeightBased.build(grid.clone(), &[]);
+        route.on_sighting(&sighting, &ctx).unwrap();
+        route.on_empty_zone(Vec2::new(f64::NAN, 0.0), radius, &ctx);
+        route.on_empty_zone(report, radius, &ctx);
+        let first = route.next_target(&ctx).unwrap();
+        assert!(first.distance(report) <= 9.0 * 2f64.sqrt(), "{first:?}");
     }
 }
