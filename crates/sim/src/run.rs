@@ -67,6 +67,9 @@ pub struct RunOutcome {
     pub survivors_found: u32,
     /// When the last of them was found, if all were.
     pub all_found_s: Option<f64>,
+    /// When the camera first saw a survivor while searching: the first find, unless the
+    /// operator takes time to confirm it (or the drone was busy with another detection).
+    pub first_detection_s: Option<f64>,
     /// Detours flown for false alarms, and the time from each detection to the search going
     /// on again, summed.
     pub false_alarms: u32,
@@ -433,6 +436,7 @@ pub fn run_fleet_once(
         survivors: u32::try_from(survivor_count).unwrap_or(u32::MAX),
         survivors_found: 0,
         all_found_s: None,
+        first_detection_s: None,
         false_alarms: 0,
         false_alarm_time_s: 0.0,
         unconfirmed: 0,
@@ -551,8 +555,11 @@ pub fn run_fleet_once(
                     .find(|&(_, at)| !confirmer.ignores(at, now));
                 if let Some((what, at)) = question {
                     confirmer.start(what, at, now, &scenario.detection);
-                    if matches!(what, Seen::FalseAlarm(_)) {
-                        outcome.false_alarms += 1;
+                    match what {
+                        Seen::FalseAlarm(_) => outcome.false_alarms += 1,
+                        Seen::Survivor(_) => {
+                            outcome.first_detection_s.get_or_insert(now);
+                        }
                     }
                     if let Some(r) = recording.as_deref_mut() {
                         r.events.push(TraceEvent {
@@ -704,4 +711,140 @@ pub fn run_fleet_once(
         r.survivor_track.push(ground.survivors[0].position);
     }
     outcome
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Unconfirmed;
+
+    fn scenario(name: &str) -> Scenario {
+        match Scenario::load(name) {
+            Ok(s) => s,
+            Err(e) => panic!("{name}: {e}"),
+        }
+    }
+
+    fn runs(s: &Scenario, kind: StrategyKind, n: u64) -> Vec<RunOutcome> {
+        let grid = s.grid().unwrap();
+        (0..n)
+            .map(|run| run_once(s, &grid, kind, 1, run, None))
+            .collect()
+    }
+
+    #[test]
+    fn a_camera_that_never_detects_never_finds() {
+        let mut s = scenario("paper-ros-20x20-v0.6");
+        s.uav.detection_probability = 0.0;
+        s.uav.flight_time_s = 300.0;
+        for kind in [StrategyKind::LawnMower, StrategyKind::WeightBased] {
+            for o in runs(&s, kind, 5) {
+                assert!(!o.found && o.survivors_found == 0, "{o:?}");
+                assert!(o.first_detection_s.is_none() && o.time_to_find_s.is_none());
+            }
+        }
+    }
+
+    #[test]
+    fn the_defaults_find_at_first_sight_and_an_operator_delay_only_adds_to_it() {
+        // Two paths through the loop on the same worlds: the defaults (the operator answers
+        // at once: a detection is a find, as before the loop) and an operator who takes 15 s.
+        // The flight to the first detection is the same; the find comes the delay later.
+        let s = scenario("paper-table-1.1-v0.6");
+        assert!(!s.models_detections());
+        let mut slow = s.clone();
+        slow.detection.operator_delay_s = 15.0;
+        let kind = StrategyKind::WeightBased;
+        let (at_once, delayed) = (runs(&s, kind, 40), runs(&slow, kind, 40));
+        let mut found = 0;
+        for (a, d) in at_once.iter().zip(&delayed) {
+            assert_eq!(a.time_to_find_s, a.first_detection_s, "run {}", a.run);
+            assert_eq!(a.all_found_s, a.time_to_find_s);
+            assert_eq!((a.false_alarms, a.unconfirmed), (0, 0));
+            if let (Some(seen), Some(found_s)) = (d.first_detection_s, d.time_to_find_s) {
+                assert_eq!(Some(seen), a.first_detection_s, "run {}", a.run);
+                assert!((found_s - seen - 15.0).abs() < 1e-6, "run {}", a.run);
+                found += 1;
+            }
+        }
+        assert!(found >= 25, "{found} of 40 found");
+    }
+
+    #[test]
+    fn several_survivors_are_all_found_and_counted() {
+        // Three who do not move in the ROS area, a lawn-mower: every one is found, each
+        // confirmed after 5 s and hovered over for 10 s, and the run ends with the last.
+        let mut s = scenario("paper-ros-20x20-v0.6");
+        s.survivor.start_at_observer = false;
+        s.survivor.speed_mps = 0.0;
+        s.survivor.survivors = 3;
+        s.detection.operator_delay_s = 5.0;
+        s.detection.found_hover_s = 10.0;
+        assert!(s.models_detections());
+        for o in runs(&s, StrategyKind::LawnMower, 10) {
+            assert_eq!((o.survivors, o.survivors_found), (3, 3), "{o:?}");
+            let (first, all) = (o.time_to_find_s.unwrap(), o.all_found_s.unwrap());
+            // Each find after the first costs at least its confirm (5 s) and hover (10 s)...
+            // unless two were in view together, when the second waits for the first's.
+            assert!(all >= first + 5.0, "run {}: {first} then {all}", o.run);
+            assert!(o.found && o.first_detection_s.unwrap() + 5.0 <= first + 1e-6);
+        }
+        // The same worlds with one survivor find the first of them (the world's first
+        // survivor is drawn before the others): never later than with three.
+        let mut one = s.clone();
+        one.survivor.survivors = 1;
+        for (a, b) in runs(&one, StrategyKind::LawnMower, 10)
+            .iter()
+            .zip(runs(&s, StrategyKind::LawnMower, 10).iter())
+        {
+            assert!(a.found && b.time_to_find_s.unwrap() <= a.time_to_find_s.unwrap() + 1e-6);
+        }
+    }
+
+    #[test]
+    fn a_rejected_false_alarm_is_not_flown_to_again_within_the_ttl() {
+        // Plenty of false alarms in a small area the lawn-mower sweeps again and again, the
+        // survivor out of reach (a camera that never sees them). With the ttl longer than the
+        // flight, each place costs one detour at most; with no ttl, a place fires again on
+        // every pass.
+        let mut s = scenario("paper-ros-20x20-v0.6");
+        s.uav.detection_probability = 0.0;
+        s.uav.false_alarms_per_km2 = 20_000.0;
+        s.detection.operator_delay_s = 3.0;
+        s.detection.false_alarm_ttl_s = 10_000.0;
+        let mut forgetful = s.clone();
+        forgetful.detection.false_alarm_ttl_s = 0.0;
+        let grid = s.grid().unwrap();
+        for run in 0..4 {
+            let sites = false_alarm_sites(&s, 1, run).len() as u32;
+            let kept = run_once(&s, &grid, StrategyKind::LawnMower, 1, run, None);
+            let forgot = run_once(&forgetful, &grid, StrategyKind::LawnMower, 1, run, None);
+            assert!(sites >= 2, "run {run}: {sites} places");
+            assert!(kept.false_alarms <= sites, "run {run}: {kept:?}");
+            assert!(kept.false_alarms >= 1, "run {run}: {kept:?}");
+            assert!(
+                forgot.false_alarms > 2 * sites,
+                "run {run}: {} detours over {sites} places",
+                forgot.false_alarms
+            );
+            // Each detour the operator answered in 3 s: the time lost is about 3 s each (the
+            // flight's end may cut the last one short).
+            let per = kept.false_alarm_time_s / f64::from(kept.false_alarms);
+            assert!((2.0..3.2).contains(&per), "run {run}: {per} s a detour");
+        }
+    }
+
+    #[test]
+    fn nobody_answering_under_found_takes_false_alarms_for_survivors() {
+        let mut s = scenario("paper-ros-20x20-v0.6");
+        s.uav.detection_probability = 0.0;
+        s.uav.false_alarms_per_km2 = 20_000.0;
+        s.detection.operator_answers = false;
+        s.detection.confirm_timeout_s = 5.0;
+        s.detection.on_unconfirmed = Unconfirmed::Found;
+        let o = &runs(&s, StrategyKind::LawnMower, 1)[0];
+        // The mission believes its one survivor found, and ends: a false find, nobody found.
+        assert_eq!((o.false_finds, o.survivors_found), (1, 0), "{o:?}");
+        assert!(!o.found);
+    }
 }
