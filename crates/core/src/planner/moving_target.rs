@@ -1169,19 +1169,23 @@ mod tests {
     }
 
     #[test]
-    fn an_empty_zone_leaves_a_hundredth_of_its_mass_and_conserves_the_rest() {
+    fn an_empty_zone_divides_its_odds_by_a_hundred_and_conserves_the_mass() {
         let g = grid();
         let s = sighting();
         let mut b = Belief::from_sighting(&g, &s, BeliefParams::default());
         let (centre, t) = (s.position, 5.0);
-        let before = b.mass_in(centre, 40.0, t);
-        assert!(before > 0.3, "{before}");
+        // Near the report, most of the belief: a zone of 30 m holds most of it.
         let held = b.emptied(centre, 30.0, t, EMPTY_ZONE_MISS);
-        assert!(held >= before * 0.5, "{held} {before}");
+        assert!(held > 0.5 && held < 1.0, "{held}");
         assert!((b.total() - 1.0).abs() < 1e-9);
-        // What is left inside is the miss share, renormalised: far under a camera's look.
-        let after = b.mass_in(centre, 20.0, t);
-        assert!(after < 0.02 * before, "{after} of {before}");
+        // A miss of 1 changes nothing and tells what the zone holds now: its odds against
+        // the rest fell by the miss, 100 times (the rest renormalised up).
+        let now = b.emptied(centre, 30.0, t, 1.0);
+        let odds = |p: f64| p / (1.0 - p);
+        let ratio = odds(now) / odds(held);
+        assert!((ratio / EMPTY_ZONE_MISS - 1.0).abs() < 1e-6, "{ratio}");
+        // Far less than one of the camera's looks leaves (1 - 0.9 = 0.1).
+        assert!(ratio < 1.0 - BeliefParams::default().detection_probability);
     }
 
     #[test]
