@@ -3,11 +3,26 @@
 //! purpose: the simulator must not share the daemon's assumptions about what a mode means.
 
 /// Which autopilot the simulator plays.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Autopilot {
     Px4,
-    #[value(name = "ardupilot")]
     ArduCopter,
+}
+
+impl Autopilot {
+    pub const ALL: [Autopilot; 2] = [Autopilot::Px4, Autopilot::ArduCopter];
+
+    /// The name on the command line (`--flavour`), as the daemon's `[vehicle] flavour` says.
+    pub fn name(self) -> &'static str {
+        match self {
+            Autopilot::Px4 => "px4",
+            Autopilot::ArduCopter => "ardupilot",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|a| a.name() == name)
+    }
 }
 
 /// PX4: main mode in bits 16-23 of `custom_mode`, AUTO sub mode in bits 24-31.
@@ -149,18 +164,15 @@ impl Autopilot {
     }
 
     /// Whether this autopilot knows a message id (its CRC extra): a message it does not know
-    /// is not routed between its ports. ArduPilot is built with ardupilotmega.xml, PX4 with
-    /// its development set on top of common.xml.
+    /// is not routed between its ports. Both know common.xml (PX4 is built with its
+    /// development set on top of it, ArduPilot with ardupilotmega.xml), and neither knows
+    /// sarpilot's own messages. Of the frames the simulated ports carry (sarpilot's dialect,
+    /// common.xml and our own), that is all that tells them apart, so the autopilot's wider
+    /// sets are not compiled in.
     pub fn knows_message(self, id: u32) -> bool {
         use mavlink::Message;
-        match self {
-            Autopilot::Px4 => {
-                mavlink::dialects::common::MavMessage::default_message_from_id(id).is_some()
-            }
-            Autopilot::ArduCopter => {
-                mavlink::dialects::ardupilotmega::MavMessage::default_message_from_id(id).is_some()
-            }
-        }
+        sarpilot_mavlink::dialect::MavMessage::default_message_from_id(id).is_some()
+            && !sarpilot_mavlink::dialect::OWN_MESSAGE_IDS.contains(&id)
     }
 }
 
