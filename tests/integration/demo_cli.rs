@@ -17,7 +17,7 @@ fn the_demo_lands_in_every_scenario_and_finds_nearly_every_survivor() {
                 name.strip_suffix(".toml").map(str::to_string)
             })
             .collect();
-    assert_eq!(scenarios.len(), 19, "{scenarios:?}");
+    assert_eq!(scenarios.len(), 21, "{scenarios:?}");
     let mut runs: Vec<(String, &str)> = scenarios.iter().map(|s| (s.clone(), "50")).collect();
     runs.push(("paper-ros-18x18-v0.6".into(), "10"));
     // Side by side: each mostly waits on its simulated clock.
