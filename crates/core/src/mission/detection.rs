@@ -729,10 +729,12 @@ impl Mission {
         );
     }
 
-    /// The cells whose centres lie in the zone: the planner hears each as an empty look, and
-    /// the search counts them as searched. Returns how many.
+    /// The cells whose centres lie in the zone: the planner hears the operator's answer as a
+    /// strong empty look over the zone and each cell as looked at, and the search counts them
+    /// as searched. Returns how many.
     fn look_at_zone(&mut self, centre: Vec2, radius_m: f64, now: f64) -> usize {
         let ctx = self.context(now);
+        self.strategy.on_empty_zone(centre, radius_m, &ctx);
         let cells: Vec<_> = self
             .grid
             .searchable_cells()
