@@ -157,14 +157,14 @@ fn wait_for_phase_in(daemon: &Daemon, phases: &[&str]) -> serde_json::Value {
 fn a_false_alarm_rejected_through_mavproxy_is_dropped_and_the_search_finds_the_survivor() {
     let sim = VehicleSim::start("px4", &[]);
     let ground_port = crate::common::free_udp_port();
-    // A survivor on the patrol's first row, seen by the virtual camera when flown over; no
-    // observer reports them.
+    // A survivor halfway up the patrol, seen by the virtual camera when flown over (after the
+    // ground station has started and the false alarm is answered); no observer reports them.
     let daemon = Daemon::new(
         "detection-reject",
         &sim,
         &format!(
             "{SMALL_AREA}\n[ground]\nurl = \"udpin:127.0.0.1:{ground_port}\"\n\n\
-             [virtual_survivor]\nstart_m = [45.0, -81.0]\nheading_deg = 0.0\nspeed_mps = 0.0\n"
+             [virtual_survivor]\nstart_m = [45.0, 9.0]\nheading_deg = 0.0\nspeed_mps = 0.0\n"
         ),
     );
     let _running = Running(daemon.spawn());

@@ -176,9 +176,14 @@ fn the_ground_link_holds_against_junk_wrong_clocks_resends_and_floods() {
     let x = all[2]["sighting"]["position"]["x"].as_f64().expect("x");
     assert!((x - 90.0).abs() < 0.5, "not on the area's east edge: {x}");
 
-    // Three times as many observer ids as the table holds, then a new observer: heard.
+    // Three times as many observer ids as the table holds, then a new observer: heard. Each
+    // at its own place, so the mission acts on each (a repeat of a known sighting is refused).
     for observer in 100..124 {
-        station.send(&report(observer, 0.0, 0.0));
+        station.send(&report(
+            observer,
+            f64::from(observer - 100) * 3.0 - 30.0,
+            0.0,
+        ));
         assert_eq!(
             station.ack(MavCmd::MAV_CMD_USER_1),
             MavResult::MAV_RESULT_ACCEPTED,

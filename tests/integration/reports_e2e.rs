@@ -445,11 +445,17 @@ fn the_qgroundcontrol_actions_start_abort_and_resume_the_search() {
     daemon.wait_for_phase("preflight");
     let station = GroundStation::connect(ground_port);
 
-    for (action, phase) in actions.iter().zip(["patrol", "returning", "returning"]) {
+    // Start and abort act; a resume while flying home has nothing to resume, and says so.
+    let answers = [
+        ("patrol", MavResult::MAV_RESULT_ACCEPTED),
+        ("returning", MavResult::MAV_RESULT_ACCEPTED),
+        ("returning", MavResult::MAV_RESULT_DENIED),
+    ];
+    for (action, (phase, answer)) in actions.iter().zip(answers) {
         station.send(&command_of(action));
         assert_eq!(
             station.ack(MavCmd::MAV_CMD_USER_2),
-            MavResult::MAV_RESULT_ACCEPTED,
+            answer,
             "{}",
             action["label"]
         );
