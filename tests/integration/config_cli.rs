@@ -6,7 +6,7 @@ use std::process::Command;
 const BIN: &str = env!("CARGO_BIN_EXE_sarpilot");
 const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/deploy/sarpilot.toml");
 
-fn check(text: &str, env: &[(&str, &str)]) -> (i32, String, String) {
+pub(crate) fn check(text: &str, env: &[(&str, &str)]) -> (i32, String, String) {
     let dir = std::env::temp_dir().join(format!(
         "sarpilot-config-{}-{}",
         std::process::id(),

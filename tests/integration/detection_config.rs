@@ -1,36 +1,11 @@
 //! `[detection]` and `[search] survivors` in `sarpilot check-config`: good values pass, bad
 //! ones fail with exit 78 (EX_CONFIG) and a line naming the key.
 
-use std::process::Command;
-
-const BIN: &str = env!("CARGO_BIN_EXE_sarpilot");
-
-fn check(name: &str, text: &str, env: &[(&str, &str)]) -> (i32, String, String) {
-    let dir = std::env::temp_dir().join(format!(
-        "sarpilot-detection-config-{}-{name}",
-        std::process::id()
-    ));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("sarpilot.toml");
-    std::fs::write(&path, text).unwrap();
-    let mut command = Command::new(BIN);
-    command.args(["check-config", "--config", path.to_str().unwrap()]);
-    for (k, v) in env {
-        command.env(k, v);
-    }
-    let out = command.output().unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use crate::config_cli::check;
 
 #[test]
 fn detection_keys_and_survivors_are_checked() {
     let (code, stdout, stderr) = check(
-        "good",
         "[search]\nsurvivors = \"unknown\"\n[detection]\non_unconfirmed = \"hold\"\n\
          confirm_timeout_s = 30.0\n",
         &[],
@@ -38,7 +13,7 @@ fn detection_keys_and_survivors_are_checked() {
     assert_eq!(code, 0, "{stderr}");
     assert!(stdout.contains("survivors = \"unknown\""), "{stdout}");
     assert!(stdout.contains("on_unconfirmed = \"hold\""), "{stdout}");
-    let (code, stdout, stderr) = check("env", "", &[("SARPILOT__SEARCH__SURVIVORS", "3")]);
+    let (code, stdout, stderr) = check("", &[("SARPILOT__SEARCH__SURVIVORS", "3")]);
     assert_eq!(code, 0, "{stderr}");
     assert!(stdout.contains("survivors = 3"), "{stdout}");
     for (name, text, key) in [
@@ -76,8 +51,8 @@ fn detection_keys_and_survivors_are_checked() {
         ("many", "[search]\nsurvivors = 20000\n", "search.survivors"),
         ("word", "[search]\nsurvivors = \"several\"\n", "survivors"),
     ] {
-        let (code, _, stderr) = check(name, text, &[]);
-        assert_eq!(code, 78, "{text}: {stderr}");
+        let (code, _, stderr) = check(text, &[]);
+        assert_eq!(code, 78, "{name}: {text}: {stderr}");
         assert!(
             stderr.contains(key),
             "{text}: {stderr:?} does not name {key}"

@@ -4,84 +4,8 @@
 //! mission cannot act on refused with their reason.
 
 use crate::common::daemon::{Daemon, Running, SMALL_AREA, VehicleSim};
-use std::io::{BufRead, BufReader, Write};
-use std::process::{ChildStdin, Command, Stdio};
-use std::sync::mpsc::{Receiver, channel};
+use crate::common::mavproxy::Console;
 use std::time::{Duration, Instant};
-
-const MODULE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/deploy/mavproxy");
-
-/// MAVProxy's console, line by line.
-struct Console {
-    stdin: ChildStdin,
-    lines: Receiver<String>,
-    seen: Vec<String>,
-}
-
-impl Console {
-    /// MAVProxy on `udpout:127.0.0.1:port` with the sarpilot module loaded.
-    fn start(port: u16, state_dir: &std::path::Path) -> (Self, Running) {
-        let mut mavproxy = Command::new("python3")
-            .args([
-                "-m",
-                "MAVProxy.mavproxy",
-                &format!("--master=udpout:127.0.0.1:{port}"),
-                "--mav20",
-                "--state-basedir",
-                state_dir.to_str().expect("a UTF-8 path"),
-                "--default-modules=signing",
-                "--cmd",
-                "module load sarpilot",
-            ])
-            .env("PYTHONPATH", MODULE_DIR)
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("MAVProxy runs (bash .ci/setup installs it)");
-        let stdout = mavproxy.stdout.take().expect("stdout");
-        let stdin = mavproxy.stdin.take().expect("stdin");
-        let (sender, lines) = channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if sender.send(line.replace("MAV> ", "")).is_err() {
-                    break;
-                }
-            }
-        });
-        let console = Self {
-            stdin,
-            lines,
-            seen: Vec::new(),
-        };
-        (console, Running(mavproxy))
-    }
-
-    fn type_line(&mut self, line: &str) {
-        writeln!(self.stdin, "{line}").expect("MAVProxy reads its prompt");
-    }
-
-    /// Waits for a console line containing `text`; returns it.
-    fn wait_for(&mut self, text: &str, daemon: &Daemon) -> String {
-        let deadline = Instant::now() + Duration::from_secs(40);
-        while let Some(left) = deadline.checked_duration_since(Instant::now()) {
-            match self.lines.recv_timeout(left) {
-                Ok(line) => {
-                    self.seen.push(line.clone());
-                    if line.contains(text) {
-                        return line;
-                    }
-                }
-                Err(_) => break,
-            }
-        }
-        panic!(
-            "MAVProxy never printed {text:?}; it printed:\n{}\ndaemon log:\n{}",
-            self.seen.join("\n"),
-            daemon.log()
-        );
-    }
-}
 
 /// A detector's placed detections, once the daemon listens (its status arrives).
 struct Detector {
@@ -169,18 +93,23 @@ fn a_false_alarm_rejected_through_mavproxy_is_dropped_and_the_search_finds_the_s
     );
     let _running = Running(daemon.spawn());
     daemon.wait_for_phase("patrol");
-    let (mut console, _mavproxy) = Console::start(ground_port, &daemon.dir.join("mavproxy"));
-    console.wait_for("sarpilot: drone 1 heard", &daemon);
+    let (mut console, _mavproxy) = Console::start(
+        ground_port,
+        &daemon.dir.join("mavproxy"),
+        "module load sarpilot",
+    );
+    let log = || daemon.log();
+    console.wait_for("sarpilot: drone 1 heard", &log);
 
     // Commands the mission cannot act on: refused, with the reason printed.
     console.type_line("sar resume");
-    let resume = console.wait_for("operator resume: ", &daemon);
+    let resume = console.wait_for("operator resume: ", &log);
     assert!(
         resume.contains("denied (resume: nothing to resume (patrol))"),
         "{resume}"
     );
     console.type_line("sar confirm 9");
-    let confirm = console.wait_for("sarpilot: confirm 9: ", &daemon);
+    let confirm = console.wait_for("sarpilot: confirm 9: ", &log);
     assert!(
         confirm.contains("denied (confirm 9: no such detection)"),
         "{confirm}"
@@ -189,12 +118,12 @@ fn a_false_alarm_rejected_through_mavproxy_is_dropped_and_the_search_finds_the_s
     // A false alarm off the patrol's path: the drone goes to look and asks.
     let detector = Detector::open(&daemon);
     detector.send(1, -60.0, -60.0);
-    let asked = console.wait_for("sarpilot: detection 1: person 0.90", &daemon);
+    let asked = console.wait_for("sarpilot: detection 1: person 0.90", &log);
     assert!(asked.contains("sar reject 1"), "{asked}");
     assert!(asked.contains("+-5.0 m"), "{asked}");
     wait_for_phase_in(&daemon, &["confirming"]);
     console.type_line("sar reject 1");
-    console.wait_for("sarpilot: reject 1: accepted", &daemon);
+    console.wait_for("sarpilot: reject 1: accepted", &log);
     daemon.wait_for_log("detection 1 rejected by ground-link system 255");
 
     // Seen again inside its zone: logged and dropped, no new question.

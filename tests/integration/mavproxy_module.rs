@@ -4,48 +4,10 @@
 //! abort, and the phase changes the module prints from SEARCH_STATUS.
 
 use crate::common::daemon::{Daemon, Running, VehicleSim};
-use std::io::{BufRead, BufReader, Write};
-use std::process::{ChildStdin, Command, Stdio};
-use std::sync::mpsc::{Receiver, channel};
-use std::time::{Duration, Instant};
-
-const MODULE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/deploy/mavproxy");
+use crate::common::mavproxy::Console;
+use std::process::Command;
 // One word: MAVProxy splits its commands at spaces.
 const PASSPHRASE: &str = "flood-search-team-7";
-
-/// MAVProxy's console, line by line, and its prompt.
-struct Console {
-    stdin: ChildStdin,
-    lines: Receiver<String>,
-    seen: Vec<String>,
-}
-
-impl Console {
-    fn type_line(&mut self, line: &str) {
-        writeln!(self.stdin, "{line}").expect("MAVProxy reads its prompt");
-    }
-
-    /// Waits for a console line containing `text`; returns it.
-    fn wait_for(&mut self, text: &str, log: &dyn Fn() -> String) -> String {
-        let deadline = Instant::now() + Duration::from_secs(40);
-        while let Some(left) = deadline.checked_duration_since(Instant::now()) {
-            match self.lines.recv_timeout(left) {
-                Ok(line) => {
-                    self.seen.push(line.clone());
-                    if line.contains(text) {
-                        return line;
-                    }
-                }
-                Err(_) => break,
-            }
-        }
-        panic!(
-            "MAVProxy never printed {text:?}; it printed:\n{}\ndaemon log:\n{}",
-            self.seen.join("\n"),
-            log()
-        );
-    }
-}
 
 #[test]
 fn mavproxy_sends_signed_reports_and_an_abort_and_shows_the_phases() {
@@ -64,41 +26,11 @@ fn mavproxy_sends_signed_reports_and_an_abort_and_shows_the_phases() {
     let _running = Running(daemon.spawn());
     daemon.wait_for_phase("patrol");
 
-    let mut mavproxy = Command::new("python3")
-        .args([
-            "-m",
-            "MAVProxy.mavproxy",
-            &format!("--master=udpout:127.0.0.1:{ground_port}"),
-            "--mav20",
-            "--state-basedir",
-            daemon.dir.join("mavproxy").to_str().unwrap(),
-            "--default-modules=signing",
-            "--cmd",
-            &format!("signing key {PASSPHRASE}; module load sarpilot"),
-        ])
-        .env("PYTHONPATH", MODULE_DIR)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("MAVProxy runs (bash .ci/setup installs it)");
-    let stdout = mavproxy.stdout.take().expect("stdout");
-    let stdin = mavproxy.stdin.take().expect("stdin");
-    let _mavproxy = Running(mavproxy);
-    let (sender, lines) = channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            // The prompt shares the line with what follows it.
-            if sender.send(line.replace("MAV> ", "")).is_err() {
-                break;
-            }
-        }
-    });
-    let mut console = Console {
-        stdin,
-        lines,
-        seen: Vec::new(),
-    };
+    let (mut console, _mavproxy) = Console::start(
+        ground_port,
+        &daemon.dir.join("mavproxy"),
+        &format!("signing key {PASSPHRASE}; module load sarpilot"),
+    );
     let log = || daemon.log();
 
     let patrol = console.wait_for("sarpilot status: patrol", &log);

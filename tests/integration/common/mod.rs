@@ -2,6 +2,7 @@
 
 pub mod daemon;
 pub mod ground;
+pub mod mavproxy;
 
 use mavlink::MavHeader;
 use sarpilot::dialect::*;
