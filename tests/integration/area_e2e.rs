@@ -7,6 +7,7 @@
 
 use crate::common::daemon::{Daemon, VehicleSim};
 use crate::common::near_home;
+use crate::common::track::{TrackPoint, read_track};
 use crate::fence::{CIRCLE_EXCLUSION, Plan, VERTEX_INCLUSION, upload};
 use sarpilot::geo::Vec2;
 use std::time::{Duration, Instant};
@@ -61,28 +62,6 @@ report_at_s = 4.0
 "#,
         SURVIVOR.0, SURVIVOR.1
     )
-}
-
-/// One line of the simulated autopilot's flight track.
-struct TrackPoint {
-    time_s: f64,
-    at: Vec2,
-    up_m: f64,
-}
-
-fn read_track(path: &std::path::Path) -> Vec<TrackPoint> {
-    let text = std::fs::read_to_string(path).expect("vehicle-sim wrote its flight track");
-    text.lines()
-        .skip(1)
-        .filter_map(|line| {
-            let v: Vec<f64> = line.split(',').filter_map(|f| f.parse().ok()).collect();
-            (v.len() >= 5).then(|| TrackPoint {
-                time_s: v[0],
-                at: Vec2::new(v[2], v[1]),
-                up_m: v[3],
-            })
-        })
-        .collect()
 }
 
 /// Distance from `p` to the polygon's boundary, negative inside (even-odd rule).
@@ -143,20 +122,20 @@ fn a_mission_over_the_fence(flavour: &str) {
     let mast = Vec2::new(MAST.0, MAST.1);
     let mut closest = f64::INFINITY;
     for p in &airborne {
-        let outside = signed_distance(&L, p.at);
+        let outside = signed_distance(&L, p.at());
         assert!(
             outside < 2.0,
             "at {:.1} s the drone was {outside:.1} m outside the area at {:?}:\n{log}",
             p.time_s,
-            p.at
+            p.at()
         );
-        let clear = p.at.distance(mast) - MAST_RADIUS_M;
+        let clear = p.at().distance(mast) - MAST_RADIUS_M;
         closest = closest.min(clear);
         assert!(
             clear > NO_FLY_MARGIN_M / 2.0,
             "at {:.1} s the drone was {clear:.1} m from the mast's zone at {:?}:\n{log}",
             p.time_s,
-            p.at
+            p.at()
         );
     }
     eprintln!("{flavour}: closest to the mast's zone {closest:.1} m (margin {NO_FLY_MARGIN_M} m)");

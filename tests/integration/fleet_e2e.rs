@@ -6,6 +6,7 @@
 //! report signed with a wrong key is refused and counted.
 
 use crate::common::daemon::{Daemon, Running, VehicleSim};
+use crate::common::track::{TrackPoint, read_track};
 use crate::common::{free_tcp_port, near_home};
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::{BufRead, BufReader, Write};
@@ -273,38 +274,6 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
     for track in &tracks_paths {
         let _ = std::fs::remove_file(track);
     }
-}
-
-/// One line of a simulated autopilot's flight track, on the wall clock.
-struct TrackPoint {
-    unix_s: f64,
-    north_m: f64,
-    east_m: f64,
-    up_m: f64,
-    armed: bool,
-}
-
-impl TrackPoint {
-    fn airborne(&self) -> bool {
-        self.armed && self.up_m > 0.5
-    }
-}
-
-fn read_track(path: &std::path::Path) -> Vec<TrackPoint> {
-    let text = std::fs::read_to_string(path).expect("vehicle-sim wrote its flight track");
-    text.lines()
-        .skip(1)
-        .filter_map(|line| {
-            let v: Vec<f64> = line.split(',').filter_map(|f| f.parse().ok()).collect();
-            (v.len() == 6).then(|| TrackPoint {
-                unix_s: v[5],
-                north_m: v[1],
-                east_m: v[2],
-                up_m: v[3],
-                armed: v[4] > 0.5,
-            })
-        })
-        .collect()
 }
 
 /// The point of `track` nearest in time to `unix_s`, within a track period of it.

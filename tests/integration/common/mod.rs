@@ -3,6 +3,7 @@
 pub mod daemon;
 pub mod ground;
 pub mod mavproxy;
+pub mod track;
 
 use mavlink::MavHeader;
 use sarpilot::dialect::*;
