@@ -296,8 +296,16 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     }
     tasks.spawn(forward_vehicle_state(link.clone(), events.clone()));
     tasks.spawn(forward_link_status(link.clone(), events.clone()));
-    tasks.spawn(forward_return_profile(link.clone(), events.clone()));
-    tasks.spawn(forward_companion_loss(link.clone(), events.clone()));
+    tasks.spawn(on_each_link_up(
+        link.clone(),
+        events.clone(),
+        read_return_profile,
+    ));
+    tasks.spawn(on_each_link_up(
+        link.clone(),
+        events.clone(),
+        read_companion_loss,
+    ));
     if let Some(survivor) = config.virtual_survivor.clone() {
         tasks.spawn(virtual_survivor::play(
             survivor,
@@ -987,9 +995,14 @@ async fn forward_link_status(link: VehicleLink, events: mpsc::UnboundedSender<Ev
     }
 }
 
-/// Reads how the autopilot flies home from its parameters each time the link comes up (it
-/// may have been reconfigured, or replaced, while the link was down) and tells the mission.
-async fn forward_return_profile(link: VehicleLink, events: mpsc::UnboundedSender<Event>) {
+/// Each time the autopilot link comes up (the autopilot may have been reconfigured, or
+/// replaced, while it was down), reads something of the autopilot's with `read` and tells the
+/// mission what it says; `None` tells nothing.
+async fn on_each_link_up<F, Fut>(link: VehicleLink, events: mpsc::UnboundedSender<Event>, read: F)
+where
+    F: Fn(VehicleLink, crate::vehicle::Flavour) -> Fut,
+    Fut: std::future::Future<Output = Option<Event>>,
+{
     let mut status = link.status();
     status.mark_changed();
     loop {
@@ -1002,50 +1015,42 @@ async fn forward_return_profile(link: VehicleLink, events: mpsc::UnboundedSender
         let Some(flavour) = link.snapshot().flavour else {
             continue;
         };
-        match return_parameters::read_profile(&link, flavour).await {
-            Ok(profile) => {
-                if events.send(Event::ReturnProfile(profile)).is_err() {
-                    return;
-                }
-            }
-            Err(e) => log::warn!(
-                "could not read the autopilot's return parameters ({e}): the battery failsafe \
-                 assumes the slowest default return"
-            ),
+        if let Some(event) = read(link.clone(), flavour).await
+            && events.send(event).is_err()
+        {
+            return;
         }
     }
 }
 
-/// Reads what the autopilot does if the daemon dies, each time the link comes up, and tells
-/// the mission (which warns, tells the ground and holds an automatic start on a setting that
-/// would not bring the drone home).
-async fn forward_companion_loss(link: VehicleLink, events: mpsc::UnboundedSender<Event>) {
-    let mut status = link.status();
-    status.mark_changed();
-    loop {
-        if status.changed().await.is_err() {
-            return;
-        }
-        if *status.borrow_and_update() != LinkStatus::Up {
-            continue;
-        }
-        let Some(flavour) = link.snapshot().flavour else {
-            continue;
-        };
-        let verdict = match crate::vehicle::companion_loss::read(&link, flavour).await {
-            Ok(verdict) => verdict,
-            Err(e) => crate::mission::CompanionLoss::stays_out(
-                format!(
-                    "could not read the autopilot's companion-loss parameters ({e}): nothing \
-                     says it would come home if sarpilot dies"
-                ),
-                "check its parameters",
-            ),
-        };
-        if events.send(Event::CompanionLoss(verdict)).is_err() {
-            return;
+/// How the autopilot flies home, from its parameters.
+async fn read_return_profile(link: VehicleLink, flavour: crate::vehicle::Flavour) -> Option<Event> {
+    match return_parameters::read_profile(&link, flavour).await {
+        Ok(profile) => Some(Event::ReturnProfile(profile)),
+        Err(e) => {
+            log::warn!(
+                "could not read the autopilot's return parameters ({e}): the battery failsafe \
+                 assumes the slowest default return"
+            );
+            None
         }
     }
+}
+
+/// What the autopilot does if the daemon dies (the mission warns, tells the ground and holds
+/// an automatic start on a setting that would not bring the drone home).
+async fn read_companion_loss(link: VehicleLink, flavour: crate::vehicle::Flavour) -> Option<Event> {
+    let verdict = match crate::vehicle::companion_loss::read(&link, flavour).await {
+        Ok(verdict) => verdict,
+        Err(e) => crate::mission::CompanionLoss::stays_out(
+            format!(
+                "could not read the autopilot's companion-loss parameters ({e}): nothing \
+                 says it would come home if sarpilot dies"
+            ),
+            "check its parameters",
+        ),
+    };
+    Some(Event::CompanionLoss(verdict))
 }
 
 /// The on-board operator's signals: SIGUSR1 aborts the search (return home), SIGUSR2
