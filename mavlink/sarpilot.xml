@@ -39,6 +39,7 @@
       <entry value="1" name="SARPILOT_DETECTION_UNCONFIRMED"><description>Nobody answered in time; it may still be answered by id.</description></entry>
       <entry value="2" name="SARPILOT_DETECTION_CONFIRMED"><description>Confirmed: a survivor.</description></entry>
       <entry value="3" name="SARPILOT_DETECTION_REJECTED"><description>Rejected: a false alarm.</description></entry>
+      <entry value="4" name="SARPILOT_DETECTION_QUEUED"><description>It came while another was asked about: asked next; it may be answered by id before.</description></entry>
     </enum>
   </enums>
   <messages>

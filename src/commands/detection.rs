@@ -67,13 +67,24 @@ pub fn run(args: &DetectionArgs) -> Result<()> {
     tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?
-        .block_on(send(a, code, verb, signing))
+        .block_on(send(&a.via, a.target_system, a.id, code, signing))?;
+    println!("{verb} {}: accepted by the drone", a.id);
+    Ok(())
 }
 
-async fn send(a: &AnswerArgs, code: f32, verb: &str, signing: Signing) -> Result<()> {
-    let mut connection = mavlink::connect_async::<Message>(&a.via)
+/// The operator's answer to detection `id` over the radio at `via`, as a ground station
+/// sends it: confirmed (`true`) or rejected. Ok once the drone ACCEPTED it; the refusal and
+/// its reason otherwise. The demo's operator answers through it too.
+pub async fn answer(via: &str, target_system: u8, id: u32, confirm: bool) -> Result<()> {
+    let code = if confirm { 5.0 } else { 6.0 };
+    send(via, target_system, id, code, Signing::none()).await
+}
+
+async fn send(via: &str, target_system: u8, id: u32, code: f32, signing: Signing) -> Result<()> {
+    let verb = if code == 5.0 { "confirm" } else { "reject" };
+    let mut connection = mavlink::connect_async::<Message>(via)
         .await
-        .with_context(|| format!("opening {}", a.via))?;
+        .with_context(|| format!("opening {via}"))?;
     connection.set_protocol_version(mavlink::MavlinkVersion::V2);
     let header = mavlink::MavHeader {
         system_id: GROUND_SYSTEM_ID,
@@ -82,9 +93,9 @@ async fn send(a: &AnswerArgs, code: f32, verb: &str, signing: Signing) -> Result
     };
     let command = Message::COMMAND_INT(COMMAND_INT_DATA {
         param1: code,
-        param2: a.id as f32,
+        param2: id as f32,
         command: MavCmd::MAV_CMD_USER_2,
-        target_system: a.target_system,
+        target_system,
         target_component: ONBOARD_COMPONENT_ID,
         frame: MavFrame::MAV_FRAME_GLOBAL,
         ..Default::default()
@@ -126,18 +137,14 @@ async fn send(a: &AnswerArgs, code: f32, verb: &str, signing: Signing) -> Result
         })
         .await;
         match answer {
-            Ok(Ok((MavResult::MAV_RESULT_ACCEPTED, _))) => {
-                println!("{verb} {}: accepted by the drone", a.id);
-                return Ok(());
-            }
+            Ok(Ok((MavResult::MAV_RESULT_ACCEPTED, _))) => return Ok(()),
             Ok(Ok((result, reason))) => bail!(
-                "{verb} {}: refused by the drone: {result:?}{}",
-                a.id,
+                "{verb} {id}: refused by the drone: {result:?}{}",
                 reason.map(|r| format!(" ({r})")).unwrap_or_default()
             ),
             Ok(Err(e)) => return Err(e),
             Err(_elapsed) => continue,
         }
     }
-    bail!("no COMMAND_ACK from {} after 3 attempts", a.via)
+    bail!("no COMMAND_ACK from {via} after 3 attempts")
 }

@@ -137,6 +137,36 @@ impl Default for IpcConfig {
     }
 }
 
+/// The world of one run of a simulator scenario, played beside the daemon (`sarpilot demo`):
+/// the scenario's survivors and observers, their reports, its false alarms and its camera
+/// rule, stepped as `sim` steps them (`sim::Stage`), so that the daemon flies over the very
+/// world `sim --seed --run` does. The scenario's area must be the one the daemon searches,
+/// with home at the scenario's take-off point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VirtualWorldConfig {
+    /// A shipped scenario's name, or a scenario file (`.toml`).
+    pub scenario: String,
+    /// Which world: as `sim --seed N` and the run's number.
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub run: u64,
+    /// Survivors in the world; the scenario's number when absent.
+    #[serde(default)]
+    pub survivors: Option<u32>,
+    /// In a fleet of `fleet_size` drones, observer k calls the drone of rank k mod
+    /// `fleet_size` (as in `sim --drones`); this drone's rank, from 0.
+    #[serde(default)]
+    pub drone_rank: u32,
+    #[serde(default = "one_u32")]
+    pub fleet_size: u32,
+}
+
+fn one_u32() -> u32 {
+    1
+}
+
 /// A simulated survivor and observer for field tests and the demo, as in the paper's physical
 /// tests: seen by the camera when inside the footprint, reported by the observer when inside
 /// its circle.
@@ -388,6 +418,7 @@ pub struct DaemonConfig {
     #[serde(default)]
     pub detection: crate::mission::DetectionConfig,
     pub virtual_survivor: Option<VirtualSurvivorConfig>,
+    pub virtual_world: Option<VirtualWorldConfig>,
 }
 
 fn key_error(error: config::ConfigError) -> ConfigError {
@@ -759,6 +790,31 @@ impl DaemonConfig {
                 0.0,
                 180.0,
             )?;
+        }
+        if let Some(world) = &self.virtual_world {
+            if let Err(e) = crate::sim::Scenario::load(&world.scenario) {
+                return Err(invalid("virtual_world.scenario", &e.to_string()));
+            }
+            if let Some(n) = world.survivors
+                && !(1..=100).contains(&n)
+            {
+                return Err(invalid(
+                    "virtual_world.survivors",
+                    "must be between 1 and 100",
+                ));
+            }
+            if !(1..=64).contains(&world.fleet_size) || world.drone_rank >= world.fleet_size {
+                return Err(invalid(
+                    "virtual_world.drone_rank",
+                    "must be below fleet_size, which is 1 to 64",
+                ));
+            }
+            if self.virtual_survivor.is_some() {
+                return Err(invalid(
+                    "virtual_world",
+                    "plays its own survivors: not with [virtual_survivor]",
+                ));
+            }
         }
         self.camera.validate()?;
         if self.fleet.enabled {

@@ -13,7 +13,7 @@ mod virtual_survivor;
 pub use clock::Clock;
 pub use config::{
     CameraConfig, ConfigError, ControlConfig, DaemonConfig, ENV_PREFIX, GroundConfig, IpcConfig,
-    ShutdownAction, StateConfig, VehicleConfig, VirtualSurvivorConfig,
+    ShutdownAction, StateConfig, VehicleConfig, VirtualSurvivorConfig, VirtualWorldConfig,
 };
 pub use inputs::{InputCounters, InputGate};
 pub use state_store::{Loaded, RecordWriter, StateStore};
@@ -68,8 +68,19 @@ pub enum HostEvent {
     Phase { time_s: f64, phase: Phase },
     /// The camera (or the virtual survivor) found the survivor, at this place (mission frame).
     Found { time_s: f64, at: Vec2 },
-    /// Where the virtual survivor is (mission frame), once a second.
-    Survivor { time_s: f64, at: Vec2 },
+    /// Where each virtual survivor is (mission frame), once a second.
+    Survivor {
+        time_s: f64,
+        index: usize,
+        at: Vec2,
+    },
+    /// The virtual world's camera told the mission of a detection here (mission frame):
+    /// a survivor, or a false alarm. What the operator the demo plays knows.
+    Sighted {
+        time_s: f64,
+        at: Vec2,
+        survivor: bool,
+    },
 }
 
 /// How a run ended.
@@ -306,6 +317,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         events.clone(),
         read_companion_loss,
     ));
+    let (mission_view, mission_seen) = watch::channel(virtual_survivor::MissionView::default());
     if let Some(survivor) = config.virtual_survivor.clone() {
         tasks.spawn(virtual_survivor::play(
             survivor,
@@ -315,6 +327,18 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
             clock.clone(),
             options.events.clone(),
             options.time_scale,
+            mission_seen.clone(),
+        ));
+    }
+    if let Some(world) = config.virtual_world.clone() {
+        tasks.spawn(virtual_survivor::play_world(
+            world,
+            link.clone(),
+            events.clone(),
+            clock.clone(),
+            options.events.clone(),
+            options.time_scale,
+            mission_seen,
         ));
     }
     let hold_on_shutdown = config.control.on_shutdown == ShutdownAction::Hold;
@@ -339,6 +363,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         options,
         found: None,
         survivors_told: 0,
+        mission_view,
         operations: tokio::task::JoinSet::new(),
         take_off: None,
         fleet,
@@ -392,6 +417,8 @@ struct Host {
     found: Option<(f64, Vec2)>,
     /// Survivors told to the follower so far.
     survivors_told: usize,
+    /// The mission as the virtual camera's host reads it.
+    mission_view: watch::Sender<virtual_survivor::MissionView>,
     /// Commands in flight (take-off, return, land), each reporting back by an event.
     operations: tokio::task::JoinSet<()>,
     /// The take-off, stopped if the mission returns, lands or holds meanwhile (it would hand
@@ -462,6 +489,7 @@ impl Host {
                 self.gate.answer(id, answer);
             }
             self.tell_survivors();
+            self.show_mission();
             // Reports are checked against the area flown.
             if self.mission.area_ready()
                 && self.area_fingerprint != Some(self.mission.area_fingerprint())
@@ -657,6 +685,24 @@ impl Host {
             self.found.get_or_insert((time_s, at));
             self.tell(HostEvent::Found { time_s, at });
         }
+    }
+
+    /// The mission's phase and survivors, for the virtual camera: it detects while the
+    /// mission searches (patrol, dash, search), as the simulator's host counts a look.
+    fn show_mission(&self) {
+        let searching = matches!(
+            self.mission.phase(),
+            Phase::Patrol | Phase::Dash | Phase::Search
+        );
+        let survivors = self.mission.survivors();
+        self.mission_view.send_if_modified(|view| {
+            if view.searching == searching && view.survivors.len() == survivors.len() {
+                return false;
+            }
+            view.searching = searching;
+            view.survivors = survivors.iter().map(|s| s.position).collect();
+            true
+        });
     }
 
     /// Tells the follower of the flight, if there is one.

@@ -3,7 +3,7 @@
 //! module on the drone's radio link answering it (or nobody answering), and the commands the
 //! mission cannot act on refused with their reason.
 
-use crate::common::daemon::{Daemon, Running, SMALL_AREA, VehicleSim};
+use crate::common::daemon::{Daemon, Running, SMALL_AREA, VehicleSim, wait_with_timeout};
 use crate::common::mavproxy::Console;
 use std::time::{Duration, Instant};
 
@@ -166,4 +166,141 @@ fn an_unanswered_detection_under_the_default_policy_is_recorded_and_the_patrol_g
     detector.send(2, 31.0, 29.0);
     daemon.wait_for_log("is detection 1 again (unconfirmed): dropped");
     assert_eq!(phase(&daemon).as_deref(), Some("patrol"));
+}
+
+/// A small field with two survivors standing in it, for the daemon's virtual world.
+const TWO_STANDING: &str = r#"
+name = "two-standing"
+description = "two survivors standing in a 144 m x 36 m field"
+[area]
+width_m = 144
+height_m = 36
+[uav]
+start_m = [9.0, 9.0]
+max_speed_mps = 12
+max_accel_mps2 = 3
+altitude_m = 10
+fov_deg = 90
+footprint_m = 18
+flight_time_s = 900
+[survivor]
+speed_mps = 0.0
+survivors = 2
+[observers]
+count = 0
+radius_m = 30
+"#;
+
+/// The detection the drone asks about now, from its record.
+fn asking(daemon: &Daemon, not: &[u64]) -> u64 {
+    let deadline = Instant::now() + Duration::from_secs(90);
+    loop {
+        if let Some(record) = daemon.record()
+            && let Some(id) = record["detections"].as_array().and_then(|ds| {
+                ds.iter()
+                    .filter(|d| d["state"] == "confirming")
+                    .filter_map(|d| d["id"].as_u64())
+                    .find(|id| !not.contains(id))
+            })
+        {
+            return id;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no question asked; log:\n{}",
+            daemon.log()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn confirm(id: u64, ground_port: u16) {
+    let out = std::process::Command::new(crate::common::daemon::BIN)
+        .args([
+            "detection",
+            "confirm",
+            &id.to_string(),
+            "--via",
+            &format!("udpout:127.0.0.1:{ground_port}"),
+        ])
+        .output()
+        .expect("sarpilot detection runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn survivors_recorded(daemon: &Daemon) -> usize {
+    daemon
+        .record()
+        .and_then(|r| r["survivors"].as_array().map(Vec::len))
+        .unwrap_or(0)
+}
+
+#[test]
+fn two_survivors_found_and_confirmed_in_one_flight_and_the_first_outlives_a_kill_9() {
+    // ArduPilot's GUIDED holds the last target while the daemon is dead.
+    let sim = VehicleSim::start("ardupilot", &[]);
+    let ground_port = crate::common::free_udp_port();
+    let scenario_file = std::env::temp_dir().join(format!(
+        "sarpilot-two-standing-{}.toml",
+        std::process::id()
+    ));
+    std::fs::write(&scenario_file, TWO_STANDING).unwrap();
+    // A world whose two survivors stand apart (two detections, not one seen twice).
+    let scenario = sarpilot::sim::Scenario::parse(TWO_STANDING).unwrap();
+    let run = (0..100)
+        .find(|&run| {
+            let world = sarpilot::sim::world(&scenario, 1, run);
+            world.survivor.position.distance(world.others[0].position) > 40.0
+        })
+        .expect("a world with the two apart");
+    let daemon = Daemon::new(
+        "two-survivors",
+        &sim,
+        &format!(
+            "[search]\norigin_m = [-9.0, -9.0]\nwidth_m = 144.0\nheight_m = 36.0\n\
+             cell_m = 18.0\naltitude_m = 10.0\nacceptance_radius_m = 3.0\n\
+             found_hover_s = 6.0\nsurvivors = 2\n\n\
+             [ground]\nurl = \"udpin:127.0.0.1:{ground_port}\"\n\n\
+             [virtual_world]\nscenario = \"{}\"\nseed = 1\nrun = {run}\n",
+            scenario_file.display()
+        ),
+    );
+    // The search goes on after a restart.
+    let text = std::fs::read_to_string(&daemon.config)
+        .unwrap()
+        .replace("[state]\n", "[state]\nresume = \"search\"\n");
+    std::fs::write(&daemon.config, text).unwrap();
+
+    let mut first_life = Running(daemon.spawn());
+    let first = asking(&daemon, &[]);
+    confirm(first, ground_port);
+    // Killed in the hover over the first (6 s): no question is asked meanwhile.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while survivors_recorded(&daemon) < 1 {
+        assert!(Instant::now() < deadline, "not recorded:\n{}", daemon.log());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = first_life.0.kill(); // SIGKILL
+    let _ = first_life.0.wait();
+    assert_eq!(survivors_recorded(&daemon), 1);
+
+    let mut second_life = daemon.spawn();
+    daemon.wait_for_log("found a mission record");
+    // The first survivor is still in the record, and the search goes on for the second.
+    let second = asking(&daemon, &[first]);
+    let record = daemon.record().expect("a record");
+    assert_eq!(record["survivors"].as_array().map(Vec::len), Some(1), "{record}");
+    assert_eq!(record["survivors"][0]["id"].as_u64(), Some(first), "{record}");
+    confirm(second, ground_port);
+    let finished = wait_with_timeout(&mut second_life, Duration::from_secs(120));
+    let log = daemon.log();
+    let _ = std::fs::remove_file(&scenario_file);
+    assert!(finished, "the mission did not end:\n{log}");
+    assert!(log.contains("all 2 survivors found"), "{log}");
+    assert!(log.contains("-> landed"), "{log}");
+    assert_eq!(log.matches("confirmed by ground-link").count(), 2, "{log}");
 }

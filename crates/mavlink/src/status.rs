@@ -57,6 +57,7 @@ impl GroundDetection {
                 }
                 DetectionState::Confirmed => SarpilotDetectionState::SARPILOT_DETECTION_CONFIRMED,
                 DetectionState::Rejected => SarpilotDetectionState::SARPILOT_DETECTION_REJECTED,
+                DetectionState::Queued => SarpilotDetectionState::SARPILOT_DETECTION_QUEUED,
             },
         }
     }

@@ -84,36 +84,18 @@ pub enum Answer {
     Over { seen: Seen, lost_s: f64 },
 }
 
-/// One drone's side of the loop: its detour, the zones it ignores, and which false alarms
-/// its camera has in view (a place sets the detector off as it comes into view, once).
+/// Which false alarms one drone's camera has in view: a place sets the detector off as it
+/// comes into view, once.
 #[derive(Debug, Clone, Default)]
-pub struct Confirmer {
-    pub detour: Option<Detour>,
-    /// Zones not flown to again: centre, radius and until when.
-    zones: Vec<(Vec2, f64, f64)>,
+pub struct View {
     in_view: Vec<bool>,
-    /// Unanswered survivors whose answer comes after the drone gave up waiting: the answer
-    /// still records them (when it comes), though the drone has gone on.
-    late: Vec<(f64, Seen, Vec2)>,
 }
 
-impl Confirmer {
+impl View {
     pub fn new(false_alarm_sites: usize) -> Self {
         Self {
             in_view: vec![false; false_alarm_sites],
-            ..Self::default()
         }
-    }
-
-    pub fn busy(&self) -> bool {
-        self.detour.is_some()
-    }
-
-    /// Whether a detection at `at` falls in a zone still ignored at `now`.
-    pub fn ignores(&self, at: Vec2, now: f64) -> bool {
-        self.zones
-            .iter()
-            .any(|&(centre, radius, until)| now < until && at.distance(centre) <= radius)
     }
 
     /// The false alarms that came into the camera's view this step, first to last. Call it
@@ -133,6 +115,30 @@ impl Confirmer {
             }
             *was = now_in;
         }
+    }
+}
+
+/// One drone's side of the loop: its detour and the zones it ignores.
+#[derive(Debug, Clone, Default)]
+pub struct Confirmer {
+    pub detour: Option<Detour>,
+    /// Zones not flown to again: centre, radius and until when.
+    zones: Vec<(Vec2, f64, f64)>,
+    /// Unanswered survivors whose answer comes after the drone gave up waiting: the answer
+    /// still records them (when it comes), though the drone has gone on.
+    late: Vec<(f64, Seen, Vec2)>,
+}
+
+impl Confirmer {
+    pub fn busy(&self) -> bool {
+        self.detour.is_some()
+    }
+
+    /// Whether a detection at `at` falls in a zone still ignored at `now`.
+    pub fn ignores(&self, at: Vec2, now: f64) -> bool {
+        self.zones
+            .iter()
+            .any(|&(centre, radius, until)| now < until && at.distance(centre) <= radius)
     }
 
     /// Starts the detour for a detection at `at`.
@@ -331,7 +337,7 @@ mod tests {
         let s = scenario();
         let camera = Camera::new(&s);
         let sites = [Vec2::new(100.0, 100.0)];
-        let mut c = Confirmer::new(sites.len());
+        let mut c = View::new(sites.len());
         let mut fired = Vec::new();
         for x in 0..40 {
             // Across it at 1 m a step, the footprint 18 m wide: in view for 19 steps.
@@ -348,7 +354,7 @@ mod tests {
     fn a_rejected_false_alarm_is_ignored_within_the_ttl_and_the_search_resumes() {
         let config = config(20.0);
         let at = Vec2::new(50.0, 50.0);
-        let mut c = Confirmer::new(1);
+        let mut c = Confirmer::default();
         c.start(Seen::FalseAlarm(0), at, 100.0, &config);
         let answers = fly(&mut c, &config, 100.0, at);
         let rejected = answers
@@ -373,7 +379,7 @@ mod tests {
         let mut config = config(200.0);
         config.confirm_timeout_s = 30.0;
         let at = Vec2::new(50.0, 50.0);
-        let mut c = Confirmer::new(0);
+        let mut c = Confirmer::default();
         c.start(Seen::Survivor(0), at, 0.0, &config);
         let answers = fly(&mut c, &config, 0.0, at);
         assert!(
@@ -426,7 +432,7 @@ mod tests {
         config.operator_answers = false;
         config.confirm_timeout_s = 10.0;
         let at = Vec2::new(50.0, 50.0);
-        let mut c = Confirmer::new(0);
+        let mut c = Confirmer::default();
         c.start(Seen::FalseAlarm(0), at, 0.0, &config);
         let mut out = Vec::new();
         // 20 s away from the point (or at the wrong height): no timeout yet.

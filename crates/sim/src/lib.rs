@@ -11,6 +11,7 @@ pub mod pair;
 pub mod run;
 pub mod scenario;
 pub mod sitl;
+pub mod stage;
 pub mod stats;
 
 pub use bus::BusParams;
@@ -19,6 +20,7 @@ pub use run::{
     World, run_fleet_once, run_once, world,
 };
 pub use scenario::{BUILT_IN, Scenario, ScenarioError};
+pub use stage::Stage;
 pub use stats::StrategySummary;
 
 use rayon::prelude::*;

@@ -1,15 +1,15 @@
 //! One seeded run of one strategy in one scenario, flown by the mission through `Pair`.
 
 use crate::bus::{Bus, BusParams};
-use crate::detect::{Answer, Confirmer, Seen, false_alarm_sites};
-use crate::models::{Camera, Observer, Survivor};
-use crate::pair::{Ground, Pair, VIEW_EVERY_S};
+use crate::detect::{Answer, Confirmer, Seen};
+use crate::models::{Observer, Survivor};
+use crate::pair::{Pair, VIEW_EVERY_S};
 use crate::scenario::Scenario;
+use crate::stage::{Stage, observer_configs};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sarpilot_core::fleet::{FleetNews, FleetSettings};
 use sarpilot_core::geo::Vec2;
-use sarpilot_core::mission::ObserverConfig;
 use sarpilot_core::planner::{Cell, Grid, StrategyKind};
 use serde::Serialize;
 use std::collections::HashMap;
@@ -317,44 +317,18 @@ pub fn run_fleet_once(
     run: u64,
     mut recording: Option<&mut Recording>,
 ) -> RunOutcome {
-    let World {
-        survivor,
-        others,
-        observers,
-        mut rng,
-    } = world(scenario, seed, run);
-    let survivors: Vec<Survivor> = std::iter::once(survivor).chain(others).collect();
-    let survivor_count = survivors.len();
-    let sites = false_alarm_sites(scenario, seed, run);
-    // Detection draws come from their own stream so they do not shift the world's.
-    let mut detection_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_DE7E_C7ED);
-    detection_rng.set_stream(run);
-    if let Some(r) = recording.as_deref_mut() {
-        r.observers = observers.iter().map(|o| o.position).collect();
-    }
-    let area = match scenario.area() {
-        Ok(area) => area,
+    let mut stage = match Stage::new(scenario, seed, run, fleet.drones.max(1)) {
+        Ok(stage) => stage,
         Err(e) => unreachable!("a valid scenario has a valid area: {e}"),
     };
-    let mut ground = Ground {
-        scenario,
-        area,
-        found: vec![false; survivors.len()],
-        survivors,
-        observers,
-        pending: Vec::new(),
-    };
+    let survivor_count = stage.survivors().len();
+    if let Some(r) = recording.as_deref_mut() {
+        r.observers = stage.observers().iter().map(|o| o.position).collect();
+    }
     // The mission knows where the observers stand, as a team's configuration would list them.
     let home = Vec2::new(scenario.uav.start_m[0], scenario.uav.start_m[1]);
     let mut config = crate::pair::mission_config(scenario, grid, kind);
-    config.search.observers = ground
-        .observers
-        .iter()
-        .map(|o| ObserverConfig {
-            position_m: [o.position.x - home.x, o.position.y - home.y],
-            radius_m: o.radius_m,
-        })
-        .collect();
+    config.search.observers = observer_configs(stage.observers(), home);
     let drones = fleet.drones.max(1);
     let mut pairs: Vec<Pair> = (0..drones)
         .map(|index| {
@@ -401,15 +375,12 @@ pub fn run_fleet_once(
     let steps = (scenario.uav.flight_time_s / dt).ceil() as u64;
     let view_every = ((VIEW_EVERY_S / dt).round() as u64).max(1);
     let track_every = ((1.0 / dt).round() as u64).max(1);
-    let u = &scenario.uav;
-    let detect_per_step = 1.0 - (1.0 - u.detection_probability).powf(u.looks_per_s * dt);
-    let camera = Camera::new(scenario);
     let detection = &scenario.detection;
     let confirm_altitude_m = scenario.confirm_altitude_m();
     let acceptance_m = config.search.acceptance_radius_m;
     // The zone a false alarm leaves alone: the footprint the hold over it looked at.
     let zone_m = scenario.footprint_m() / 2.0;
-    let mut confirmers: Vec<Confirmer> = (0..drones).map(|_| Confirmer::new(sites.len())).collect();
+    let mut confirmers: Vec<Confirmer> = (0..drones).map(|_| Confirmer::default()).collect();
     let (mut fired, mut answers) = (Vec::new(), Vec::new());
 
     let mut outcome = RunOutcome {
@@ -462,7 +433,7 @@ pub fn run_fleet_once(
                 }
             }
         }
-        for report in ground.step(now, dt, &mut rng) {
+        for report in stage.step(now) {
             outcome.reports += 1;
             if outcome.first_report_s.is_none() {
                 outcome.first_report_s = Some(now);
@@ -519,7 +490,7 @@ pub fn run_fleet_once(
             && let Some(r) = recording.as_deref_mut()
         {
             r.uav_track.push(pairs[0].position());
-            r.survivor_track.push(ground.survivors[0].position);
+            r.survivor_track.push(stage.survivors()[0].position);
         }
         for (index, pair) in pairs.iter_mut().enumerate() {
             // The camera looks down from the air; a look may miss (detection probability).
@@ -531,27 +502,12 @@ pub fn run_fleet_once(
                 // A return or a failsafe ends a detour as it ends the search.
                 confirmer.cancel();
             }
-            let mut seen = None;
-            for (which, survivor) in ground.survivors.iter().enumerate() {
-                if ground.found[which] {
-                    continue;
-                }
-                let sees = flying
-                    && camera.sees(position, survivor.position)
-                    && (detect_per_step >= 1.0 || detection_rng.random::<f64>() < detect_per_step);
-                if sees && seen.is_none() {
-                    seen = Some((Seen::Survivor(which), survivor.position));
-                }
-            }
-            fired.clear();
-            if flying && !sites.is_empty() {
-                confirmer.false_alarms_in_view(&sites, &camera, position, &mut fired);
-            }
+            let seen = stage.look(index, position, flying, &mut fired);
             if searching && !confirmer.busy() {
                 // One question at a time; a zone already answered is not asked about again.
                 let question = seen
                     .into_iter()
-                    .chain(fired.iter().map(|&i| (Seen::FalseAlarm(i), sites[i])))
+                    .chain(fired.iter().map(|&i| (Seen::FalseAlarm(i), stage.sites[i])))
                     .find(|&(_, at)| !confirmer.ignores(at, now));
                 if let Some((what, at)) = question {
                     confirmer.start(what, at, now, &scenario.detection);
@@ -602,8 +558,8 @@ pub fn run_fleet_once(
                         seen: Seen::Survivor(which),
                         at,
                         ..
-                    } if !ground.found[which] => {
-                        ground.found[which] = true;
+                    } if !stage.ground.found[which] => {
+                        stage.found(which);
                         outcome.survivors_found += 1;
                         if !outcome.found {
                             outcome.found = true;
@@ -611,7 +567,7 @@ pub fn run_fleet_once(
                             outcome.time_to_find_s = Some(now);
                             outcome.time_after_report_s = outcome.first_report_s.map(|r| now - r);
                         }
-                        if ground.found.iter().all(|&f| f) {
+                        if stage.all_found() {
                             pair.detection(at, now);
                             outcome.all_found_s = Some(now);
                             end = format!(
@@ -708,7 +664,7 @@ pub fn run_fleet_once(
         });
         r.events.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
         r.uav_track.push(pairs[0].position());
-        r.survivor_track.push(ground.survivors[0].position);
+        r.survivor_track.push(stage.survivors()[0].position);
     }
     outcome
 }
@@ -716,6 +672,7 @@ pub fn run_fleet_once(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::detect::false_alarm_sites;
     use crate::scenario::Unconfirmed;
 
     fn scenario(name: &str) -> Scenario {

@@ -87,6 +87,9 @@ pub enum DetectionState {
     Unconfirmed,
     Confirmed,
     Rejected,
+    /// It came while another was asked about: asked next, once the search is back (it may
+    /// be answered by id before).
+    Queued,
 }
 
 impl DetectionState {
@@ -96,7 +99,16 @@ impl DetectionState {
             DetectionState::Unconfirmed => "unconfirmed",
             DetectionState::Confirmed => "confirmed",
             DetectionState::Rejected => "rejected",
+            DetectionState::Queued => "queued",
         }
+    }
+
+    /// Still a question: asked now, waiting its turn, or unanswered.
+    pub fn is_open(self) -> bool {
+        matches!(
+            self,
+            DetectionState::Confirming | DetectionState::Queued | DetectionState::Unconfirmed
+        )
     }
 }
 
@@ -267,6 +279,10 @@ pub(super) struct Book {
 /// Detections kept in the record at most; the oldest answered ones go first.
 pub const MAX_DETECTIONS: usize = 64;
 
+/// Detections waiting while another is asked about, at most: beyond, a new one is refused
+/// with a warning (a detector that floods the drone gets its first ones asked, not its last).
+pub const MAX_QUEUED: usize = 8;
+
 impl Book {
     pub fn get(&self, id: u32) -> Option<&DetectionRecord> {
         self.detections.iter().find(|d| d.id == id)
@@ -290,14 +306,23 @@ impl Book {
             .find(|s| s.position.distance(at) <= s.radius_m)
     }
 
+    /// The detections waiting their turn, first come first.
+    pub fn queued(&self) -> impl Iterator<Item = &DetectionRecord> {
+        self.detections
+            .iter()
+            .filter(|d| d.state == DetectionState::Queued)
+    }
+
     fn push(&mut self, record: DetectionRecord) {
         self.detections.push(record);
         while self.detections.len() > MAX_DETECTIONS {
-            // The question in flight stays; the oldest other goes.
-            let Some(oldest) = self
-                .detections
-                .iter()
-                .position(|d| d.state != DetectionState::Confirming)
+            // The question in flight and those waiting stay; the oldest other goes.
+            let Some(oldest) = self.detections.iter().position(|d| {
+                !matches!(
+                    d.state,
+                    DetectionState::Confirming | DetectionState::Queued
+                )
+            })
             else {
                 break;
             };
@@ -394,7 +419,7 @@ impl Mission {
         }
         if !matches!(
             self.phase,
-            Phase::Patrol | Phase::Dash | Phase::Search | Phase::Confirming
+            Phase::Patrol | Phase::Dash | Phase::Search | Phase::Confirming | Phase::Found
         ) {
             self.log(
                 out,
@@ -429,12 +454,12 @@ impl Mission {
             return;
         }
         // The same thing seen again while it is asked about, or already asked about.
-        if let Some(known) = self.book.detections.iter().find(|d| {
-            matches!(
-                d.state,
-                DetectionState::Confirming | DetectionState::Unconfirmed
-            ) && d.position.distance(at) <= d.radius_m(cell_m)
-        }) {
+        if let Some(known) = self
+            .book
+            .detections
+            .iter()
+            .find(|d| d.state.is_open() && d.position.distance(at) <= d.radius_m(cell_m))
+        {
             let text = format!(
                 "detection at ({:.1}, {:.1}) is detection {} again ({}): dropped",
                 at.x,
@@ -445,12 +470,21 @@ impl Mission {
             self.log(out, Level::Info, text, fields);
             return;
         }
-        if let Some((id, _)) = self.book.confirming {
+        // Busy with another question, or hovering over a survivor: this one waits its turn.
+        let busy = match self.book.confirming {
+            Some((id, _)) => Some(format!("while detection {id} is asked about")),
+            None if self.phase == Phase::Found => Some("while hovering over a survivor".into()),
+            None => None,
+        };
+        if let Some(busy) = &busy
+            && self.book.queued().count() >= MAX_QUEUED
+        {
             let text = format!(
-                "detection at ({:.1}, {:.1}) while detection {id} is asked about: dropped",
+                "detection at ({:.1}, {:.1}) {busy}, {MAX_QUEUED} waiting already: \
+                 the queue is full, dropped",
                 at.x, at.y
             );
-            self.log(out, Level::Info, text, fields);
+            self.log(out, Level::Warn, text, fields);
             return;
         }
         self.book.next_id = self.book.next_id.max(1);
@@ -467,8 +501,43 @@ impl Mission {
             class_id: candidate.class_id,
             confidence: candidate.confidence,
             time_s: now,
-            state: DetectionState::Confirming,
+            state: if busy.is_some() {
+                DetectionState::Queued
+            } else {
+                DetectionState::Confirming
+            },
         });
+        if let Some(busy) = busy {
+            let mut fields = fields;
+            fields.push(("DETECTION_ID", id.to_string()));
+            let waiting = self.book.queued().count();
+            self.log(
+                out,
+                Level::Info,
+                format!(
+                    "detection {id} at ({:.1}, {:.1}) {busy}: queued, {waiting} waiting",
+                    at.x, at.y
+                ),
+                fields,
+            );
+            self.persist(now, out);
+            return;
+        }
+        self.ask(id, now, out);
+    }
+
+    /// Asks the operator about detection `id`: flies over it and holds for the answer.
+    fn ask(&mut self, id: u32, now: f64, out: &mut Vec<Action>) {
+        let Some(detection) = self.book.get_mut(id) else {
+            return;
+        };
+        detection.state = DetectionState::Confirming;
+        let detection = detection.clone();
+        let (at, sigma_m) = (detection.position, detection.sigma_m);
+        let fields = vec![
+            ("DETECTION_X", format!("{:.1}", at.x)),
+            ("DETECTION_Y", format!("{:.1}", at.y)),
+        ];
         let until = match self.book.config.on_unconfirmed {
             OnUnconfirmed::Hold => None,
             _ => Some(now + self.book.config.confirm_timeout_s),
@@ -485,8 +554,8 @@ impl Mission {
                 "detection {id} at ({:.1}, {:.1}), 1-sigma {sigma_m:.1} m, {} {:.2}: asking the operator",
                 at.x,
                 at.y,
-                crate::report::class::name(candidate.class_id),
-                candidate.confidence
+                crate::report::class::name(detection.class_id),
+                detection.confidence
             ),
             fields,
         );
@@ -569,6 +638,19 @@ impl Mission {
                 Survivors::Count(1) => "survivor found".to_string(),
                 _ => format!("all {found} survivors found"),
             };
+            let waiting: Vec<String> = self.book.queued().map(|d| d.id.to_string()).collect();
+            if !waiting.is_empty() {
+                // Kept in the record, and still answerable by id.
+                self.log(
+                    out,
+                    Level::Info,
+                    format!(
+                        "queued detection(s) {} not asked: {reason}",
+                        waiting.join(", ")
+                    ),
+                    vec![],
+                );
+            }
             self.return_home(&reason, now, out);
             return;
         }
@@ -613,6 +695,52 @@ impl Mission {
             }
             _ => self.advance(now, out),
         }
+        self.ask_next_queued(now, out);
+    }
+
+    /// Back in the search with detections waiting: the first still worth asking is asked
+    /// now. One a false alarm or a found survivor now explains (the answer just given may
+    /// be about the same thing) is dropped, with its reason in the log and the record.
+    fn ask_next_queued(&mut self, now: f64, out: &mut Vec<Action>) {
+        let cell_m = self.grid.cell_m();
+        while self.book.confirming.is_none()
+            && matches!(self.phase, Phase::Patrol | Phase::Dash | Phase::Search)
+        {
+            let Some(next) = self.book.queued().next().cloned() else {
+                return;
+            };
+            let at = next.position;
+            let explained = if let Some(zone) = self.book.false_alarm_at(at, now) {
+                Some(format!("inside the false alarm zone of detection {zone}"))
+            } else if let Some(s) = self.book.survivor_near(at) {
+                Some(format!("survivor {} found before", s.id))
+            } else {
+                self.book
+                    .detections
+                    .iter()
+                    .find(|d| {
+                        d.id != next.id
+                            && d.state == DetectionState::Unconfirmed
+                            && d.position.distance(at) <= d.radius_m(cell_m)
+                    })
+                    .map(|d| format!("detection {} again (unconfirmed)", d.id))
+            };
+            let Some(reason) = explained else {
+                self.ask(next.id, now, out);
+                return;
+            };
+            // Its zone is answered: recorded as such, not asked.
+            if let Some(d) = self.book.get_mut(next.id) {
+                d.state = DetectionState::Rejected;
+            }
+            self.log(
+                out,
+                Level::Info,
+                format!("queued detection {} is {reason}: not asked", next.id),
+                vec![("DETECTION_ID", next.id.to_string())],
+            );
+            self.persist(now, out);
+        }
     }
 
     /// The operator's answer to a detection.
@@ -635,7 +763,7 @@ impl Mission {
             DetectionState::Confirmed | DetectionState::Rejected => {
                 return super::Answer::Denied(format!("{verb} {id}: already {}", state.name()));
             }
-            DetectionState::Confirming | DetectionState::Unconfirmed => {}
+            DetectionState::Confirming | DetectionState::Unconfirmed | DetectionState::Queued => {}
         }
         let by = self.requester.clone().unwrap_or_else(|| "operator".into());
         let cell_m = self.grid.cell_m();
@@ -805,7 +933,11 @@ impl Mission {
         self.book.next_id = record.next_detection_id;
         self.book.detections = record.detections.clone();
         for d in &mut self.book.detections {
-            if d.state == DetectionState::Confirming {
+            // Nor those waiting: by now the drone is elsewhere too.
+            if matches!(
+                d.state,
+                DetectionState::Confirming | DetectionState::Queued
+            ) {
                 d.state = DetectionState::Unconfirmed;
             }
         }

@@ -17,7 +17,7 @@ pub use config::{
 };
 pub use detection::{
     Answer, Candidate, DetectionConfig, DetectionRecord, DetectionState, FalseAlarm,
-    MAX_DETECTIONS, OnUnconfirmed, SurvivorRecord, Survivors, ZONE_SIGMAS,
+    MAX_DETECTIONS, MAX_QUEUED, OnUnconfirmed, SurvivorRecord, Survivors, ZONE_SIGMAS,
 };
 pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};

@@ -1526,3 +1526,119 @@ fn survivors_all_found() {
     assert!(!Survivors::Count(2).all_found(1));
     assert!(!Survivors::Unknown.all_found(100));
 }
+
+// Detections that come while another is asked about.
+
+fn two_wanted_patrolling() -> (Mission, f64) {
+    let mut c = config();
+    c.search.survivors = Survivors::Count(2);
+    let mut m = Mission::new(c, true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
+    (m, 10.0)
+}
+
+#[test]
+fn a_detection_while_another_is_asked_about_is_queued_and_asked_next() {
+    let (mut m, now) = two_wanted_patrolling();
+    let now = fly(&mut m, now, 2);
+    m.handle(candidate(25.0, -12.0), now);
+    assert_eq!(m.confirming().map(|d| d.id), Some(1));
+    // A second one elsewhere waits its turn: recorded, logged, not flown to.
+    let a = m.handle(candidate(-50.0, 40.0), now + 1.0);
+    assert_eq!(m.phase(), Phase::Confirming);
+    assert_eq!(m.confirming().map(|d| d.id), Some(1));
+    assert_eq!(m.detections()[1].state, DetectionState::Queued);
+    assert!(goto(&a).is_none(), "{a:?}");
+    assert!(
+        logs(&a)
+            .iter()
+            .any(|r| r.message.contains("detection 2") && r.message.contains("queued, 1 waiting")),
+        "{a:?}"
+    );
+    // It is in the record, so a crash does not lose it.
+    assert!(a.iter().any(|a| matches!(a, Action::Persist(r)
+        if r.detections.iter().any(|d| d.id == 2 && d.state == DetectionState::Queued))));
+    // The same thing seen again, and the one asked about seen again: one question each.
+    m.handle(candidate(-49.0, 41.0), now + 1.5);
+    m.handle(candidate(26.0, -12.0), now + 1.6);
+    assert_eq!(m.detections().len(), 2);
+    // The first is rejected: the search resumes and the queued one is asked at once.
+    let (answer, a) = ask(&mut m, 1, OperatorCommand::Reject(1), now + 3.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert_eq!(m.phase(), Phase::Confirming);
+    assert_eq!(m.confirming().map(|d| d.id), Some(2));
+    assert_eq!(goto(&a), Some(Vec2::new(-50.0, 40.0)));
+    // Confirmed, hovered over; the search goes on for the second survivor.
+    ask(&mut m, 2, OperatorCommand::Confirm(2), now + 4.0);
+    assert_eq!(m.phase(), Phase::Found);
+}
+
+#[test]
+fn a_queued_detection_may_be_answered_by_id_and_one_during_a_hover_waits_for_it() {
+    let (mut m, now) = two_wanted_patrolling();
+    let now = fly(&mut m, now, 2);
+    m.handle(candidate(25.0, -12.0), now);
+    m.handle(candidate(-50.0, 40.0), now + 0.5);
+    assert_eq!(m.detections()[1].state, DetectionState::Queued);
+    // The operator saw it on the video already: rejected before its turn.
+    let (answer, _) = ask(&mut m, 1, OperatorCommand::Reject(2), now + 1.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert_eq!(m.confirming().map(|d| d.id), Some(1));
+    assert_eq!(m.false_alarms(now + 1.0).len(), 1);
+    // The first rejected too: nothing waits, the patrol goes on.
+    ask(&mut m, 2, OperatorCommand::Reject(1), now + 2.0);
+    assert_eq!(m.phase(), Phase::Patrol);
+    assert!(m.confirming().is_none());
+
+    // A detection during the hover over a confirmed survivor waits for the hover.
+    let (mut m, now) = two_wanted_patrolling();
+    let now = fly(&mut m, now, 2);
+    m.handle(candidate(25.0, -12.0), now);
+    ask(&mut m, 1, OperatorCommand::Confirm(1), now + 1.0);
+    assert_eq!(m.phase(), Phase::Found);
+    let a = m.handle(candidate(-50.0, 40.0), now + 2.0);
+    assert_eq!(m.detections()[1].state, DetectionState::Queued, "{a:?}");
+    let hover = config().search.found_hover_s;
+    let a = run_until(&mut m, now + 1.0 + hover + 0.5);
+    assert_eq!(m.confirming().map(|d| d.id), Some(2), "{a:?}");
+    assert_eq!(m.phase(), Phase::Confirming);
+}
+
+#[test]
+fn the_queue_is_bounded_and_a_full_one_says_so() {
+    let (mut m, now) = two_wanted_patrolling();
+    let now = fly(&mut m, now, 2);
+    m.handle(candidate(0.0, 0.0), now);
+    let mut refused = Vec::new();
+    for k in 0..MAX_QUEUED + 3 {
+        // Each 20 m from the others: no two the same thing.
+        let x = -80.0 + 20.0 * (k % 8) as f64;
+        let y = if k < 8 { 40.0 } else { -60.0 };
+        let a = m.handle(candidate(x, y), now + 1.0 + k as f64 * 0.1);
+        refused.extend(
+            logs(&a)
+                .into_iter()
+                .filter(|r| r.level == Level::Warn && r.message.contains("queue is full"))
+                .cloned(),
+        );
+    }
+    let queued = m
+        .detections()
+        .iter()
+        .filter(|d| d.state == DetectionState::Queued)
+        .count();
+    assert_eq!(queued, MAX_QUEUED);
+    assert_eq!(refused.len(), 3, "never silently: {refused:?}");
+    // A restart asks none of them again (the drone is elsewhere), but keeps them by id.
+    let record = m.record(now + 5.0);
+    let restored = Mission::restore(config(), true, record, ResumePolicy::Search).unwrap();
+    assert!(
+        restored
+            .detections()
+            .iter()
+            .all(|d| d.state == DetectionState::Unconfirmed)
+    );
+    assert_eq!(restored.detections().len(), MAX_QUEUED + 1);
+}
