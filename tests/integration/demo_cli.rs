@@ -153,6 +153,7 @@ fn the_demo_tells_the_same_story_as_sim_for_the_same_run() {
     });
     for ((path, seed, run, sim), (demo, _, stdout)) in runs.iter().zip(&stories) {
         let what = format!("{path} seed {seed} run {run}: sim {sim:?}, demo {demo:?}");
+        eprintln!("{what}");
         match (sim, demo) {
             (Some(sim), Some(demo)) => assert!(
                 (demo - sim).abs() <= 0.25 * sim + 15.0,
