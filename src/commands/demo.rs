@@ -440,17 +440,11 @@ impl Operator {
         for (_, id, confirm) in due {
             println!(
                 "{now:>8.1}  {prefix}operator: {} {id} over the radio",
-                if confirm {
-                    "sar confirm"
-                } else {
-                    "sar reject"
-                }
+                if confirm { "sar confirm" } else { "sar reject" }
             );
             let (via, system_id) = (self.via.clone(), self.system_id);
             tokio::spawn(async move {
-                if let Err(e) =
-                    super::detection::answer(&via, system_id, id, confirm).await
-                {
+                if let Err(e) = super::detection::answer(&via, system_id, id, confirm).await {
                     println!("operator: answer to detection {id}: {e:#}");
                 }
             });
@@ -485,11 +479,7 @@ async fn demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
     );
     println!(
         "the world of `sim --scenario {} --seed {} --run {}`: {} observer(s), {} false alarm place(s)",
-        args.scenario,
-        args.seed,
-        args.run,
-        plan.observers,
-        plan.false_alarms
+        args.scenario, args.seed, args.run, plan.observers, plan.false_alarms
     );
     for (index, (start, heading)) in plan.survivors.iter().enumerate() {
         println!(

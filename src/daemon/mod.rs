@@ -69,11 +69,7 @@ pub enum HostEvent {
     /// The camera (or the virtual survivor) found the survivor, at this place (mission frame).
     Found { time_s: f64, at: Vec2 },
     /// Where each virtual survivor is (mission frame), once a second.
-    Survivor {
-        time_s: f64,
-        index: usize,
-        at: Vec2,
-    },
+    Survivor { time_s: f64, index: usize, at: Vec2 },
     /// The virtual world's camera told the mission of a detection here (mission frame):
     /// a survivor, or a false alarm. What the operator the demo plays knows.
     Sighted {

@@ -200,13 +200,13 @@ pub async fn play_world(
         let searching = {
             let view = mission.borrow();
             for &at in view.survivors.iter().skip(confirmed) {
-                let which = told
-                    .iter()
-                    .filter(|(p, _)| p.distance(at) <= 1.0)
-                    .find_map(|(_, seen)| match seen {
-                        Seen::Survivor(w) => Some(*w),
-                        Seen::FalseAlarm(_) => None,
-                    });
+                let which =
+                    told.iter()
+                        .filter(|(p, _)| p.distance(at) <= 1.0)
+                        .find_map(|(_, seen)| match seen {
+                            Seen::Survivor(w) => Some(*w),
+                            Seen::FalseAlarm(_) => None,
+                        });
                 // A survivor confirmed before a restart was told by the life before: the
                 // one standing nearest, within a footprint.
                 let which = which.or_else(|| {

@@ -93,7 +93,11 @@ fn demo_story(args: &[&str]) -> (Option<f64>, usize, String) {
 
 /// A shipped scenario with a shorter flight, as a file, so that a run the simulator does not
 /// find ends soon in the demo too.
-fn shortened(name: &str, flight_time_s: f64, dir: &std::path::Path) -> (String, sarpilot::sim::Scenario) {
+fn shortened(
+    name: &str,
+    flight_time_s: f64,
+    dir: &std::path::Path,
+) -> (String, sarpilot::sim::Scenario) {
     let mut scenario = sarpilot::sim::Scenario::load(name).expect("shipped");
     scenario.uav.flight_time_s = flight_time_s;
     scenario.name = format!("{name}-short");
@@ -106,7 +110,8 @@ fn shortened(name: &str, flight_time_s: f64, dir: &std::path::Path) -> (String, 
 fn the_demo_tells_the_same_story_as_sim_for_the_same_run() {
     // The runs where the demo and sim once disagreed (Table 1.1 at 2 m/s, seed 777, runs 1,
     // 3 and 4: sim found at 90 s, the demo at 935 s), and a wandering survivor, whose random
-    // walk the demo's world draws as sim's does. Each flight cut to 10 minutes.
+    // walk the demo's world draws as sim's does. Each flight cut to 5 minutes, at 10x: the
+    // take-off's protocol steps still wait on the wall clock (PX4's 1.2 s pre-stream).
     let dir = std::env::temp_dir().join(format!("sarpilot-demo-sim-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let cases = [
@@ -115,7 +120,7 @@ fn the_demo_tells_the_same_story_as_sim_for_the_same_run() {
     ];
     let mut runs = Vec::new();
     for (name, seed, numbers) in cases {
-        let (path, scenario) = shortened(name, 600.0, &dir);
+        let (path, scenario) = shortened(name, 300.0, &dir);
         let grid = scenario.grid().unwrap();
         for run in numbers {
             let sim = sarpilot::sim::run_once(
@@ -144,7 +149,7 @@ fn the_demo_tells_the_same_story_as_sim_for_the_same_run() {
                         "--run",
                         &run,
                         "--speedup",
-                        "20",
+                        "10",
                     ])
                 })
             })
@@ -155,10 +160,9 @@ fn the_demo_tells_the_same_story_as_sim_for_the_same_run() {
         let what = format!("{path} seed {seed} run {run}: sim {sim:?}, demo {demo:?}");
         eprintln!("{what}");
         match (sim, demo) {
-            (Some(sim), Some(demo)) => assert!(
-                (demo - sim).abs() <= 0.25 * sim + 15.0,
-                "{what}\n{stdout}"
-            ),
+            (Some(sim), Some(demo)) => {
+                assert!((demo - sim).abs() <= 0.25 * sim + 15.0, "{what}\n{stdout}")
+            }
             (None, None) => {}
             _ => panic!("found in one and not the other: {what}\n{stdout}"),
         }
@@ -201,7 +205,14 @@ fn two_survivors_are_both_found_and_confirmed_in_one_flight() {
     ]);
     assert!(first.is_some(), "{stdout}");
     assert_eq!(confirmed, 2, "{stdout}");
-    assert!(stdout.contains("2 of 2 survivors found and confirmed"), "{stdout}");
-    assert_eq!(stdout.matches("operator: sar confirm").count(), 2, "{stdout}");
+    assert!(
+        stdout.contains("2 of 2 survivors found and confirmed"),
+        "{stdout}"
+    );
+    assert_eq!(
+        stdout.matches("operator: sar confirm").count(),
+        2,
+        "{stdout}"
+    );
     assert!(stdout.contains("all 2 survivors found"), "{stdout}");
 }

@@ -244,10 +244,8 @@ fn two_survivors_found_and_confirmed_in_one_flight_and_the_first_outlives_a_kill
     // ArduPilot's GUIDED holds the last target while the daemon is dead.
     let sim = VehicleSim::start("ardupilot", &[]);
     let ground_port = crate::common::free_udp_port();
-    let scenario_file = std::env::temp_dir().join(format!(
-        "sarpilot-two-standing-{}.toml",
-        std::process::id()
-    ));
+    let scenario_file =
+        std::env::temp_dir().join(format!("sarpilot-two-standing-{}.toml", std::process::id()));
     std::fs::write(&scenario_file, TWO_STANDING).unwrap();
     // A world whose two survivors stand apart (two detections, not one seen twice).
     let scenario = sarpilot::sim::Scenario::parse(TWO_STANDING).unwrap();
@@ -293,8 +291,16 @@ fn two_survivors_found_and_confirmed_in_one_flight_and_the_first_outlives_a_kill
     // The first survivor is still in the record, and the search goes on for the second.
     let second = asking(&daemon, &[first]);
     let record = daemon.record().expect("a record");
-    assert_eq!(record["survivors"].as_array().map(Vec::len), Some(1), "{record}");
-    assert_eq!(record["survivors"][0]["id"].as_u64(), Some(first), "{record}");
+    assert_eq!(
+        record["survivors"].as_array().map(Vec::len),
+        Some(1),
+        "{record}"
+    );
+    assert_eq!(
+        record["survivors"][0]["id"].as_u64(),
+        Some(first),
+        "{record}"
+    );
     confirm(second, ground_port);
     let finished = wait_with_timeout(&mut second_life, Duration::from_secs(120));
     let log = daemon.log();

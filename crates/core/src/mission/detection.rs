@@ -318,12 +318,8 @@ impl Book {
         while self.detections.len() > MAX_DETECTIONS {
             // The question in flight and those waiting stay; the oldest other goes.
             let Some(oldest) = self.detections.iter().position(|d| {
-                !matches!(
-                    d.state,
-                    DetectionState::Confirming | DetectionState::Queued
-                )
-            })
-            else {
+                !matches!(d.state, DetectionState::Confirming | DetectionState::Queued)
+            }) else {
                 break;
             };
             self.detections.remove(oldest);
@@ -934,10 +930,7 @@ impl Mission {
         self.book.detections = record.detections.clone();
         for d in &mut self.book.detections {
             // Nor those waiting: by now the drone is elsewhere too.
-            if matches!(
-                d.state,
-                DetectionState::Confirming | DetectionState::Queued
-            ) {
+            if matches!(d.state, DetectionState::Confirming | DetectionState::Queued) {
                 d.state = DetectionState::Unconfirmed;
             }
         }
