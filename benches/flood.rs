@@ -7,9 +7,10 @@
 #[path = "support/mod.rs"]
 mod support;
 
+use sarpilot::clock::utc_now_us;
 use sarpilot::geo::{MissionFrame, Vec2};
 use sarpilot::ground::to_dialect;
-use sarpilot::report::{ObserverReport, to_e7, utc_now_us};
+use sarpilot::report::{ObserverReport, to_e7};
 use sarpilot::sim::stats::quantile;
 use sarpilot::vehicle::{Message, Signing};
 use std::net::UdpSocket;

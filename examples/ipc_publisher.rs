@@ -10,8 +10,9 @@
 //! run it as user sarpilot with `SARPILOT_IPC_DIRECTORY=/run/sarpilot/iceoryx2`.
 
 use iceoryx2::prelude::*;
+use sarpilot::clock::utc_now_us;
 use sarpilot::ipc::Shared;
-use sarpilot::report::{Detection, ObserverReport, SearchStatus, to_e7, utc_now_us};
+use sarpilot::report::{Detection, ObserverReport, SearchStatus, to_e7};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

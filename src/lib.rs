@@ -10,7 +10,7 @@
 #![deny(unsafe_code)]
 
 pub use sarpilot_core::{area, camera, geo, kinematics, mission, planner, report};
-pub use sarpilot_mavlink::{dialect, ground, status, vehicle};
+pub use sarpilot_mavlink::{clock, dialect, ground, status, vehicle};
 pub use sarpilot_sim as sim;
 pub use sarpilot_sim::sitl;
 

@@ -2,8 +2,7 @@
 //! configuration: size, cells, perimeter, transit from home, and a picture with the planned
 //! patrol) and `check FILE` (a GeoJSON area, before it goes to the drone).
 
-use super::Exit;
-use super::check_config::EX_CONFIG;
+use super::{EX_CONFIG, Exit};
 use anyhow::Result;
 use sarpilot::area::{Area, GeoArea};
 use sarpilot::geo::{LatLon, MissionFrame, Vec2};
@@ -69,7 +68,7 @@ fn refused(message: String) -> Exit {
 pub fn run(args: &AreaArgs) -> Result<(), Exit> {
     match &args.command {
         AreaCommand::Show { config, home, plot } => {
-            let search = super::check_config::load(config)?.search;
+            let search = super::load_config(config)?.search;
             let (area, home_given) = match search.area {
                 AreaSource::Rectangle => (
                     search.rectangle().map_err(|e| refused(e.to_string()))?,
@@ -96,7 +95,7 @@ pub fn run(args: &AreaArgs) -> Result<(), Exit> {
         }
         AreaCommand::Check { file, home, config } => {
             let search = match config {
-                Some(path) => super::check_config::load(path)?.search,
+                Some(path) => super::load_config(path)?.search,
                 None => SearchConfig::default(),
             };
             let geo = read_file(file)?;

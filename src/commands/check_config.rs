@@ -5,9 +5,6 @@ use sarpilot::daemon::DaemonConfig;
 use sarpilot::vehicle::Flavour;
 use std::path::PathBuf;
 
-/// sysexits.h EX_CONFIG: what systemd's ExecStartPre and scripts see for a bad config.
-pub const EX_CONFIG: u8 = 78;
-
 #[derive(clap::Args)]
 pub struct CheckConfigArgs {
     #[arg(long, default_value = "/etc/sarpilot/sarpilot.toml")]
@@ -22,24 +19,8 @@ pub struct CheckConfigArgs {
 /// How long `--vehicle` waits for the autopilot's heartbeat.
 const VEHICLE_WAIT: std::time::Duration = std::time::Duration::from_secs(15);
 
-/// Loads the layered configuration or fails with one line naming the key, exit code 78.
-/// The signing key files are read too (the ground link's and the fleet's): a key others can
-/// read is a configuration error.
-pub fn load(path: &std::path::Path) -> Result<DaemonConfig, super::Exit> {
-    let invalid = |e: sarpilot::daemon::ConfigError| super::Exit {
-        code: EX_CONFIG,
-        message: format!("invalid configuration: {e}"),
-    };
-    let config = DaemonConfig::load(Some(path)).map_err(invalid)?;
-    config.signing().map_err(invalid)?;
-    config.check_state_dir().map_err(invalid)?;
-    config.check_fleet().map_err(invalid)?;
-    super::area::check_configured_file(&config.search)?;
-    Ok(config)
-}
-
 pub fn run(args: &CheckConfigArgs) -> Result<(), super::Exit> {
-    let config = load(&args.config)?;
+    let config = super::load_config(&args.config)?;
     let text = toml::to_string_pretty(&config).map_err(|e| super::Exit {
         code: 1,
         message: e.to_string(),
@@ -100,7 +81,7 @@ fn check_vehicle(config: &DaemonConfig, url: &str) -> Result<(), super::Exit> {
     }
     // The autopilot's configuration is part of the drone's: the same exit as a bad file.
     Err(super::Exit {
-        code: EX_CONFIG,
+        code: super::EX_CONFIG,
         message: format!(
             "the drone would not come home if sarpilot died: {}; auto_start will refuse to \
              take off (or set [control] accept_unsafe_companion_loss = true)",

@@ -15,6 +15,25 @@ pub mod vehicle_sim;
 
 use sarpilot::geo::Vec2;
 
+/// sysexits.h EX_CONFIG: what systemd's ExecStartPre and scripts see for a bad config.
+pub const EX_CONFIG: u8 = 78;
+
+/// Loads the layered configuration or fails with one line naming the key, exit code 78.
+/// The signing key files are read too (the ground link's and the fleet's): a key others can
+/// read is a configuration error.
+pub fn load_config(path: &std::path::Path) -> Result<sarpilot::daemon::DaemonConfig, Exit> {
+    let invalid = |e: sarpilot::daemon::ConfigError| Exit {
+        code: EX_CONFIG,
+        message: format!("invalid configuration: {e}"),
+    };
+    let config = sarpilot::daemon::DaemonConfig::load(Some(path)).map_err(invalid)?;
+    config.signing().map_err(invalid)?;
+    config.check_state_dir().map_err(invalid)?;
+    config.check_fleet().map_err(invalid)?;
+    area::check_configured_file(&config.search)?;
+    Ok(config)
+}
+
 /// A failure with its own exit code (anything else exits 1).
 #[derive(Debug)]
 pub struct Exit {

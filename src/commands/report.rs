@@ -4,10 +4,11 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use mavlink::AsyncMavConnection;
+use sarpilot::clock::utc_now_us;
 use sarpilot::dialect::{COMMAND_INT_DATA, MavCmd, MavFrame, MavResult};
 use sarpilot::ground::to_dialect;
 use sarpilot::ipc;
-use sarpilot::report::{ObserverReport, to_e7, utc_now_us};
+use sarpilot::report::{ObserverReport, to_e7};
 use sarpilot::vehicle::{Frame, Message, ONBOARD_COMPONENT_ID, Signing, load_key};
 use std::path::PathBuf;
 use std::time::Duration;

@@ -15,7 +15,7 @@ pub struct RunArgs {
 }
 
 pub fn run(args: &RunArgs) -> Result<()> {
-    let config = super::check_config::load(&args.config)?;
+    let config = super::load_config(&args.config)?;
     let output = sarpilot::logging::init(&config.log);
     log::info!(
         "sarpilot {} starting, logging to {output}",

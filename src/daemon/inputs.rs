@@ -2,10 +2,11 @@
 //! (iceoryx2, the ground link, the autopilot's routing): validated, counted, logged, then
 //! handed to the mission as events.
 
+use crate::clock::utc_now_us;
 use crate::ground::Reply;
 use crate::mission::{Answer, Candidate, Event, OperatorCommand, Request};
 use crate::planner::Sighting;
-use crate::report::{Detection, ObserverReport, Rejection, Source, Validator, utc_now_us};
+use crate::report::{Detection, ObserverReport, Rejection, Source, Validator};
 use crate::vehicle::VehicleLink;
 use std::collections::HashMap;
 use std::sync::Mutex;

@@ -845,7 +845,8 @@ impl crate::ipc::Sink for IpcSink {
     /// Placed from the pose at the frame's time, then checked as a detection that came
     /// placed: the same gate, the same checks.
     fn image_detection(&self, detection: &crate::report::ImageDetection) {
-        use crate::report::{Detection, class, to_e7, utc_now_us};
+        use crate::clock::utc_now_us;
+        use crate::report::{Detection, class, to_e7};
         let frame = self.link.snapshot().mission_frame();
         let now_us = crate::ipc::monotonic_us();
         let placed = match self.camera.place(detection, frame.as_ref(), now_us) {

@@ -123,7 +123,7 @@ impl GroundBus {
                 fleet: &self.fleet,
                 key: self.key.as_ref(),
                 require_signing: self.key.is_some(),
-                now_unix_s: crate::report::utc_now_us() as f64 / 1e6,
+                now_unix_s: crate::clock::utc_now_us() as f64 / 1e6,
                 // The ground only reads; a drone's wrong clock shows in its own checks.
                 max_offset_s: 3600.0,
             };
@@ -168,7 +168,7 @@ impl GroundBus {
             from: Sender::Ground(name.to_string()),
             epoch,
             seq,
-            sent_unix_s: crate::report::utc_now_us() as f64 / 1e6,
+            sent_unix_s: crate::clock::utc_now_us() as f64 / 1e6,
             body: Body::Report(report),
         };
         super::put(&self.session, &envelope, self.key.as_ref()).await

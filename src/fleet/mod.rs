@@ -7,12 +7,13 @@ pub mod wire;
 
 pub use sarpilot_core::fleet::*;
 
+use crate::clock::utc_now_us;
 use crate::daemon::Clock;
 use crate::daemon::inputs::{InputGate, LogBudget};
 use crate::geo::{LatLon, Vec2};
 use crate::mission::Event;
 use crate::planner::Grid;
-use crate::report::{Source, UNKNOWN_E7, utc_now_us};
+use crate::report::{Source, UNKNOWN_E7};
 use crate::vehicle::VehicleLink;
 use anyhow::{Context as _, Result};
 use serde::{Deserialize, Serialize};

@@ -40,7 +40,7 @@ impl Detector {
     fn send(&self, detector: u32, east: f64, north: f64) {
         let at = crate::common::near_home(east, north);
         let detection = sarpilot::report::Detection {
-            time_usec: sarpilot::report::utc_now_us(),
+            time_usec: sarpilot::clock::utc_now_us(),
             detector_id: detector,
             sequence: 1,
             lat_e7: sarpilot::report::to_e7(at.lat_deg).expect("lat"),

@@ -138,7 +138,7 @@ fn the_ground_sees_the_fleet_reports_to_it_and_a_flood_is_held() {
                 for seq in 0..300u32 {
                     tick.tick().await;
                     let report = sarpilot::fleet::wire::WireReport {
-                        time_unix_s: sarpilot::report::utc_now_us() as f64 / 1e6,
+                        time_unix_s: sarpilot::clock::utc_now_us() as f64 / 1e6,
                         observer_id: 9,
                         sequence: seq,
                         lat_deg: at.lat_deg,

@@ -184,7 +184,7 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         if killed_at.is_none() && searching {
             children[2] = None;
             killed_at = Some(Instant::now());
-            killed_unix_s = sarpilot::report::utc_now_us() as f64 / 1e6;
+            killed_unix_s = sarpilot::clock::utc_now_us() as f64 / 1e6;
         }
     }
     let found_by = detection_by.unwrap();

@@ -131,7 +131,7 @@ fn envelope(fleet: &str, from: u16, sent_unix_s: f64, body: Body) -> Envelope {
 }
 
 fn now_s() -> f64 {
-    sarpilot::report::utc_now_us() as f64 / 1e6
+    sarpilot::clock::utc_now_us() as f64 / 1e6
 }
 
 #[test]

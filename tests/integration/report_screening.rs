@@ -5,10 +5,11 @@
 
 use proptest::prelude::*;
 use sarpilot::area::Area;
+use sarpilot::clock::utc_now_us;
 use sarpilot::dialect::OBSERVER_REPORT_DATA;
 use sarpilot::geo::{LatLon, MissionFrame, Vec2};
 use sarpilot::ground::{GroundHandler, ValidatingSink, screen_datagram};
-use sarpilot::report::{ValidationConfig, Validator, to_e7, utc_now_us};
+use sarpilot::report::{ValidationConfig, Validator, to_e7};
 use sarpilot::vehicle::{Message, Signing};
 use std::sync::Arc;
 

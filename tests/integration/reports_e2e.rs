@@ -156,7 +156,7 @@ fn a_report_over_iceoryx2_from_another_process_starts_the_search() {
             .expect("detections publisher");
     let at = near_home(50.0, 40.0);
     let detection = sarpilot::report::Detection {
-        time_usec: sarpilot::report::utc_now_us(),
+        time_usec: sarpilot::clock::utc_now_us(),
         detector_id: 1,
         sequence: 1,
         lat_e7: sarpilot::report::to_e7(at.lat_deg).expect("lat"),

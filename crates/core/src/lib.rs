@@ -10,5 +10,6 @@ pub mod fleet;
 pub mod geo;
 pub mod kinematics;
 pub mod mission;
+pub mod phase;
 pub mod planner;
 pub mod report;

@@ -4,6 +4,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod clock;
 pub mod dialect;
 pub mod ground;
 pub mod status;

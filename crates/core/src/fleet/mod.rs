@@ -11,7 +11,7 @@ pub use allocation::DroneId;
 pub use state::{AreaNotice, FleetState, LandingTurn, Separation, Verdict};
 
 use crate::geo::Vec2;
-use crate::mission::Phase;
+use crate::phase::Phase;
 use crate::planner::Sighting;
 
 /// How a mission takes part in a fleet.

@@ -4,7 +4,7 @@
 use super::allocation::{self, DroneId, PatrolSplit};
 use super::{FleetMessage, FleetNews, FleetSettings, MemberStatus};
 use crate::geo::Vec2;
-use crate::mission::Phase;
+use crate::phase::Phase;
 use crate::planner::{Cell, Grid};
 use std::collections::{BTreeMap, HashMap};
 
@@ -528,7 +528,7 @@ fn differs(own_area: Option<u64>, member: &Member) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mission::Phase;
+    use crate::phase::Phase;
 
     fn grid() -> Grid {
         match Grid::new(Vec2::ZERO, 200.0, 200.0, 10.0) {

@@ -7,8 +7,8 @@
 //! detection per second of flight, judged at the time the drone would get there (an
 //! intercept, not a chase).
 
-use super::strategy::{Context, EMPTY_ZONE_MISS, ObserverPost, SearchPlanner, Sighting};
 use super::{CellRect, Grid, PlanError, boustrophedon, weight_based_plan};
+use super::{Context, EMPTY_ZONE_MISS, ObserverPost, SearchPlanner, Sighting};
 use crate::geo::{Vec2, normalize_bearing_deg};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -1,7 +1,7 @@
 //! The probability-based baseline: a static probability map from the sighting, visited
 //! greedily by probability per distance flown.
 
-use super::strategy::{Context, SearchPlanner, Sighting};
+use super::{Context, SearchPlanner, Sighting};
 use super::{Grid, PlanError};
 use crate::geo::{Vec2, bearing_difference_deg};
 

@@ -3,45 +3,11 @@
 use super::moving_target::MovingTargetPlanner;
 use super::probability::ProbabilityPlanner;
 use super::{
-    CellRect, Grid, PlanError, boustrophedon, weight_based_plan, weighted_lawn_mower_plan,
+    CellRect, Context, Grid, ObserverPost, PlanError, SearchPlanner, Sighting, boustrophedon,
+    weight_based_plan, weighted_lawn_mower_plan,
 };
 use crate::geo::Vec2;
 use serde::{Deserialize, Serialize};
-
-/// An observer's sighting, in the local frame of the search area.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Sighting {
-    pub position: Vec2,
-    /// Compass heading of the survivor, degrees.
-    pub heading_deg: f64,
-    /// When the survivor was seen, seconds on the mission clock.
-    pub time_s: f64,
-    /// The survivor's speed if the observer estimated it.
-    pub speed_mps: Option<f64>,
-    /// One standard deviation of the reported position, metres, if known.
-    #[serde(default)]
-    pub position_sigma_m: Option<f64>,
-    /// One standard deviation of the reported heading, degrees, if known.
-    #[serde(default)]
-    pub heading_sigma_deg: Option<f64>,
-}
-
-/// An on-ground observer the mission knows of: where they stand and how far they see. One
-/// who has watched a place without reporting is evidence the survivor is not there.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ObserverPost {
-    pub position: Vec2,
-    pub radius_m: f64,
-}
-
-/// What a strategy may know when it decides.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Context {
-    pub now_s: f64,
-    pub uav: Vec2,
-    /// The speed the drone flies between waypoints, for time-of-arrival estimates.
-    pub cruise_speed_mps: f64,
-}
 
 /// A search strategy: it patrols until a sighting arrives, then searches. The host asks for
 /// the next target whenever the current one is reached and right after a sighting.
@@ -65,9 +31,10 @@ pub trait Strategy: Send {
     fn on_looked(&mut self, _centre: Vec2, _ctx: &Context) {}
 
     /// The operator rejected a detection: nobody is within `radius_m` of `centre` now. A
-    /// strong empty look, far surer than the camera's own ([`EMPTY_ZONE_MISS`]): a planner
-    /// with a belief empties the zone, one with a map marks its cells searched. A route is
-    /// flown as planned (the paper's strategies have no belief to correct).
+    /// strong empty look, far surer than the camera's own
+    /// ([`EMPTY_ZONE_MISS`](super::EMPTY_ZONE_MISS)): a planner with a belief empties the
+    /// zone, one with a map marks its cells searched. A route is flown as planned (the
+    /// paper's strategies have no belief to correct).
     fn on_empty_zone(&mut self, _centre: Vec2, _radius_m: f64, _ctx: &Context) {}
 
     /// Whether a sighting changes where it flies (the lawn-mower's does not).
@@ -75,11 +42,6 @@ pub trait Strategy: Send {
         true
     }
 }
-
-/// What is left of the belief inside a zone the operator said was empty (a rejected
-/// detection): they looked at the image, so the miss is far rarer than the camera's own
-/// (1 - 0.9), but not nil, since the detection's place is uncertain.
-pub const EMPTY_ZONE_MISS: f64 = 0.01;
 
 /// The strategies this crate ships, by their command-line and scenario-file names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -156,27 +118,6 @@ impl StrategyKind {
             ),
         };
         Box::new(Patrolling::new(self, grid, Some(search)))
-    }
-}
-
-/// How a strategy searches after a sighting; patrol before and after is shared.
-pub(super) trait SearchPlanner: Send {
-    /// Start (or restart) the search for a sighting.
-    fn begin(&mut self, grid: &Grid, sighting: &Sighting, ctx: &Context) -> Result<(), PlanError>;
-    /// The next search point, `None` when the search is done.
-    fn next(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2>;
-    /// The camera saw nobody around `centre`.
-    fn looked(&mut self, _grid: &Grid, _centre: Vec2, _ctx: &Context) {}
-    /// Nobody is within `radius_m` of `centre` ([`Strategy::on_empty_zone`]).
-    fn empty_zone(&mut self, _grid: &Grid, _centre: Vec2, _radius_m: f64, _ctx: &Context) {}
-    /// What `next` would give, if already known.
-    fn peek(&self) -> Option<Vec2> {
-        None
-    }
-    /// The patrol's next point before any report, for a planner that patrols by its own
-    /// lights; `None`: the lawn-mower patrol.
-    fn patrol(&mut self, _grid: &Grid, _ctx: &Context) -> Option<Vec2> {
-        None
     }
 }
 

@@ -12,8 +12,6 @@ pub use status::{SearchStatus, UNKNOWN_E7};
 
 pub use validate::{Accepted, Rejection, ValidationConfig, Validator};
 
-use std::time::{SystemTime, UNIX_EPOCH};
-
 /// An on-ground observer saw a survivor. Optional values are NaN when not known, as in
 /// MAVLink; every other number must be finite.
 #[repr(C)]
@@ -156,13 +154,6 @@ pub fn to_e7(degrees: f64) -> Option<i32> {
     let scaled = (degrees * 1e7).round();
     (scaled.is_finite() && scaled >= f64::from(i32::MIN) && scaled <= f64::from(i32::MAX))
         .then_some(scaled as i32)
-}
-
-/// The companion computer's UTC clock, microseconds since the Unix epoch.
-pub fn utc_now_us() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_micros()).unwrap_or(u64::MAX))
 }
 
 #[cfg(test)]

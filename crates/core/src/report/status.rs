@@ -1,7 +1,7 @@
 //! What the daemon is doing, for local tools (iceoryx2 `sarpilot/status`) and the ground
 //! (MAVLink SEARCH_STATUS, encoded by the MAVLink crate): one snapshot, two encodings.
 
-use crate::mission::Phase;
+use crate::phase::Phase;
 
 /// MAVLink's "not known" for an integer coordinate.
 pub const UNKNOWN_E7: i32 = i32::MAX;

@@ -11,11 +11,12 @@
 //! Every command is answered with what the mission did: ACCEPTED only when it acted, else
 //! TEMPORARILY_REJECTED or DENIED, after a STATUSTEXT that gives the reason.
 
+use crate::clock::utc_now_us;
 use crate::dialect::{COMMAND_ACK_DATA, MavCmd, MavResult, OBSERVER_REPORT_DATA};
 use crate::vehicle::{Frame, Message, ONBOARD_COMPONENT_ID, Signing, VehicleLink};
 use mavlink::MavHeader;
 use sarpilot_core::mission::{Answer, OperatorCommand};
-use sarpilot_core::report::{ObserverReport, Rejection, Source, to_e7, utc_now_us};
+use sarpilot_core::report::{ObserverReport, Rejection, Source, to_e7};
 use std::sync::atomic::{AtomicU8, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
 use tokio::sync::broadcast;

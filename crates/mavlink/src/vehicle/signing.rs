@@ -17,7 +17,7 @@ const MAX_AHEAD: u64 = 60 * 100_000;
 /// Now as a MAVLink signing timestamp: 10 µs units since 2015-01-01 UTC.
 fn signing_now() -> u64 {
     const EPOCH_2015_S: u64 = 1_420_070_400;
-    sarpilot_core::report::utc_now_us().saturating_sub(EPOCH_2015_S * 1_000_000) / 10
+    crate::clock::utc_now_us().saturating_sub(EPOCH_2015_S * 1_000_000) / 10
 }
 
 #[derive(Debug, thiserror::Error)]
