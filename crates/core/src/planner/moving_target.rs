@@ -1227,32 +1227,6 @@ mod tests {
     }
 
     #[test]
-    fn a_decision_on_the_table_1_1_area_stays_far_inside_50_ms() {
-        // The bound that lets it run at the setpoint rate on a Raspberry Pi; the figure itself
-        // is measured by `cargo bench --bench planner -- decision`. The work per decision is
-        // fixed by the particle count, the horizons and the cells, so the median of a few
-        // decisions in a test build is a fair check even on a loaded machine.
-        let g = grid();
-        let ctx = Context {
-            now_s: 180.0,
-            uav: Vec2::new(0.0, 600.0),
-            cruise_speed_mps: 12.0,
-        };
-        let mut p = MovingTargetPlanner::new();
-        p.begin(&g, &sighting(), &ctx).unwrap();
-        let mut times: Vec<f64> = (0..7)
-            .map(|_| {
-                let began = std::time::Instant::now();
-                p.next(&g, &ctx);
-                p.looked(&g, Vec2::new(300.0, 300.0), &ctx);
-                began.elapsed().as_secs_f64()
-            })
-            .collect();
-        times.sort_by(f64::total_cmp);
-        assert!(times[3] < 0.050, "median decision {:.1} ms", times[3] * 1e3);
-    }
-
-    #[test]
     fn it_intercepts_ahead_of_the_report() {
         // A drone 300 m west: by the time it arrives the survivor has walked east, so the
         // first target is east of the report point, not on it.

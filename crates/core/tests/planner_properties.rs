@@ -1,8 +1,8 @@
 //! Property tests of the planners over random areas, survivor positions and headings.
 
 use proptest::prelude::*;
-use sarpilot::geo::Vec2;
-use sarpilot::planner::{
+use sarpilot_core::geo::Vec2;
+use sarpilot_core::planner::{
     Grid, Quadrant, QuadrantPriority, lawn_mower_plan, weight_based_plan, weighted_lawn_mower_plan,
 };
 use std::collections::HashSet;
@@ -35,7 +35,7 @@ proptest! {
         for pair in plan.waypoints.windows(2) {
             prop_assert!(pair[0].weight >= pair[1].weight);
             let rank = |q: Option<Quadrant>| q.map_or(0, |q| priority.rank(q) + 1);
-            let key = |p: &sarpilot::planner::Waypoint| (rank(p.quadrant), p.ring);
+            let key = |p: &sarpilot_core::planner::Waypoint| (rank(p.quadrant), p.ring);
             prop_assert!(key(&pair[0]) <= key(&pair[1]));
         }
         // Every ring is 1..=N, and N is reached.

@@ -4,13 +4,13 @@
 //! garbage.
 
 use proptest::prelude::*;
-use sarpilot::area::Area;
-use sarpilot::clock::utc_now_us;
-use sarpilot::dialect::OBSERVER_REPORT_DATA;
-use sarpilot::geo::{LatLon, MissionFrame, Vec2};
-use sarpilot::ground::{GroundHandler, ValidatingSink, screen_datagram};
-use sarpilot::report::{ValidationConfig, Validator, to_e7};
-use sarpilot::vehicle::{Message, Signing};
+use sarpilot_core::area::Area;
+use sarpilot_core::geo::{LatLon, MissionFrame, Vec2};
+use sarpilot_core::report::{ValidationConfig, Validator, to_e7};
+use sarpilot_mavlink::clock::utc_now_us;
+use sarpilot_mavlink::dialect::OBSERVER_REPORT_DATA;
+use sarpilot_mavlink::ground::{GroundHandler, ValidatingSink, screen_datagram};
+use sarpilot_mavlink::vehicle::{Message, Signing};
 use std::sync::Arc;
 
 fn frame() -> MissionFrame {
