@@ -177,6 +177,12 @@ pub fn check_endpoint(endpoint: &str) -> Result<(), String> {
     Ok(())
 }
 
+/// The most drones a fleet lists: each has its own altitude layer, and 32 layers at the
+/// least spacing already span 248 m.
+pub const MAX_MEMBERS: usize = 32;
+/// The most endpoints to listen on or connect to (a drone's radios, or its routers).
+pub const MAX_ENDPOINTS: usize = 16;
+
 impl FleetConfig {
     pub fn validate(&self) -> Result<(), String> {
         if !wire::valid_name(&self.name) {
@@ -226,6 +232,9 @@ impl FleetConfig {
             ("fleet.listen", &self.listen),
             ("fleet.connect", &self.connect),
         ] {
+            if endpoints.len() > MAX_ENDPOINTS {
+                return Err(format!("{key}: at most {MAX_ENDPOINTS} endpoints"));
+            }
             for endpoint in endpoints {
                 check_endpoint(endpoint).map_err(|e| format!("{key}: {e}"))?;
             }
@@ -251,6 +260,9 @@ impl FleetConfig {
                 );
             }
             _ => {}
+        }
+        if self.members.len() > MAX_MEMBERS {
+            return Err(format!("fleet.members: at most {MAX_MEMBERS} drones"));
         }
         if self.members.contains(&0) {
             return Err("fleet.members: drone ids are 1-65535".into());
@@ -1303,6 +1315,20 @@ mod tests {
                     ..enabled()
                 },
                 "fleet.members",
+            ),
+            (
+                FleetConfig {
+                    members: (1..=33).collect(),
+                    ..enabled()
+                },
+                "fleet.members: at most 32",
+            ),
+            (
+                FleetConfig {
+                    connect: (0..17).map(|i| format!("tcp/10.0.0.{i}:7447")).collect(),
+                    ..enabled()
+                },
+                "fleet.connect: at most 16",
             ),
         ];
         for (config, key) in cases {
