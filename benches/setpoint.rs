@@ -28,7 +28,8 @@ fn main() {
             .expect("autopilot seen");
 
         let streamer = SetpointStreamer::start(link.clone(), 20.0);
-        streamer.set(Some(Setpoint { north: 0.0, east: 0.0, down: -10.0, velocity: None, yaw_rad: None }));
+        let hover = Setpoint { north: 0.0, east: 0.0, down: -10.0, velocity: None, yaw_rad: None };
+        streamer.set(Some(hover));
         let window = if quick { Duration::from_secs(1) } else { Duration::from_secs(10) };
         let end = Instant::now() + window;
         let mut times = Vec::new();
@@ -55,7 +56,8 @@ fn main() {
         for i in 0..samples {
             let north = 100.0 + i as f32;
             let sent = Instant::now();
-            streamer.set(Some(Setpoint { north, east: 0.0, down: -10.0, velocity: None, yaw_rad: None }));
+            let target = Setpoint { north, east: 0.0, down: -10.0, velocity: None, yaw_rad: None };
+            streamer.set(Some(target));
             loop {
                 match peer.recv(Duration::from_secs(1)).await {
                     Some((at, _, Message::SET_POSITION_TARGET_LOCAL_NED(sp))) if sp.x == north => {
@@ -84,7 +86,8 @@ fn main() {
         let mut north = 1_000.0;
         while flood_started.elapsed() < Duration::from_secs(1) {
             north += 1.0;
-            streamer.set(Some(Setpoint { north, east: 0.0, down: -10.0, velocity: None, yaw_rad: None }));
+            let target = Setpoint { north, east: 0.0, down: -10.0, velocity: None, yaw_rad: None };
+            streamer.set(Some(target));
             tokio::time::sleep(Duration::from_millis(1)).await;
             while let Some((_, _, message)) = peer.recv(Duration::ZERO).await {
                 if matches!(message, Message::SET_POSITION_TARGET_LOCAL_NED(_)) {

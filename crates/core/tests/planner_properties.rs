@@ -23,7 +23,9 @@ fn area() -> impl Strategy<Value = (f64, f64, f64, f64, f64, f64)> {
 
 proptest! {
     #[test]
-    fn weight_based_visits_every_cell_once_in_weight_order((w, h, cell, sx, sy, heading) in area()) {
+    fn weight_based_visits_every_cell_once_in_weight_order(
+        (w, h, cell, sx, sy, heading) in area()
+    ) {
         let grid = Grid::new(Vec2::ZERO, w, h, cell).unwrap();
         let plan = weight_based_plan(&grid, Vec2::new(sx, sy), heading).unwrap();
         prop_assert_eq!(plan.waypoints.len(), grid.cell_count());
@@ -56,8 +58,10 @@ proptest! {
     }
 
     #[test]
-    fn lawn_mowers_cover_every_cell_with_neighbour_steps((w, h, cell, sx, sy, heading) in area(),
-                                                         start in (-50.0f64..900.0, -50.0f64..900.0)) {
+    fn lawn_mowers_cover_every_cell_with_neighbour_steps(
+        (w, h, cell, sx, sy, heading) in area(),
+        start in (-50.0f64..900.0, -50.0f64..900.0),
+    ) {
         let grid = Grid::new(Vec2::ZERO, w, h, cell).unwrap();
         let start = Vec2::new(start.0, start.1);
         let plan = lawn_mower_plan(&grid, start, Vec2::new(sx, sy), heading).unwrap();

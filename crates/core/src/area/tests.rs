@@ -438,10 +438,12 @@ proptest! {
                         point: LatLon { lat_deg: 47.0 + d * 1e-3, lon_deg: 8.0 + d * 1e-3 },
                     }
                 }),
-                (any::<bool>(), -10.0f64..100.0).prop_map(|(inclusion, radius_m)| FenceItem::Circle {
-                    inclusion,
-                    centre: LatLon { lat_deg: 47.0, lon_deg: 8.0 },
-                    radius_m,
+                (any::<bool>(), -10.0f64..100.0).prop_map(|(inclusion, radius_m)| {
+                    FenceItem::Circle {
+                        inclusion,
+                        centre: LatLon { lat_deg: 47.0, lon_deg: 8.0 },
+                        radius_m,
+                    }
                 }),
                 Just(FenceItem::Other { command: 5000 }),
             ],
