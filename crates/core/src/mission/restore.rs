@@ -1,0 +1,228 @@
+//! A daemon started while its vehicle may be flying: a record of an earlier run continued
+//! (or not) as the vehicle is found, or a flying vehicle with no record taken in hand where
+//! it is, never armed or taken off again in the air.
+
+use super::{
+    Action, Level, Mission, MissionConfig, MissionRecord, PhaseTimer, ResumePolicy, TakeoverCause,
+    VehicleView,
+};
+use crate::geo::Vec2;
+use crate::phase::Phase;
+use crate::planner::{Context, PlanError};
+
+impl Mission {
+    /// A mission continuing from a record a previous run left. The record is applied when
+    /// the first vehicle view arrives: in flight, per `policy`; on the ground, from scratch.
+    pub fn restore(
+        config: MissionConfig,
+        auto_start: bool,
+        record: MissionRecord,
+        policy: ResumePolicy,
+    ) -> Result<Self, PlanError> {
+        let mut mission = Self::new(config, auto_start)?;
+        mission.resume_policy = policy;
+        let ctx = mission.context(0.0);
+        for s in &record.sightings {
+            let at = Context {
+                uav: s.uav_at,
+                ..ctx
+            };
+            // The record's sightings were valid when first planned; the strategy re-derives
+            // the same plan from them (planning is deterministic).
+            mission.strategy.on_sighting(&s.sighting, &at)?;
+        }
+        mission.sightings = record.sightings.clone();
+        mission.searched = record.searched.iter().copied().collect();
+        mission.searched_before_restart = mission.searched.clone();
+        mission.record_area = Some(record.area_fingerprint);
+        mission.restore_detections(&record, 0.0);
+        mission.restored = Some((record, policy));
+        Ok(mission)
+    }
+
+    /// The first view at start: a vehicle on the ground goes to preflight; one already flying
+    /// (a restart with no usable record) is taken in hand where it is, never armed again.
+    pub(super) fn first_view(&mut self, view: VehicleView, now: f64, out: &mut Vec<Action>) {
+        if view.in_air {
+            self.adopt_flying(view, now, out);
+            return;
+        }
+        // Armed, and not known to be on the ground nor in the air: wait until it is known.
+        if view.armed && !view.on_ground {
+            return;
+        }
+        self.set_phase(Phase::Preflight, "autopilot heard", now, out);
+        self.preflight(now, out);
+    }
+
+    /// A vehicle flying when there is no flight to continue: take it in hand where it is.
+    fn adopt_flying(&mut self, view: VehicleView, now: f64, out: &mut Vec<Action>) {
+        let Some(here) = view.position else { return };
+        self.airborne_since = Some(now);
+        self.last_ground_heard = now;
+        self.armed_seen = view.armed;
+        self.flight_altitude_m = view.altitude_m.max(1.0).min(self.search_altitude());
+        self.log(
+            out,
+            Level::Warn,
+            format!(
+                "vehicle found flying at ({:.0}, {:.0}) m, {:.0} m up, with no mission record",
+                here.x, here.y, view.altitude_m
+            ),
+            vec![],
+        );
+        match self.resume_policy {
+            ResumePolicy::Search => {
+                self.take_control(here, out);
+                self.set_phase(
+                    Phase::Patrol,
+                    "found flying: patrolling from here",
+                    now,
+                    out,
+                );
+                self.advance(now, out);
+            }
+            ResumePolicy::Return => {
+                self.enter(Phase::Patrol);
+                self.return_home("found flying at start", now, out);
+            }
+        }
+    }
+
+    pub(super) fn apply_restored(
+        &mut self,
+        record: MissionRecord,
+        policy: ResumePolicy,
+        view: VehicleView,
+        now: f64,
+        out: &mut Vec<Action>,
+    ) {
+        if !view.in_air {
+            // The previous flight is over: forget its sightings and plan.
+            self.strategy = self
+                .config
+                .search
+                .strategy
+                .build(self.grid.clone(), &self.config.search.observer_posts());
+            self.sightings.clear();
+            self.searched.clear();
+            self.searched_before_restart.clear();
+            self.log(
+                out,
+                Level::Info,
+                "previous mission ended on the ground; starting afresh".into(),
+                vec![],
+            );
+            return;
+        }
+        // A record of a flight that had not started or had ended cannot describe a vehicle in
+        // the air: trust the vehicle.
+        let flew = !matches!(
+            record.phase,
+            Phase::WaitingForVehicle | Phase::Preflight | Phase::Landed
+        );
+        let believable = flew && record.flight_time_s.is_finite() && record.flight_time_s >= 0.0;
+        if !believable {
+            self.log(
+                out,
+                Level::Warn,
+                format!(
+                    "the record (phase {}, {:.0} s flown) does not match a vehicle in the air; ignored",
+                    record.phase, record.flight_time_s
+                ),
+                vec![],
+            );
+            self.strategy = self
+                .config
+                .search
+                .strategy
+                .build(self.grid.clone(), &self.config.search.observer_posts());
+            self.sightings.clear();
+            self.searched.clear();
+            self.searched_before_restart.clear();
+            self.enter(Phase::WaitingForVehicle);
+            self.adopt_flying(view, now, out);
+            return;
+        }
+        if self.area_ready
+            && let Some(fingerprint) = self.record_area.take()
+            && fingerprint != Some(self.flown.fingerprint)
+            && !self.searched.is_empty()
+        {
+            self.searched.clear();
+            self.searched_before_restart.clear();
+            self.log_area_mismatch(out);
+        }
+        self.flight_time_before_s = record.flight_time_s;
+        self.airborne_since = Some(now);
+        self.last_ground_heard = now;
+        self.return_reason = record.return_reason.clone();
+        let flying_search = record.phase.is_searching() || record.phase == Phase::LinkLost;
+        let here = view.position.unwrap_or(Vec2::ZERO);
+        let search_phase = if !self.has_search() {
+            Phase::Patrol
+        } else {
+            Phase::Search
+        };
+        if record.phase == Phase::TakenOver {
+            // The pilot or the autopilot had it: still theirs until given back.
+            self.enter(Phase::TakenOver);
+            self.takeover = Some((TakeoverCause::ModeChange, search_phase));
+            self.log(
+                out,
+                Level::Warn,
+                "restarted while the vehicle was taken over: standing by".into(),
+                vec![],
+            );
+            return;
+        }
+        if record.phase == Phase::Found
+            && let Some(at) = record.target
+        {
+            // The survivor was found: hover over them again, then go home.
+            self.enter(Phase::Found);
+            self.phase_timer = Some(PhaseTimer::HoverUntil {
+                at: now + self.config.search.found_hover_s,
+            });
+            self.take_control(here, out);
+            self.goto(at, out);
+            self.log(
+                out,
+                Level::Warn,
+                format!(
+                    "restarted over a found survivor at ({:.1}, {:.1})",
+                    at.x, at.y
+                ),
+                vec![],
+            );
+            self.persist(now, out);
+            return;
+        }
+        match (flying_search, policy) {
+            (true, ResumePolicy::Search) => {
+                self.enter(search_phase);
+                self.take_control(here, out);
+                self.log(
+                    out,
+                    Level::Warn,
+                    format!(
+                        "resuming the {} after a restart, {} cells already searched",
+                        self.phase,
+                        self.searched.len()
+                    ),
+                    vec![],
+                );
+                self.advance(now, out);
+                self.persist(now, out);
+            }
+            _ => {
+                self.enter(record.phase);
+                let reason = record
+                    .return_reason
+                    .clone()
+                    .unwrap_or_else(|| "restarted in flight".to_string());
+                self.return_home(&reason, now, out);
+            }
+        }
+    }
+}
