@@ -29,8 +29,7 @@ async fn pymavlink_autopilot_sees_our_heartbeat_and_setpoint_stream() {
     let script = python_script("fake_autopilot.py");
     let peer =
         tokio::task::spawn_blocking(move || run_python(&[script, port.to_string(), "4".into()]));
-    // Give the script time to bind before we send (the link retries anyway).
-    tokio::time::sleep(Duration::from_millis(700)).await;
+    // No wait for the script to bind: our heartbeats go out every second until it answers.
     let link = VehicleLink::start(LinkConfig::new(format!("udpout:127.0.0.1:{port}")));
     link.wait_for(Duration::from_secs(10), |s| s.system_id == Some(1))
         .await
