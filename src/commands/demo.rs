@@ -537,7 +537,7 @@ async fn demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
             },
             _ = poll.tick() => {
                 let sim_time = clock.now_s();
-                operator.answer(sim_time, "");
+                operator.answer(sim_time, &format!("{:<28} ", phase.name()));
                 if let Some(v) = sitl.vehicle() {
                     // The simulator speaks its EKF frame; the plan is drawn from home.
                     let [n, e, _] = v.position_ned();
