@@ -550,10 +550,11 @@ async fn demo(args: &DemoArgs, scenario: Scenario) -> Result<()> {
                     uav_track.push(drone);
                     if sim_time >= next_status {
                         next_status += 60.0;
+                        let apart = drone.distance(survivor_now);
+                        let (name, s) = (phase.name(), survivor_now);
                         println!(
-                            "{:>8.1}  {:<28} drone ({:.0}, {:.0}), survivor ({:.0}, {:.0}), {:.0} m apart",
-                            sim_time, phase.name(), drone.x, drone.y, survivor_now.x, survivor_now.y,
-                            drone.distance(survivor_now)
+                            "{sim_time:>8.1}  {name:<28} drone ({:.0}, {:.0}), survivor ({:.0}, {:.0}), {apart:.0} m apart",
+                            drone.x, drone.y, s.x, s.y
                         );
                     }
                 }
