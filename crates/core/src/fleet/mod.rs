@@ -11,7 +11,7 @@ pub use allocation::DroneId;
 pub use state::{AreaNotice, FleetState, LandingTurn, Separation, Verdict};
 
 use crate::geo::Vec2;
-use crate::mission::Phase;
+use crate::mission::{DetectionState, Phase};
 use crate::planner::Sighting;
 
 /// How a mission takes part in a fleet.
@@ -104,10 +104,35 @@ pub enum FleetNews {
     Claim {
         centre: Vec2,
     },
-    /// This drone found the survivor here.
-    Detection {
-        at: Vec2,
-    },
+    /// A detection of this drone: a question while it is asked about, then its answer (a
+    /// false alarm, or a survivor confirmed). Only a confirmed one counts as found.
+    Detection(SharedDetection),
+}
+
+/// A detection as a drone tells the fleet of it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SharedDetection {
+    /// The sender's id for it (0: a survivor its camera found without asking): a sender
+    /// and an id name one detection.
+    pub id: u32,
+    pub position: Vec2,
+    /// 1-sigma horizontal uncertainty, metres: its zone is `ZONE_SIGMAS` of it across.
+    pub sigma_m: f64,
+    /// [`crate::report::class`] values.
+    pub class_id: u32,
+    pub confidence: f32,
+    /// `Confirming` and `Unconfirmed` are a possible detection, which nobody goes home on.
+    pub state: DetectionState,
+}
+
+impl SharedDetection {
+    /// Whether the operator (or the policy, or a camera that knows) has answered it.
+    pub fn is_possible(&self) -> bool {
+        matches!(
+            self.state,
+            DetectionState::Confirming | DetectionState::Unconfirmed
+        )
+    }
 }
 
 /// News from another member, in the receiving mission's frame and clock.

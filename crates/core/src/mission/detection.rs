@@ -4,7 +4,6 @@
 //! for a while; one nobody answers is handled by `[detection] on_unconfirmed`.
 
 use super::{Action, Level, Mission, OperatorCommand, Phase, PhaseTimer};
-use crate::fleet::FleetNews;
 use crate::geo::Vec2;
 use serde::{Deserialize, Serialize};
 
@@ -132,6 +131,9 @@ pub struct SurvivorRecord {
     pub confirmed_by: String,
     /// A report within this distance is explained by this survivor, metres.
     pub radius_m: f64,
+    /// The drone of the fleet that found them; `None`: this one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drone: Option<crate::fleet::DroneId>,
 }
 
 /// A rejected detection's zone, for a while.
@@ -143,6 +145,9 @@ pub struct FalseAlarm {
     /// Seconds it still holds when the record was written (mission time does not survive a
     /// restart, a duration does).
     pub holds_for_s: f64,
+    /// The drone of the fleet whose detection it was; `None`: this one's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drone: Option<crate::fleet::DroneId>,
 }
 
 /// How many survivors the search is for.
@@ -494,6 +499,7 @@ impl Mission {
         let altitude = self.book.config.confirm_altitude_m;
         self.fly_to_at(at, altitude, out);
         self.set_phase(Phase::Confirming, &format!("detection {id}"), now, out);
+        self.share_detection(id, out);
         // STATUSTEXT holds 50 characters: the id and the commands, the rest is in the
         // dialect's SAR_DETECTION.
         out.push(Action::Status(format!(
@@ -532,6 +538,7 @@ impl Mission {
             time_s: now,
             confirmed_by: by.to_string(),
             radius_m,
+            drone: None,
         });
         let count = self.book.survivors.len();
         self.log(
@@ -548,10 +555,8 @@ impl Mission {
                 ("CONFIRMED_BY", by.to_string()),
             ],
         );
-        // The fleet's news of a detection sends the others home: told once all are found.
-        if self.fleet.is_some() && self.config.search.survivors.all_found(count) {
-            out.push(Action::Fleet(FleetNews::Detection { at }));
-        }
+        // Every survivor is the fleet's: each drone records them, and ends when all are found.
+        self.share_survivor(id, at, radius_m, out);
         self.goto(at, out);
         self.set_phase(Phase::Found, &format!("survivor {count} found"), now, out);
         self.phase_timer = Some(PhaseTimer::HoverUntil {
@@ -671,7 +676,9 @@ impl Mission {
                     time_s: now,
                     confirmed_by: by.clone(),
                     radius_m,
+                    drone: None,
                 });
+                self.share_survivor(id, detection.position, radius_m, out);
                 self.log(
                     out,
                     Level::Info,
@@ -686,6 +693,7 @@ impl Mission {
             return super::Answer::Accepted;
         }
         self.false_alarm(&detection, radius_m, &by, now, out);
+        self.share_detection(id, out);
         if asked_now && self.phase == Phase::Confirming {
             self.resume_search(&format!("detection {id} rejected"), now, out);
         }
@@ -710,6 +718,7 @@ impl Mission {
                 centre: detection.position,
                 radius_m,
                 holds_for_s: ttl,
+                drone: None,
             },
             now + ttl,
         ));
@@ -732,7 +741,7 @@ impl Mission {
     /// The cells whose centres lie in the zone: the planner hears the operator's answer as a
     /// strong empty look over the zone and each cell as looked at, and the search counts them
     /// as searched. Returns how many.
-    fn look_at_zone(&mut self, centre: Vec2, radius_m: f64, now: f64) -> usize {
+    pub(super) fn look_at_zone(&mut self, centre: Vec2, radius_m: f64, now: f64) -> usize {
         let ctx = self.context(now);
         self.strategy.on_empty_zone(centre, radius_m, &ctx);
         let cells: Vec<_> = self
@@ -790,6 +799,7 @@ impl Mission {
                 self.survivor_found(id, detection.position, radius_m, "policy", now, out);
             }
             OnUnconfirmed::Continue | OnUnconfirmed::Hold => {
+                self.share_detection(id, out);
                 out.push(Action::Status(format!(
                     "sarpilot: detection {id} unanswered, searching on"
                 )));

@@ -5,6 +5,7 @@
 mod area;
 mod config;
 mod detection;
+mod fleet_detection;
 mod flight_mode;
 mod record;
 mod return_profile;
@@ -845,6 +846,9 @@ impl Mission {
                 && now - latest.time_s <= REANNOUNCE_REPORT_FOR_S
             {
                 out.push(Action::Fleet(FleetNews::Report(latest)));
+            }
+            if announce {
+                self.reannounce_detections(now, &mut out);
             }
         }
         out
@@ -1862,17 +1866,8 @@ impl Mission {
                 );
                 let _ = self.accept_sighting(sighting, now, out);
             }
-            FleetNews::Detection { at } if self.phase.is_searching() && at.is_finite() => {
-                self.log(
-                    out,
-                    Level::Info,
-                    format!(
-                        "drone {from} found the survivor at ({:.1}, {:.1})",
-                        at.x, at.y
-                    ),
-                    vec![("FLEET_FROM", from.to_string())],
-                );
-                self.return_home(&format!("drone {from} found the survivor"), now, out);
+            FleetNews::Detection(detection) => {
+                self.on_fleet_detection(from, detection, now, out);
             }
             FleetNews::Claim { centre } if self.phase.is_searching() => {
                 // Two drones chose the same cell at once: the higher id gives way.
