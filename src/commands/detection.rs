@@ -1,11 +1,13 @@
 //! `sarpilot detection confirm|reject ID`: the operator's answer to a detection the drone
 //! asks about, over the radio as MAV_CMD_USER_2 (param1 5 confirm or 6 reject, param2 the
-//! id), printed as the drone answered it, with the reason of a refusal.
+//! id), or over the fleet bus as a ground station's `command`, printed as the drone
+//! answered it, with the reason of a refusal.
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use mavlink::AsyncMavConnection;
 use sarpilot::dialect::{COMMAND_INT_DATA, MavCmd, MavFrame, MavResult};
+use sarpilot::fleet::wire::WireVerb;
 use sarpilot::vehicle::{Frame, Message, ONBOARD_COMPONENT_ID, Signing, load_key};
 use std::path::PathBuf;
 use std::time::Duration;
@@ -28,8 +30,8 @@ enum Answer {
 struct AnswerArgs {
     /// The detection's id, as the drone told it (SAR_DETECTION, its STATUSTEXT).
     id: u32,
-    /// The drone's MAVLink address: `udpout:HOST:PORT`, `serial:/dev/ttyUSB0:57600`,
-    /// `tcpout:HOST:PORT`.
+    /// `zenoh` (the fleet bus, to drone `--drone`) or the drone's MAVLink address:
+    /// `udpout:HOST:PORT`, `serial:/dev/ttyUSB0:57600`, `tcpout:HOST:PORT`.
     #[arg(long)]
     via: String,
     /// MAVLink 2 signing key file (32 bytes, raw or hex, mode 0600).
@@ -38,6 +40,15 @@ struct AnswerArgs {
     /// The drone's MAVLink system id.
     #[arg(long, default_value_t = 1)]
     target_system: u8,
+    /// With `--via zenoh`: the drone's id in the fleet (`[fleet] drone_id`).
+    #[arg(long, default_value_t = 1)]
+    drone: u16,
+    /// With `--via zenoh`: the bus to join.
+    #[command(flatten)]
+    bus: sarpilot::fleet::ground::BusArgs,
+    /// With `--via zenoh`: this ground station's name on the bus.
+    #[arg(long, default_value = "ground")]
+    ground_name: String,
 }
 
 /// A ground station's MAVLink identity (MAV_COMP_ID_MISSIONPLANNER).
@@ -47,9 +58,9 @@ const GROUND_COMPONENT_ID: u8 = 190;
 const MAX_ID: u32 = 1 << 24;
 
 pub fn run(args: &DetectionArgs) -> Result<()> {
-    let (code, a, verb) = match &args.answer {
-        Answer::Confirm(a) => (5.0, a, "confirm"),
-        Answer::Reject(a) => (6.0, a, "reject"),
+    let (code, a, verb, verb_wire) = match &args.answer {
+        Answer::Confirm(a) => (5.0, a, "confirm", WireVerb::Confirm),
+        Answer::Reject(a) => (6.0, a, "reject", WireVerb::Reject),
     };
     if !(1..MAX_ID).contains(&a.id) {
         bail!(
@@ -57,6 +68,13 @@ pub fn run(args: &DetectionArgs) -> Result<()> {
             a.id,
             MAX_ID - 1
         );
+    }
+    if a.via == "zenoh" {
+        return tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()?
+            .block_on(send_zenoh(a, verb_wire, verb));
     }
     mavlink::ConnectionAddress::parse_address(&a.via)
         .map_err(|e| anyhow::anyhow!("--via {:?}: {e}", a.via))?;
@@ -68,6 +86,87 @@ pub fn run(args: &DetectionArgs) -> Result<()> {
         .enable_all()
         .build()?
         .block_on(send(a, code, verb, signing))
+}
+
+/// How long the tool waits to hear the drone, and then for its answer.
+const ZENOH_WAIT: Duration = Duration::from_secs(5);
+
+/// Over the fleet bus: waits to hear the drone (so that the command is not put before the
+/// drone's subscription has reached this session), puts the command once (the drone takes
+/// each message once), and waits for the drone's answer to it.
+async fn send_zenoh(a: &AnswerArgs, verb_wire: WireVerb, verb: &str) -> Result<()> {
+    use sarpilot::fleet::wire::{Body, Sender, WireCommand, WireResult};
+    let bus = sarpilot::fleet::ground::GroundBus::open(&a.bus).await?;
+    let fleet = &a.bus.fleet;
+    let mut heard = std::collections::BTreeSet::new();
+    bus.listen(ZENOH_WAIT, async { Ok(()) }, |envelope, _| {
+        if let Sender::Drone(id) = envelope.from {
+            heard.insert(id);
+        }
+        !heard.contains(&a.drone)
+    })
+    .await?;
+    if !heard.contains(&a.drone) {
+        let _ = bus.session.close().await;
+        if heard.is_empty() {
+            bail!(
+                "no drone heard on fleet {fleet} in {} s: are the drones on, in this fleet, with this key?",
+                ZENOH_WAIT.as_secs()
+            );
+        }
+        let heard: Vec<String> = heard.iter().map(u16::to_string).collect();
+        bail!(
+            "drone {} not heard on fleet {fleet} in {} s (heard: {})",
+            a.drone,
+            ZENOH_WAIT.as_secs(),
+            heard.join(", ")
+        );
+    }
+    let epoch = sarpilot::report::utc_now_us();
+    let command = WireCommand {
+        drone: a.drone,
+        verb: verb_wire,
+        detection: a.id,
+    };
+    let mut answer = None;
+    let put = bus.command(&a.ground_name, epoch, 0, command);
+    bus.listen(ZENOH_WAIT, put, |envelope, _| {
+        if let (Sender::Drone(id), Body::Answer(reply)) = (&envelope.from, &envelope.body)
+            && *id == a.drone
+            && reply.ground == a.ground_name
+            && (reply.epoch, reply.seq) == (epoch, 0)
+        {
+            answer = Some(reply.clone());
+            return false;
+        }
+        true
+    })
+    .await?;
+    let _ = bus.session.close().await;
+    let Some(answer) = answer else {
+        bail!(
+            "{verb} {}: sent to drone {} of fleet {fleet}, no answer within {} s",
+            a.id,
+            a.drone,
+            ZENOH_WAIT.as_secs()
+        );
+    };
+    match answer.result {
+        WireResult::Accepted => {
+            println!("{verb} {}: accepted by drone {}", a.id, a.drone);
+            Ok(())
+        }
+        result => bail!(
+            "{verb} {}: refused by drone {}: {}{}",
+            a.id,
+            a.drone,
+            match result {
+                WireResult::Denied => "denied",
+                _ => "temporarily rejected",
+            },
+            answer.reason.map(|r| format!(" ({r})")).unwrap_or_default()
+        ),
+    }
 }
 
 async fn send(a: &AnswerArgs, code: f32, verb: &str, signing: Signing) -> Result<()> {

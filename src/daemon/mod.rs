@@ -224,6 +224,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
             clock: clock.clone(),
             area: std::sync::Mutex::new(config.search.grid()?),
             area_margin_m: config.reports.area_margin_m,
+            min_detection_confidence: config.reports.min_detection_confidence,
             status: status_updates.clone(),
             state_dir: config.state.dir.clone(),
         };
@@ -642,7 +643,8 @@ impl Host {
 }
 
 impl Host {
-    /// Each survivor newly found, to the follower of the flight; the first is the run's.
+    /// Each survivor newly found by this drone, to the follower of the flight; the first is
+    /// the run's. The fleet's others are theirs to tell.
     fn tell_survivors(&mut self) {
         let survivors = self.mission.survivors();
         if survivors.len() <= self.survivors_told {
@@ -650,6 +652,7 @@ impl Host {
         }
         let new: Vec<_> = survivors[self.survivors_told..]
             .iter()
+            .filter(|s| s.drone.is_none())
             .map(|s| (s.time_s, s.position))
             .collect();
         self.survivors_told = survivors.len();

@@ -219,6 +219,7 @@ mod tests {
             time_s: 81.5,
             confirmed_by: "ground-link system 255 component 190".into(),
             radius_m: 12.0,
+            drone: None,
         };
         let writer = RecordWriter::start(StateStore::new(&dir));
         writer.save(MissionRecord {

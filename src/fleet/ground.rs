@@ -1,8 +1,9 @@
 //! The ground station's end of the fleet bus: a Zenoh session that reads the drones' news
-//! and puts observer reports on the bus (`sarpilot fleet status`, `sarpilot report --via
-//! zenoh`).
+//! and puts observer reports and the operator's answers to detections on the bus
+//! (`sarpilot fleet status`, `sarpilot report --via zenoh`, `sarpilot detection confirm|reject
+//! --via zenoh`).
 
-use super::wire::{self, Body, Checks, Envelope, Sender, WIRE_VERSION, WireReport};
+use super::wire::{self, Body, Checks, Envelope, Sender, WIRE_VERSION, WireCommand, WireReport};
 use super::{SessionRole, zenoh_config};
 use anyhow::{Context as _, Result, bail};
 use std::collections::BTreeMap;
@@ -159,6 +160,22 @@ impl GroundBus {
     /// Puts an observer report on the bus as ground station `name`: `epoch` names this run
     /// of the tool (UTC microseconds at its start), `seq` the message in it.
     pub async fn report(&self, name: &str, epoch: u64, seq: u64, report: WireReport) -> Result<()> {
+        self.put_as(name, epoch, seq, Body::Report(report)).await
+    }
+
+    /// Puts a confirm or reject of a drone's detection on the bus, as [`GroundBus::report`]
+    /// does a report; the drone answers `(epoch, seq)` under its `answer`.
+    pub async fn command(
+        &self,
+        name: &str,
+        epoch: u64,
+        seq: u64,
+        command: WireCommand,
+    ) -> Result<()> {
+        self.put_as(name, epoch, seq, Body::Command(command)).await
+    }
+
+    async fn put_as(&self, name: &str, epoch: u64, seq: u64, body: Body) -> Result<()> {
         if !wire::valid_name(name) {
             bail!("the ground station's name: 1-64 letters, digits, - or _");
         }
@@ -169,7 +186,7 @@ impl GroundBus {
             epoch,
             seq,
             sent_unix_s: crate::report::utc_now_us() as f64 / 1e6,
-            body: Body::Report(report),
+            body,
         };
         super::put(&self.session, &envelope, self.key.as_ref()).await
     }

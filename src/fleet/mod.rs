@@ -10,7 +10,7 @@ pub use sarpilot_core::fleet::*;
 use crate::daemon::Clock;
 use crate::daemon::inputs::{InputGate, LogBudget};
 use crate::geo::{LatLon, Vec2};
-use crate::mission::Event;
+use crate::mission::{Answer, DetectionState, Event, OperatorCommand, Request};
 use crate::planner::Grid;
 use crate::report::{Source, UNKNOWN_E7, utc_now_us};
 use crate::vehicle::VehicleLink;
@@ -22,7 +22,10 @@ use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;
 use tokio::sync::{mpsc, watch};
-use wire::{Body, Checks, Envelope, Sender, WIRE_VERSION, WireError, WireReport};
+use wire::{
+    Body, Checks, Envelope, Sender, WIRE_VERSION, WireAnswer, WireCommand, WireError, WireReport,
+    WireVerb,
+};
 
 /// How the drone joins a fleet. Off by default; on, signed unless `require_signing = false`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -142,6 +145,9 @@ pub const ZENOH_MAX_MESSAGE: usize = 64 * 1024;
 const STATUS_MARGIN_M: f64 = 10_000.0;
 /// Between attempts to open a session that failed (an address in use, say).
 const REOPEN_EVERY: Duration = Duration::from_secs(2);
+/// How long a ground station's command waits for the mission's answer (the mission answers
+/// within its next event).
+const COMMAND_ANSWER_WITHIN: Duration = Duration::from_secs(3);
 /// How often the fleet's links are looked at, for the lost / regained log.
 const LINK_CHECK_EVERY: Duration = Duration::from_millis(250);
 
@@ -564,7 +570,7 @@ pub fn check_news(news: &FleetNews, area: &Grid, margin_m: f64) -> Result<(), Wi
     match news {
         FleetNews::Looked { centre } => inside("look", *centre, margin_m),
         FleetNews::Claim { centre } => inside("claim", *centre, margin_m),
-        FleetNews::Detection { at } => inside("detection", *at, margin_m),
+        FleetNews::Detection(d) => inside("detection", d.position, margin_m),
         FleetNews::Report(_) => Ok(()),
         FleetNews::Status(s) => {
             if let Some(p) = s.position {
@@ -586,6 +592,32 @@ pub fn check_news(news: &FleetNews, area: &Grid, margin_m: f64) -> Result<(), Wi
     }
 }
 
+/// A member's detection as this drone may take it. Signed with the fleet's key, as its
+/// sender said it. Unsigned (a fleet that takes unsigned messages), anyone on the network
+/// could have sent it: only ever a possible detection, which nobody goes home on, and
+/// checked as a detector's is, its confidence at least `min_confidence`. The host has
+/// checked the sender is a member and the place inside the area.
+pub fn admit_detection(
+    detection: SharedDetection,
+    signed: bool,
+    min_confidence: f32,
+) -> Result<SharedDetection, WireError> {
+    if signed {
+        return Ok(detection);
+    }
+    if !(detection.confidence >= min_confidence && detection.confidence <= 1.0) {
+        return Err(WireError::Invalid(
+            "unsigned detection: confidence below the detection threshold",
+        ));
+    }
+    let state = if detection.is_possible() {
+        detection.state
+    } else {
+        DetectionState::Unconfirmed
+    };
+    Ok(SharedDetection { state, ..detection })
+}
+
 /// What the daemon gives the fleet link.
 pub struct FleetInputs {
     pub vehicle: VehicleLink,
@@ -594,6 +626,9 @@ pub struct FleetInputs {
     /// host sets a new one when the mission takes one (`FleetLink::set_area`).
     pub area: Mutex<Grid>,
     pub area_margin_m: f64,
+    /// An unsigned detection below this confidence is refused (`[reports]`), as the gate
+    /// refuses a detector's.
+    pub min_detection_confidence: f32,
     /// The daemon's status (altitude, the survivor searched for, counts), for ours.
     pub status: watch::Receiver<crate::status::GroundStatus>,
     /// Where the boot epoch is kept.
@@ -834,6 +869,11 @@ impl FleetLink {
             status.detections = ours.detections;
             status.links = self.links.load(Ordering::Relaxed);
         }
+        self.send(session, body).await;
+    }
+
+    /// Signs and puts one of this drone's messages on the bus.
+    async fn send(&self, session: &zenoh::Session, body: Body) {
         let envelope = Envelope {
             version: WIRE_VERSION,
             fleet: self.config.name.clone(),
@@ -848,6 +888,58 @@ impl FleetLink {
             return;
         }
         self.counters.sent.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// A ground station's confirm or reject of one of this drone's detections: asked of the
+    /// mission as the radio's MAV_CMD_USER_2 is, and its answer put on the bus for the
+    /// ground station. In a signed fleet only a signed command is taken.
+    fn command(
+        self: &Arc<Self>,
+        session: &zenoh::Session,
+        envelope: &Envelope,
+        command: &WireCommand,
+        signed: bool,
+        gate: &InputGate,
+        key: &str,
+    ) {
+        let Sender::Ground(name) = &envelope.from else {
+            return;
+        };
+        if command.drone != self.config.drone_id {
+            return;
+        }
+        if self.key.is_some() && !signed {
+            return self.rejected(&WireError::Unsigned, key);
+        }
+        let operator = match command.verb {
+            WireVerb::Confirm => OperatorCommand::Confirm(command.detection),
+            WireVerb::Reject => OperatorCommand::Reject(command.detection),
+        };
+        log::warn!(
+            target: "sarpilot::reports",
+            REPORT_SOURCE = "fleet";
+            "operator {} via fleet from ground station {name}",
+            operator.name()
+        );
+        let reply = gate.request(
+            format!("fleet ground station {name}"),
+            Request::Operator(operator),
+        );
+        let (link, session) = (Arc::clone(self), session.clone());
+        let (name, epoch, seq) = (name.clone(), envelope.epoch, envelope.seq);
+        tokio::spawn(async move {
+            let answer = match reply {
+                crate::ground::Reply::Now(answer) => answer,
+                crate::ground::Reply::Later(answer) => {
+                    match tokio::time::timeout(COMMAND_ANSWER_WITHIN, answer).await {
+                        Ok(Ok(answer)) => answer,
+                        _ => Answer::TemporarilyRejected("the mission did not answer".into()),
+                    }
+                }
+            };
+            let body = Body::Answer(WireAnswer::of(&name, epoch, seq, &answer));
+            link.send(&session, body).await;
+        });
     }
 
     fn rejected(&self, error: &WireError, key: &str) {
@@ -866,7 +958,7 @@ impl FleetLink {
     /// time window, membership, replays), then a report goes through the input gate and
     /// other news, checked against the area, to the mission.
     async fn receive(
-        &self,
+        self: &Arc<Self>,
         session: &zenoh::Session,
         gate: &InputGate,
         events: &mpsc::UnboundedSender<Event>,
@@ -895,8 +987,9 @@ impl FleetLink {
                 now_unix_s: now_us as f64 / 1e6,
                 max_offset_s: self.config.max_clock_offset_s,
             };
-            let envelope = match wire::decode(&key, &payload, attachment.as_deref(), &checks) {
-                Ok(envelope) => envelope,
+            let decoded = wire::decode_signed(&key, &payload, attachment.as_deref(), &checks);
+            let (envelope, signed) = match decoded {
+                Ok(decoded) => decoded,
                 Err(error) => {
                     self.rejected(&error, &key);
                     continue;
@@ -942,13 +1035,18 @@ impl FleetLink {
                 }
             }
             self.counters.received.fetch_add(1, Ordering::Relaxed);
-            self.deliver(envelope, &key, gate, events);
+            if let Body::Command(command) = &envelope.body {
+                self.command(session, &envelope, command, signed, gate, &key);
+                continue;
+            }
+            self.deliver(envelope, signed, &key, gate, events);
         }
     }
 
     fn deliver(
         &self,
         envelope: Envelope,
+        signed: bool,
         key: &str,
         gate: &InputGate,
         events: &mpsc::UnboundedSender<Event>,
@@ -994,6 +1092,31 @@ impl FleetLink {
                 if let Err(error) = checked {
                     return self.rejected(&error, key);
                 }
+                let news = match news {
+                    FleetNews::Detection(d) => {
+                        match admit_detection(d, signed, self.inputs.min_detection_confidence) {
+                            Ok(admitted) => {
+                                if admitted.state != d.state
+                                    && crate::daemon::inputs::budget_allows(
+                                        &self.rejection_log,
+                                        "fleet rejections",
+                                    )
+                                {
+                                    log::warn!(
+                                        target: "sarpilot::reports",
+                                        REPORT_SOURCE = "fleet";
+                                        "fleet detection {} of drone {from} {} but unsigned: taken as a possible detection only",
+                                        d.id,
+                                        d.state.name()
+                                    );
+                                }
+                                FleetNews::Detection(admitted)
+                            }
+                            Err(error) => return self.rejected(&error, key),
+                        }
+                    }
+                    news => news,
+                };
                 // Timed by its arrival: the drones' clocks need only agree within the window.
                 let message = FleetMessage {
                     from,
@@ -1135,8 +1258,18 @@ mod tests {
     fn news_outside_the_area_or_implausible_is_refused() {
         let area = Grid::new(Vec2::new(-90.0, -90.0), 180.0, 180.0, 18.0).expect("grid");
         let far = Vec2::new(16_000.0, 0.0);
+        let detection = |at: Vec2| {
+            FleetNews::Detection(SharedDetection {
+                id: 1,
+                position: at,
+                sigma_m: 5.0,
+                class_id: 0,
+                confidence: 0.9,
+                state: DetectionState::Confirmed,
+            })
+        };
         for news in [
-            FleetNews::Detection { at: far },
+            detection(far),
             FleetNews::Looked { centre: far },
             FleetNews::Claim { centre: far },
         ] {
@@ -1144,13 +1277,7 @@ mod tests {
             assert!(matches!(got, Err(WireError::OutsideArea { .. })), "{got:?}");
         }
         assert_eq!(
-            check_news(
-                &FleetNews::Detection {
-                    at: Vec2::new(10.0, 10.0)
-                },
-                &area,
-                200.0
-            ),
+            check_news(&detection(Vec2::new(10.0, 10.0)), &area, 200.0),
             Ok(())
         );
         let status = |battery: Option<f64>, cells: u32| {
@@ -1183,6 +1310,41 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    #[test]
+    fn an_unsigned_detection_is_only_ever_a_possible_one_and_checked_as_a_detectors() {
+        let d = |state, confidence| SharedDetection {
+            id: 3,
+            position: Vec2::new(10.0, 10.0),
+            sigma_m: 5.0,
+            class_id: 0,
+            confidence,
+            state,
+        };
+        for state in [
+            DetectionState::Confirmed,
+            DetectionState::Rejected,
+            DetectionState::Confirming,
+            DetectionState::Unconfirmed,
+        ] {
+            // Signed: as its sender said it.
+            assert_eq!(admit_detection(d(state, 0.2), true, 0.5), Ok(d(state, 0.2)));
+            // Unsigned: a question at most, and never below the threshold.
+            let got = admit_detection(d(state, 0.9), false, 0.5).map(|a| a.state);
+            let possible = matches!(
+                state,
+                DetectionState::Confirming | DetectionState::Unconfirmed
+            );
+            let expected = if possible {
+                state
+            } else {
+                DetectionState::Unconfirmed
+            };
+            assert_eq!(got, Ok(expected));
+            assert!(admit_detection(d(state, 0.2), false, 0.5).is_err());
+            assert!(admit_detection(d(state, f32::NAN), false, 0.5).is_err());
+        }
     }
 
     #[test]

@@ -10,20 +10,26 @@
 //! sender can make another's messages look old.
 //!
 //! Key expressions: `sarpilot/<fleet>/drone/<id>/<kind>` for a drone's news (`kind`: status,
-//! report, looked, claim, detection) and `sarpilot/<fleet>/ground/<name>/report` for a
-//! ground station's report.
+//! report, looked, claim, detection, answer) and `sarpilot/<fleet>/ground/<name>/<kind>` for
+//! a ground station's report and its commands (`report`, `command`).
 
-use crate::fleet::{DroneId, FleetNews, MemberStatus};
+use crate::fleet::{DroneId, FleetNews, MemberStatus, SharedDetection};
 use crate::geo::{LatLon, MissionFrame};
-use crate::mission::Phase;
+use crate::mission::{Answer, DetectionState, Phase};
 use crate::report::ObserverReport;
 use hmac::{KeyInit, Mac};
 use serde::{Deserialize, Serialize};
 
 /// 2: the boot epoch, a send time that is checked, and the richer status.
-pub const WIRE_VERSION: u16 = 2;
+/// 3: a detection is a question and its answer (id, uncertainty, class, confidence, state),
+/// no longer a survivor found; a ground station's confirm or reject, and the drone's answer.
+/// A version 2 drone took any detection as the survivor found: it must not hear version 3.
+pub const WIRE_VERSION: u16 = 3;
 /// A fleet message is small; anything larger is refused before it is parsed.
 pub const MAX_PAYLOAD: usize = 4096;
+/// A shared detection's 1-sigma uncertainty at most, metres: a false alarm's zone is three
+/// of it across, and a larger one would blank out most of an area on one answer.
+pub const MAX_DETECTION_SIGMA_M: f64 = 100.0;
 /// The first part of every key expression.
 pub const KEY_ROOT: &str = "sarpilot";
 
@@ -60,7 +66,11 @@ pub enum Body {
     Report(WireReport),
     Looked(LatLon),
     Claim(LatLon),
-    Detection(LatLon),
+    Detection(WireDetection),
+    /// A ground station's confirm or reject of a drone's detection.
+    Command(WireCommand),
+    /// A drone's answer to a ground station's command.
+    Answer(WireAnswer),
 }
 
 impl Body {
@@ -72,6 +82,8 @@ impl Body {
             Body::Looked(_) => "looked",
             Body::Claim(_) => "claim",
             Body::Detection(_) => "detection",
+            Body::Command(_) => "command",
+            Body::Answer(_) => "answer",
         }
     }
 }
@@ -100,6 +112,76 @@ pub struct WireStatus {
     /// lose bits in most readers); absent until it has an area.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub area: Option<String>,
+}
+
+/// A detection as a drone tells the fleet of it: its id on that drone, where, the 1-sigma
+/// uncertainty in metres, the class and confidence, and where its question stands
+/// (`confirming` or `unconfirmed`: a possible detection; `rejected`: a false alarm;
+/// `confirmed`: a survivor).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WireDetection {
+    pub id: u32,
+    pub position: LatLon,
+    pub sigma_m: f64,
+    pub class_id: u32,
+    pub confidence: f64,
+    pub state: DetectionState,
+}
+
+/// What a ground station asks a drone over the bus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WireVerb {
+    Confirm,
+    Reject,
+}
+
+/// A ground station's answer to drone `drone`'s detection `detection`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WireCommand {
+    pub drone: DroneId,
+    pub verb: WireVerb,
+    pub detection: u32,
+}
+
+/// How the mission took a command, as the radio's MAV_RESULT says it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WireResult {
+    Accepted,
+    TemporarilyRejected,
+    Denied,
+}
+
+/// A drone's answer to the command `(epoch, seq)` of ground station `ground`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WireAnswer {
+    pub ground: String,
+    pub epoch: u64,
+    pub seq: u64,
+    pub result: WireResult,
+    pub reason: Option<String>,
+}
+
+impl WireAnswer {
+    /// The mission's answer to a ground station's command.
+    pub fn of(ground: &str, epoch: u64, seq: u64, answer: &Answer) -> Self {
+        let result = match answer {
+            Answer::Accepted => WireResult::Accepted,
+            Answer::TemporarilyRejected(_) => WireResult::TemporarilyRejected,
+            Answer::Denied(_) => WireResult::Denied,
+        };
+        Self {
+            ground: ground.to_string(),
+            epoch,
+            seq,
+            result,
+            reason: answer.reason().map(str::to_string),
+        }
+    }
 }
 
 /// An area fingerprint as the status carries it.
@@ -287,17 +369,30 @@ pub fn decode(
     attachment: Option<&[u8]>,
     checks: &Checks<'_>,
 ) -> Result<Envelope, WireError> {
+    decode_signed(key_expr_received, payload, attachment, checks).map(|(envelope, _)| envelope)
+}
+
+/// As [`decode`], and whether the message was signed with the fleet's key: what a member
+/// may only say signed (a detection's answer, a command) is told apart from what anyone
+/// on an unsigned fleet's network could have sent.
+pub fn decode_signed(
+    key_expr_received: &str,
+    payload: &[u8],
+    attachment: Option<&[u8]>,
+    checks: &Checks<'_>,
+) -> Result<(Envelope, bool), WireError> {
     if payload.len() > MAX_PAYLOAD {
         return Err(WireError::TooLarge(payload.len()));
     }
-    match (checks.key, attachment) {
+    let signed = match (checks.key, attachment) {
         (Some(key), Some(tag)) if !verify(key, payload, tag) => {
             return Err(WireError::BadSignature);
         }
+        (Some(_), Some(_)) => true,
         (Some(_), None) if checks.require_signing => return Err(WireError::Unsigned),
         (None, _) if checks.require_signing => return Err(WireError::Unsigned),
-        _ => {}
-    }
+        _ => false,
+    };
     let envelope: Envelope =
         serde_json::from_slice(payload).map_err(|e| WireError::Malformed(e.to_string()))?;
     if envelope.version != WIRE_VERSION {
@@ -318,12 +413,17 @@ pub fn decode(
             key: key_expr_received.to_string(),
         });
     }
-    if let Sender::Ground(name) = &envelope.from
-        && !(valid_name(name) && matches!(envelope.body, Body::Report(_)))
-    {
-        return Err(WireError::Invalid("ground message"));
+    match (&envelope.from, &envelope.body) {
+        (Sender::Ground(name), Body::Report(_) | Body::Command(_)) if valid_name(name) => {}
+        (Sender::Ground(_), _) => return Err(WireError::Invalid("ground message")),
+        // A drone does not command another.
+        (Sender::Drone(_), Body::Command(_)) => return Err(WireError::Invalid("drone command")),
+        (Sender::Drone(_), Body::Answer(a)) if !valid_name(&a.ground) => {
+            return Err(WireError::Invalid("answer"));
+        }
+        _ => {}
     }
-    Ok(envelope)
+    Ok((envelope, signed))
 }
 
 /// Serialises a message, and its signature when a key is given.
@@ -360,7 +460,14 @@ pub fn body_of(news: &FleetNews, frame: &MissionFrame, report: Option<WireReport
         FleetNews::Report(_) => Body::Report(report?),
         FleetNews::Looked { centre } => Body::Looked(point(frame, centre)?),
         FleetNews::Claim { centre } => Body::Claim(point(frame, centre)?),
-        FleetNews::Detection { at } => Body::Detection(point(frame, at)?),
+        FleetNews::Detection(d) => Body::Detection(WireDetection {
+            id: d.id,
+            position: point(frame, d.position)?,
+            sigma_m: d.sigma_m,
+            class_id: d.class_id,
+            confidence: f64::from(d.confidence),
+            state: d.state,
+        }),
     })
 }
 
@@ -393,10 +500,24 @@ pub fn news_of(body: &Body, frame: &MissionFrame) -> Result<Option<FleetNews>, W
         Body::Claim(p) => FleetNews::Claim {
             centre: local(p, "claim")?,
         },
-        Body::Detection(p) => FleetNews::Detection {
-            at: local(p, "detection")?,
-        },
-        Body::Report(_) => return Ok(None),
+        Body::Detection(d) => {
+            let plausible = d.sigma_m.is_finite()
+                && (0.0..=MAX_DETECTION_SIGMA_M).contains(&d.sigma_m)
+                && d.confidence.is_finite()
+                && (0.0..=1.0).contains(&d.confidence);
+            if !plausible {
+                return Err(WireError::Invalid("detection: uncertainty or confidence"));
+            }
+            FleetNews::Detection(SharedDetection {
+                id: d.id,
+                position: local(&d.position, "detection")?,
+                sigma_m: d.sigma_m,
+                class_id: d.class_id,
+                confidence: d.confidence as f32,
+                state: d.state,
+            })
+        }
+        Body::Report(_) | Body::Command(_) | Body::Answer(_) => return Ok(None),
     }))
 }
 
@@ -611,6 +732,114 @@ mod tests {
         wire.area = None;
         let (payload, _) = encode(&envelope(Body::Status(wire)), None);
         assert!(!String::from_utf8_lossy(&payload).contains("area"));
+    }
+
+    fn frame() -> MissionFrame {
+        MissionFrame::new(
+            LatLon {
+                lat_deg: 47.0,
+                lon_deg: 8.0,
+            },
+            Vec2::ZERO,
+        )
+    }
+
+    fn detection(state: DetectionState) -> WireDetection {
+        WireDetection {
+            id: 4,
+            position: frame().to_global(Vec2::new(30.0, -20.0)),
+            sigma_m: 6.0,
+            class_id: 0,
+            confidence: 0.75,
+            state,
+        }
+    }
+
+    #[test]
+    fn a_detection_carries_its_question_and_its_answer() {
+        let e = envelope(Body::Detection(detection(DetectionState::Rejected)));
+        let (payload, tag) = encode(&e, Some(&KEY));
+        let text = String::from_utf8_lossy(&payload).into_owned();
+        assert!(text.contains("\"state\":\"rejected\""), "{text}");
+        let key = "sarpilot/alpha/drone/2/detection";
+        let got = decode_signed(
+            key,
+            &payload,
+            tag.as_deref().map(str::as_bytes),
+            &checks(Some(&KEY), false),
+        );
+        let Ok((got, true)) = got else {
+            panic!("{got:?}")
+        };
+        let Ok(Some(FleetNews::Detection(d))) = news_of(&got.body, &frame()) else {
+            panic!("{:?}", got.body)
+        };
+        assert_eq!(
+            (d.id, d.state, d.sigma_m),
+            (4, DetectionState::Rejected, 6.0)
+        );
+        assert!(d.position.distance(Vec2::new(30.0, -20.0)) < 0.05);
+        // Unsigned, where the fleet takes unsigned messages: taken, and said to be unsigned.
+        let got = decode_signed(key, &payload, None, &checks(Some(&KEY), false));
+        assert!(matches!(got, Ok((_, false))), "{got:?}");
+        let got = decode_signed(key, &payload, None, &checks(None, false));
+        assert!(matches!(got, Ok((_, false))), "{got:?}");
+        // An uncertainty that would blank out the area, a confidence past 1: refused.
+        for bad in [
+            WireDetection {
+                sigma_m: 5000.0,
+                ..detection(DetectionState::Rejected)
+            },
+            WireDetection {
+                confidence: 3.0,
+                ..detection(DetectionState::Confirmed)
+            },
+            WireDetection {
+                sigma_m: f64::NAN,
+                ..detection(DetectionState::Confirmed)
+            },
+        ] {
+            assert!(news_of(&Body::Detection(bad), &frame()).is_err());
+        }
+    }
+
+    #[test]
+    fn a_ground_station_commands_and_a_drone_answers_never_the_other_way() {
+        let command = Body::Command(WireCommand {
+            drone: 2,
+            verb: WireVerb::Reject,
+            detection: 4,
+        });
+        let from_ground = Envelope {
+            from: Sender::Ground("gcs".into()),
+            ..envelope(command.clone())
+        };
+        let c = checks(None, false);
+        let (payload, _) = encode(&from_ground, None);
+        let got = decode("sarpilot/alpha/ground/gcs/command", &payload, None, &c);
+        assert_eq!(got, Ok(from_ground));
+        // A drone does not command another; a ground station says no detection.
+        let (payload, _) = encode(&envelope(command), None);
+        let got = decode("sarpilot/alpha/drone/2/command", &payload, None, &c);
+        assert_eq!(got, Err(WireError::Invalid("drone command")));
+        let forged = Envelope {
+            from: Sender::Ground("gcs".into()),
+            ..envelope(Body::Detection(detection(DetectionState::Confirmed)))
+        };
+        let (payload, _) = encode(&forged, None);
+        let got = decode("sarpilot/alpha/ground/gcs/detection", &payload, None, &c);
+        assert_eq!(got, Err(WireError::Invalid("ground message")));
+        // The answer names the command it answers and says why not.
+        let answer = WireAnswer::of(
+            "gcs",
+            9,
+            0,
+            &Answer::Denied("reject 4: already rejected".into()),
+        );
+        assert_eq!(answer.result, WireResult::Denied);
+        let (payload, _) = encode(&envelope(Body::Answer(answer.clone())), None);
+        let got = decode("sarpilot/alpha/drone/2/answer", &payload, None, &c);
+        assert_eq!(got.map(|e| e.body), Ok(Body::Answer(answer)));
     }
 
     #[test]
