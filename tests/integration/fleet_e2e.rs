@@ -175,7 +175,7 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
             );
             looks.push((from, cell, killed_at.is_some()));
         }
-        if body.get("detection").is_some() {
+        if body["detection"]["state"] == "confirmed" {
             detection_by = Some(from);
         }
         // Drone 3 dies by kill -9 once the search is on: it has its share, which the others

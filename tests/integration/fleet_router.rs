@@ -130,6 +130,18 @@ fn envelope(fleet: &str, from: u16, sent_unix_s: f64, body: Body) -> Envelope {
     }
 }
 
+/// A member's survivor, confirmed: with one wanted, every drone that takes it goes home.
+fn survivor(at: LatLon) -> Body {
+    Body::Detection(sarpilot::fleet::wire::WireDetection {
+        id: 1,
+        position: at,
+        sigma_m: 5.0,
+        class_id: 0,
+        confidence: 0.9,
+        state: sarpilot::mission::DetectionState::Confirmed,
+    })
+}
+
 fn now_s() -> f64 {
     sarpilot::report::utc_now_us() as f64 / 1e6
 }
@@ -159,7 +171,7 @@ fn forged_and_replayed_messages_change_nothing() {
     .unwrap();
     // A genuine member's detection, signed, recorded before this flight.
     let inside = near_home(10.0, 10.0);
-    let recorded = envelope(&fleet, 2, now_s(), Body::Detection(inside));
+    let recorded = envelope(&fleet, 2, now_s(), survivor(inside));
     let _child = Running(daemon.spawn());
     daemon.wait_for_phase("patrol");
     wait_for_log(&daemon, "fleet link up", 1, Duration::from_secs(30));
@@ -191,13 +203,13 @@ fn forged_and_replayed_messages_change_nothing() {
             }
         };
         // Unsigned, from non-member "drone 99", 16 km away: a detection, a claim, a look.
-        put(envelope(&fleet, 99, now_s(), Body::Detection(far)), false).await;
+        put(envelope(&fleet, 99, now_s(), survivor(far)), false).await;
         put(envelope(&fleet, 99, now_s(), Body::Claim(inside)), false).await;
         put(envelope(&fleet, 99, now_s(), Body::Looked(inside)), false).await;
         // Signed, but not a member.
-        put(envelope(&fleet, 99, now_s(), Body::Detection(inside)), true).await;
+        put(envelope(&fleet, 99, now_s(), survivor(inside)), true).await;
         // A member, signed, 16 km outside the area.
-        put(envelope(&fleet, 2, now_s(), Body::Detection(far)), true).await;
+        put(envelope(&fleet, 2, now_s(), survivor(far)), true).await;
         // The member's detection from before this flight, replayed.
         put(recorded.clone(), true).await;
     });
@@ -245,7 +257,7 @@ fn forged_and_replayed_messages_change_nothing() {
         let bus = sarpilot::fleet::ground::GroundBus::open(&args)
             .await
             .unwrap();
-        let fresh = envelope(&fleet, 2, now_s(), Body::Detection(inside));
+        let fresh = envelope(&fleet, 2, now_s(), survivor(inside));
         sarpilot::fleet::put(&bus.session, &fresh, Some(&key()))
             .await
             .unwrap();
@@ -424,9 +436,33 @@ fn the_ground_tools_say_what_is_wrong() {
     );
     assert!(ended && code != Some(0), "{stderr}");
     assert!(stderr.contains("router unreachable at"), "{stderr}");
+    let answer = |endpoint: &str| {
+        run_bounded(
+            &[
+                "detection",
+                "confirm",
+                "3",
+                "--via",
+                "zenoh",
+                "--fleet",
+                &fleet,
+                "--zenoh-mode",
+                "client",
+                "--zenoh-connect",
+                endpoint,
+            ],
+            Duration::from_secs(30),
+        )
+    };
+    let (ended, code, stderr) = answer(&dead);
+    assert!(ended && code != Some(0), "{stderr}");
+    assert!(stderr.contains("router unreachable at"), "{stderr}");
     // A router with no drone: the drones are not heard, and it says so.
     let router = FleetRouter::start(free_tcp_port());
     let (ended, code, stderr) = status("client", &router.endpoint);
     assert!(ended && code != Some(0), "{stderr}");
     assert!(stderr.contains("no drone heard"), "{stderr}");
+    let (ended, code, stderr) = answer(&router.endpoint);
+    assert!(ended && code != Some(0), "{stderr}");
+    assert!(stderr.contains("no drone heard on fleet"), "{stderr}");
 }

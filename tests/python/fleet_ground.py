@@ -5,7 +5,7 @@ signed with a wrong key that every drone must refuse.
 Usage: fleet_ground.py FLEET KEY_HEX LISTEN_ENDPOINT LAT LON HEADING DRONES
 Prints one JSON line per message heard ({"key": ..., "message": ...}) and "ready" once
 every drone's status has been heard; sends the reports when a line arrives on stdin, then
-prints "sent"; exits after a drone's detection (or after 120 s).
+prints "sent"; exits after a drone's survivor, a detection confirmed (or after 120 s).
 """
 
 import hashlib
@@ -40,7 +40,7 @@ def on_sample(sample):
     body = message["body"]
     if "status" in body:
         heard.add(message["from"]["drone"])
-    if "detection" in body:
+    if body.get("detection", {}).get("state") == "confirmed":
         found.set()
 
 
@@ -59,7 +59,7 @@ epoch = int(time.time() * 1e6)
 
 def put_report(sign_with, seq):
     envelope = {
-        "version": 2,
+        "version": 3,
         "fleet": fleet,
         "from": {"ground": "python"},
         "epoch": epoch,

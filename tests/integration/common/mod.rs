@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests: free ports and a raw MAVLink UDP peer.
 
 pub mod daemon;
+pub mod detector;
 pub mod ground;
 pub mod mavproxy;
 pub mod track;
