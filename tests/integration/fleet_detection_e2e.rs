@@ -48,7 +48,7 @@ impl Tap {
                     .await
                     .expect("the tap opens");
                 let _ = bus
-                    .listen(Duration::from_secs(300), async { Ok(()) }, |e, at| {
+                    .listen(Duration::from_secs(180), async { Ok(()) }, |e, at| {
                         if let Ok(mut heard) = into.lock() {
                             heard.push((at, e));
                         }
@@ -157,8 +157,9 @@ fn a_false_alarm_leaves_the_fleet_searching_forgeries_change_nothing_and_survivo
         daemons.push(daemon);
     }
     let key_file = daemons[0].dir.join("fleet.key");
-    let tap = Tap::listen(&fleet, &endpoint(3), &key_file);
     let _children: Vec<Running> = daemons.iter().map(|d| Running(d.spawn())).collect();
+    // After the daemons, so that it ends first (at their next message) when the test does.
+    let tap = Tap::listen(&fleet, &endpoint(3), &key_file);
     let deadline = Instant::now() + Duration::from_secs(60);
     while !(1..=3).all(|id| tap.phase(id).as_deref() == Some("patrol")) {
         assert!(
@@ -329,7 +330,8 @@ fn a_false_alarm_leaves_the_fleet_searching_forgeries_change_nothing_and_survivo
             let looks = tap.looks_after(drone, since);
             let inside: Vec<_> = looks
                 .iter()
-                .filter(|p| p.distance(zone) <= radius_m)
+                // A cell centre on the zone's edge is in or out by the detection's rounding.
+                .filter(|p| p.distance(zone) < radius_m - 1.0)
                 .collect();
             assert!(
                 inside.is_empty(),
