@@ -122,7 +122,7 @@ async fn send_zenoh(a: &AnswerArgs, verb_wire: WireVerb, verb: &str) -> Result<(
             heard.join(", ")
         );
     }
-    let epoch = sarpilot::report::utc_now_us();
+    let epoch = sarpilot::clock::utc_now_us();
     let command = WireCommand {
         drone: a.drone,
         verb: verb_wire,

@@ -179,7 +179,7 @@ fn a_false_alarm_leaves_the_fleet_searching_forgeries_change_nothing_and_survivo
         from: Sender::Drone(from),
         epoch: 1,
         seq,
-        sent_unix_s: sarpilot::report::utc_now_us() as f64 / 1e6,
+        sent_unix_s: sarpilot::clock::utc_now_us() as f64 / 1e6,
         body: Body::Detection(WireDetection {
             id: 1 + (seq % 10) as u32,
             position: near_home(east, north),

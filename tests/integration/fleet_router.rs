@@ -143,7 +143,7 @@ fn survivor(at: LatLon) -> Body {
 }
 
 fn now_s() -> f64 {
-    sarpilot::report::utc_now_us() as f64 / 1e6
+    sarpilot::clock::utc_now_us() as f64 / 1e6
 }
 
 #[test]

@@ -11,7 +11,8 @@ pub use allocation::DroneId;
 pub use state::{AreaNotice, FleetState, LandingTurn, Separation, Verdict};
 
 use crate::geo::Vec2;
-use crate::mission::{DetectionState, Phase};
+use crate::mission::DetectionState;
+use crate::phase::Phase;
 use crate::planner::Sighting;
 
 /// How a mission takes part in a fleet.

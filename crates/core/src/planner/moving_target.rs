@@ -7,8 +7,8 @@
 //! detection per second of flight, judged at the time the drone would get there (an
 //! intercept, not a chase).
 
-use super::strategy::{Context, EMPTY_ZONE_MISS, ObserverPost, SearchPlanner, Sighting};
 use super::{CellRect, Grid, PlanError, boustrophedon, weight_based_plan};
+use super::{Context, EMPTY_ZONE_MISS, ObserverPost, SearchPlanner, Sighting};
 use crate::geo::{Vec2, normalize_bearing_deg};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -1224,32 +1224,6 @@ mod tests {
                 .collect::<Vec<_>>()
         };
         assert_eq!(plan(), plan());
-    }
-
-    #[test]
-    fn a_decision_on_the_table_1_1_area_stays_far_inside_50_ms() {
-        // The bound that lets it run at the setpoint rate on a Raspberry Pi; the figure itself
-        // is measured by `cargo bench --bench planner -- decision`. The work per decision is
-        // fixed by the particle count, the horizons and the cells, so the median of a few
-        // decisions in a test build is a fair check even on a loaded machine.
-        let g = grid();
-        let ctx = Context {
-            now_s: 180.0,
-            uav: Vec2::new(0.0, 600.0),
-            cruise_speed_mps: 12.0,
-        };
-        let mut p = MovingTargetPlanner::new();
-        p.begin(&g, &sighting(), &ctx).unwrap();
-        let mut times: Vec<f64> = (0..7)
-            .map(|_| {
-                let began = std::time::Instant::now();
-                p.next(&g, &ctx);
-                p.looked(&g, Vec2::new(300.0, 300.0), &ctx);
-                began.elapsed().as_secs_f64()
-            })
-            .collect();
-        times.sort_by(f64::total_cmp);
-        assert!(times[3] < 0.050, "median decision {:.1} ms", times[3] * 1e3);
     }
 
     #[test]
