@@ -6,6 +6,7 @@ mod area;
 pub mod camera;
 mod clock;
 mod config;
+pub mod fleet_link;
 pub(crate) mod inputs;
 mod state_store;
 mod virtual_survivor;
@@ -226,7 +227,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     // The fleet's session opens in the background: the mission loop, the setpoints and
     // READY never wait on the network. Until it is open the drone searches alone.
     let fleet = if config.fleet.enabled {
-        let inputs = crate::fleet::FleetInputs {
+        let inputs = fleet_link::FleetInputs {
             vehicle: link.clone(),
             clock: clock.clone(),
             area: std::sync::Mutex::new(config.search.grid()?),
@@ -235,7 +236,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
             status: status_updates.clone(),
             state_dir: config.state.dir.clone(),
         };
-        match crate::fleet::FleetLink::new(&config.fleet, inputs) {
+        match fleet_link::FleetLink::new(&config.fleet, inputs) {
             Ok(fleet) => {
                 let fleet = Arc::new(fleet);
                 tasks.spawn(fleet.clone().run(gate.clone(), events.clone()));
@@ -422,7 +423,7 @@ struct Host {
     /// control to our setpoints at its end).
     take_off: Option<tokio::task::AbortHandle>,
     /// The fleet bus, when the drone searches with others.
-    fleet: Option<Arc<crate::fleet::FleetLink>>,
+    fleet: Option<Arc<fleet_link::FleetLink>>,
     /// Poked on the operator's "reload area": the area keeper reads it again.
     area_reload: Arc<tokio::sync::Notify>,
     /// The area the input gate checks reports against, once the mission has one.

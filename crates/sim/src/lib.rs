@@ -17,10 +17,10 @@ pub mod stats;
 pub use bus::BusParams;
 pub use run::{
     FleetSim, HORIZONTAL_SEPARATION_M, Recording, RunOutcome, TraceEvent, VERTICAL_SEPARATION_M,
-    World, run_fleet_once, run_once, world,
+    run_fleet_once, run_once,
 };
 pub use scenario::{BUILT_IN, Scenario, ScenarioError};
-pub use stage::Stage;
+pub use stage::{Stage, World, world};
 pub use stats::StrategySummary;
 
 use rayon::prelude::*;

@@ -8,12 +8,74 @@
 use crate::detect::{Seen, View, false_alarm_sites};
 use crate::models::{Camera, Observer, PendingReport, Survivor};
 use crate::pair::Ground;
-use crate::run::{World, world};
 use crate::scenario::{Scenario, ScenarioError};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sarpilot_core::geo::Vec2;
 use sarpilot_core::mission::ObserverConfig;
+
+/// The random world of run `run`: the same for every strategy (common random numbers), so the
+/// strategies are compared on the same survivors.
+pub struct World {
+    pub survivor: Survivor,
+    /// The scenario's other survivors (`survivor.survivors` above 1), drawn after the first
+    /// one's start and heading, so that the first is the same whatever their number.
+    pub others: Vec<Survivor>,
+    pub observers: Vec<Observer>,
+    /// What the survivor's wandering and the observers' errors draw from next.
+    pub rng: ChaCha8Rng,
+}
+
+pub fn world(scenario: &Scenario, seed: u64, run: u64) -> World {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(run);
+    let (w, h) = (scenario.area.width_m, scenario.area.height_m);
+    let area = scenario.area().ok().filter(|_| scenario.has_polygon());
+    // Uniform in the area: in the rectangle, or drawn again until inside the polygon (and
+    // outside its no-fly zones). A rectangle takes its first draw, as it always did.
+    let random_point = |rng: &mut ChaCha8Rng| loop {
+        let p = Vec2::new(rng.random_range(0.0..=w), rng.random_range(0.0..=h));
+        if area.as_ref().is_none_or(|a| a.contains(p)) {
+            return p;
+        }
+    };
+    let radius_m = scenario.observers.radius_m;
+    let mut observers: Vec<Observer> = scenario
+        .observers
+        .positions_m
+        .iter()
+        .map(|p| Observer::new(Vec2::new(p[0], p[1]), radius_m))
+        .collect();
+    for _ in 0..scenario.observers.count {
+        observers.push(Observer::new(random_point(&mut rng), radius_m));
+    }
+    let s = &scenario.survivor;
+    let fixed = s
+        .start_at_observer
+        .then_some(scenario.observers.positions_m.len());
+    let draw = |k: usize, rng: &mut ChaCha8Rng| {
+        let start = match (s.start_m, fixed) {
+            (Some(p), _) => Vec2::new(p[0], p[1]),
+            // Survivor k at fixed observer k (of as many as there are).
+            (None, Some(n)) if n > 0 => observers[k % n].position,
+            _ => random_point(rng),
+        };
+        let heading = s
+            .heading_deg
+            .unwrap_or_else(|| rng.random_range(0.0..360.0));
+        Survivor::new(scenario, start, heading)
+    };
+    let survivor = draw(0, &mut rng);
+    let others = (1..s.survivors as usize)
+        .map(|k| draw(k, &mut rng))
+        .collect();
+    World {
+        survivor,
+        others,
+        observers,
+        rng,
+    }
+}
 
 /// The world of run `run` of a scenario, stepped `dt_s` at a time.
 pub struct Stage<'a> {

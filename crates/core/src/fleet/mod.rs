@@ -11,9 +11,9 @@ pub use allocation::DroneId;
 pub use state::{AreaNotice, FleetState, LandingTurn, Separation, Verdict};
 
 use crate::geo::Vec2;
-use crate::mission::DetectionState;
 use crate::phase::Phase;
 use crate::planner::Sighting;
+use crate::report::DetectionState;
 
 /// How a mission takes part in a fleet.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -5,6 +5,7 @@
 
 use super::{Action, Level, Mission, OperatorCommand, Phase, PhaseTimer};
 use crate::geo::Vec2;
+use crate::report::DetectionState;
 use serde::{Deserialize, Serialize};
 
 /// What the mission does with a detection nobody answered within `confirm_timeout_s`.
@@ -74,41 +75,6 @@ pub struct Candidate {
     /// [`crate::report::class`] values.
     pub class_id: u32,
     pub confidence: f32,
-}
-
-/// Where a detection's question stands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum DetectionState {
-    /// The drone is over it, waiting for the answer.
-    Confirming,
-    /// Nobody answered in time; it may still be answered by id.
-    Unconfirmed,
-    Confirmed,
-    Rejected,
-    /// It came while another was asked about: asked next, once the search is back (it may
-    /// be answered by id before).
-    Queued,
-}
-
-impl DetectionState {
-    pub fn name(self) -> &'static str {
-        match self {
-            DetectionState::Confirming => "confirming",
-            DetectionState::Unconfirmed => "unconfirmed",
-            DetectionState::Confirmed => "confirmed",
-            DetectionState::Rejected => "rejected",
-            DetectionState::Queued => "queued",
-        }
-    }
-
-    /// Still a question: asked now, waiting its turn, or unanswered.
-    pub fn is_open(self) -> bool {
-        matches!(
-            self,
-            DetectionState::Confirming | DetectionState::Queued | DetectionState::Unconfirmed
-        )
-    }
 }
 
 /// One detection asked about, as the record keeps it.

@@ -4,10 +4,11 @@
 //! survivor is recorded by every drone, so a report near them no longer restarts a search,
 //! and the fleet ends when `[search] survivors` are found between them.
 
-use super::detection::{DetectionState, FalseAlarm, SurvivorRecord, ZONE_SIGMAS};
+use super::detection::{FalseAlarm, SurvivorRecord, ZONE_SIGMAS};
 use super::{Action, Level, Mission, Phase};
 use crate::fleet::{DroneId, FleetNews, SharedDetection};
 use crate::geo::Vec2;
+use crate::report::DetectionState;
 
 impl Mission {
     /// Tells the fleet where this drone's detection `id` stands now (nothing alone).

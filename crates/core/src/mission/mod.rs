@@ -16,13 +16,14 @@ mod start_gate;
 mod takeover;
 
 pub use crate::phase::Phase;
+pub use crate::report::DetectionState;
 pub use area::AreaUpdate;
 pub use config::{
     AreaSource, FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig,
 };
 pub use detection::{
-    Answer, Candidate, DetectionConfig, DetectionRecord, DetectionState, FalseAlarm,
-    MAX_DETECTIONS, MAX_QUEUED, OnUnconfirmed, SurvivorRecord, Survivors, ZONE_SIGMAS,
+    Answer, Candidate, DetectionConfig, DetectionRecord, FalseAlarm, MAX_DETECTIONS, MAX_QUEUED,
+    OnUnconfirmed, SurvivorRecord, Survivors, ZONE_SIGMAS,
 };
 pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};

@@ -3,11 +3,13 @@
 //! them. The types are `#[repr(C)]` plain numbers so other on-board processes, in Rust, C or
 //! C++, publish them over iceoryx2 without a copy (the daemon's `ipc` module carries them).
 
+mod detection_state;
 #[cfg(test)]
 mod layout_tests;
 mod status;
 mod validate;
 
+pub use detection_state::DetectionState;
 pub use status::{SearchStatus, UNKNOWN_E7};
 
 pub use validate::{Accepted, Rejection, ValidationConfig, Validator};
