@@ -50,6 +50,11 @@ pub struct SimArgs {
     /// The chance the fleet bus loses a message to one drone.
     #[arg(long, default_value_t = 0.0)]
     bus_loss: f64,
+    /// The autopilot the simulated vehicle plays, with its own take-off and hand-over
+    /// (ArduPilot: GUIDED, arm, take-off; PX4: arm, take-off, OFFBOARD after a pre-stream);
+    /// the scenario's `uav.autopilot` (px4) when not given.
+    #[arg(long, value_parser = super::autopilot_parser())]
+    flavour: Option<sarpilot::sitl::Autopilot>,
     /// List the built-in scenarios and exit.
     #[arg(long)]
     list: bool,
@@ -85,8 +90,11 @@ pub fn run(args: &SimArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let scenario =
+    let mut scenario =
         Scenario::load(&args.scenario).with_context(|| format!("--scenario {}", args.scenario))?;
+    if let Some(flavour) = args.flavour {
+        scenario.uav.autopilot = flavour;
+    }
     let grid = scenario.grid()?;
     let fleet = args.fleet(args.drones.first().copied().unwrap_or(1))?;
     if args.drones.len() > 1 {
@@ -105,11 +113,12 @@ pub fn run(args: &SimArgs) -> Result<()> {
                 Some(&mut recording),
             );
             println!(
-                "== {} run {} of {} (seed {})",
+                "== {} run {} of {} (seed {}, {})",
                 kind.name(),
                 args.run,
                 scenario.name,
-                args.seed
+                args.seed,
+                scenario.uav.autopilot.name()
             );
             for event in &recording.events {
                 println!("{:8.1} s  {}", event.time_s, event.what);
@@ -267,8 +276,8 @@ fn seconds(v: Option<f64>) -> String {
 fn write_table(out: &mut impl Write, c: &Comparison) -> Result<()> {
     writeln!(
         out,
-        "scenario {}: {} runs, seed {}, {} drone(s)",
-        c.scenario, c.runs, c.seed, c.drones
+        "scenario {}: {} runs, seed {}, {} drone(s), autopilot {}",
+        c.scenario, c.runs, c.seed, c.drones, c.flavour
     )?;
     writeln!(
         out,

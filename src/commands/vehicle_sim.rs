@@ -35,6 +35,10 @@ pub struct VehicleSimArgs {
     /// A vertical geofence: the vehicle climbs no higher than this, metres above home.
     #[arg(long)]
     max_altitude_m: Option<f64>,
+    /// The first N take-offs stall on the ground: NAV_TAKEOFF is accepted, nothing lifts off,
+    /// and the autopilot disarms 10 s later (the daemon gives up after 8 s and tries again).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=100))]
+    take_off_stalls: u32,
     /// The pilot switches to a stick-flown mode this many simulated seconds after start.
     #[arg(long)]
     pilot_takeover_at: Option<f64>,
@@ -110,6 +114,7 @@ pub fn run(args: &VehicleSimArgs) -> Result<()> {
         config.params.home_ned = [offset.x, offset.y];
     }
     config.params.max_altitude_m = args.max_altitude_m;
+    config.params.take_off_stalls = args.take_off_stalls;
     if let Some(delay) = args.prearm_delay_s {
         anyhow::ensure!(
             delay.is_finite() && (0.0..=3600.0).contains(&delay),

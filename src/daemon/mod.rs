@@ -519,62 +519,18 @@ impl Host {
         let events = self.events.clone();
         match action {
             Action::TakeOff { altitude_m } => {
+                // Arm, climb and hand over, as the take-off machine sequences them; it says
+                // how it ended (a refused arm as `Operation::Arm`, with the autopilot's words).
                 let handle = self.operations.spawn(async move {
-                    let result = async {
-                        let climb = flight
-                            .arm_and_take_off(altitude_m as f32, Duration::from_secs(120))
-                            .await?;
-                        if climb.stalled {
-                            log::warn!(
-                                "climb stalled at {:.1} m of {altitude_m:.1} m: \
-                                 taking control there",
-                                climb.altitude_m
-                            );
-                        }
-                        // Hold where the climb ended, in the autopilot's own frame.
-                        let here = flight.link.snapshot().local.map(|l| l.value);
-                        let hold = here.map_or(
-                            Setpoint {
-                                north: 0.0,
-                                east: 0.0,
-                                down: -altitude_m as f32,
-                                velocity: None,
-                                yaw_rad: None,
-                            },
-                            |l| Setpoint {
-                                north: l.x,
-                                east: l.y,
-                                down: l.z,
-                                velocity: None,
-                                yaw_rad: None,
-                            },
-                        );
-                        flight.start_external_control(hold).await?;
-                        Ok::<_, crate::vehicle::FlightError>(climb.altitude_m)
-                    }
-                    .await;
-                    let _ = events.send(match result {
-                        Ok(reached) => Event::TookOff {
-                            altitude_m: f64::from(reached),
-                        },
-                        Err(e @ crate::vehicle::FlightError::ArmRefused { .. }) => {
-                            Event::CommandFailed(Operation::Arm, e.to_string())
-                        }
-                        Err(e) => Event::CommandFailed(Operation::TakeOff, e.to_string()),
-                    });
+                    let _ = events.send(flight.take_off(altitude_m).await);
                 });
                 self.take_off = Some(handle);
             }
             Action::TakeControl { at, altitude_m } => {
                 let Some(frame) = self.frame() else { return };
                 self.operations.spawn(async move {
-                    let taken = flight
-                        .start_external_control(setpoint(&frame, at, altitude_m, None))
-                        .await;
-                    let _ = events.send(match taken {
-                        Ok(()) => Event::ControlTaken,
-                        Err(e) => Event::CommandFailed(Operation::TakeControl, e.to_string()),
-                    });
+                    let hold = setpoint(&frame, at, altitude_m, None);
+                    let _ = events.send(flight.take_control(hold).await);
                 });
             }
             Action::Goto {

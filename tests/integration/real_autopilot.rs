@@ -386,6 +386,49 @@ async fn a_climb_capped_by_a_geofence_on_ardupilot_searches_below_and_never_rear
     capped_climb("capped-ardupilot", Autopilot::ArduCopter).await;
 }
 
+/// A take-off the autopilot accepts and that never lifts off (vehicle-sim's first take-off
+/// stalls, and it disarms itself 10 s later) is given up after the 8 s stall watch and flown
+/// again from preflight; the watch runs on the mission's clock, here ten times the wall's.
+async fn stalled_take_off(name: &str, autopilot: Autopilot) {
+    let flight = fly_with(
+        name,
+        autopilot,
+        |c| c.params.take_off_stalls = 1,
+        "[failsafe]\nflight_time_limit_s = 20.0\n",
+        Options {
+            speedup: 10.0,
+            vehicle_clock: true,
+            edits: &[("heartbeat_timeout_s = 1.5", "heartbeat_timeout_s = 5.0")],
+        },
+    )
+    .await;
+    let (_, log, sitl) = flight.finish(Duration::from_secs(120)).await;
+    assert!(
+        log.iter()
+            .any(|l| l.contains("the climb stalled at 0.0 m, still near the ground")),
+        "{}",
+        log.join("\n")
+    );
+    let take_offs = log.iter().filter(|l| l.contains("-> taking-off")).count();
+    assert_eq!(take_offs, 2, "{}", log.join("\n"));
+    assert!(
+        log.iter().any(|l| l.contains("-> patrol")),
+        "{}",
+        log.join("\n")
+    );
+    landed_at_home(&sitl);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_take_off_stalled_on_the_ground_on_px4_is_flown_again() {
+    stalled_take_off("stalled-px4", Autopilot::Px4).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_take_off_stalled_on_the_ground_on_ardupilot_is_flown_again() {
+    stalled_take_off("stalled-ardupilot", Autopilot::ArduCopter).await;
+}
+
 /// The search area is placed from home, not from the EKF origin: with the two 50 m apart,
 /// the patrol's first waypoint is a corner cell of the area around home.
 async fn area_around_home(name: &str, autopilot: Autopilot) {

@@ -38,6 +38,46 @@ fn json_has_the_documented_fields() {
 }
 
 #[test]
+fn sim_flies_ardupilot_and_names_the_autopilot_in_the_table_and_the_csv() {
+    let args = |flavour: &'static str, format: &'static str| {
+        [
+            "sim",
+            "--scenario",
+            "paper-ros-18x18-v0.3",
+            "--strategies",
+            "weight-based",
+            "--runs",
+            "6",
+            "--flavour",
+            flavour,
+            "--format",
+            format,
+        ]
+    };
+    let table = String::from_utf8(sarpilot_ok(&args("ardupilot", "table"))).unwrap();
+    assert!(table.contains("autopilot ardupilot"), "{table}");
+    let csv = String::from_utf8(sarpilot_ok(&args("ardupilot", "csv"))).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let column = header
+        .iter()
+        .position(|h| *h == "flavour")
+        .expect("a flavour column");
+    let take_offs = header.iter().position(|h| *h == "take_offs").unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 6);
+    for row in &rows {
+        assert_eq!(row[column], "ardupilot", "{row:?}");
+        assert_eq!(row[take_offs], "1", "{row:?}");
+    }
+    // ArduPilot finds too: its take-off flies into the same search.
+    let found = header.iter().position(|h| *h == "found").unwrap();
+    assert!(rows.iter().any(|r| r[found] == "true"), "{csv}");
+    let px4 = String::from_utf8(sarpilot_ok(&args("px4", "table"))).unwrap();
+    assert!(px4.contains("autopilot px4"), "{px4}");
+}
+
+#[test]
 fn out_dir_gets_runs_and_plots() {
     let dir = std::env::temp_dir().join(format!("sarpilot-sim-out-{}", std::process::id()));
     let out = sarpilot(&[

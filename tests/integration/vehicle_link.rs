@@ -2,6 +2,7 @@
 
 use crate::common::{encode, free_udp_port};
 use sarpilot::dialect::LOCAL_POSITION_NED_DATA;
+use sarpilot::mission::Event;
 use sarpilot::sitl::{Autopilot, Sitl, SitlConfig};
 use sarpilot::vehicle::{
     Flavour, Flight, FlightMode, LinkConfig, LinkStatus, Message, Setpoint, VehicleLink,
@@ -43,15 +44,12 @@ async fn full_flight(flavour: Flavour) {
         })
         .await
         .expect("GPS fix, home and the pre-arm checks passed");
-    flight.arm_and_take_off(10.0, WAIT).await.unwrap();
-    let hold = Setpoint {
-        north: 0.0,
-        east: 0.0,
-        down: -10.0,
-        velocity: None,
-        yaw_rad: None,
-    };
-    flight.start_external_control(hold).await.unwrap();
+    // The take-off machine's whole sequence: arm, climb, hold streamed, external control.
+    let took_off = flight.take_off(10.0).await;
+    assert!(
+        matches!(took_off, Event::TookOff { altitude_m } if altitude_m >= 9.0),
+        "{took_off:?}"
+    );
     flight
         .link
         .wait_for(WAIT, |s| s.mode == Some(FlightMode::External))

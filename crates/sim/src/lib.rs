@@ -33,6 +33,8 @@ pub struct Comparison {
     pub runs: u64,
     pub seed: u64,
     pub drones: usize,
+    /// The autopilot the runs flew (`px4`, `ardupilot`).
+    pub flavour: &'static str,
     /// The scenario models detections beyond a find at first sight (several survivors,
     /// false alarms, an operator who takes time or does not answer).
     pub models_detections: bool,
@@ -96,6 +98,7 @@ pub fn compare_fleet(
         runs,
         seed,
         drones: fleet.drones,
+        flavour: scenario.uav.autopilot.name(),
         models_detections: scenario.models_detections(),
         strategies: summaries,
         order: strategies.iter().map(|k| k.name()).collect(),

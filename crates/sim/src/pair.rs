@@ -1,10 +1,11 @@
 //! `Pair`: the executive that flies (`Mission`) and the simulated autopilot's vehicle
 //! (`sitl::SimVehicle`, its physics and mode rules), with the survivor, observers and camera,
 //! in virtual time and without sockets. Between them sits what the daemon's host does with
-//! the mission's actions, here as direct calls: arm and take off, hand control to the
-//! setpoints (PX4's pre-stream included), stream the latest target, return, land, hold. So
-//! a Monte-Carlo figure includes the take-off, the acceptance radius, the failsafes, the
-//! hover over a find and the revisit rules of the mission that flies.
+//! the mission's actions, here as direct calls: the take-off and hand-over by the daemon's
+//! own machine (`vehicle::TakeOff`: ArduPilot's GUIDED before arming, PX4's pre-stream, the
+//! stall watch), stream the latest target, return, land, hold. So a Monte-Carlo figure
+//! includes the take-off, the acceptance radius, the failsafes, the hover over a find and
+//! the revisit rules of the mission that flies, on either autopilot.
 
 use crate::models::{Observer, PendingReport, Survivor, observe};
 use crate::scenario::Scenario;
@@ -17,9 +18,8 @@ use sarpilot_core::mission::{
 };
 use sarpilot_core::planner::{Grid, StrategyKind};
 use sarpilot_mavlink::dialect::{MavCmd, MavResult};
-use sarpilot_mavlink::vehicle::{
-    CLIMB_DONE_FRACTION, Flavour, FlightMode, PX4_OFFBOARD_PRESTREAM, command, return_parameters,
-};
+use sarpilot_mavlink::vehicle::takeoff::{self, TakeOff};
+use sarpilot_mavlink::vehicle::{Flavour, FlightMode, command, return_parameters};
 
 /// The mission hears the vehicle this often (the daemon forwards telemetry at 10-20 Hz).
 pub const VIEW_EVERY_S: f64 = 0.1;
@@ -62,36 +62,23 @@ pub fn mission_config(scenario: &Scenario, grid: &Grid, kind: StrategyKind) -> M
     }
 }
 
-/// The simulated autopilot's airframe for a scenario: its speed and acceleration, and a
-/// battery that outlasts the scenario's flight.
+/// The simulated autopilot's airframe for a scenario: its speed and acceleration, a
+/// battery that outlasts the scenario's flight, and the scenario's ceiling.
 pub fn vehicle_params(scenario: &Scenario, autopilot: Autopilot) -> VehicleParams {
     let mut params = VehicleParams::new(autopilot);
     params.max_speed_mps = scenario.uav.max_speed_mps;
     params.max_accel_mps2 = scenario.uav.max_accel_mps2;
     params.endurance_s = ENDURANCE_FACTOR * scenario.uav.flight_time_s;
+    params.max_altitude_m = scenario.uav.ceiling_m;
     params
 }
 
-/// What the host is waiting for before it tells the mission an operation is done.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Pending {
-    Nothing,
-    /// Climbing to this height after NAV_TAKEOFF.
-    Climb {
-        altitude_m: f64,
-        until_s: f64,
-    },
-    /// Setpoints stream; at `at_s` the host asks for OFFBOARD / GUIDED, then reports `then`.
-    HandOver {
-        at_s: f64,
-        then: HandOverDone,
-    },
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum HandOverDone {
-    TookOff { altitude_m: f64 },
-    ControlTaken,
+/// The daemon's name for the autopilot the simulator plays.
+pub fn flavour_of(autopilot: Autopilot) -> Flavour {
+    match autopilot {
+        Autopilot::Px4 => Flavour::Px4,
+        Autopilot::ArduCopter => Flavour::ArduPilot,
+    }
 }
 
 /// Something worth a line in `--trace`.
@@ -108,7 +95,10 @@ pub struct Pair {
     streaming: Option<[f64; 3]>,
     /// The streamed target's velocity feed-forward, north and east.
     feed_forward: [f64; 2],
-    pending: Pending,
+    /// The take-off or hand-over in progress: the daemon's machine, driven here.
+    procedure: Option<TakeOff>,
+    /// Take-offs the mission asked for (a stalled one is asked for again).
+    pub take_offs: u32,
     /// Wall-clock time spent in `Mission::handle`, and how many calls.
     pub handle_time_s: f64,
     pub handle_calls: u64,
@@ -137,7 +127,7 @@ pub struct Pair {
 
 impl Pair {
     /// The mission configured from the scenario (area, cell, speed, acceptance radius, flight
-    /// time, strategy) over a PX4 on the ground at the scenario's start.
+    /// time, strategy) over the scenario's autopilot on the ground at its start.
     pub fn new(scenario: &Scenario, grid: &Grid, kind: StrategyKind) -> Self {
         // The scenario's grid is valid (checked when loaded), so the mission's is too.
         match Self::with_config(scenario, mission_config(scenario, grid, kind)) {
@@ -152,7 +142,8 @@ impl Pair {
         config: MissionConfig,
     ) -> Result<Self, sarpilot_core::planner::PlanError> {
         let home = Vec2::new(scenario.uav.start_m[0], scenario.uav.start_m[1]);
-        let mut params = vehicle_params(scenario, Autopilot::Px4);
+        let autopilot = scenario.uav.autopilot;
+        let mut params = vehicle_params(scenario, autopilot);
         // The EKF origin at home: the mission's frame and the vehicle's differ only in axes.
         params.home_ned = [0.0, 0.0];
         let area = scenario
@@ -164,11 +155,12 @@ impl Pair {
         let mut pair = Self {
             mission,
             vehicle: SimVehicle::new(params),
-            flavour: Flavour::Px4,
+            flavour: flavour_of(autopilot),
             home,
             streaming: None,
             feed_forward: [0.0; 2],
-            pending: Pending::Nothing,
+            procedure: None,
+            take_offs: 0,
             handle_time_s: 0.0,
             handle_calls: 0,
             handle_max_s: 0.0,
@@ -244,7 +236,7 @@ impl Pair {
             }
         };
         self.streaming = None;
-        self.pending = Pending::Nothing;
+        self.procedure = None;
         self.give_area(now);
         self.link_came_up(now);
         Ok(())
@@ -287,7 +279,7 @@ impl Pair {
             }
         }
         self.vehicle.step(dt, now);
-        self.finish_pending(now);
+        self.drive_procedure(now);
         if view_due && self.link_up {
             let view = self.view();
             self.handle(Event::Vehicle(view), now);
@@ -381,36 +373,104 @@ impl Pair {
     }
 
     fn failed(&mut self, operation: Operation, why: String, now: f64) {
-        self.pending = Pending::Nothing;
+        self.procedure = None;
         self.handle(Event::CommandFailed(operation, why), now);
+    }
+
+    /// What the take-off machine reads: the vehicle's height and local position (the EKF
+    /// origin is home here).
+    fn telemetry(&self) -> takeoff::Telemetry {
+        takeoff::Telemetry {
+            height_m: Some(self.vehicle.altitude_m()),
+            local_ned: Some(self.vehicle.position_ned()),
+        }
+    }
+
+    /// Starts a take-off or hand-over, as the daemon's `Flight` does.
+    fn begin(&mut self, mut machine: TakeOff, now: f64) {
+        let _ = machine.handle(takeoff::Input::Telemetry(self.telemetry()), now);
+        let outputs = machine.start(now);
+        self.procedure = Some(machine);
+        self.carry_out(outputs, now);
+    }
+
+    /// The machine's telemetry and deadline, once a step.
+    fn drive_procedure(&mut self, now: f64) {
+        let telemetry = self.telemetry();
+        let Some(machine) = self.procedure.as_mut() else {
+            return;
+        };
+        let mut outputs = machine.handle(takeoff::Input::Telemetry(telemetry), now);
+        if machine.poll_timeout().is_some_and(|due| due <= now) {
+            outputs.extend(machine.handle_timeout(now));
+        }
+        self.carry_out(outputs, now);
+    }
+
+    /// What the machine asks for, as the daemon's driver does it: commands answered at once
+    /// by the simulated autopilot (or not at all, with the link down), the hold streamed
+    /// unless a target streams already, the end told to the mission.
+    fn carry_out(&mut self, mut outputs: Vec<takeoff::Output>, now: f64) {
+        while !outputs.is_empty() {
+            let mut next = Vec::new();
+            for output in outputs {
+                let Some(machine) = self.procedure.as_mut() else {
+                    return;
+                };
+                match output {
+                    takeoff::Output::Command {
+                        command, params, ..
+                    } => {
+                        // The autopilot's words to an arm go with its answer, as on a link.
+                        let notices = self.vehicle.notices.len();
+                        let answer = if self.link_up {
+                            takeoff::Input::Ack(self.vehicle.command(command, params, now))
+                        } else {
+                            takeoff::Input::NoAck(format!(
+                                "{command:?}: no COMMAND_ACK (link down)"
+                            ))
+                        };
+                        for text in &self.vehicle.notices[notices..] {
+                            next.extend(
+                                machine.handle(takeoff::Input::StatusText(text.clone()), now),
+                            );
+                        }
+                        next.extend(machine.handle(answer, now));
+                    }
+                    takeoff::Output::Stream([n, e, d]) => {
+                        if self.streaming.is_none() {
+                            self.streaming = Some([n, e, d]);
+                            self.feed_forward = [0.0; 2];
+                        }
+                    }
+                    takeoff::Output::Note(text) => {
+                        if self.keep_notes {
+                            self.notes.push((now, text));
+                        }
+                    }
+                    takeoff::Output::Done(event) => {
+                        self.procedure = None;
+                        self.handle(event, now);
+                        return;
+                    }
+                }
+            }
+            outputs = next;
+        }
     }
 
     fn execute(&mut self, action: Action, now: f64) {
         match action {
             Action::TakeOff { altitude_m } => {
-                // A refused arm is the autopilot's pre-arm checks, as the host tells it.
-                if let Err(why) = self.command(command::arm(true), now) {
-                    self.failed(Operation::Arm, why, now);
-                    return;
-                }
-                // PX4's NAV_TAKEOFF altitude is above mean sea level: home is at 0.
-                match self.command(command::take_off(altitude_m as f32), now) {
-                    Ok(()) => {
-                        self.pending = Pending::Climb {
-                            altitude_m,
-                            until_s: now + 120.0,
-                        }
-                    }
-                    Err(why) => self.failed(Operation::TakeOff, why, now),
-                }
+                self.take_offs += 1;
+                let home_amsl = Some(self.vehicle.params.home_alt_m);
+                self.begin(TakeOff::take_off(self.flavour, altitude_m, home_amsl), now);
             }
             Action::TakeControl { at, altitude_m } => {
-                self.streaming = Some([at.y, at.x, -altitude_m]);
-                self.feed_forward = [0.0; 2];
-                self.pending = Pending::HandOver {
-                    at_s: now + PX4_OFFBOARD_PRESTREAM.as_secs_f64(),
-                    then: HandOverDone::ControlTaken,
-                };
+                self.begin(
+                    TakeOff::take_control(self.flavour, [at.y, at.x, -altitude_m]),
+                    now,
+                );
             }
             Action::Goto {
                 position,
@@ -433,21 +493,21 @@ impl Pair {
             // As the host does: a return, landing or hold ends a take-off or hand-over in
             // progress (its end would hand control back to our setpoints).
             Action::ReturnToLaunch => {
-                self.pending = Pending::Nothing;
+                self.procedure = None;
                 self.streaming = None;
                 if let Err(why) = self.command(command::return_to_launch(), now) {
                     self.failed(Operation::ReturnToLaunch, why, now);
                 }
             }
             Action::Land => {
-                self.pending = Pending::Nothing;
+                self.procedure = None;
                 self.streaming = None;
                 if let Err(why) = self.command(command::land(), now) {
                     self.failed(Operation::Land, why, now);
                 }
             }
             Action::Hold => {
-                self.pending = Pending::Nothing;
+                self.procedure = None;
                 if let Err(why) = self.set_mode(FlightMode::Hold, now) {
                     self.failed(Operation::Hold, why, now);
                 }
@@ -464,52 +524,6 @@ impl Pair {
             }
             Action::Persist(_) => {}
             Action::Fleet(news) => self.fleet_out.push(news),
-        }
-    }
-
-    /// Ends a climb or a hand-over once the vehicle is there.
-    fn finish_pending(&mut self, now: f64) {
-        match self.pending {
-            Pending::Nothing => {}
-            Pending::Climb {
-                altitude_m,
-                until_s,
-            } => {
-                let height = self.vehicle.altitude_m();
-                if height >= CLIMB_DONE_FRACTION * altitude_m {
-                    let [n, e, _] = self.vehicle.position_ned();
-                    self.streaming = Some([n, e, -height]);
-                    self.feed_forward = [0.0; 2];
-                    self.pending = Pending::HandOver {
-                        at_s: now + PX4_OFFBOARD_PRESTREAM.as_secs_f64(),
-                        then: HandOverDone::TookOff { altitude_m: height },
-                    };
-                } else if now >= until_s {
-                    self.failed(
-                        Operation::TakeOff,
-                        format!("climb stopped at {height:.1} m"),
-                        now,
-                    );
-                }
-            }
-            Pending::HandOver { at_s, then } if now >= at_s => {
-                self.pending = Pending::Nothing;
-                let operation = match then {
-                    HandOverDone::TookOff { .. } => Operation::TakeOff,
-                    HandOverDone::ControlTaken => Operation::TakeControl,
-                };
-                match self.set_mode(FlightMode::External, now) {
-                    Ok(()) => {
-                        let event = match then {
-                            HandOverDone::TookOff { altitude_m } => Event::TookOff { altitude_m },
-                            HandOverDone::ControlTaken => Event::ControlTaken,
-                        };
-                        self.handle(event, now);
-                    }
-                    Err(why) => self.failed(operation, why, now),
-                }
-            }
-            Pending::HandOver { .. } => {}
         }
     }
 
@@ -561,5 +575,128 @@ impl Ground<'_> {
             self.pending.drain(..).partition(|r| r.deliver_at_s <= now);
         self.pending = later;
         due
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 180 m square, 18 m cells, 10 m altitude, home at its south-west corner.
+    const AREA: &str = r#"
+name = "pair-take-off"
+[area]
+width_m = 180
+height_m = 180
+[uav]
+start_m = [0.0, 0.0]
+max_speed_mps = 10
+max_accel_mps2 = 3
+altitude_m = 10
+fov_deg = 90
+footprint_m = 18
+flight_time_s = 600
+[survivor]
+speed_mps = 0.0
+[observers]
+count = 0
+radius_m = 30
+[sim]
+dt_s = 0.1
+"#;
+
+    fn pair(autopilot: Autopilot, edit: impl FnOnce(&mut Scenario)) -> Pair {
+        let mut scenario = match Scenario::parse(AREA) {
+            Ok(s) => s,
+            Err(e) => panic!("{e}"),
+        };
+        scenario.uav.autopilot = autopilot;
+        edit(&mut scenario);
+        let grid = scenario.grid().expect("grid");
+        let mut pair = Pair::new(&scenario, &grid, StrategyKind::LawnMower);
+        pair.keep_notes = true;
+        pair.start(0.0);
+        pair
+    }
+
+    /// Steps until the mission patrols; when it got there.
+    fn until_patrol(pair: &mut Pair, limit_s: f64) -> f64 {
+        let mut now = 0.0;
+        while pair.mission.phase() != Phase::Patrol {
+            now += 0.1;
+            pair.step(0.1, now, true);
+            assert!(
+                now < limit_s,
+                "no patrol after {limit_s} s: {:?} {:?}",
+                pair.mission.phase(),
+                pair.notes
+            );
+        }
+        now
+    }
+
+    #[test]
+    fn both_autopilots_take_off_by_their_own_sequence_into_the_patrol() {
+        for autopilot in Autopilot::ALL {
+            let mut p = pair(autopilot, |_| {});
+            let at = until_patrol(&mut p, 60.0);
+            assert_eq!(p.take_offs, 1);
+            assert!(p.altitude_m() >= 8.9, "{autopilot:?} {}", p.altitude_m());
+            let mode = p.flavour.mode_of(p.vehicle.custom_mode);
+            assert_eq!(mode, FlightMode::External, "{autopilot:?} at {at} s");
+            let notes: Vec<&str> = p.notes.iter().map(|(_, n)| n.as_str()).collect();
+            // ArduPilot is put in GUIDED before it arms; PX4 takes off in AUTO.TAKEOFF.
+            let guided = notes.iter().position(|n| *n == "autopilot: mode 4");
+            let armed = notes.iter().position(|n| *n == "autopilot: Armed");
+            match autopilot {
+                Autopilot::ArduCopter => assert!(guided < armed && guided.is_some(), "{notes:?}"),
+                Autopilot::Px4 => assert!(armed.is_some() && guided.is_none(), "{notes:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn a_take_off_stalled_on_the_ground_is_given_up_and_tried_again_as_the_daemon_does() {
+        for autopilot in Autopilot::ALL {
+            let mut clean = pair(autopilot, |_| {});
+            let clean_at = until_patrol(&mut clean, 60.0);
+            let mut p = pair(autopilot, |_| {});
+            p.vehicle.params.take_off_stalls = 1;
+            let at = until_patrol(&mut p, 90.0);
+            assert_eq!(p.take_offs, 2, "{autopilot:?}: {:?}", p.notes);
+            let said = |needle: &str| {
+                p.notes
+                    .iter()
+                    .find(|(_, n)| n.contains(needle))
+                    .map(|(t, _)| *t)
+            };
+            let stalled = said("the climb stalled at 0.0 m")
+                .unwrap_or_else(|| panic!("the stall is told: {:?}", p.notes));
+            // The autopilot disarmed the stalled vehicle itself; the retry armed it again.
+            assert!(said("Disarm").is_some(), "{autopilot:?}: {:?}", p.notes);
+            // Eight seconds of no climb, five before preflight tries again, then the same
+            // take-off as without the stall.
+            assert!(stalled < at, "{autopilot:?}: stalled at {stalled:.1} s");
+            assert!(
+                (at - clean_at - (takeoff::CLIMB_STALL_WINDOW_S + 5.0)).abs() < 1.0,
+                "{autopilot:?}: patrol at {at:.1} s, {clean_at:.1} s without the stall"
+            );
+            assert_eq!(p.mission.phase(), Phase::Patrol);
+        }
+    }
+
+    #[test]
+    fn a_climb_under_a_ceiling_searches_at_the_height_reached_without_a_second_take_off() {
+        for autopilot in Autopilot::ALL {
+            let mut p = pair(autopilot, |s| s.uav.ceiling_m = Some(6.0));
+            until_patrol(&mut p, 60.0);
+            assert_eq!(p.take_offs, 1);
+            assert!((p.altitude_m() - 6.0).abs() < 0.3, "{}", p.altitude_m());
+            assert!(
+                p.notes.iter().any(|(_, n)| n.contains("climb stalled at")),
+                "{:?}",
+                p.notes
+            );
+        }
     }
 }

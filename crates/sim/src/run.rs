@@ -78,6 +78,34 @@ pub struct RunOutcome {
     pub unconfirmed: u32,
     /// False alarms taken for survivors (`on_unconfirmed = "found"`).
     pub false_finds: u32,
+    /// The autopilot flown (`px4`, `ardupilot`), with its own take-off and hand-over.
+    pub flavour: &'static str,
+    /// Take-offs the missions asked for: one a drone, and one more for each that stalled.
+    pub take_offs: u32,
+}
+
+/// At most this many take-offs in a row stall.
+const MAX_STALLS: u32 = 10;
+
+/// How many take-offs in a row stall for each drone of run `run`: each one with the
+/// scenario's chance, from a stream of its own (so the world and the detections draw the
+/// same with stalls or without).
+fn take_off_stalls(scenario: &Scenario, seed: u64, run: u64, drones: usize) -> Vec<u32> {
+    let p = scenario.uav.take_off_stall_probability;
+    if p <= 0.0 {
+        return vec![0; drones];
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x57A1_1ED0_7A4E_0FF5);
+    rng.set_stream(run);
+    (0..drones)
+        .map(|_| {
+            let mut stalls = 0;
+            while stalls < MAX_STALLS && rng.random::<f64>() < p {
+                stalls += 1;
+            }
+            stalls
+        })
+        .collect()
 }
 
 /// A timeline entry for `--trace`.
@@ -356,6 +384,7 @@ pub fn run_fleet_once(
         })
         .collect();
     let drones = fleet.drones.max(1);
+    let stalls = take_off_stalls(scenario, seed, run, drones);
     let mut pairs: Vec<Pair> = (0..drones)
         .map(|index| {
             let mut pair = match Pair::with_config(scenario, config.clone()) {
@@ -371,6 +400,7 @@ pub fn run_fleet_once(
                 pair.mission.join_fleet(settings);
             }
             pair.keep_notes = recording.is_some();
+            pair.vehicle.params.take_off_stalls = stalls.get(index).copied().unwrap_or(0);
             pair
         })
         .collect();
@@ -388,10 +418,11 @@ pub fn run_fleet_once(
         r.events.push(TraceEvent {
             time_s: 0.0,
             what: format!(
-                "{} on the ground at ({:.1}, {:.1}), {}; the mission's own lines place things from there (east, north)",
+                "{} on the ground at ({:.1}, {:.1}), {}, {}; the mission's own lines place things from there (east, north)",
                 if drones > 1 { format!("{drones} drones") } else { "drone".to_string() },
                 home.x,
                 home.y,
+                scenario.uav.autopilot.name(),
                 kind.name()
             ),
         });
@@ -441,6 +472,8 @@ pub fn run_fleet_once(
         false_alarm_time_s: 0.0,
         unconfirmed: 0,
         false_finds: 0,
+        flavour: scenario.uav.autopilot.name(),
+        take_offs: 0,
     };
     let gotos = |pairs: &[Pair]| pairs.iter().map(|p| p.gotos).sum::<u64>();
     let mut gotos_at_report = 0;
@@ -675,6 +708,7 @@ pub fn run_fleet_once(
     outcome.decisions = pairs.iter().map(|p| p.handle_calls).sum();
     outcome.decision_max_s = pairs.iter().map(|p| p.handle_max_s).fold(0.0, f64::max);
     outcome.targets_outside = pairs.iter().map(|p| p.targets_outside).sum();
+    outcome.take_offs = pairs.iter().map(|p| p.take_offs).sum();
     if let Some(r) = recording {
         for (index, pair) in pairs.iter_mut().enumerate() {
             let who = if drones > 1 {
@@ -730,6 +764,43 @@ mod tests {
         (0..n)
             .map(|run| run_once(s, &grid, kind, 1, run, None))
             .collect()
+    }
+
+    #[test]
+    fn stalled_take_offs_are_flown_again_on_the_same_worlds() {
+        // Half the take-offs stall: the runs that stalled take off again, later; those that
+        // did not fly exactly as without stalls (the stalls draw from their own stream).
+        let s = scenario("paper-ros-20x20-v0.6");
+        let mut stalling = s.clone();
+        stalling.uav.take_off_stall_probability = 0.5;
+        let kind = StrategyKind::WeightBased;
+        let (clean, stalled) = (runs(&s, kind, 12), runs(&stalling, kind, 12));
+        assert!(clean.iter().all(|o| o.take_offs == 1 && o.flavour == "px4"));
+        assert!(stalled.iter().any(|o| o.take_offs > 1), "{stalled:?}");
+        for (a, b) in clean.iter().zip(&stalled) {
+            if b.take_offs == 1 {
+                assert_eq!(
+                    (a.time_to_find_s, a.distance_flown_m),
+                    (b.time_to_find_s, b.distance_flown_m),
+                    "run {}",
+                    a.run
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn ardupilot_flies_the_same_searches() {
+        let mut s = scenario("paper-ros-20x20-v0.6");
+        s.uav.autopilot = crate::sitl::Autopilot::ArduCopter;
+        let outcomes = runs(&s, StrategyKind::WeightBased, 10);
+        assert!(
+            outcomes
+                .iter()
+                .all(|o| o.flavour == "ardupilot" && o.take_offs == 1)
+        );
+        let found = outcomes.iter().filter(|o| o.found).count();
+        assert!(found >= 5, "{found} of 10 found: {outcomes:?}");
     }
 
     #[test]

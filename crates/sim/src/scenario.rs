@@ -189,6 +189,20 @@ pub struct UavConfig {
     pub looks_per_s: f64,
     /// A waypoint counts as reached within this distance; default half a footprint.
     pub acceptance_radius_m: Option<f64>,
+    /// The autopilot the simulated vehicle plays, with its take-off and hand-over
+    /// (`sarpilot sim --flavour` sets it for a whole comparison).
+    #[serde(default)]
+    pub autopilot: crate::sitl::Autopilot,
+    /// The chance that one take-off stalls on the ground: the autopilot accepts NAV_TAKEOFF
+    /// and spins up, the vehicle does not lift off, and the autopilot disarms it 10 s later.
+    /// The mission gives the climb up after 8 s and tries again from preflight, as the daemon
+    /// does. Drawn for each take-off from its own random stream.
+    #[serde(default)]
+    pub take_off_stall_probability: f64,
+    /// A vertical geofence (PX4 GF_MAX_VER_DIST, ArduPilot FENCE_ALT_MAX), metres above home:
+    /// a search altitude above it stalls the climb there, and the search flies below.
+    #[serde(default)]
+    pub ceiling_m: Option<f64>,
 }
 
 fn one() -> f64 {
@@ -549,6 +563,15 @@ impl Scenario {
         positive("uav.flight_time_s", u.flight_time_s)?;
         if !(0.0..=1.0).contains(&u.detection_probability) {
             return Err(invalid("uav.detection_probability", "must be in [0, 1]"));
+        }
+        if !(0.0..=1.0).contains(&u.take_off_stall_probability) {
+            return Err(invalid(
+                "uav.take_off_stall_probability",
+                "must be in [0, 1]",
+            ));
+        }
+        if let Some(c) = u.ceiling_m {
+            positive("uav.ceiling_m", c)?;
         }
         non_negative("uav.false_alarms_per_km2", u.false_alarms_per_km2)?;
         // The false alarms of one run are drawn whole: bounded, as the observers are.

@@ -1,9 +1,11 @@
 //! Flight procedures on top of the link: arming, take-off, external (offboard / guided)
 //! control, return and landing, in each autopilot's own way.
 
+use super::takeoff::{Input, Output, TakeOff, Telemetry};
 use super::{CommandError, Flavour, FlightMode, Setpoint, SetpointStreamer, VehicleLink};
-use crate::dialect::MavCmd;
+use crate::dialect::{MavCmd, MavResult};
 use log::info;
+use sarpilot_core::mission::{Event, Operation};
 use std::time::Duration;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -14,8 +16,6 @@ pub enum FlightError {
     Timeout(&'static str),
     #[error("autopilot not identified yet")]
     NoAutopilot,
-    #[error("the climb stalled at {0:.1} m, still near the ground")]
-    ClimbStalled(f32),
     /// The autopilot would not arm: its pre-arm checks, in its own words (STATUSTEXT).
     #[error("the autopilot refused to arm ({result:?}): {reason}")]
     ArmRefused {
@@ -28,26 +28,9 @@ pub enum FlightError {
 /// send them around the COMMAND_ACK).
 const ARM_REASON_WAIT: Duration = Duration::from_millis(300);
 
-/// How a take-off ended.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Climb {
-    /// Height above home reached.
-    pub altitude_m: f32,
-    /// The climb stopped below the altitude asked for.
-    pub stalled: bool,
-}
-
-/// A climb that gains less than this in `CLIMB_STALL_WINDOW` has stalled (a vertical
-/// geofence, a capped take-off altitude).
-const CLIMB_STALL_GAIN_M: f32 = 0.3;
-const CLIMB_STALL_WINDOW: Duration = Duration::from_secs(8);
-/// Below this height a stalled climb never got off the ground.
-const MIN_FLYING_HEIGHT_M: f32 = 1.5;
-
-/// PX4 refuses OFFBOARD unless setpoints have streamed for longer than this.
-pub const PX4_OFFBOARD_PRESTREAM: Duration = Duration::from_millis(1200);
-/// A climb has reached its altitude at this share of it.
-pub const CLIMB_DONE_FRACTION: f64 = 0.9;
+/// The longest the take-off driver sleeps before it looks at the machine's deadlines again:
+/// they are on the link's clock, which may run faster than the tokio timer's.
+const PROCEDURE_POLL: Duration = Duration::from_millis(100);
 
 /// The COMMAND_LONGs the host flies with, as (command, params): one encoding for the daemon's
 /// `Flight` and the simulator's pair.
@@ -177,75 +160,130 @@ impl Flight {
         Ok(())
     }
 
-    /// Arms and climbs to `altitude_m` above home: ArduPilot in GUIDED with NAV_TAKEOFF
-    /// (relative altitude), PX4 with NAV_TAKEOFF (altitude above mean sea level). A climb
-    /// that stops below it (a vertical geofence, a capped take-off altitude) ends as
-    /// `stalled` at the height reached; it is never started again.
-    pub async fn arm_and_take_off(
-        &self,
-        altitude_m: f32,
-        timeout: Duration,
-    ) -> Result<Climb, FlightError> {
-        let flavour = self.flavour()?;
-        let param7 = match flavour {
-            Flavour::ArduPilot => {
-                self.set_mode(FlightMode::External).await?;
-                altitude_m
-            }
-            Flavour::Px4 => {
-                let home = self.link.snapshot().home.map(|h| h.value.alt_m as f32);
-                home.map_or(f32::NAN, |h| h + altitude_m)
-            }
+    /// Arms and climbs to `altitude_m` above home and hands control to our setpoints, as
+    /// [`TakeOff`] sequences it for the autopilot's flavour; the event is the mission's
+    /// (`TookOff`, or `CommandFailed` with the operation that failed).
+    pub async fn take_off(&self, altitude_m: f64) -> Event {
+        let Ok(flavour) = self.flavour() else {
+            return Event::CommandFailed(Operation::TakeOff, FlightError::NoAutopilot.to_string());
         };
-        self.arm().await?;
-        let (cmd, params) = command::take_off(param7);
-        self.link.command(cmd, params).await?;
-        info!("taking off to {altitude_m} m");
-        self.watch_climb(altitude_m, timeout).await
+        let home = self.link.snapshot().home.map(|h| h.value.alt_m);
+        self.run(TakeOff::take_off(flavour, altitude_m, home)).await
     }
 
-    async fn watch_climb(&self, altitude_m: f32, timeout: Duration) -> Result<Climb, FlightError> {
-        let height = |link: &VehicleLink| link.snapshot().height_above_home_m().map(|h| h as f32);
-        let deadline = tokio::time::Instant::now() + timeout;
-        let mut best = height(&self.link).unwrap_or(0.0);
-        let mut best_at = tokio::time::Instant::now();
-        let mut tick = tokio::time::interval(Duration::from_millis(100));
+    /// Hands control to our setpoints in flight, holding `hold` (`ControlTaken`, or
+    /// `CommandFailed`).
+    pub async fn take_control(&self, hold: Setpoint) -> Event {
+        let Ok(flavour) = self.flavour() else {
+            return Event::CommandFailed(
+                Operation::TakeControl,
+                FlightError::NoAutopilot.to_string(),
+            );
+        };
+        let ned = [hold.north, hold.east, hold.down].map(f64::from);
+        self.run(TakeOff::take_control(flavour, ned)).await
+    }
+
+    /// What the take-off machine reads of the vehicle.
+    fn telemetry(&self) -> Telemetry {
+        let state = self.link.snapshot();
+        Telemetry {
+            height_m: state.height_above_home_m(),
+            local_ned: state
+                .local
+                .map(|l| [l.value.x, l.value.y, l.value.z].map(f64::from)),
+        }
+    }
+
+    /// Drives `machine` to its end on this link, on the link's clock (the mission's):
+    /// commands with their ACKs, telemetry as it changes, the autopilot's STATUSTEXTs.
+    async fn run(&self, mut machine: TakeOff) -> Event {
+        type Ack<'a> = std::pin::Pin<
+            Box<dyn std::future::Future<Output = Result<(), CommandError>> + Send + 'a>,
+        >;
+        let mut frames = self.link.frames();
+        let mut state = self.link.state();
+        let _ = machine.handle(Input::Telemetry(self.telemetry()), self.link.now_s());
+        let mut outputs = machine.start(self.link.now_s());
+        let mut pending: Option<Ack<'_>> = None;
+        // When the hold started streaming, on the streamer's own (tokio) clock.
+        let mut streaming_since: Option<tokio::time::Instant> = None;
+        let (mut frames_open, mut state_open) = (true, true);
         loop {
-            tick.tick().await;
-            let now = tokio::time::Instant::now();
-            let h = height(&self.link).unwrap_or(0.0);
-            if f64::from(h) >= CLIMB_DONE_FRACTION * f64::from(altitude_m) {
-                return Ok(Climb {
-                    altitude_m: h,
-                    stalled: false,
-                });
-            }
-            if h > best + CLIMB_STALL_GAIN_M {
-                best = h;
-                best_at = now;
-            }
-            if now - best_at >= CLIMB_STALL_WINDOW || now >= deadline {
-                if h < MIN_FLYING_HEIGHT_M {
-                    return Err(FlightError::ClimbStalled(h));
+            for output in std::mem::take(&mut outputs) {
+                match output {
+                    Output::Command {
+                        command,
+                        params,
+                        stream_for_s,
+                    } => {
+                        if let Some(since) = streaming_since {
+                            tokio::time::sleep_until(since + Duration::from_secs_f64(stream_for_s))
+                                .await;
+                        }
+                        pending = Some(Box::pin(self.link.command(command, params)));
+                    }
+                    Output::Stream([north, east, down]) => {
+                        if self.setpoints.current().is_none() {
+                            self.setpoints.set(Some(Setpoint {
+                                north: north as f32,
+                                east: east as f32,
+                                down: down as f32,
+                                velocity: None,
+                                yaw_rad: None,
+                            }));
+                        }
+                        streaming_since.get_or_insert_with(tokio::time::Instant::now);
+                    }
+                    Output::Note(text) => info!("{text}"),
+                    Output::Done(event) => return event,
                 }
-                return Ok(Climb {
-                    altitude_m: h,
-                    stalled: true,
-                });
+            }
+            let now = self.link.now_s();
+            let wait = machine.poll_timeout().map_or(PROCEDURE_POLL, |due| {
+                Duration::from_secs_f64((due - now).clamp(0.0, PROCEDURE_POLL.as_secs_f64()))
+            });
+            let ack = async {
+                match pending.as_mut() {
+                    Some(ack) => ack.await,
+                    None => std::future::pending().await,
+                }
+            };
+            let autopilot = self.link.autopilot().map(|(system, _)| u32::from(system));
+            tokio::select! {
+                result = ack => {
+                    pending = None;
+                    let input = match result {
+                        Ok(()) => Input::Ack(MavResult::MAV_RESULT_ACCEPTED),
+                        Err(CommandError::Rejected { result, .. }) => Input::Ack(result),
+                        Err(e) => Input::NoAck(e.to_string()),
+                    };
+                    outputs = machine.handle(input, self.link.now_s());
+                }
+                frame = frames.recv(), if frames_open => match frame {
+                    Ok(frame) => {
+                        if Some(frame.header.system_id) == autopilot
+                            && let super::Message::STATUSTEXT(t) = &frame.message
+                        {
+                            let text = t.text.to_str().unwrap_or("").to_string();
+                            outputs = machine.handle(Input::StatusText(text), self.link.now_s());
+                        }
+                    }
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                    Err(tokio::sync::broadcast::error::RecvError::Closed) => frames_open = false,
+                },
+                changed = state.changed(), if state_open => match changed {
+                    Ok(()) => {
+                        let telemetry = Input::Telemetry(self.telemetry());
+                        outputs = machine.handle(telemetry, self.link.now_s());
+                    }
+                    Err(_) => state_open = false,
+                },
+                () = tokio::time::sleep(wait) => {
+                    outputs = machine.handle_timeout(self.link.now_s());
+                }
             }
         }
-    }
-
-    /// Hands control to our setpoints: PX4 OFFBOARD after a pre-stream, ArduPilot GUIDED. The
-    /// stream starts with `hold` unless a target is already streaming.
-    pub async fn start_external_control(&self, hold: Setpoint) -> Result<(), FlightError> {
-        if self.setpoints.current().is_none() {
-            self.setpoints.set(Some(hold));
-        }
-        if self.flavour()? == Flavour::Px4 {
-            tokio::time::sleep(PX4_OFFBOARD_PRESTREAM).await;
-        }
-        self.set_mode(FlightMode::External).await
     }
 
     pub fn go_to(&self, target: Setpoint) {

@@ -12,12 +12,11 @@ pub mod return_parameters;
 mod setpoint;
 mod signing;
 mod state;
+pub mod takeoff;
 pub mod telemetry;
 pub mod transport;
 
-pub use control::{
-    CLIMB_DONE_FRACTION, Climb, Flight, FlightError, PX4_OFFBOARD_PRESTREAM, command,
-};
+pub use control::{Flight, FlightError, command};
 pub use fence::{Fence, FenceConfig, FenceError, FenceWatcher, read_fence, read_fence_with};
 pub use flavour::{Flavour, FlightMode};
 pub use frame::Frame;
@@ -27,6 +26,7 @@ pub use link::{
 pub use setpoint::{Setpoint, SetpointStreamer};
 pub use signing::{KeyError, Signing, load_key};
 pub use state::{GlobalPosition, LandedState, LocalNed, Stamped, VehicleState};
+pub use takeoff::{CLIMB_DONE_FRACTION, PX4_OFFBOARD_PRESTREAM, TakeOff};
 
 /// The message set spoken on the vehicle link: common.xml and the sarpilot messages, so
 /// ground messages the autopilot routes to us are understood.

@@ -2,10 +2,13 @@
 //! ArduCopter (`mode.h`) define them. Kept apart from the daemon's `vehicle::Flavour` on
 //! purpose: the simulator must not share the daemon's assumptions about what a mode means.
 
-/// Which autopilot the simulator plays.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which autopilot the simulator plays (in a scenario: `px4`, the default, or `ardupilot`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Autopilot {
+    #[default]
+    #[serde(rename = "px4")]
     Px4,
+    #[serde(rename = "ardupilot")]
     ArduCopter,
 }
 

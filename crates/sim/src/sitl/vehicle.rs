@@ -48,6 +48,12 @@ pub struct VehicleParams {
     /// A stick-flown mode with no transmitter reads a low throttle: the descent rate
     /// (ArduCopter PILOT_SPEED_DN, 2.5 m/s by default).
     pub no_rc_descent_mps: f64,
+    /// The next take-offs that stall on the ground: NAV_TAKEOFF is accepted and the motors
+    /// spin, but the vehicle does not lift off (a failed motor, a prop, a tether).
+    pub take_off_stalls: u32,
+    /// An armed vehicle that has not left the ground is disarmed by the autopilot after this
+    /// long (PX4 COM_DISARM_PRFLT, ArduCopter DISARM_DELAY: 10 s by default).
+    pub ground_disarm_s: f64,
 }
 
 impl VehicleParams {
@@ -91,6 +97,8 @@ impl VehicleParams {
             home_ned: [14.0, -9.0],
             max_altitude_m: None,
             no_rc_descent_mps: 2.5,
+            take_off_stalls: 0,
+            ground_disarm_s: 10.0,
         }
     }
 }
@@ -139,6 +147,8 @@ pub struct SimVehicle {
     stream_started: Option<f64>,
     last_setpoint: Option<f64>,
     failsafe_since: Option<f64>,
+    /// Armed on the ground since then (sim seconds), for the autopilot's own disarm.
+    armed_on_ground_since: Option<f64>,
     /// STATUSTEXT lines waiting to be sent.
     pub notices: Vec<String>,
     /// Roll, pitch, yaw (rad) and their rates (rad/s), as ATTITUDE carries them.
@@ -169,6 +179,7 @@ impl SimVehicle {
             stream_started: None,
             last_setpoint: None,
             failsafe_since: None,
+            armed_on_ground_since: None,
             notices: Vec::new(),
             attitude: [0.0; 3],
             attitude_rates: [0.0; 3],
@@ -394,6 +405,7 @@ impl SimVehicle {
             let [n, e, _] = self.position_ned();
             self.params.home_ned = [n, e];
             self.armed = true;
+            self.armed_on_ground_since = Some(self.time_s);
             self.notice("Armed");
             MavResult::MAV_RESULT_ACCEPTED
         } else {
@@ -412,17 +424,26 @@ impl SimVehicle {
     }
 
     fn take_off(&mut self, param7: f32) -> MavResult {
+        // ArduCopter answers FAILED where `do_user_takeoff` says no (GCS_MAVLink_Copter.cpp),
+        // PX4's Commander TEMPORARILY_REJECTED where the take-off mode cannot be entered.
+        let autopilot = self.params.autopilot;
+        let refused = match autopilot {
+            Autopilot::ArduCopter => MavResult::MAV_RESULT_FAILED,
+            Autopilot::Px4 => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        };
         if !self.armed {
-            return self.refuse("Takeoff denied: not armed");
+            self.notice("Takeoff denied: not armed");
+            return refused;
         }
         if !self.on_ground() {
-            return self.refuse("Takeoff denied: already flying");
+            self.notice("Takeoff denied: already flying");
+            return refused;
         }
-        let autopilot = self.params.autopilot;
         if autopilot == Autopilot::ArduCopter
             && self.behaviour() != Some(ModeBehaviour::FollowTargets)
         {
-            return self.refuse("Takeoff denied: not in GUIDED");
+            self.notice("Takeoff denied: not in GUIDED");
+            return refused;
         }
         // ArduPilot: altitude above home. PX4: above mean sea level, NaN for the default.
         let requested = match autopilot {
@@ -438,6 +459,12 @@ impl SimVehicle {
             Autopilot::Px4 => ModeBehaviour::TakeOff,
             Autopilot::ArduCopter => ModeBehaviour::FollowTargets,
         };
+        if self.params.take_off_stalls > 0 {
+            // Accepted and spinning, in the take-off mode, but still on the ground.
+            self.params.take_off_stalls -= 1;
+            self.enter(behaviour, Activity::OnGround);
+            return MavResult::MAV_RESULT_ACCEPTED;
+        }
         let [n, e, _] = self.position_ned();
         let altitude_m = self.capped(altitude_m);
         self.target = Some([n, e, -altitude_m]);
@@ -467,7 +494,9 @@ impl SimVehicle {
                         _ => false,
                     };
                     if !streaming {
-                        return self.refuse("Offboard denied: no setpoint stream");
+                        // Commander: a mode whose requirements fail is TEMPORARILY_REJECTED.
+                        self.notice("Offboard denied: no setpoint stream");
+                        return MavResult::MAV_RESULT_TEMPORARILY_REJECTED;
                     }
                 } else {
                     // GUIDED starts by holding where it is.
@@ -510,6 +539,7 @@ impl SimVehicle {
         if self.armed && !self.on_ground() {
             self.flight_time_s += dt;
         }
+        self.ground_disarm_rule();
         self.offboard_loss_rule(wall_s);
         let [n, e, d] = self.position_ned();
         let here = Vec2::new(n, e);
@@ -631,6 +661,24 @@ impl SimVehicle {
         if self.armed && self.battery_fraction() <= 0.0 && !self.is_landing() && !self.on_ground() {
             self.notice("Battery empty: landing");
             self.enter(ModeBehaviour::Land, Activity::Landing);
+        }
+    }
+
+    /// Both autopilots disarm an armed vehicle that has not taken off within a while (PX4
+    /// Commander's auto preflight disarm, ArduCopter's `auto_disarm_check`).
+    fn ground_disarm_rule(&mut self) {
+        if !(self.armed && self.on_ground()) {
+            self.armed_on_ground_since = None;
+            return;
+        }
+        let since = *self.armed_on_ground_since.get_or_insert(self.time_s);
+        if self.time_s - since >= self.params.ground_disarm_s {
+            self.armed = false;
+            self.armed_on_ground_since = None;
+            self.notice(match self.params.autopilot {
+                Autopilot::Px4 => "Disarmed by auto preflight disarming",
+                Autopilot::ArduCopter => "Disarming motors",
+            });
         }
     }
 
@@ -780,12 +828,12 @@ mod tests {
         );
         assert_eq!(
             v.command(MavCmd::MAV_CMD_DO_SET_MODE, PX4_OFFBOARD, wall),
-            MavResult::MAV_RESULT_DENIED
+            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
         );
         run(&mut v, 0.5, &mut wall, Some([0.0, 0.0, -10.0]));
         assert_eq!(
             v.command(MavCmd::MAV_CMD_DO_SET_MODE, PX4_OFFBOARD, wall),
-            MavResult::MAV_RESULT_DENIED
+            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
         );
         run(&mut v, 0.7, &mut wall, Some([0.0, 0.0, -10.0]));
         assert_eq!(
@@ -871,7 +919,10 @@ mod tests {
         assert_eq!(v.behaviour(), Some(ModeBehaviour::Pilot));
         run(&mut v, 5.0, &mut wall, None);
         assert!((v.altitude_m() - 10.0).abs() < 0.3, "sticks centred hold");
-        assert_eq!(v.pilot_gives_back(wall), MavResult::MAV_RESULT_DENIED);
+        assert_eq!(
+            v.pilot_gives_back(wall),
+            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+        );
         run(&mut v, 1.5, &mut wall, Some([0.0, 0.0, -10.0]));
         assert_eq!(v.pilot_gives_back(wall), MavResult::MAV_RESULT_ACCEPTED);
         assert_eq!(v.behaviour(), Some(ModeBehaviour::FollowTargets));
