@@ -132,7 +132,11 @@ async fn px4_refuses_offboard_without_a_setpoint_stream() {
     let flight = Flight::new(link(port), 20.0);
     flight.wait_for_autopilot(WAIT).await.unwrap();
     let error = flight.set_mode(FlightMode::External).await.unwrap_err();
-    assert!(error.to_string().contains("DENIED"), "{error}");
+    // As PX4's Commander answers a mode whose requirements fail.
+    assert!(
+        error.to_string().contains("TEMPORARILY_REJECTED"),
+        "{error}"
+    );
     let text = flight
         .link
         .wait_for(WAIT, |s| s.status_text.is_some())
