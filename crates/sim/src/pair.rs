@@ -464,7 +464,7 @@ impl Pair {
             Action::TakeOff { altitude_m } => {
                 self.take_offs += 1;
                 let home_amsl = Some(self.vehicle.params.home_alt_m);
-                self.begin(TakeOff::take_off(self.flavour, altitude_m, home_amsl), now);
+                self.begin(TakeOff::climb(self.flavour, altitude_m, home_amsl), now);
             }
             Action::TakeControl { at, altitude_m } => {
                 self.begin(

@@ -168,7 +168,7 @@ impl Flight {
             return Event::CommandFailed(Operation::TakeOff, FlightError::NoAutopilot.to_string());
         };
         let home = self.link.snapshot().home.map(|h| h.value.alt_m);
-        self.run(TakeOff::take_off(flavour, altitude_m, home)).await
+        self.run(TakeOff::climb(flavour, altitude_m, home)).await
     }
 
     /// Hands control to our setpoints in flight, holding `hold` (`ControlTaken`, or

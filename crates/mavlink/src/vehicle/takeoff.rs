@@ -157,9 +157,10 @@ pub struct TakeOff {
 }
 
 impl TakeOff {
-    /// A take-off to `altitude_m` above home; `home_amsl_m` is home above mean sea level
-    /// (PX4's NAV_TAKEOFF altitude is above it; unknown, PX4 takes its MIS_TAKEOFF_ALT).
-    pub fn take_off(flavour: Flavour, altitude_m: f64, home_amsl_m: Option<f64>) -> Self {
+    /// A take-off: arm and climb to `altitude_m` above home, then hand over. `home_amsl_m` is
+    /// home above mean sea level (PX4's NAV_TAKEOFF altitude is above it; unknown, PX4 takes
+    /// its MIS_TAKEOFF_ALT).
+    pub fn climb(flavour: Flavour, altitude_m: f64, home_amsl_m: Option<f64>) -> Self {
         let param7 = match flavour {
             Flavour::ArduPilot => altitude_m as f32,
             Flavour::Px4 => home_amsl_m.map_or(f32::NAN, |h| (h + altitude_m) as f32),
@@ -499,7 +500,7 @@ mod tests {
 
     /// A take-off to 15 m from a home 100 m above the sea, armed and climbing.
     fn climbing(flavour: Flavour) -> TakeOff {
-        let mut m = TakeOff::take_off(flavour, 15.0, Some(100.0));
+        let mut m = TakeOff::climb(flavour, 15.0, Some(100.0));
         let _ = m.handle(at(0.0), 0.0);
         let mut out = m.start(0.0);
         if flavour == Flavour::ArduPilot {
@@ -604,7 +605,7 @@ mod tests {
                 "PreArm: GPS 1: Need 3D Fix",
             ),
         ] {
-            let mut m = TakeOff::take_off(flavour, 15.0, Some(0.0));
+            let mut m = TakeOff::climb(flavour, 15.0, Some(0.0));
             let mut out = m.start(0.0);
             if flavour == Flavour::ArduPilot {
                 out = m.handle(Input::Ack(MAV_RESULT_ACCEPTED), 0.0);
@@ -647,7 +648,7 @@ mod tests {
         assert_eq!(done(&out), Some(&Event::ControlTaken));
 
         // ArduPilot's GUIDED rejected every time: given up after the retries, as a take-off.
-        let mut m = TakeOff::take_off(Flavour::ArduPilot, 15.0, None);
+        let mut m = TakeOff::climb(Flavour::ArduPilot, 15.0, None);
         let mut out = m.start(0.0);
         let mut now = 0.0;
         for _ in 0..RETRIES {
@@ -666,7 +667,7 @@ mod tests {
     #[test]
     fn a_refused_take_off_and_a_silent_autopilot_fail_what_was_asked() {
         for flavour in [Flavour::Px4, Flavour::ArduPilot] {
-            let mut m = TakeOff::take_off(flavour, 15.0, Some(0.0));
+            let mut m = TakeOff::climb(flavour, 15.0, Some(0.0));
             let mut out = m.start(0.0);
             while commands(&out) != [MAV_CMD_NAV_TAKEOFF] {
                 out = m.handle(Input::Ack(MAV_RESULT_ACCEPTED), 0.0);
@@ -680,7 +681,7 @@ mod tests {
                 ))
             );
             // No answer to the arm is the link's silence, not the autopilot's checks.
-            let mut m = TakeOff::take_off(flavour, 15.0, Some(0.0));
+            let mut m = TakeOff::climb(flavour, 15.0, Some(0.0));
             let mut out = m.start(0.0);
             while commands(&out) != [MAV_CMD_COMPONENT_ARM_DISARM] {
                 out = m.handle(Input::Ack(MAV_RESULT_ACCEPTED), 0.0);
