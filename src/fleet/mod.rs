@@ -65,6 +65,10 @@ pub struct FleetConfig {
     /// The horizontal keep-out around a drone less than a layer apart vertically: no leg is
     /// flown into it, and landings at a shared home go one at a time, the lowest first.
     pub keep_out_m: f64,
+    /// A member that falls silent in the air (its daemon dead, its autopilot's failsafe
+    /// flying it home) is kept out of over its home for at most this long; 0: for as long as
+    /// this drone's own return would take from where it was, half as long again and 15 s.
+    pub silent_return_s: f64,
     /// A message sent further than this from this drone's clock, either way, is refused: a
     /// replay from an earlier flight, or a sender whose clock is wrong.
     pub max_clock_offset_s: f64,
@@ -119,6 +123,7 @@ impl Default for FleetConfig {
             layer_spacing_m: core.layer_spacing_m,
             take_off_stagger_s: core.take_off_stagger_s,
             keep_out_m: core.keep_out_m,
+            silent_return_s: core.silent_return_s,
             max_clock_offset_s: 30.0,
             zenoh_config: PathBuf::new(),
         }
@@ -207,6 +212,7 @@ impl FleetConfig {
                 120.0,
             ),
             ("fleet.keep_out_m", self.keep_out_m, 5.0, 200.0),
+            ("fleet.silent_return_s", self.silent_return_s, 0.0, 3600.0),
         ] {
             if !(v.is_finite() && (lo..=hi).contains(&v)) {
                 return Err(format!("{key}: must be between {lo} and {hi}"));
@@ -293,6 +299,7 @@ impl FleetConfig {
             layer_spacing_m: self.layer_spacing_m,
             take_off_stagger_s: self.take_off_stagger_s,
             keep_out_m: self.keep_out_m,
+            silent_return_s: self.silent_return_s,
         }
     }
 

@@ -39,6 +39,10 @@ pub struct FleetSettings {
     /// (or landing, which comes down through every layer below it): no leg is flown into
     /// it, and landings at a shared home go one at a time.
     pub keep_out_m: f64,
+    /// A member silent in the air is taken to be on its autopilot's return, over its home,
+    /// for at most this long; 0: as long as this drone's own return would take from there,
+    /// with a margin (`FleetState::presumed_return`).
+    pub silent_return_s: f64,
 }
 
 impl FleetSettings {
@@ -53,6 +57,7 @@ impl FleetSettings {
             layer_spacing_m: 10.0,
             take_off_stagger_s: 5.0,
             keep_out_m: 15.0,
+            silent_return_s: 0.0,
         }
     }
 

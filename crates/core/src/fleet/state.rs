@@ -4,7 +4,7 @@
 use super::allocation::{self, DroneId, PatrolSplit};
 use super::{FleetMessage, FleetNews, FleetSettings, MemberStatus};
 use crate::geo::Vec2;
-use crate::mission::Phase;
+use crate::mission::{Phase, ReturnProfile};
 use crate::planner::{Cell, Grid};
 use std::collections::{BTreeMap, HashMap};
 
@@ -23,7 +23,23 @@ struct Member {
     status: Option<MemberStatus>,
     heard_at: f64,
     claim: Option<Cell>,
+    /// Where it stood on the ground before its take-off: where its autopilot's return
+    /// brings it down.
+    home: Option<Vec2>,
 }
+
+/// A drone whose daemon dies is brought home by its autopilot's failsafe after a delay of
+/// its own (PX4: COM_OF_LOSS_T, then COM_FAIL_ACT_T in Hold; ArduPilot: the companion-loss
+/// script's SARC_TIMEOUT and brake): this much is allowed for it ...
+const FAILSAFE_DELAY_S: f64 = 15.0;
+/// ... and its return this many times what this drone's own autopilot would take from
+/// there (another airframe, wind).
+const RETURN_TIME_FACTOR: f64 = 1.5;
+/// A drone silent while landing goes on down by itself: this much is allowed on top of its
+/// descent (a daemon that exits once landed may not have said so).
+const LANDING_DELAY_S: f64 = 5.0;
+/// A member that has missed this many statuses in a row may be on its autopilot's return.
+const MISSED_STATUSES: f64 = 3.0;
 
 /// The search being split: its survivor cell, when the report was made, and each drone's
 /// distance from the report when it came (the order stays put while the drones move).
@@ -80,6 +96,9 @@ pub struct FleetState {
     area_noted: BTreeMap<DroneId, f64>,
     /// Messages bearing this drone's own id from elsewhere: a misconfigured fleet.
     pub id_clashes: u64,
+    /// How this drone's autopilot flies its return: what a silent member's return is
+    /// reckoned by.
+    return_profile: ReturnProfile,
 }
 
 impl FleetState {
@@ -96,6 +115,16 @@ impl FleetState {
             own_area: None,
             area_noted: BTreeMap::new(),
             id_clashes: 0,
+            return_profile: ReturnProfile::UNKNOWN_AUTOPILOT,
+        }
+    }
+
+    /// How this drone's autopilot flies its return (read from its parameters): a member
+    /// that falls silent in the air is reckoned on its autopilot's return for as long as
+    /// this one's would take from there, with a margin.
+    pub fn set_return_profile(&mut self, profile: ReturnProfile) {
+        if profile.is_valid() {
+            self.return_profile = profile;
         }
     }
 
@@ -117,11 +146,21 @@ impl FleetState {
             status: None,
             heard_at: f64::NEG_INFINITY,
             claim: None,
+            home: None,
         });
         member.heard_at = member.heard_at.max(now);
         let other_area = differs(self.own_area, member);
         match message.news {
-            FleetNews::Status(status) => member.status = Some(status),
+            FleetNews::Status(status) => {
+                let on_ground = matches!(
+                    status.phase,
+                    Phase::WaitingForVehicle | Phase::Preflight | Phase::TakingOff
+                ) && status.altitude_m.is_some_and(|a| a <= 1.0);
+                if on_ground && let Some(at) = status.position.filter(|p| p.is_finite()) {
+                    member.home = Some(at);
+                }
+                member.status = Some(status);
+            }
             // A member searching another area says nothing of this one's cells.
             FleetNews::Claim { .. } | FleetNews::Looked { .. } if other_area => {}
             FleetNews::Claim { centre } if centre.is_finite() => {
@@ -417,18 +456,62 @@ fn leg_enters(from: Vec2, to: Vec2, p: Vec2, radius: f64) -> bool {
 
 impl FleetState {
     /// The members that may be in this drone's way: heard within the silence timeout, in
-    /// the air, with a position and an altitude; whatever area they fly.
+    /// the air, with a position and an altitude; whatever area they fly. And one that has
+    /// missed its statuses in the air, as on its autopilot's return for as long as that could
+    /// take ([`FleetState::presumed_return`]): from the third status missed, not the silence
+    /// timeout, since a drone whose daemon died over home comes down soon after.
     fn airborne_others(&self, now: f64) -> impl Iterator<Item = (DroneId, MemberStatus)> + '_ {
         let timeout = self.settings.silence_timeout_s;
-        self.members.iter().filter_map(move |(&id, m)| {
-            let s = m.status?;
-            let flying = !matches!(
-                s.phase,
-                Phase::WaitingForVehicle | Phase::Preflight | Phase::Landed
-            );
-            let up = s.altitude_m.is_some_and(|a| a > 1.0);
-            let placed = s.position.is_some_and(|p| p.is_finite());
-            (now - m.heard_at <= timeout && flying && up && placed).then_some((id, s))
+        let missed = MISSED_STATUSES * self.settings.status_interval_s;
+        self.members.iter().flat_map(move |(&id, m)| {
+            let airborne = m.status.filter(|s| {
+                let flying = !matches!(
+                    s.phase,
+                    Phase::WaitingForVehicle | Phase::Preflight | Phase::Landed
+                );
+                let up = s.altitude_m.is_some_and(|a| a > 1.0);
+                let placed = s.position.is_some_and(|p| p.is_finite());
+                flying && up && placed
+            });
+            let silent_for = now - m.heard_at;
+            let live = airborne.filter(|_| silent_for <= timeout);
+            let presumed = airborne
+                .filter(|_| silent_for > missed)
+                .and_then(|s| self.presumed_return(m, s, now));
+            [live, presumed].into_iter().flatten().map(move |s| (id, s))
+        })
+    }
+
+    /// A member silent in the air: its daemon may have died, and nothing then tells where
+    /// its autopilot's failsafe flies it. It flies home at its height (the return altitude
+    /// is set to each drone's layer, and a drone higher up returns at its height) and comes
+    /// down over its home through every layer below: so it is taken for a drone on the
+    /// autopilot's return, over its home (where it stood before take-off; unknown, this
+    /// drone's: the fleet's launch point), from when it fell silent until its return would
+    /// have ended, reckoned by this drone's own return with a margin. One that was landing
+    /// lands where it was.
+    fn presumed_return(&self, m: &Member, s: MemberStatus, now: f64) -> Option<MemberStatus> {
+        let (at, altitude_m) = (s.position?, s.altitude_m?);
+        let p = &self.return_profile;
+        let (home, reckoned) = if s.phase == Phase::Landing {
+            // The autopilot's landing goes on without the daemon: just the descent.
+            let descent = (altitude_m - p.slow_below_m).max(0.0) / p.descent_mps
+                + altitude_m.clamp(0.0, p.slow_below_m) / p.land_mps;
+            (at, LANDING_DELAY_S + RETURN_TIME_FACTOR * descent)
+        } else {
+            let home = m.home.unwrap_or(Vec2::ZERO);
+            let back = p.time_home_s(at.distance(home), altitude_m);
+            (home, FAILSAFE_DELAY_S + RETURN_TIME_FACTOR * back)
+        };
+        let lasts = match self.settings.silent_return_s {
+            cap if cap > 0.0 => reckoned.min(cap),
+            _ => reckoned,
+        };
+        (now - m.heard_at <= lasts).then_some(MemberStatus {
+            phase: Phase::Returning,
+            position: Some(home),
+            target: Some(home),
+            ..s
         })
     }
 
@@ -460,6 +543,20 @@ impl FleetState {
                 continue;
             }
             let Some(at) = s.position else { continue };
+            // Inside the keep-out of one coming down (an arrival that could not stop in
+            // time, a silent member's return): out of it, straight away from it.
+            if matches!(s.phase, Phase::Landing | Phase::Returning) && at.distance(me) < radius {
+                let away = me - at;
+                let side = if away.length() > 1e-6 {
+                    away * (1.0 / away.length())
+                } else {
+                    Vec2::new(1.0, 0.0)
+                };
+                return Separation::Sidestep {
+                    from: id,
+                    to: at + side * (1.5 * radius),
+                };
+            }
             if id < self.id()
                 && let Some(theirs) = s.target.filter(|t| t.is_finite())
                 && leg_enters(at, theirs, me, radius)
@@ -489,27 +586,35 @@ impl FleetState {
     }
 
     /// Whether this drone, above its home (`me`, `altitude_m` up), may come down now: not
-    /// while another drone within the keep-out of it is landing (or on the autopilot's
-    /// return), nor while one there waits lower (the lowest layer lands first, a drone
-    /// still on its way counts once it has arrived). Those within a metre go by id.
+    /// while another drone within the keep-out of it is coming down (landing, or on the
+    /// autopilot's return), nor while a lower one (the same altitude: a lower id) is in the
+    /// way of the descent or about to be: flying home here, within two keep-outs (its
+    /// status is a moment old, and it needs room to stop), or on a leg past here. So the
+    /// lowest layer lands first, and a drone on its way counts before it arrives: counted
+    /// only once it had arrived, a lower drone a second out was not, and flew in under the
+    /// descent.
     pub fn landing_turn(&self, me: Vec2, altitude_m: f64, now: f64) -> LandingTurn {
         let radius = self.settings.keep_out_m;
         for (id, s) in self.airborne_others(now) {
             let (Some(at), Some(theirs)) = (s.position, s.altitude_m) else {
                 continue;
             };
-            if at.distance(me) > radius {
+            let descending = matches!(s.phase, Phase::Landing | Phase::Returning);
+            if descending && at.distance(me) <= radius {
+                return LandingTurn::Wait { after: id };
+            }
+            let lower =
+                theirs < altitude_m - 1.0 || ((theirs - altitude_m).abs() <= 1.0 && id < self.id());
+            if !lower {
                 continue;
             }
-            let first = match s.phase {
-                Phase::Landing | Phase::Returning => true,
-                Phase::ReturningBySetpoints => {
-                    theirs < altitude_m - 1.0
-                        || ((theirs - altitude_m).abs() <= 1.0 && id < self.id())
-                }
-                _ => false,
-            };
-            if first {
+            let target = s.target.filter(|t| t.is_finite());
+            let homing = s.phase == Phase::ReturningBySetpoints
+                && target.is_some_and(|t| t.distance(me) <= radius);
+            let near = at.distance(me) <= 2.0 * radius;
+            let passing =
+                target.is_some_and(|t| nearest_on_segment(at, t, me).distance(me) <= radius);
+            if homing || near || passing {
                 return LandingTurn::Wait { after: id };
             }
         }
@@ -901,12 +1006,140 @@ mod tests {
             one.separation(leg.0, 20.0, leg.1, 3.5),
             Separation::Hold { from: 2 }
         );
-        // A leg away from a drone already near is flown; one that is silent is not in the way.
+        // Inside the keep-out of one coming down, a drone steps straight out of it.
         assert_eq!(
             one.separation(Vec2::new(95.0, 100.0), 20.0, Vec2::new(0.0, 100.0), 3.5),
+            Separation::Sidestep {
+                from: 2,
+                to: Vec2::new(100.0 - 22.5, 100.0)
+            }
+        );
+        // Silent, it is still taken to be landing there (its autopilot goes on with the
+        // landing) until its descent would be long over, and then it is in nobody's way.
+        assert_eq!(
+            one.separation(leg.0, 20.0, leg.1, 9.0),
+            Separation::Hold { from: 2 }
+        );
+        assert_eq!(one.separation(leg.0, 20.0, leg.1, 300.0), Separation::Clear);
+        // A leg away from a drone of this layer already near is flown.
+        one.hear(
+            &g,
+            &message(
+                2,
+                400.0,
+                flying(Vec2::new(100.0, 100.0), 22.0, None, Phase::Patrol),
+            ),
+            400.0,
+        );
+        assert_eq!(
+            one.separation(Vec2::new(95.0, 100.0), 20.0, Vec2::new(0.0, 100.0), 400.5),
             Separation::Clear
         );
-        assert_eq!(one.separation(leg.0, 20.0, leg.1, 9.0), Separation::Clear);
+    }
+
+    #[test]
+    fn a_drone_silent_in_the_air_is_kept_out_of_over_its_home_until_its_return_is_over() {
+        // Drone 3 took off from (0, 0) and fell silent at 40 m, 150 m east: its daemon died,
+        // and its autopilot's failsafe brings it home at its height and down over home.
+        let g = grid();
+        let mut one = FleetState::new(FleetSettings::new(1));
+        one.hear(
+            &g,
+            &message(3, 0.0, flying(Vec2::ZERO, 0.0, None, Phase::Preflight)),
+            0.0,
+        );
+        one.hear(
+            &g,
+            &message(
+                3,
+                50.0,
+                flying(
+                    Vec2::new(150.0, 0.0),
+                    40.0,
+                    Some(Vec2::new(150.0, 90.0)),
+                    Phase::Search,
+                ),
+            ),
+            50.0,
+        );
+        let profile = ReturnProfile {
+            speed_mps: 5.0,
+            accel_mps2: 3.0,
+            climb_mps: 3.0,
+            descent_mps: 1.5,
+            land_mps: 0.7,
+            slow_below_m: 10.0,
+            return_altitude_m: 20.0,
+            loiter_s: 0.0,
+        };
+        one.set_return_profile(profile);
+        let lasts = 15.0 + 1.5 * profile.time_home_s(150.0, 40.0);
+        // Heard, where it is, a layer above: in nobody's way.
+        let across = (Vec2::new(-60.0, 5.0), Vec2::new(60.0, 5.0));
+        assert_eq!(
+            one.separation(across.0, 20.0, across.1, 51.0),
+            Separation::Clear
+        );
+        // Silent: a leg of drone 1, below it, across home holds; one inside its column steps
+        // out of it; drone 1 does not land at home meanwhile.
+        let silent = 50.0 + 6.0;
+        assert_eq!(
+            one.separation(across.0, 20.0, across.1, silent),
+            Separation::Hold { from: 3 }
+        );
+        assert_eq!(
+            one.separation(Vec2::new(0.0, -5.0), 20.0, Vec2::new(0.0, 80.0), silent),
+            Separation::Sidestep {
+                from: 3,
+                to: Vec2::new(0.0, -22.5)
+            }
+        );
+        assert_eq!(
+            one.landing_turn(Vec2::ZERO, 20.0, silent),
+            LandingTurn::Wait { after: 3 }
+        );
+        // Until its return would be long over: then nothing is in the way.
+        let over = 50.0 + lasts + 1.0;
+        assert_eq!(
+            one.separation(across.0, 20.0, across.1, over - 2.0),
+            Separation::Hold { from: 3 }
+        );
+        assert_eq!(
+            one.separation(across.0, 20.0, across.1, over),
+            Separation::Clear
+        );
+        assert_eq!(one.landing_turn(Vec2::ZERO, 20.0, over), LandingTurn::Land);
+        // A drone above it is not in its way down, but does not land under it.
+        let mut four = FleetState::new(FleetSettings::new(4));
+        four.hear(
+            &g,
+            &message(3, 0.0, flying(Vec2::ZERO, 0.0, None, Phase::Preflight)),
+            0.0,
+        );
+        four.hear(
+            &g,
+            &message(
+                3,
+                50.0,
+                flying(Vec2::new(150.0, 0.0), 40.0, None, Phase::Search),
+            ),
+            50.0,
+        );
+        assert_eq!(
+            four.separation(across.0, 50.0, across.1, silent),
+            Separation::Clear
+        );
+        assert_eq!(
+            four.landing_turn(Vec2::ZERO, 50.0, silent),
+            LandingTurn::Wait { after: 3 }
+        );
+        // A drone heard landing (on the ground) is not taken for one in the air.
+        four.hear(
+            &g,
+            &message(3, 60.0, flying(Vec2::ZERO, 0.0, None, Phase::Landed)),
+            60.0,
+        );
+        assert_eq!(four.landing_turn(Vec2::ZERO, 50.0, 70.0), LandingTurn::Land);
     }
 
     #[test]
@@ -939,23 +1172,53 @@ mod tests {
         );
         waiting(&mut two, 1, 0.2, Phase::Landing, 2.0);
         assert_eq!(two.landing_turn(home, 30.0, 2.5), LandingTurn::Land);
-        // A drone still far from home holds nobody up.
-        let mut three = FleetState::new(FleetSettings::new(3));
-        three.hear(
+        // A lower drone still far from home, flying elsewhere, holds nobody up; flying home
+        // here, it lands first, however far it still is (counted only once it had arrived,
+        // it came in under the higher one's descent); and one whose leg passes over home, or
+        // within two keep-outs of it, is waited for too.
+        let lower_at = |at: Vec2, target: Vec2, phase: Phase| {
+            let mut three = FleetState::new(FleetSettings::new(3));
+            three.hear(
+                &g,
+                &message(1, 0.0, flying(at, 20.0, Some(target), phase)),
+                0.0,
+            );
+            three.landing_turn(home, 40.0, 0.5)
+        };
+        let far = Vec2::new(150.0, 0.0);
+        assert_eq!(
+            lower_at(far, Vec2::new(150.0, 90.0), Phase::Patrol),
+            LandingTurn::Land
+        );
+        assert_eq!(
+            lower_at(far, home, Phase::ReturningBySetpoints),
+            LandingTurn::Wait { after: 1 }
+        );
+        assert_eq!(
+            lower_at(far, Vec2::new(-150.0, 5.0), Phase::Search),
+            LandingTurn::Wait { after: 1 }
+        );
+        assert_eq!(
+            lower_at(Vec2::new(25.0, 0.0), Vec2::new(25.0, 90.0), Phase::Patrol),
+            LandingTurn::Wait { after: 1 }
+        );
+        // Above this drone, nobody is in the way of its descent.
+        let mut low = FleetState::new(FleetSettings::new(1));
+        low.hear(
             &g,
             &message(
-                1,
+                3,
                 0.0,
                 flying(
-                    Vec2::new(150.0, 0.0),
-                    20.0,
-                    Some(home),
-                    Phase::ReturningBySetpoints,
+                    Vec2::new(2.0, 0.0),
+                    40.0,
+                    Some(Vec2::new(-150.0, 5.0)),
+                    Phase::Patrol,
                 ),
             ),
             0.0,
         );
-        assert_eq!(three.landing_turn(home, 40.0, 0.5), LandingTurn::Land);
+        assert_eq!(low.landing_turn(home, 20.0, 0.5), LandingTurn::Land);
         // Two at one altitude: the lower id first.
         let mut four = FleetState::new(FleetSettings::new(4));
         waiting(&mut four, 3, 40.5, Phase::ReturningBySetpoints, 0.0);

@@ -550,8 +550,22 @@ impl Mission {
     /// Searches as one drone of a fleet: the mission tells the others what it does
     /// (`Action::Fleet`), hears what they do (`Event::Fleet`) and flies its share.
     pub fn join_fleet(&mut self, settings: FleetSettings) {
-        self.fleet = Some(FleetState::new(settings));
+        let mut fleet = FleetState::new(settings);
+        fleet.set_return_profile(self.return_profile);
+        self.fleet = Some(fleet);
         self.flight_altitude_m = self.search_altitude();
+    }
+
+    /// The return altitude the host sets on the autopilot at every link-up, in a fleet of
+    /// several layers: this drone's own layer. The autopilot's return (RTL: a failsafe, or
+    /// the daemon dead) climbs to its one return altitude unless higher already, so one
+    /// value for all would bring the lower drones up into the layers above; at its own
+    /// layer each flies home a layer apart from the others, as it searched.
+    pub fn return_altitude_wanted(&self) -> Option<f64> {
+        self.fleet
+            .as_ref()
+            .is_some_and(|f| f.settings().layers > 1)
+            .then(|| self.search_altitude())
     }
 
     /// The altitude this drone searches at: the configured one, plus its fleet layer's
@@ -2268,6 +2282,9 @@ impl Mission {
             return;
         }
         self.return_profile = profile;
+        if let Some(fleet) = self.fleet.as_mut() {
+            fleet.set_return_profile(profile);
+        }
         let reach = self
             .flown
             .area

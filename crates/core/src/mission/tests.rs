@@ -1526,3 +1526,19 @@ fn survivors_all_found() {
     assert!(!Survivors::Count(2).all_found(1));
     assert!(!Survivors::Unknown.all_found(100));
 }
+
+#[test]
+fn in_a_fleet_of_layers_the_autopilot_returns_at_this_drones_layer() {
+    // Alone, or in a fleet of one layer, the autopilot's return altitude is the user's.
+    let mut m = Mission::new(config(), true).unwrap();
+    assert_eq!(m.return_altitude_wanted(), None);
+    m.join_fleet(crate::fleet::FleetSettings::new(1));
+    assert_eq!(m.return_altitude_wanted(), None);
+    // The third of three layers, 10 m apart above the search altitude of 15 m.
+    let mut settings = crate::fleet::FleetSettings::new(3);
+    settings.layer = 2;
+    settings.layers = 3;
+    let mut m = Mission::new(config(), true).unwrap();
+    m.join_fleet(settings);
+    assert_eq!(m.return_altitude_wanted(), Some(35.0));
+}
