@@ -301,13 +301,16 @@ fn write_table(out: &mut impl Write, c: &Comparison) -> Result<()> {
                 continue;
             };
             let metres = |m: Option<f64>| m.map_or("never".to_string(), |m| format!("{m:.1} m"));
+            let runs: Vec<_> = c.outcomes.iter().filter(|o| o.strategy == *name).collect();
+            let landed = runs.iter().filter(|o| o.landed).count();
             writeln!(
                 out,
-                "{name}: separation, two drones in the air: closest {} horizontally while under {} m apart vertically; least {} vertically while under {} m apart horizontally",
+                "{name}: separation, two drones in the air from take-off to landing: closest {} horizontally while under {} m apart vertically; least {} vertically while under {} m apart horizontally; every drone landed after the run in {landed} of {} runs",
                 metres(s.min_horizontal_separation_m),
                 sarpilot::sim::VERTICAL_SEPARATION_M,
                 metres(s.min_vertical_separation_m),
                 sarpilot::sim::HORIZONTAL_SEPARATION_M,
+                runs.len(),
             )?;
         }
     }

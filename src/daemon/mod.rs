@@ -296,10 +296,11 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     }
     tasks.spawn(forward_vehicle_state(link.clone(), events.clone()));
     tasks.spawn(forward_link_status(link.clone(), events.clone()));
+    let return_altitude = mission.return_altitude_wanted();
     tasks.spawn(on_each_link_up(
         link.clone(),
         events.clone(),
-        read_return_profile,
+        move |link, flavour| read_return_profile(link, flavour, return_altitude),
     ));
     tasks.spawn(on_each_link_up(
         link.clone(),
@@ -1023,8 +1024,27 @@ where
     }
 }
 
-/// How the autopilot flies home, from its parameters.
-async fn read_return_profile(link: VehicleLink, flavour: crate::vehicle::Flavour) -> Option<Event> {
+/// How the autopilot flies home, from its parameters; in a fleet of several layers, after
+/// setting its return altitude to this drone's layer (`return_altitude`), again at every
+/// link-up (the autopilot may have been rebooted or reconfigured meanwhile).
+async fn read_return_profile(
+    link: VehicleLink,
+    flavour: crate::vehicle::Flavour,
+    return_altitude: Option<f64>,
+) -> Option<Event> {
+    if let Some(metres) = return_altitude {
+        match return_parameters::set_return_altitude(&link, flavour, metres).await {
+            Ok(()) => log::info!(
+                "the autopilot's return altitude set to this drone's layer, {metres:.0} m ({})",
+                return_parameters::return_altitude_setting(flavour, metres).0
+            ),
+            Err(e) => log::warn!(
+                "could not set the autopilot's return altitude to this drone's layer \
+                 ({metres:.0} m): {e}; its own return (a failsafe) may fly home in another \
+                 drone's layer"
+            ),
+        }
+    }
     match return_parameters::read_profile(&link, flavour).await {
         Ok(profile) => Some(Event::ReturnProfile(profile)),
         Err(e) => {

@@ -3,7 +3,9 @@
 //! wire format is usable from outside Rust, and what the drones tell each other is read
 //! by an independent client. A report by radio to drone 1 reaches the others, drone 3 is
 //! killed once the search is on, the survivor is still found, no cell is looked at by two drones, and a
-//! report signed with a wrong key is refused and counted.
+//! report signed with a wrong key is refused and counted. From arming to disarming, the
+//! killed drone's own return included, no two drones in the air come within the keep-out
+//! less than a layer apart.
 
 use crate::common::daemon::{Daemon, Running, VehicleSim};
 use crate::common::track::{TrackPoint, read_track};
@@ -32,7 +34,9 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
     let mut daemons = Vec::new();
     // The simulators fly 5x faster than the wall clock: the fleet's statuses go out 5x as
     // often (0.2 s), so a drone's keep-out sees the others as often, in simulated time, as
-    // at its 1 Hz in a real flight.
+    // at its 1 Hz in a real flight. The daemons' clocks are the wall's while the return
+    // profile they read is in the autopilot's (simulated) seconds: a silent drone is kept out
+    // of over home for 15 s (75 simulated), more than drone 3's return takes (about 57 simulated from the far corner).
     for (index, sim) in sims.iter().enumerate() {
         let id = index + 1;
         let connect: Vec<String> = ports
@@ -55,7 +59,8 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
                  speed_mps = 0.0\ntime_scale = 5.0\n\n[fleet]\nenabled = true\nname = \"{fleet}\"\n\
                  drone_id = {id}\nlisten = [\"tcp/127.0.0.1:{}\"]\nconnect = [{}]\n\
                  silence_timeout_s = 3.0\nrequire_signing = true\nsigning_key_file = \"KEYFILE\"\n\
-                 members = [1, 2, 3]\ntake_off_stagger_s = 2.0\nstatus_interval_s = 0.2\n",
+                 members = [1, 2, 3]\ntake_off_stagger_s = 2.0\nstatus_interval_s = 0.2\n\
+                 silent_return_s = 15.0\n",
                 crate::common::daemon::SMALL_AREA,
                 ports[index],
                 connect.join(", ")
@@ -220,18 +225,28 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         );
     }
     drop(ground);
-    // From arming to landing, the autopilots' tracks (all three share one home): how often
-    // two airborne vehicles were within the keep-out horizontally and less than a layer
-    // apart vertically, and their least 3-D distance. Drone 3 counts until its daemon was
-    // killed: from then on its autopilot flies its own return, which the fleet cannot see.
+    // Each daemon set its autopilot's return altitude to its own layer at link-up.
+    for (daemon, layer) in daemons.iter().zip([10, 20, 30]) {
+        let log = daemon.log();
+        assert!(
+            log.contains(&format!(
+                "return altitude set to this drone's layer, {layer} m (RTL_RETURN_ALT)"
+            )),
+            "{log}"
+        );
+    }
+    // From arming to landing, the autopilots' tracks (all three share one home): no two
+    // airborne vehicles within the keep-out horizontally less than a layer apart vertically.
+    // Drone 3 counts throughout: once its daemon is killed its autopilot flies its own
+    // return, at its layer, and the others keep out of over home until it would be down.
     let tracks_paths = tracks;
     let tracks: Vec<Vec<TrackPoint>> = tracks_paths.iter().map(|t| read_track(t)).collect();
     let (keep_out_m, same_layer_m) = (15.0, 8.0);
+    let mut least_horizontal = f64::INFINITY;
+    let mut least_vertical = f64::INFINITY;
     let mut least_3d = f64::INFINITY;
-    let mut least_3d_dead = f64::INFINITY;
     let mut pairs = 0;
-    let mut violations = 0;
-    let mut worst: Option<String> = None;
+    let mut violations = Vec::new();
     for a in 0..3 {
         for b in a + 1..3 {
             for p in tracks[a].iter().filter(|p| p.airborne()) {
@@ -240,15 +255,16 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
                 };
                 let horizontal = (p.north_m - q.north_m).hypot(p.east_m - q.east_m);
                 let vertical = (p.up_m - q.up_m).abs();
-                if b == 2 && p.unix_s >= killed_unix_s {
-                    least_3d_dead = least_3d_dead.min(horizontal.hypot(vertical));
-                    continue;
-                }
                 pairs += 1;
                 least_3d = least_3d.min(horizontal.hypot(vertical));
+                if vertical < same_layer_m {
+                    least_horizontal = least_horizontal.min(horizontal);
+                }
+                if horizontal < keep_out_m {
+                    least_vertical = least_vertical.min(vertical);
+                }
                 if horizontal < keep_out_m && vertical < same_layer_m {
-                    violations += 1;
-                    worst.get_or_insert(format!(
+                    violations.push(format!(
                         "drones {} and {} at {:.1} m horizontally, {:.1} m vertically ({:.1} m and {:.1} m up), {:.2} s after the kill",
                         a + 1,
                         b + 1,
@@ -264,12 +280,15 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
     }
     assert!(pairs > 100, "the tracks hardly overlap: {pairs} points");
     println!(
-        "least 3-D distance between two airborne drones: {least_3d:.1} m; to drone 3 on its autopilot's return: {least_3d_dead:.1} m"
+        "separation over {pairs} samples of two drones in the air: closest {least_horizontal:.1} m horizontally while under {same_layer_m} m apart vertically, least {least_vertical:.1} m vertically while within {keep_out_m} m horizontally; least 3-D distance {least_3d:.1} m"
     );
-    // Measured, not yet asserted: the landings' end still brings two drones within the
-    // keep-out less than a layer apart (docs/fleet.md, "Landings in turn").
-    println!(
-        "samples within the keep-out and less than a layer apart: {violations} of {pairs}; first: {worst:?}"
+    assert!(
+        violations.is_empty(),
+        "{} samples within the keep-out and less than a layer apart, first: {:?}; drone 1 log:\n{}\ndrone 2 log:\n{}",
+        violations.len(),
+        violations.first(),
+        daemons[0].log(),
+        daemons[1].log()
     );
     for track in &tracks_paths {
         let _ = std::fs::remove_file(track);

@@ -6,6 +6,7 @@
 
 pub mod bus;
 pub mod detect;
+pub mod landing;
 pub mod models;
 pub mod pair;
 pub mod run;

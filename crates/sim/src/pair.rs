@@ -214,11 +214,17 @@ impl Pair {
         }
     }
 
-    /// What the daemon does when the link comes up: tells the mission, reads the autopilot's
-    /// return parameters (here from the simulated autopilot's table, with the daemon's
-    /// reading of them) and gives the mission the profile.
+    /// What the daemon does when the link comes up: tells the mission, sets the autopilot's
+    /// return altitude to the drone's layer in a fleet, reads the autopilot's return
+    /// parameters (here from the simulated autopilot's table, with the daemon's names and
+    /// units) and gives the mission the profile.
     fn link_came_up(&mut self, now: f64) {
         self.handle(Event::LinkUp, now);
+        if let Some(metres) = self.mission.return_altitude_wanted() {
+            let (name, value) = return_parameters::return_altitude_setting(self.flavour, metres);
+            // The simulated autopilot has the parameter; a refusal would leave its own.
+            let _ = self.vehicle.params.parameters.set(name, value);
+        }
         let parameters = &self.vehicle.params.parameters;
         if let Ok(profile) =
             return_parameters::profile(self.flavour, |name| parameters.get(name).map(f64::from))

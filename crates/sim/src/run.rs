@@ -45,7 +45,8 @@ pub struct RunOutcome {
     pub repeat_looks: u64,
     /// The index of the drone that found the survivor.
     pub found_by: Option<usize>,
-    /// Of every two drones in the air at once (take-off included): the closest they came
+    /// Of every two drones in the air at once (take-off, and in a fleet the flight home and
+    /// the landings after the run's end, included): the closest they came
     /// horizontally while less than `VERTICAL_SEPARATION_M` apart vertically (`None`:
     /// never that close vertically), and the least vertical distance while less than
     /// `HORIZONTAL_SEPARATION_M` apart horizontally (`None`: never that close).
@@ -78,6 +79,12 @@ pub struct RunOutcome {
     pub unconfirmed: u32,
     /// False alarms taken for survivors (`on_unconfirmed = "found"`).
     pub false_finds: u32,
+    /// A fleet's drones all flew home and landed after the run's end (one drone alone is
+    /// not flown home: nothing to keep apart), and how long that took.
+    #[serde(skip)]
+    pub landed: bool,
+    #[serde(skip)]
+    pub landing_s: Option<f64>,
 }
 
 /// A timeline entry for `--trace`.
@@ -282,7 +289,7 @@ fn what(seen: Seen) -> String {
 }
 
 /// Keeps the closest approaches of every two drones in the air (`RunOutcome`).
-fn separation(pairs: &[Pair], dead: &[bool], outcome: &mut RunOutcome) {
+pub(crate) fn separation(pairs: &[Pair], dead: &[bool], outcome: &mut RunOutcome) {
     let flying: Vec<(Vec2, f64)> = pairs
         .iter()
         .zip(dead)
@@ -441,6 +448,8 @@ pub fn run_fleet_once(
         false_alarm_time_s: 0.0,
         unconfirmed: 0,
         false_finds: 0,
+        landed: false,
+        landing_s: None,
     };
     let gotos = |pairs: &[Pair]| pairs.iter().map(|p| p.gotos).sum::<u64>();
     let mut gotos_at_report = 0;
@@ -449,7 +458,9 @@ pub fn run_fleet_once(
         pair.start(0.0);
     }
     let mut last_positions: Vec<Vec2> = pairs.iter().map(Pair::position).collect();
+    let mut last_step = 0;
     'flight: for step in 1..=steps {
+        last_step = step;
         let now = step as f64 * dt;
         for &(index, at_s) in &fleet.failures {
             if index < drones && !dead[index] && now >= at_s {
@@ -675,6 +686,18 @@ pub fn run_fleet_once(
     outcome.decisions = pairs.iter().map(|p| p.handle_calls).sum();
     outcome.decision_max_s = pairs.iter().map(|p| p.handle_max_s).fold(0.0, f64::max);
     outcome.targets_outside = pairs.iter().map(|p| p.targets_outside).sum();
+    let end_position = pairs[0].position();
+    if drones > 1 {
+        crate::landing::fly_home_and_land(
+            &mut pairs,
+            &mut bus,
+            &dead,
+            last_step,
+            dt,
+            view_every,
+            &mut outcome,
+        );
+    }
     if let Some(r) = recording {
         for (index, pair) in pairs.iter_mut().enumerate() {
             let who = if drones > 1 {
@@ -707,7 +730,7 @@ pub fn run_fleet_once(
             what: end,
         });
         r.events.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
-        r.uav_track.push(pairs[0].position());
+        r.uav_track.push(end_position);
         r.survivor_track.push(ground.survivors[0].position);
     }
     outcome

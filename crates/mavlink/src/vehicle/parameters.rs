@@ -35,7 +35,7 @@ const PX4: &[Parameter] = &[
     },
     Parameter {
         name: "RTL_RETURN_ALT, MPC_XY_CRUISE",
-        value: "RTL_RETURN_ALT above the search altitude",
+        value: "RTL_RETURN_ALT above the search altitude (a fleet: set to each drone's layer)",
         why: "PX4's RTL flies sarpilot's return; sarpilot reads these to time it",
     },
     Parameter {
@@ -63,7 +63,7 @@ const ARDUPILOT: &[Parameter] = &[
     },
     Parameter {
         name: "RTL_ALT, RTL_SPEED, LAND_SPEED",
-        value: "RTL_ALT above the search altitude",
+        value: "RTL_ALT above the search altitude (a fleet: set to each drone's layer)",
         why: "sarpilot's return is ArduPilot's RTL; sarpilot reads these to time it",
     },
     Parameter {

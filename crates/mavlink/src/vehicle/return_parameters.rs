@@ -4,7 +4,7 @@
 //! AC_WPNav, PX4's mc_pos_control and RTL parameter files).
 
 use super::{CommandError, Flavour, Message, VehicleLink};
-use crate::dialect::PARAM_REQUEST_READ_DATA;
+use crate::dialect::{MavParamType, PARAM_REQUEST_READ_DATA, PARAM_SET_DATA};
 use sarpilot_core::mission::ReturnProfile;
 use std::time::Duration;
 
@@ -76,6 +76,56 @@ pub fn profile(
     Ok(profile)
 }
 
+/// The parameter that sets the return altitude, and its value for `metres` above home:
+/// ArduCopter's RTL_ALT is in centimetres (an integer parameter: whole centimetres), PX4's
+/// RTL_RETURN_ALT in metres. Either is the least height the return flies home at: a vehicle
+/// higher up returns at its height (ArduCopter ModeRTL::compute_return_target, PX4
+/// RTL::findRtlDestination).
+pub fn return_altitude_setting(flavour: Flavour, metres: f64) -> (&'static str, f32) {
+    match flavour {
+        Flavour::ArduPilot => ("RTL_ALT", (metres * 100.0).round() as f32),
+        Flavour::Px4 => ("RTL_RETURN_ALT", metres as f32),
+    }
+}
+
+/// Sets one parameter (PARAM_SET) and waits for the autopilot to answer with the value it
+/// now holds (both answer a PARAM_SET with PARAM_VALUE); asked again if no answer comes.
+/// Returns the value held, which an autopilot that refused the value gives unchanged.
+pub async fn set(link: &VehicleLink, name: &str, value: f32) -> Result<f64, CommandError> {
+    let (system, component) = link.autopilot().ok_or(CommandError::NoAutopilot)?;
+    let request = Message::PARAM_SET(PARAM_SET_DATA {
+        param_value: value,
+        target_system: system,
+        target_component: component,
+        param_id: name.into(),
+        // Both take the value as a float whatever the parameter's own type (ArduPilot
+        // converts it to the parameter's type; PX4's return altitude is a float).
+        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+    });
+    ask(link, system, &request, name).await?.ok_or_else(|| {
+        CommandError::Link(format!(
+            "no PARAM_VALUE for {name} after {READ_ATTEMPTS} PARAM_SETs"
+        ))
+    })
+}
+
+/// Sets the autopilot's return altitude to `metres` above home; the error says what was
+/// held instead, or that nothing answered.
+pub async fn set_return_altitude(
+    link: &VehicleLink,
+    flavour: Flavour,
+    metres: f64,
+) -> Result<(), String> {
+    let (name, value) = return_altitude_setting(flavour, metres);
+    match set(link, name, value).await {
+        Ok(held) if (held - f64::from(value)).abs() <= 0.01 * f64::from(value).abs() + 0.01 => {
+            Ok(())
+        }
+        Ok(held) => Err(format!("{name} is {held} after setting {value}")),
+        Err(e) => Err(format!("{name}: {e}")),
+    }
+}
+
 /// One parameter's value, asked for by name. Both autopilots send these parameters' values
 /// as floats (PX4's are float parameters; ArduPilot casts every value to float).
 pub async fn read(link: &VehicleLink, name: &str) -> Result<f64, CommandError> {
@@ -96,9 +146,20 @@ pub async fn read_optional(link: &VehicleLink, name: &str) -> Result<Option<f64>
         target_component: component,
         param_id: name.into(),
     });
+    ask(link, system, &request, name).await
+}
+
+/// Sends `request` and waits for the PARAM_VALUE of `name` from `system`, up to
+/// `READ_ATTEMPTS` times; `None` if none came.
+async fn ask(
+    link: &VehicleLink,
+    system: u8,
+    request: &Message,
+    name: &str,
+) -> Result<Option<f64>, CommandError> {
     for _ in 0..READ_ATTEMPTS {
         let mut frames = link.frames();
-        link.send(&request).await?;
+        link.send(request).await?;
         let answer = tokio::time::timeout(READ_TIMEOUT, async {
             loop {
                 match frames.recv().await {
@@ -178,6 +239,31 @@ mod tests {
         })
         .expect("all there");
         assert_eq!((q.speed_mps, q.descent_mps), (5.0, 3.0));
+    }
+
+    #[test]
+    fn the_return_altitude_is_set_in_each_autopilots_own_name_and_unit() {
+        assert_eq!(
+            return_altitude_setting(Flavour::ArduPilot, 20.0),
+            ("RTL_ALT", 2000.0)
+        );
+        assert_eq!(
+            return_altitude_setting(Flavour::ArduPilot, 12.345),
+            ("RTL_ALT", 1235.0)
+        );
+        assert_eq!(
+            return_altitude_setting(Flavour::Px4, 20.0),
+            ("RTL_RETURN_ALT", 20.0)
+        );
+        // Read back, either gives the profile's return altitude in metres.
+        for flavour in [Flavour::ArduPilot, Flavour::Px4] {
+            let (name, value) = return_altitude_setting(flavour, 30.0);
+            let p = profile(flavour, |n| {
+                Some(if n == name { f64::from(value) } else { 1000.0 })
+            })
+            .expect("all there");
+            assert!((p.return_altitude_m - 30.0).abs() < 1e-9, "{flavour:?}");
+        }
     }
 
     #[test]
