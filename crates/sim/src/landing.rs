@@ -51,7 +51,9 @@ pub(crate) fn fly_home_and_land(
             bus.send(index, news, start);
         }
         if landing[index] {
-            // Already on the way home, a mission refuses the abort and goes on with its own.
+            // A detour over a detection ends with the run (the host would end it on the
+            // return); already on the way home, a mission refuses the abort and goes on.
+            pair.set_detour(None);
             pair.operator(OperatorCommand::Abort, start);
         }
     }

@@ -587,7 +587,7 @@ impl FleetState {
 
     /// Whether this drone, above its home (`me`, `altitude_m` up), may come down now: not
     /// while another drone within the keep-out of it is coming down (landing, or on the
-    /// autopilot's return), nor while a lower one (the same altitude: a lower id) is in the
+    /// autopilot's return) or taking off within two keep-outs, nor while a lower one (the same altitude: a lower id) is in the
     /// way of the descent or about to be: flying home here, within two keep-outs (its
     /// status is a moment old, and it needs room to stop), or on a leg past here. So the
     /// lowest layer lands first, and a drone on its way counts before it arrives: counted
@@ -595,6 +595,18 @@ impl FleetState {
     /// descent.
     pub fn landing_turn(&self, me: Vec2, altitude_m: f64, now: f64) -> LandingTurn {
         let radius = self.settings.keep_out_m;
+        // One taking off near here, still on the ground or climbing, comes up through the
+        // descent (an early find ends the search while the lowest layers take off).
+        let timeout = self.settings.silence_timeout_s;
+        for (&id, m) in &self.members {
+            let taking_off = m.status.is_some_and(|s| {
+                s.phase == Phase::TakingOff
+                    && s.position.is_some_and(|p| p.distance(me) <= 2.0 * radius)
+            });
+            if taking_off && now - m.heard_at <= timeout {
+                return LandingTurn::Wait { after: id };
+            }
+        }
         for (id, s) in self.airborne_others(now) {
             let (Some(at), Some(theirs)) = (s.position, s.altitude_m) else {
                 continue;
@@ -1200,6 +1212,21 @@ mod tests {
         );
         assert_eq!(
             lower_at(Vec2::new(25.0, 0.0), Vec2::new(25.0, 90.0), Phase::Patrol),
+            LandingTurn::Wait { after: 1 }
+        );
+        // One taking off from here, still on the ground, comes up through the descent.
+        assert_eq!(
+            lower_at(Vec2::new(1.0, 0.0), home, Phase::TakingOff),
+            LandingTurn::Wait { after: 1 }
+        );
+        let mut on_ground = FleetState::new(FleetSettings::new(3));
+        on_ground.hear(
+            &g,
+            &message(1, 0.0, flying(home, 0.0, None, Phase::TakingOff)),
+            0.0,
+        );
+        assert_eq!(
+            on_ground.landing_turn(home, 40.0, 0.5),
             LandingTurn::Wait { after: 1 }
         );
         // Above this drone, nobody is in the way of its descent.
