@@ -1,8 +1,8 @@
 //! Property tests of the planners over random areas, survivor positions and headings.
 
 use proptest::prelude::*;
-use sarpilot::geo::Vec2;
-use sarpilot::planner::{
+use sarpilot_core::geo::Vec2;
+use sarpilot_core::planner::{
     Grid, Quadrant, QuadrantPriority, lawn_mower_plan, weight_based_plan, weighted_lawn_mower_plan,
 };
 use std::collections::HashSet;
@@ -23,7 +23,9 @@ fn area() -> impl Strategy<Value = (f64, f64, f64, f64, f64, f64)> {
 
 proptest! {
     #[test]
-    fn weight_based_visits_every_cell_once_in_weight_order((w, h, cell, sx, sy, heading) in area()) {
+    fn weight_based_visits_every_cell_once_in_weight_order(
+        (w, h, cell, sx, sy, heading) in area()
+    ) {
         let grid = Grid::new(Vec2::ZERO, w, h, cell).unwrap();
         let plan = weight_based_plan(&grid, Vec2::new(sx, sy), heading).unwrap();
         prop_assert_eq!(plan.waypoints.len(), grid.cell_count());
@@ -35,7 +37,7 @@ proptest! {
         for pair in plan.waypoints.windows(2) {
             prop_assert!(pair[0].weight >= pair[1].weight);
             let rank = |q: Option<Quadrant>| q.map_or(0, |q| priority.rank(q) + 1);
-            let key = |p: &sarpilot::planner::Waypoint| (rank(p.quadrant), p.ring);
+            let key = |p: &sarpilot_core::planner::Waypoint| (rank(p.quadrant), p.ring);
             prop_assert!(key(&pair[0]) <= key(&pair[1]));
         }
         // Every ring is 1..=N, and N is reached.
@@ -56,8 +58,10 @@ proptest! {
     }
 
     #[test]
-    fn lawn_mowers_cover_every_cell_with_neighbour_steps((w, h, cell, sx, sy, heading) in area(),
-                                                         start in (-50.0f64..900.0, -50.0f64..900.0)) {
+    fn lawn_mowers_cover_every_cell_with_neighbour_steps(
+        (w, h, cell, sx, sy, heading) in area(),
+        start in (-50.0f64..900.0, -50.0f64..900.0),
+    ) {
         let grid = Grid::new(Vec2::ZERO, w, h, cell).unwrap();
         let start = Vec2::new(start.0, start.1);
         let plan = lawn_mower_plan(&grid, start, Vec2::new(sx, sy), heading).unwrap();
