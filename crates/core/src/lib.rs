@@ -13,3 +13,4 @@ pub mod mission;
 pub mod phase;
 pub mod planner;
 pub mod report;
+pub mod return_profile;

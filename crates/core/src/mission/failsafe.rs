@@ -225,6 +225,9 @@ impl Mission {
             return;
         }
         self.return_profile = profile;
+        if let Some(fleet) = self.fleet.as_mut() {
+            fleet.set_return_profile(profile);
+        }
         let reach = self
             .flown
             .area

@@ -10,13 +10,13 @@ mod fleet_detection;
 mod flight_mode;
 mod record;
 mod restore;
-mod return_profile;
 mod separation;
 mod start_gate;
 mod takeover;
 
 pub use crate::phase::Phase;
 pub use crate::report::DetectionState;
+pub use crate::return_profile::ReturnProfile;
 pub use area::AreaUpdate;
 pub use config::{
     AreaSource, FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig,
@@ -27,7 +27,6 @@ pub use detection::{
 };
 pub use flight_mode::FlightMode;
 pub use record::{MissionRecord, RECORD_VERSION, SightingRecord};
-pub use return_profile::ReturnProfile;
 pub use start_gate::{CompanionLoss, PREARM_PATIENCE_S};
 pub use takeover::TakeoverCause;
 
@@ -418,8 +417,22 @@ impl Mission {
     /// Searches as one drone of a fleet: the mission tells the others what it does
     /// (`Action::Fleet`), hears what they do (`Event::Fleet`) and flies its share.
     pub fn join_fleet(&mut self, settings: FleetSettings) {
-        self.fleet = Some(FleetState::new(settings));
+        let mut fleet = FleetState::new(settings);
+        fleet.set_return_profile(self.return_profile);
+        self.fleet = Some(fleet);
         self.flight_altitude_m = self.search_altitude();
+    }
+
+    /// The return altitude the host sets on the autopilot at every link-up, in a fleet of
+    /// several layers: this drone's own layer. The autopilot's return (RTL: a failsafe, or
+    /// the daemon dead) climbs to its one return altitude unless higher already, so one
+    /// value for all would bring the lower drones up into the layers above; at its own
+    /// layer each flies home a layer apart from the others, as it searched.
+    pub fn return_altitude_wanted(&self) -> Option<f64> {
+        self.fleet
+            .as_ref()
+            .is_some_and(|f| f.settings().layers > 1)
+            .then(|| self.search_altitude())
     }
 
     /// The altitude this drone searches at: the configured one, plus its fleet layer's
