@@ -24,7 +24,6 @@ mod fleet_router;
 mod fleet_sim;
 mod hostile_ground;
 mod mavproxy_module;
-mod mission_pair;
 mod plan_cli;
 mod pymavlink_interop;
 mod real_autopilot;

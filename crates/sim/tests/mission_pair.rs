@@ -2,13 +2,13 @@
 //! (`sim::Pair`), in virtual time. Each flight takes milliseconds; what only processes can
 //! show (signals, kill -9, sockets) stays in `daemon_e2e.rs`.
 
-use sarpilot::geo::Vec2;
-use sarpilot::mission::ReturnProfile;
-use sarpilot::mission::{OperatorCommand, Phase, ResumePolicy};
-use sarpilot::planner::{Sighting, StrategyKind};
-use sarpilot::sim::Scenario;
-use sarpilot::sim::pair::Pair;
-use sarpilot::sitl::VehicleParams;
+use sarpilot_core::geo::Vec2;
+use sarpilot_core::mission::ReturnProfile;
+use sarpilot_core::mission::{OperatorCommand, Phase, ResumePolicy};
+use sarpilot_core::planner::{Sighting, StrategyKind};
+use sarpilot_sim::Scenario;
+use sarpilot_sim::pair::Pair;
+use sarpilot_sim::sitl::VehicleParams;
 
 /// A 180 m square, 18 m cells, 10 m altitude, home at its south-west corner.
 const AREA: &str = r#"
@@ -222,7 +222,7 @@ fn slow_return_landing_battery(believe_cruise_home: bool) -> (f64, String) {
         };
         f.pair
             .mission
-            .handle(sarpilot::mission::Event::ReturnProfile(cruise_home), f.now);
+            .handle(sarpilot_core::mission::Event::ReturnProfile(cruise_home), f.now);
     }
     f.returns_because("battery", 900.0);
     let returned_at = f.now;
@@ -282,7 +282,7 @@ fn a_pilot_takeover_is_followed_and_given_back() {
     );
     assert_eq!(
         f.pair.vehicle.pilot_gives_back(f.now),
-        sarpilot::dialect::MavResult::MAV_RESULT_ACCEPTED
+        sarpilot_mavlink::dialect::MavResult::MAV_RESULT_ACCEPTED
     );
     f.phase_is(Phase::Patrol, 5.0);
 }
@@ -355,7 +355,7 @@ fn outside_the_geofence_it_does_not_take_off() {
 fn patrol_speed_on_straight_legs(feed_forward: bool) -> f64 {
     let scenario = Scenario::parse(AREA).expect("scenario");
     let grid = scenario.grid().expect("grid");
-    let mut config = sarpilot::sim::pair::mission_config(&scenario, &grid, StrategyKind::LawnMower);
+    let mut config = sarpilot_sim::pair::mission_config(&scenario, &grid, StrategyKind::LawnMower);
     config.search.feed_forward = feed_forward;
     let mut pair = Pair::with_config(&scenario, config).expect("valid mission");
     pair.start(0.0);
@@ -393,7 +393,7 @@ fn search_speed(feed_forward: bool) -> f64 {
     let scenario = Scenario::parse(AREA).expect("scenario");
     let grid = scenario.grid().expect("grid");
     let mut config =
-        sarpilot::sim::pair::mission_config(&scenario, &grid, StrategyKind::WeightBased);
+        sarpilot_sim::pair::mission_config(&scenario, &grid, StrategyKind::WeightBased);
     config.search.feed_forward = feed_forward;
     let mut pair = Pair::with_config(&scenario, config).expect("valid mission");
     pair.start(0.0);
@@ -438,7 +438,7 @@ fn the_search_flies_faster_with_the_feed_forward_where_its_rings_go_straight_on(
 fn first_lawn_mower_pass_sees(survivors: &[Vec2]) -> Vec<bool> {
     let scenario = Scenario::load("paper-ros-18x18-v0.6").expect("shipped scenario");
     let grid = scenario.grid().expect("grid");
-    let camera = sarpilot::sim::models::Camera::new(&scenario);
+    let camera = sarpilot_sim::models::Camera::new(&scenario);
     let mut pair = Pair::new(&scenario, &grid, StrategyKind::LawnMower);
     pair.start(0.0);
     let mut seen = vec![false; survivors.len()];
