@@ -220,9 +220,10 @@ fn slow_return_landing_battery(believe_cruise_home: bool) -> (f64, String) {
             return_altitude_m: 0.0,
             loiter_s: 0.0,
         };
-        f.pair
-            .mission
-            .handle(sarpilot_core::mission::Event::ReturnProfile(cruise_home), f.now);
+        f.pair.mission.handle(
+            sarpilot_core::mission::Event::ReturnProfile(cruise_home),
+            f.now,
+        );
     }
     f.returns_because("battery", 900.0);
     let returned_at = f.now;

@@ -98,15 +98,8 @@ impl Mission {
         out: &mut Vec<Action>,
     ) {
         if !view.in_air {
-            // The previous flight is over: forget its sightings and plan.
-            self.strategy = self
-                .config
-                .search
-                .strategy
-                .build(self.grid.clone(), &self.config.search.observer_posts());
-            self.sightings.clear();
-            self.searched.clear();
-            self.searched_before_restart.clear();
+            // The previous flight is over.
+            self.forget_restored_plan();
             self.log(
                 out,
                 Level::Info,
@@ -132,14 +125,7 @@ impl Mission {
                 ),
                 vec![],
             );
-            self.strategy = self
-                .config
-                .search
-                .strategy
-                .build(self.grid.clone(), &self.config.search.observer_posts());
-            self.sightings.clear();
-            self.searched.clear();
-            self.searched_before_restart.clear();
+            self.forget_restored_plan();
             self.enter(Phase::WaitingForVehicle);
             self.adopt_flying(view, now, out);
             return;
@@ -224,5 +210,18 @@ impl Mission {
                 self.return_home(&reason, now, out);
             }
         }
+    }
+
+    /// Drops the sightings, the searched cells and the plan a record brought: a fresh
+    /// strategy, as `Mission::new` builds it.
+    fn forget_restored_plan(&mut self) {
+        self.strategy = self
+            .config
+            .search
+            .strategy
+            .build(self.grid.clone(), &self.config.search.observer_posts());
+        self.sightings.clear();
+        self.searched.clear();
+        self.searched_before_restart.clear();
     }
 }
