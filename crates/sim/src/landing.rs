@@ -101,3 +101,221 @@ pub(crate) fn fly_home_and_land(
         after_s: None,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! Take-offs and landings at the shared launch point, flown whole in memory: the
+    //! missions, the simulated autopilots and the fleet bus, stepped as a run steps them.
+
+    use super::*;
+    use crate::bus::BusParams;
+    use crate::pair::VIEW_EVERY_S;
+    use crate::run::{HORIZONTAL_SEPARATION_M, VERTICAL_SEPARATION_M};
+    use crate::scenario::Scenario;
+    use sarpilot_core::fleet::FleetSettings;
+    use sarpilot_core::planner::StrategyKind;
+
+    /// Drones of one fleet on the ground at the scenario's start, drone `i + 1` in layer `i`.
+    struct Fleet {
+        pairs: Vec<Pair>,
+        bus: Bus,
+        step: u64,
+        dt: f64,
+        view_every: u64,
+        /// The least vertical distance of two drones in the air less than the horizontal
+        /// separation apart; the rule asks for at least the vertical separation.
+        least_vertical_m: Option<f64>,
+    }
+
+    impl Fleet {
+        fn new(drones: usize, edit: impl Fn(&mut FleetSettings)) -> Self {
+            let scenario = Scenario::load("paper-table-1.1-v0.6").expect("built-in scenario");
+            let grid = scenario.grid().expect("grid");
+            let pairs = (0..drones)
+                .map(|index| {
+                    let mut pair = Pair::new(&scenario, &grid, StrategyKind::WeightBased);
+                    let mut settings = FleetSettings::new(Bus::id_of(index));
+                    settings.layer = u16::try_from(index).expect("few drones");
+                    settings.layers = u16::try_from(drones).expect("few drones");
+                    edit(&mut settings);
+                    pair.mission.join_fleet(settings);
+                    pair
+                })
+                .collect();
+            let dt = scenario.sim.dt_s;
+            Self {
+                pairs,
+                bus: Bus::new(BusParams::default(), drones, 1, 0),
+                step: 0,
+                dt,
+                view_every: ((VIEW_EVERY_S / dt).round() as u64).max(1),
+                least_vertical_m: None,
+            }
+        }
+
+        fn now(&self) -> f64 {
+            self.step as f64 * self.dt
+        }
+
+        fn keep_separation(&mut self) {
+            self.least_vertical_m = least_vertical(&self.pairs, self.least_vertical_m);
+        }
+
+        /// Steps the drones in `flying` (the others stay on the ground, their daemons not
+        /// yet started, but hear the bus) until `done`, at most `limit_s`; whether it came.
+        fn until(
+            &mut self,
+            flying: &[bool],
+            limit_s: f64,
+            mut done: impl FnMut(&[Pair]) -> bool,
+        ) -> bool {
+            let end = self.now() + limit_s;
+            while self.now() < end {
+                if done(&self.pairs) {
+                    return true;
+                }
+                self.step += 1;
+                let now = self.now();
+                for (to, message) in self.bus.due(now) {
+                    self.pairs[to].fleet_message(message, now);
+                }
+                for (index, pair) in self.pairs.iter_mut().enumerate() {
+                    if !flying[index] {
+                        continue;
+                    }
+                    pair.step(self.dt, now, self.step % self.view_every == 0);
+                    for news in std::mem::take(&mut pair.fleet_out) {
+                        self.bus.send(index, news, now);
+                    }
+                }
+                self.keep_separation();
+            }
+            done(&self.pairs)
+        }
+
+        /// The run's end: every drone in the air flies home and lands in turn.
+        fn land_all(&mut self) -> Landings {
+            let dead = vec![false; self.pairs.len()];
+            let mut least = self.least_vertical_m;
+            let landings = fly_home_and_land(
+                &mut self.pairs,
+                &mut self.bus,
+                &dead,
+                self.step,
+                self.dt,
+                self.view_every,
+                |pairs| least = least_vertical(pairs, least),
+            );
+            self.least_vertical_m = least;
+            landings
+        }
+
+        fn assert_kept_apart(&self) {
+            assert!(
+                self.least_vertical_m
+                    .is_none_or(|v| v >= VERTICAL_SEPARATION_M),
+                "two drones within {HORIZONTAL_SEPARATION_M} m horizontally came to {:?} m vertically",
+                self.least_vertical_m
+            );
+        }
+    }
+
+    fn least_vertical(pairs: &[Pair], least: Option<f64>) -> Option<f64> {
+        let mut least = least;
+        let up: Vec<&Pair> = pairs.iter().filter(|p| p.in_air()).collect();
+        for (i, a) in up.iter().enumerate() {
+            for b in &up[i + 1..] {
+                if a.position().distance(b.position()) < HORIZONTAL_SEPARATION_M {
+                    let vertical = (a.altitude_m() - b.altitude_m()).abs();
+                    least = Some(least.map_or(vertical, |l: f64| l.min(vertical)));
+                }
+            }
+        }
+        least
+    }
+
+    fn climbing(pair: &Pair) -> bool {
+        pair.mission.phase() == Phase::TakingOff && pair.altitude_m() > 1.0
+    }
+
+    #[test]
+    fn a_find_while_the_lowest_drone_climbs_lands_it_first_and_the_one_above_after() {
+        // The run 132 kind: drone 2 has just reached its layer over the launch point as
+        // drone 1, the last of the stagger, leaves the ground; the run ends (a find) and
+        // every drone goes home to land. Drone 2 is over home already: it must wait for
+        // drone 1's climb and landing, which it can only if it has heard drone 1 on the
+        // ground and climbing.
+        let mut fleet = Fleet::new(3, |_| {});
+        let all = [true; 3];
+        for pair in &mut fleet.pairs {
+            pair.start(0.0);
+        }
+        assert!(
+            fleet.until(&all, 120.0, |p| climbing(&p[0])
+                && p[1].mission.phase() == Phase::Patrol),
+            "drone 1 climbs as drone 2 begins its patrol"
+        );
+        let landings = fleet.land_all();
+        assert!(landings.all_down, "every drone landed");
+        fleet.assert_kept_apart();
+        // They were over the launch point together: the figure means something.
+        assert!(fleet.least_vertical_m.is_some());
+    }
+
+    #[test]
+    fn a_find_while_two_drones_climb_lands_them_one_at_a_time() {
+        // The run 514 kind: drones 1 and 2 are both climbing at the launch point when the
+        // run ends. The autopilot's return from a climb lands at once, so the two came down
+        // together, drone 2 onto drone 1; each must climb to its layer and land in turn.
+        let mut fleet = Fleet::new(3, |_| {});
+        let all = [true; 3];
+        for pair in &mut fleet.pairs {
+            pair.start(0.0);
+        }
+        assert!(
+            fleet.until(&all, 120.0, |p| climbing(&p[0]) && climbing(&p[1])),
+            "drones 1 and 2 climb together"
+        );
+        let landings = fleet.land_all();
+        assert!(landings.all_down, "every drone landed");
+        fleet.assert_kept_apart();
+        // They were over the launch point together: the figure means something.
+        assert!(fleet.least_vertical_m.is_some());
+    }
+
+    #[test]
+    fn a_take_off_waits_while_another_drone_lands_at_the_launch_point() {
+        // Drone 2 flies, is called home and comes down at the launch point; drone 1's
+        // daemon starts then, with no stagger to wait for, and its slot comes while drone 2
+        // is still coming down. A landing goes first: drone 1 stays on the ground until
+        // drone 2 has landed, then takes off.
+        let mut fleet = Fleet::new(2, |s| s.take_off_stagger_s = 0.0);
+        let only_two = [false, true];
+        fleet.pairs[1].start(0.0);
+        assert!(fleet.until(&only_two, 120.0, |p| p[1].mission.phase() == Phase::Patrol));
+        fleet.until(&only_two, 10.0, |_| false);
+        let now = fleet.now();
+        fleet.pairs[1].operator(OperatorCommand::Abort, now);
+        assert!(
+            fleet.until(&only_two, 300.0, |p| p[1].mission.phase() == Phase::Landing
+                && p[1].altitude_m() < 15.0),
+            "drone 2 comes down at home"
+        );
+        let now = fleet.now();
+        fleet.pairs[0].start(now);
+        let both = [true, true];
+        let mut took_off_while_two_flew = false;
+        let done = fleet.until(&both, 300.0, |p| {
+            if p[0].in_air() && (p[1].in_air() || p[1].vehicle.armed) {
+                took_off_while_two_flew = true;
+            }
+            p[0].mission.phase() == Phase::Patrol
+        });
+        assert!(done, "drone 1 took off once drone 2 was down");
+        assert!(
+            !took_off_while_two_flew,
+            "drone 1 left the ground while drone 2 was still landing"
+        );
+        fleet.assert_kept_apart();
+    }
+}

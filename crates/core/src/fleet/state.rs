@@ -396,6 +396,13 @@ impl FleetState {
         self.status_sent_at + self.settings.status_interval_s
     }
 
+    /// Statuses go out from `now` on, the first at once, unless they have begun already.
+    pub fn statuses_from(&mut self, now: f64) {
+        if self.status_sent_at == f64::NEG_INFINITY && now.is_finite() {
+            self.status_sent_at = now - self.settings.status_interval_s;
+        }
+    }
+
     /// The status went out now. Returns true every `REANNOUNCE_EVERY` statuses: time to
     /// repeat the latest report.
     pub fn status_sent(&mut self, now: f64) -> bool {
@@ -598,11 +605,14 @@ impl FleetState {
         let radius = self.settings.keep_out_m;
         // One taking off near here, still on the ground or climbing, comes up through the
         // descent (an early find ends the search while the lowest layers take off).
+        // So does one on the autopilot's return still on the ground (a take-off cut short):
+        // the return climbs to its return altitude first.
         let timeout = self.settings.silence_timeout_s;
         for (&id, m) in &self.members {
             let taking_off = m.status.is_some_and(|s| {
-                s.phase == Phase::TakingOff
-                    && s.position.is_some_and(|p| p.distance(me) <= 2.0 * radius)
+                let leaving = s.phase == Phase::TakingOff
+                    || (s.phase == Phase::Returning && s.altitude_m.is_none_or(|a| a <= 1.0));
+                leaving && s.position.is_some_and(|p| p.distance(me) <= 2.0 * radius)
             });
             if taking_off && now - m.heard_at <= timeout {
                 return LandingTurn::Wait { after: id };
@@ -628,6 +638,51 @@ impl FleetState {
             let passing =
                 target.is_some_and(|t| nearest_on_segment(at, t, me).distance(me) <= radius);
             if homing || near || passing {
+                return LandingTurn::Wait { after: id };
+            }
+        }
+        LandingTurn::Land
+    }
+
+    /// Whether this drone, on the ground at `me` and due to take off (its slot in the
+    /// stagger has come), climbs now to its layer at `altitude_m`: not while another drone
+    /// near here (two keep-outs: its status is a moment old) comes down or is about to (a
+    /// launch pad takes one at a time, and a landing goes first: the landing rule waits for
+    /// a take-off only once it has begun), nor while one on its way home by setpoints will
+    /// arrive here, nor while one is in the air here below this drone's layer (the climb
+    /// would pass through it). The wait ends when it has landed or moved on. Another
+    /// drone still climbing is left to the stagger, which has the layers above climb first.
+    pub fn take_off_turn(&self, me: Vec2, altitude_m: f64, now: f64) -> LandingTurn {
+        let near = 2.0 * self.settings.keep_out_m;
+        // Landing here and not yet disarmed, however low: the last metre is flown too.
+        let timeout = self.settings.silence_timeout_s;
+        for (&id, m) in &self.members {
+            let landing_here = m.status.is_some_and(|s| {
+                s.phase == Phase::Landing && s.position.is_some_and(|p| p.distance(me) <= near)
+            });
+            if landing_here && now - m.heard_at <= timeout {
+                return LandingTurn::Wait { after: id };
+            }
+        }
+        for (id, s) in self.airborne_others(now) {
+            let (Some(at), Some(theirs)) = (s.position, s.altitude_m) else {
+                continue;
+            };
+            if s.phase == Phase::TakingOff {
+                continue;
+            }
+            let here = at.distance(me) <= near;
+            let descending = matches!(s.phase, Phase::Landing | Phase::Returning);
+            // On the autopilot's return it comes down over where it took off from.
+            let bound_here = s
+                .target
+                .filter(|t| t.is_finite())
+                .or_else(|| self.members.get(&id).and_then(|m| m.home))
+                .is_some_and(|t| t.distance(me) <= near);
+            let homing =
+                matches!(s.phase, Phase::ReturningBySetpoints | Phase::Returning) && bound_here;
+            let in_the_climb = here && theirs < altitude_m + self.settings.same_layer_m();
+            if (here && descending) || homing || in_the_climb {
                 return LandingTurn::Wait { after: id };
             }
         }
@@ -1253,6 +1308,98 @@ mod tests {
         assert_eq!(
             four.landing_turn(home, 40.0, 0.5),
             LandingTurn::Wait { after: 3 }
+        );
+    }
+
+    #[test]
+    fn a_landing_at_the_launch_point_goes_before_a_take_off_from_it() {
+        let g = grid();
+        let home = Vec2::ZERO;
+        // This drone, on the ground at home, takes off to 20 m (layer 1 of 2).
+        let turn = |id: DroneId, at: Vec2, altitude_m: f64, target: Option<Vec2>, phase: Phase| {
+            let mut fleet = FleetState::new(FleetSettings::new(2));
+            fleet.hear(
+                &g,
+                &message(id, 0.0, flying(at, altitude_m, target, phase)),
+                0.0,
+            );
+            fleet.take_off_turn(home, 20.0, 0.5)
+        };
+        let beside = Vec2::new(5.0, 0.0);
+        // Coming down here, by its own landing or the autopilot's return: wait.
+        assert_eq!(
+            turn(1, beside, 12.0, None, Phase::Landing),
+            LandingTurn::Wait { after: 1 }
+        );
+        assert_eq!(
+            turn(3, beside, 40.0, None, Phase::Returning),
+            LandingTurn::Wait { after: 3 }
+        );
+        // On its way home by setpoints, far still: it lands here first.
+        let far = Vec2::new(150.0, 0.0);
+        assert_eq!(
+            turn(3, far, 30.0, Some(home), Phase::ReturningBySetpoints),
+            LandingTurn::Wait { after: 3 }
+        );
+        // Over home below this drone's layer (the climb passes through it), or within a
+        // layer above it: wait.
+        assert_eq!(
+            turn(1, beside, 10.0, Some(Vec2::new(5.0, 90.0)), Phase::Patrol),
+            LandingTurn::Wait { after: 1 }
+        );
+        // Far away, or over home a layer and more above the layer climbed to, or still
+        // climbing itself (the stagger has the layers above go first): go.
+        assert_eq!(
+            turn(1, far, 10.0, Some(Vec2::new(150.0, 90.0)), Phase::Patrol),
+            LandingTurn::Land
+        );
+        assert_eq!(
+            turn(3, beside, 30.0, Some(Vec2::new(5.0, 90.0)), Phase::Patrol),
+            LandingTurn::Land
+        );
+        assert_eq!(
+            turn(3, beside, 15.0, Some(home), Phase::TakingOff),
+            LandingTurn::Land
+        );
+        // Landed, it holds nobody up.
+        assert_eq!(turn(1, beside, 0.0, None, Phase::Landed), LandingTurn::Land);
+        // A member on the autopilot's return, known to have taken off from here, comes
+        // down here wherever it is now.
+        let mut fleet = FleetState::new(FleetSettings::new(2));
+        fleet.hear(
+            &g,
+            &message(1, 0.0, flying(home, 0.0, None, Phase::TakingOff)),
+            0.0,
+        );
+        fleet.hear(
+            &g,
+            &message(1, 1.0, flying(far, 10.0, None, Phase::Returning)),
+            1.0,
+        );
+        assert_eq!(
+            fleet.take_off_turn(home, 20.0, 1.5),
+            LandingTurn::Wait { after: 1 }
+        );
+    }
+
+    #[test]
+    fn a_take_off_cut_short_on_the_ground_is_waited_for_by_a_landing() {
+        // The autopilot's return of a drone still on the ground climbs to its return
+        // altitude first: a drone above waits.
+        let g = grid();
+        let mut fleet = FleetState::new(FleetSettings::new(2));
+        fleet.hear(
+            &g,
+            &message(
+                1,
+                0.0,
+                flying(Vec2::new(3.0, 0.0), 0.3, None, Phase::Returning),
+            ),
+            0.0,
+        );
+        assert_eq!(
+            fleet.landing_turn(Vec2::ZERO, 20.0, 0.5),
+            LandingTurn::Wait { after: 1 }
         );
     }
 }

@@ -67,8 +67,9 @@ impl Mission {
         match operation {
             Operation::TakeOff | Operation::Arm if self.phase != Phase::TakingOff => {}
             Operation::TakeOff | Operation::Arm if self.vehicle.is_some_and(|v| v.in_air) => {
-                // Never arm and take off again in the air.
-                self.return_home("take-off failed in the air", now, out);
+                // Never arm and take off again in the air; and no climb to finish first.
+                self.return_after_climb = None;
+                self.return_home_now("take-off failed in the air", now, out);
             }
             Operation::TakeOff | Operation::Arm => {
                 // On the ground: try again in a while from preflight, the checks first.
@@ -255,6 +256,31 @@ impl Mission {
     }
 
     pub(super) fn return_home(&mut self, reason: &str, now: f64, out: &mut Vec<Action>) {
+        // Climbing in a fleet of layers, the climb goes on to the layer and the return
+        // follows from there by setpoints, to land in turn: the autopilot's return from
+        // the climb lands at once, and two drones cut short in their climbs at the shared
+        // launch point came down together, one onto the other.
+        if self.phase == Phase::TakingOff && self.lands_in_turn() {
+            if self.return_after_climb.is_none() {
+                self.return_reason = Some(reason.to_string());
+                self.return_after_climb = Some(reason.to_string());
+                self.log(
+                    out,
+                    Level::Info,
+                    format!(
+                        "{reason}: returning once at this drone's layer, {:.0} m, to land in turn",
+                        self.altitude()
+                    ),
+                    vec![("REASON", reason.to_string())],
+                );
+            }
+            return;
+        }
+        self.return_home_now(reason, now, out);
+    }
+
+    /// As [`Mission::return_home`], without waiting for a climb to end.
+    pub(super) fn return_home_now(&mut self, reason: &str, now: f64, out: &mut Vec<Action>) {
         if matches!(
             self.phase,
             Phase::Returning | Phase::ReturningBySetpoints | Phase::Landing | Phase::Landed

@@ -256,6 +256,10 @@ pub struct Mission {
     /// A restored in-flight record waiting for the first vehicle view.
     restored: Option<(MissionRecord, ResumePolicy)>,
     return_reason: Option<String>,
+    /// A return asked for while climbing in a fleet of layers: flown once at the layer, so
+    /// that the landing at the shared launch point waits its turn (the autopilot's return
+    /// from the climb would come down at once, onto a drone climbing below).
+    return_after_climb: Option<String>,
     /// The altitude flown: the search altitude, or lower after a stalled climb.
     flight_altitude_m: f64,
     /// How the autopilot flies home: the battery failsafe's time home.
@@ -400,6 +404,7 @@ impl Mission {
             persisted_at: f64::NEG_INFINITY,
             fleet: None,
             checks_passed_at: None,
+            return_after_climb: None,
             cells_looked: 0,
             patrolled: BTreeSet::new(),
             flown,
@@ -577,6 +582,12 @@ impl Mission {
     /// Feeds one event; returns what the host must do, in order.
     pub fn handle(&mut self, event: Event, now: f64) -> Vec<Action> {
         let mut out = Vec::new();
+        // The fleet's first status is due with the first event: due from the beginning of
+        // time, it was a deadline already looked at, never offered, and a drone on the
+        // ground (no other deadline) said nothing of itself until it was in the air.
+        if let Some(fleet) = &mut self.fleet {
+            fleet.statuses_from(now);
+        }
         match event {
             Event::Vehicle(view) => self.on_vehicle(view, now, &mut out),
             Event::LinkUp => self.on_link_up(now, &mut out),
@@ -663,12 +674,21 @@ impl Mission {
                 .then_some(self.position_at + f.position_timeout_s),
             (flying && f.ground_link_timeout_s > 0.0)
                 .then_some(self.last_ground_heard + f.ground_link_timeout_s),
-            self.fleet.as_ref().map(FleetState::status_due_at),
         ];
+        // The fleet's status moves its own deadline on when it goes out: offered even when
+        // looked at already (due at the very time of a timeout handled, it would be left
+        // for the next deadline, and on the ground there may be none).
+        let status = self
+            .fleet
+            .as_ref()
+            .map(FleetState::status_due_at)
+            .filter(|t| t.is_finite())
+            .map(|t| t.max(self.timeouts_handled_at));
         candidates
             .into_iter()
             .flatten()
             .filter(|&t| t > self.timeouts_handled_at)
+            .chain(status)
             .reduce(f64::min)
     }
 
@@ -744,6 +764,12 @@ impl Mission {
         );
         out.push(Action::Status(format!("sarpilot: {phase} ({reason})")));
         self.persist(now, out);
+        // The fleet hears of a new phase at once, not up to a status period later: a
+        // take-off or a landing at a shared launch point is waited for by the others from
+        // the moment it begins.
+        if self.fleet.is_some() {
+            out.push(Action::Fleet(FleetNews::Status(self.member_status())));
+        }
     }
 
     /// Every phase change goes through here: the old phase's deadline goes with it.
@@ -1105,6 +1131,13 @@ impl Mission {
                 }
                 return;
             }
+            // A shared launch point takes one drone at a time: one landing or about to
+            // land there goes first.
+            if let Some(at) = v.position
+                && !self.take_off_turn(at, now, out)
+            {
+                return;
+            }
             self.checks_passed_at = None;
             self.flight_altitude_m = self.search_altitude();
             self.lose_control();
@@ -1141,6 +1174,16 @@ impl Mission {
             .vehicle
             .and_then(|v| v.battery_percent)
             .map(|b| (now, b));
+        if let Some(reason) = self.return_after_climb.take() {
+            self.set_phase(
+                Phase::ReturningBySetpoints,
+                &format!("{reason}; at this drone's layer, home to land in turn"),
+                now,
+                out,
+            );
+            self.fly_home(out);
+            return;
+        }
         if !self.has_search() {
             self.set_phase(Phase::Patrol, "at search altitude, patrolling", now, out);
         } else {

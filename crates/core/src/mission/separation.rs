@@ -23,6 +23,9 @@ pub(super) enum KeepApart {
     WaitingToLand {
         after: DroneId,
     },
+    WaitingToTakeOff {
+        after: DroneId,
+    },
 }
 
 impl Mission {
@@ -131,6 +134,43 @@ impl Mission {
                         format!(
                             "holding above home at {:.0} m: drone {after} lands first",
                             view.altitude_m
+                        ),
+                        vec![("FLEET_FROM", after.to_string())],
+                    );
+                }
+                false
+            }
+        }
+    }
+
+    /// On the ground at `at`, its slot in the stagger come: whether this drone takes off
+    /// now; in a fleet once no drone is coming down at or bound for this launch point, nor
+    /// in the air over it below this drone's layer. Waiting, it stays on the ground.
+    pub(super) fn take_off_turn(&mut self, at: Vec2, now: f64, out: &mut Vec<Action>) -> bool {
+        let Some(fleet) = self.fleet.as_ref() else {
+            return true;
+        };
+        match fleet.take_off_turn(at, self.search_altitude(), now) {
+            LandingTurn::Land => {
+                if let KeepApart::WaitingToTakeOff { after } = self.keep_apart {
+                    self.keep_apart = KeepApart::Flying;
+                    self.log(
+                        out,
+                        Level::Info,
+                        format!("drone {after} has landed or moved away: taking off"),
+                        vec![("FLEET_FROM", after.to_string())],
+                    );
+                }
+                true
+            }
+            LandingTurn::Wait { after } => {
+                if self.keep_apart != (KeepApart::WaitingToTakeOff { after }) {
+                    self.keep_apart = KeepApart::WaitingToTakeOff { after };
+                    self.log(
+                        out,
+                        Level::Info,
+                        format!(
+                            "take-off held: drone {after} is landing at, coming down over or flying low over the launch point"
                         ),
                         vec![("FLEET_FROM", after.to_string())],
                     );

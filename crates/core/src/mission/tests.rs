@@ -1543,6 +1543,132 @@ fn in_a_fleet_of_layers_the_autopilot_returns_at_this_drones_layer() {
     assert_eq!(m.return_altitude_wanted(), Some(35.0));
 }
 
+/// A mission in a fleet of two layers, this drone the one in `layer`.
+fn in_fleet_of_two(id: crate::fleet::DroneId, layer: u16) -> Mission {
+    let mut settings = crate::fleet::FleetSettings::new(id);
+    settings.layer = layer;
+    settings.layers = 2;
+    let mut m = Mission::new(config(), true).unwrap();
+    m.join_fleet(settings);
+    m
+}
+
+fn fleet_statuses(actions: &[Action]) -> Vec<crate::fleet::MemberStatus> {
+    actions
+        .iter()
+        .filter_map(|a| match a {
+            Action::Fleet(FleetNews::Status(s)) => Some(*s),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn a_fleet_drone_on_the_ground_tells_the_fleet_of_itself_every_status_period() {
+    // The lower layer waits 5 s for its take-off slot, on the ground: the others must know
+    // it is there, and where, before it climbs (a drone landing at the launch point waits
+    // for a climb it has heard of, and for no other).
+    let mut m = in_fleet_of_two(1, 0);
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    assert_eq!(m.phase(), Phase::Preflight);
+    let sent = fleet_statuses(&run_until(&mut m, 3.05));
+    // One a second (`status_interval_s`) from the first event: at 0, 1, 2 and 3 s.
+    assert!(sent.len() >= 3, "{sent:?}");
+    assert!(sent.iter().all(|s| s.phase == Phase::Preflight
+        && s.position == Some(Vec2::ZERO)
+        && s.altitude_m == Some(0.0)));
+}
+
+#[test]
+fn a_fleet_drone_tells_the_fleet_of_a_new_phase_at_once() {
+    // The take-off begins: the others hear of it with the phase change, not a status
+    // period later.
+    let mut m = in_fleet_of_two(2, 1);
+    m.handle(Event::LinkUp, 0.0);
+    let a = m.handle(Event::Vehicle(on_ground()), 0.1);
+    assert_eq!(m.phase(), Phase::TakingOff);
+    assert!(
+        fleet_statuses(&a)
+            .iter()
+            .any(|s| s.phase == Phase::TakingOff),
+        "{a:?}"
+    );
+}
+
+#[test]
+fn in_a_fleet_of_layers_a_return_in_the_climb_climbs_to_the_layer_and_lands_in_turn() {
+    // The autopilot's return from a climb comes down at once at the launch point, onto a
+    // drone climbing below; by setpoints from its layer, the drone lands in its turn.
+    let mut m = in_fleet_of_two(2, 1);
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    assert_eq!(m.phase(), Phase::TakingOff);
+    let a = m.handle(Event::Operator(OperatorCommand::Abort), 2.0);
+    assert!(!has(&a, &Action::ReturnToLaunch), "{a:?}");
+    assert_eq!(m.phase(), Phase::TakingOff, "the climb goes on");
+    let a = m.handle(Event::TookOff { altitude_m: 25.0 }, 8.0);
+    assert_eq!(m.phase(), Phase::ReturningBySetpoints);
+    assert!(
+        a.iter()
+            .any(|a| matches!(a, Action::Goto { position, altitude_m, .. }
+            if *position == Vec2::ZERO && *altitude_m == 25.0)),
+        "{a:?}"
+    );
+    assert_eq!(m.return_reason(), Some("operator abort"));
+    // Alone, the autopilot's return is flown at once, as before.
+    let mut alone = Mission::new(config(), true).unwrap();
+    alone.handle(Event::LinkUp, 0.0);
+    alone.handle(Event::Vehicle(on_ground()), 0.1);
+    let a = alone.handle(Event::Operator(OperatorCommand::Abort), 2.0);
+    assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
+}
+
+#[test]
+fn a_take_off_waits_while_another_drone_lands_at_the_launch_point() {
+    // Drone 2 comes down over the launch point; drone 1's slot has come (the top layer, no
+    // stagger): it stays on the ground until drone 2 has landed.
+    let other = |phase: Phase, altitude_m: f64, t: f64| {
+        Event::Fleet(FleetMessage {
+            from: 2,
+            sent_s: t,
+            news: FleetNews::Status(crate::fleet::MemberStatus {
+                phase,
+                position: Some(Vec2::new(3.0, 1.0)),
+                battery_percent: Some(80.0),
+                altitude_m: Some(altitude_m),
+                target: None,
+                cells_searched: 0,
+                area: None,
+            }),
+        })
+    };
+    let mut m = in_fleet_of_two(1, 1);
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(other(Phase::Landing, 12.0, 0.0), 0.0);
+    let a = m.handle(Event::Vehicle(on_ground()), 0.1);
+    assert_eq!(m.phase(), Phase::Preflight, "{a:?}");
+    assert!(!a.iter().any(|a| matches!(a, Action::TakeOff { .. })));
+    assert!(
+        logs(&a)
+            .iter()
+            .any(|r| r.message.contains("take-off held: drone 2")),
+        "{a:?}"
+    );
+    m.handle(other(Phase::Landing, 0.5, 4.0), 4.0);
+    m.handle(Event::Vehicle(on_ground()), 4.1);
+    assert_eq!(m.phase(), Phase::Preflight, "still coming down");
+    m.handle(other(Phase::Landed, 0.0, 6.0), 6.0);
+    let a = m.handle(Event::Vehicle(on_ground()), 6.1);
+    assert_eq!(m.phase(), Phase::TakingOff, "{a:?}");
+    assert!(
+        logs(&a).iter().any(|r| r
+            .message
+            .contains("drone 2 has landed or moved away: taking off")),
+        "{a:?}"
+    );
+}
+
 // Detections that come while another is asked about.
 
 fn two_wanted_patrolling() -> (Mission, f64) {
