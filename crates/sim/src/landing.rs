@@ -183,7 +183,7 @@ mod tests {
                     if !flying[index] {
                         continue;
                     }
-                    pair.step(self.dt, now, self.step % self.view_every == 0);
+                    pair.step(self.dt, now, self.step.is_multiple_of(self.view_every));
                     for news in std::mem::take(&mut pair.fleet_out) {
                         self.bus.send(index, news, now);
                     }
