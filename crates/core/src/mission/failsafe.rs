@@ -120,7 +120,9 @@ impl Mission {
                 vec![],
             );
         } else {
-            self.return_home("daemon shutting down", now, out);
+            // The daemon goes away: no climb is finished first (nobody would fly the return
+            // after it), the autopilot's return from the climb is commanded now.
+            self.return_home_now("daemon shutting down", now, out);
         }
     }
 

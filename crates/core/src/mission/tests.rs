@@ -414,6 +414,14 @@ fn operator_abort_and_internal_fault_return_home() {
     assert_eq!(m.phase(), Phase::Returning);
     assert!(has(&a, &Action::ReturnToLaunch));
     assert_eq!(m.return_reason(), Some("operator abort"));
+    // The daemon shutting down in the climb does not leave the return for later: nobody
+    // would fly it.
+    let mut m = in_fleet_of_two(2, 1);
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    let a = m.handle(Event::Shutdown { hold: false }, 2.0);
+    assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
+    assert_eq!(m.phase(), Phase::Returning);
 
     let (mut m, now) = patrolling();
     m.handle(Event::Fault("planner task died".into()), now);
@@ -1616,6 +1624,14 @@ fn in_a_fleet_of_layers_a_return_in_the_climb_climbs_to_the_layer_and_lands_in_t
         "{a:?}"
     );
     assert_eq!(m.return_reason(), Some("operator abort"));
+    // The daemon shutting down in the climb does not leave the return for later: nobody
+    // would fly it.
+    let mut m = in_fleet_of_two(2, 1);
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    let a = m.handle(Event::Shutdown { hold: false }, 2.0);
+    assert!(has(&a, &Action::ReturnToLaunch), "{a:?}");
+    assert_eq!(m.phase(), Phase::Returning);
     // Alone, the autopilot's return is flown at once, as before.
     let mut alone = Mission::new(config(), true).unwrap();
     alone.handle(Event::LinkUp, 0.0);
