@@ -15,6 +15,7 @@ pub use sarpilot_sim as sim;
 pub use sarpilot_sim::sitl;
 
 pub mod area_file;
+pub mod bounds;
 pub mod daemon;
 pub mod fleet;
 #[allow(unsafe_code)]

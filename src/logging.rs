@@ -66,10 +66,16 @@ pub fn init(config: &LogConfig) -> &'static str {
 
 /// Human-readable lines on stderr, with the structured fields after the message.
 pub fn init_stderr(level: log::LevelFilter) {
+    // The logger's own filter lets through whatever a level could ask for; the level itself is
+    // `log::max_level`, which a reload (SIGHUP) changes. RUST_LOG, when set, filters as it says.
+    let from_environment = std::env::var_os("RUST_LOG").is_some();
     let _ = env_logger::Builder::new()
-        .filter_level(level)
+        .filter_level(log::LevelFilter::Trace)
         .parse_env("RUST_LOG")
         .try_init();
+    if !from_environment {
+        log::set_max_level(level);
+    }
 }
 
 /// Applies a new level (SIGHUP).

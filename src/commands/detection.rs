@@ -3,6 +3,7 @@
 //! id), or over the fleet bus as a ground station's `command`, printed as the drone
 //! answered it, with the reason of a refusal.
 
+use super::{GROUND_COMPONENT_ID, GROUND_SYSTEM_ID};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use mavlink::AsyncMavConnection;
@@ -46,14 +47,12 @@ struct AnswerArgs {
     /// With `--via zenoh`: the bus to join.
     #[command(flatten)]
     bus: sarpilot::fleet::ground::BusArgs,
-    /// With `--via zenoh`: this ground station's name on the bus.
-    #[arg(long, default_value = "ground")]
+    /// With `--via zenoh`: this ground station's name on the bus (each station needs its own:
+    /// a drone takes a station's messages only from its latest run).
+    #[arg(long, default_value_t = sarpilot::fleet::ground::default_ground_name())]
     ground_name: String,
 }
 
-/// A ground station's MAVLink identity (MAV_COMP_ID_MISSIONPLANNER).
-const GROUND_SYSTEM_ID: u32 = 255;
-const GROUND_COMPONENT_ID: u8 = 190;
 /// Ids a float parameter carries exactly.
 const MAX_ID: u32 = 1 << 24;
 

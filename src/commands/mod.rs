@@ -73,7 +73,10 @@ pub fn parse_finite(text: &str) -> Result<f64, String> {
         .ok_or_else(|| format!("{text:?} is not a finite number"))
 }
 
-/// Parses a strategy by its name (the core crate knows nothing of the command line).
+/// A ground station's MAVLink identity (MAV_COMP_ID_MISSIONPLANNER), as the ground tools send.
+pub const GROUND_SYSTEM_ID: u32 = 255;
+pub const GROUND_COMPONENT_ID: u8 = 190;
+
 /// `--flavour`: which autopilot the simulator plays.
 pub fn autopilot_parser() -> impl clap::builder::TypedValueParser<Value = sarpilot::sitl::Autopilot>
 {
@@ -84,6 +87,7 @@ pub fn autopilot_parser() -> impl clap::builder::TypedValueParser<Value = sarpil
     })
 }
 
+/// Parses a strategy by its name (the core crate knows nothing of the command line).
 pub fn strategy_parser()
 -> impl clap::builder::TypedValueParser<Value = sarpilot::planner::StrategyKind> {
     use clap::builder::TypedValueParser;

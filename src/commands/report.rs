@@ -1,6 +1,7 @@
 //! `sarpilot report`: send an observer report to the daemon, from an on-board script over
 //! iceoryx2 or from a ground station over MAVLink (signed with `--sign-key`).
 
+use super::{GROUND_COMPONENT_ID, GROUND_SYSTEM_ID};
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use mavlink::AsyncMavConnection;
@@ -64,8 +65,9 @@ pub struct ReportArgs {
     /// With `--via zenoh`: the bus to join.
     #[command(flatten)]
     bus: sarpilot::fleet::ground::BusArgs,
-    /// With `--via zenoh`: this ground station's name on the bus.
-    #[arg(long, default_value = "ground")]
+    /// With `--via zenoh`: this ground station's name on the bus (each station needs its own:
+    /// a drone takes a station's messages only from its latest run).
+    #[arg(long, default_value_t = sarpilot::fleet::ground::default_ground_name())]
     ground_name: String,
 }
 
@@ -74,10 +76,6 @@ enum Form {
     Message,
     Command,
 }
-
-/// A ground station's MAVLink identity (MAV_COMP_ID_MISSIONPLANNER).
-const GROUND_SYSTEM_ID: u32 = 255;
-const GROUND_COMPONENT_ID: u8 = 190;
 
 pub fn run(args: &ReportArgs) -> Result<()> {
     let report = build(args)?;

@@ -48,7 +48,14 @@ impl AreaKeeper {
                 AreaSource::Rectangle => return,
                 AreaSource::File => {
                     seen.modified = modified(&self.file);
-                    crate::area_file::read(&self.file).map_err(|e| e.to_string())
+                    // A file of up to 4 MiB, parsed off the runtime's two workers, which the
+                    // setpoint stream shares.
+                    let file = self.file.clone();
+                    tokio::task::spawn_blocking(move || {
+                        crate::area_file::read(&file).map_err(|e| e.to_string())
+                    })
+                    .await
+                    .unwrap_or_else(|e| Err(format!("the area reader failed: {e}")))
                 }
                 AreaSource::Fence => {
                     let Some(watcher) = fence.as_mut() else {

@@ -120,7 +120,8 @@ impl Default for GroundConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct IpcConfig {
     pub enabled: bool,
-    /// Services are `<root>/observer-reports`, `<root>/detections` and `<root>/status`.
+    /// Services are `<root>/observer-reports`, `<root>/detections`, `<root>/image-detections`
+    /// and `<root>/status`.
     pub service_root: String,
     /// Where iceoryx2 keeps its files; empty: its default, `/tmp/iceoryx2`.
     #[serde(default)]
@@ -330,16 +331,7 @@ impl CameraConfig {
     }
 
     fn validate(&self) -> Result<(), ConfigError> {
-        let within = |key, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && (lo..=hi).contains(&v) {
-                Ok(())
-            } else {
-                Err(ConfigError::Invalid {
-                    key,
-                    reason: format!("must be between {lo} and {hi}"),
-                })
-            }
-        };
+        let within = within_range;
         within("camera.width_px", f64::from(self.width_px), 16.0, 16_384.0)?;
         within(
             "camera.height_px",
@@ -442,6 +434,11 @@ pub enum ConfigError {
     Invalid { key: &'static str, reason: String },
 }
 
+/// `key`'s value within its plausible range ([`crate::bounds::within`]).
+fn within_range(key: &'static str, value: f64, low: f64, high: f64) -> Result<(), ConfigError> {
+    crate::bounds::within(value, low, high).map_err(|reason| ConfigError::Invalid { key, reason })
+}
+
 /// The environment prefix: `SARPILOT__SECTION__KEY=value` overrides `[section] key`.
 pub const ENV_PREFIX: &str = "SARPILOT";
 
@@ -525,18 +522,7 @@ impl DaemonConfig {
             key,
             reason: reason.to_string(),
         };
-        // A plausible physical range for each quantity: past it a value is a typo or an
-        // attack on the configuration, and would overflow a timer or fly off the map.
-        let within = |key, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && (lo..=hi).contains(&v) {
-                Ok(())
-            } else {
-                Err(ConfigError::Invalid {
-                    key,
-                    reason: format!("must be between {lo} and {hi}"),
-                })
-            }
-        };
+        let within = within_range;
         let v = &self.vehicle;
         within(
             "vehicle.heartbeat_timeout_s",
@@ -589,6 +575,14 @@ impl DaemonConfig {
         within("search.width_m", s.width_m, 1.0, 100_000.0)?;
         within("search.height_m", s.height_m, 1.0, 100_000.0)?;
         within("search.cell_m", s.cell_m, 0.5, 1_000.0)?;
+        // A drawn area (fence, file) is checked when it arrives; the configured rectangle is
+        // known now, and held to the same limits, so a slip in `origin_m` cannot send the
+        // drone kilometres away.
+        if s.area == crate::mission::AreaSource::Rectangle {
+            s.rectangle()
+                .and_then(|area| area.check_site(crate::geo::Vec2::ZERO, &s.area_limits()))
+                .map_err(|e| invalid("search", &e.to_string()))?;
+        }
         within("search.altitude_m", s.altitude_m, 1.0, 500.0)?;
         within("search.cruise_speed_mps", s.cruise_speed_mps, 0.5, 40.0)?;
         within(

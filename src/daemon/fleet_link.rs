@@ -45,15 +45,27 @@ const COMMAND_ANSWER_WITHIN: Duration = Duration::from_secs(3);
 const LINK_CHECK_EVERY: Duration = Duration::from_millis(250);
 
 /// This boot's epoch: UTC microseconds now, or one more than the last boot's if the clock
-/// went back (a computer without a real-time clock), kept in `state_dir`. A failure to keep
-/// it is logged; the clock alone then names the boot.
-pub fn next_epoch(state_dir: &Path) -> u64 {
+/// went back a little (a computer without a real-time clock), kept in `state_dir`. A last
+/// boot more than `ahead_limit_us` ahead of now is not followed: the other drones refuse a
+/// boot in their future, so one boot under a clock far ahead would otherwise shut this drone
+/// out of its fleet for good. A failure to keep it is logged; the clock alone then names
+/// the boot.
+pub fn next_epoch(state_dir: &Path, ahead_limit_us: u64) -> u64 {
     let path = state_dir.join("fleet-epoch");
     let last = std::fs::read_to_string(&path)
         .ok()
         .and_then(|t| t.trim().parse::<u64>().ok())
         .unwrap_or(0);
-    let epoch = utc_now_us().max(last.saturating_add(1));
+    let now_us = utc_now_us();
+    let epoch = if last > now_us.saturating_add(ahead_limit_us) {
+        log::warn!(
+            "fleet: the last boot's epoch is {:.0} s ahead of this clock: this boot is named by the clock",
+            (last - now_us) as f64 / 1e6
+        );
+        now_us
+    } else {
+        now_us.max(last.saturating_add(1))
+    };
     let kept = std::fs::create_dir_all(state_dir)
         .and_then(|()| std::fs::write(&path, format!("{epoch}\n")));
     if let Err(e) = kept {
@@ -299,7 +311,7 @@ impl FleetLink {
             (Some(_), true) => {}
         }
         let started_us = utc_now_us();
-        let epoch = next_epoch(&inputs.state_dir);
+        let epoch = next_epoch(&inputs.state_dir, (config.max_clock_offset_s * 1e6) as u64);
         Ok(Self {
             session: OnceLock::new(),
             config: config.clone(),
@@ -941,14 +953,23 @@ mod tests {
     }
 
     #[test]
-    fn boot_epochs_increase_even_if_the_clock_does_not() {
+    fn boot_epochs_increase_and_a_boot_from_the_future_is_not_followed() {
         let dir = std::env::temp_dir().join(format!("sarpilot-epoch-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("temp dir");
+        // The clock went back 10 s since the last boot: the next epoch follows the last.
+        let last = utc_now_us() + 10_000_000;
+        std::fs::write(dir.join("fleet-epoch"), format!("{last}\n")).expect("write");
+        let first = next_epoch(&dir, 30_000_000);
+        assert_eq!(first, last + 1);
+        assert_eq!(next_epoch(&dir, 30_000_000), first + 1);
+        // A last boot far in the future (its clock was wrong): the clock names this one, so
+        // that the others, who refuse a boot in their future, hear this drone.
         std::fs::write(dir.join("fleet-epoch"), format!("{}\n", u64::MAX / 2)).expect("write");
-        let first = next_epoch(&dir);
-        assert_eq!(first, u64::MAX / 2 + 1);
-        assert_eq!(next_epoch(&dir), first + 1);
+        let before = utc_now_us();
+        let epoch = next_epoch(&dir, 30_000_000);
+        assert!((before..=utc_now_us()).contains(&epoch), "{epoch}");
+        assert!(next_epoch(&dir, 30_000_000) > epoch);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

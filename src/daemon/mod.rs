@@ -253,6 +253,8 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
         None
     };
     let ground = start_ground(&config, &link, &gate, &mut tasks)?;
+    let (status_texts, texts) = mpsc::channel(STATUS_TEXT_QUEUE);
+    tasks.spawn(send_status_texts(link.clone(), ground.clone(), texts));
     tasks.spawn(send_search_status(
         ground.clone(),
         config.ground.via_vehicle_link.then(|| link.clone()),
@@ -353,7 +355,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     let host = Host {
         mission,
         flight: flight.clone(),
-        ground,
+        status_texts,
         gate,
         status,
         events,
@@ -405,8 +407,8 @@ const MAX_WAIT_S: f64 = 1.0;
 struct Host {
     mission: Mission,
     flight: Arc<Flight>,
-    /// The ground radio's own link, if configured.
-    ground: Option<VehicleLink>,
+    /// The ground's messages (STATUSTEXT), to the task that writes them to the links.
+    status_texts: mpsc::Sender<String>,
     gate: Arc<InputGate>,
     status: watch::Sender<GroundStatus>,
     events: mpsc::UnboundedSender<Event>,
@@ -435,7 +437,14 @@ impl Host {
     async fn serve(mut self, mut inbox: mpsc::UnboundedReceiver<Event>) -> Result<RunSummary> {
         let mut shutting_down = false;
         let watchdog = sd_notify::watchdog_enabled().is_some();
-        let mut ready = false;
+        // systemd: ready once serving (the inputs and the ground link are open). The autopilot
+        // is hardware that may be off: waiting for it is a status, not a start that systemd
+        // times out and restarts every 90 s.
+        let _ = sd_notify::notify(&[
+            sd_notify::NotifyState::Ready,
+            sd_notify::NotifyState::Status("waiting for the autopilot link"),
+        ]);
+        let mut link_seen = false;
         let mut phase = self.mission.phase();
         // The host's own beat: status for the ground and local tools, and the systemd
         // watchdog, fed by this loop itself so a stuck loop gets the service restarted.
@@ -465,12 +474,11 @@ impl Host {
                 }
             };
             let now = self.clock.now_s();
-            // systemd: ready once the vehicle link is up.
             if let Some(Event::LinkUp) = event
-                && !ready
+                && !link_seen
             {
-                ready = true;
-                let _ = sd_notify::notify(&[sd_notify::NotifyState::Ready]);
+                link_seen = true;
+                let _ = sd_notify::notify(&[sd_notify::NotifyState::Status("autopilot link up")]);
             }
             if let Some(Event::Shutdown { .. }) = event {
                 shutting_down = true;
@@ -600,11 +608,12 @@ impl Host {
                 });
             }
             Action::Status(text) => {
-                // The phase change itself is logged by the mission; this goes to the ground.
+                // The phase change itself is logged by the mission; this goes to the ground,
+                // by a task of its own: a link that stops taking bytes (a TCP ground station
+                // that stopped reading) loses texts, never holds the mission loop.
                 log::debug!("{text}");
-                let _ = flight.link.send_status_text(&text).await;
-                if let Some(ground) = &self.ground {
-                    let _ = ground.send_status_text(&text).await;
+                if self.status_texts.try_send(text).is_err() {
+                    log::debug!("status text dropped: the links are not taking them");
                 }
             }
             Action::Log(record) => {
@@ -790,6 +799,30 @@ fn start_ground(
     Ok(Some(ground))
 }
 
+/// How long one message may wait on a link that is not taking bytes before it is dropped.
+const LINK_WRITE_TIMEOUT: Duration = Duration::from_millis(200);
+/// Status texts waiting for the links; past it the newest are dropped.
+const STATUS_TEXT_QUEUE: usize = 32;
+
+/// The mission's status texts to the autopilot (which forwards them to its ground station)
+/// and the ground radio's own link, in order, each write bounded.
+async fn send_status_texts(
+    vehicle: VehicleLink,
+    ground: Option<VehicleLink>,
+    mut texts: mpsc::Receiver<String>,
+) {
+    while let Some(text) = texts.recv().await {
+        for link in std::iter::once(&vehicle).chain(ground.as_ref()) {
+            let _ = tokio::time::timeout(LINK_WRITE_TIMEOUT, link.send_status_text(&text)).await;
+        }
+    }
+}
+
+/// Sends one message, dropped if the link does not take it within `LINK_WRITE_TIMEOUT`.
+async fn send_bounded(link: &VehicleLink, message: &crate::vehicle::Message) {
+    let _ = tokio::time::timeout(LINK_WRITE_TIMEOUT, link.send(message)).await;
+}
+
 /// The status to the ground at its rate: SEARCH_STATUS on the ground radio's own link;
 /// through the autopilot, which routes only messages whose CRC extra it knows (so not our
 /// dialect's), as NAMED_VALUE_INT values that every ground station shows.
@@ -809,20 +842,22 @@ async fn send_search_status(
         let now = *status.borrow();
         // Not connected yet: the next one will go.
         if let Some(link) = &direct {
-            let _ = link
-                .send(&crate::vehicle::Message::SEARCH_STATUS(now.to_mavlink()))
-                .await;
+            send_bounded(
+                link,
+                &crate::vehicle::Message::SEARCH_STATUS(now.to_mavlink()),
+            )
+            .await;
             if let Some(detection) = now.detection {
-                let _ = link
-                    .send(&crate::vehicle::Message::SAR_DETECTION(
-                        detection.to_mavlink(),
-                    ))
-                    .await;
+                send_bounded(
+                    link,
+                    &crate::vehicle::Message::SAR_DETECTION(detection.to_mavlink()),
+                )
+                .await;
             }
         }
         if let Some(link) = &routed {
             for value in now.named_values() {
-                let _ = link.send(&value).await;
+                send_bounded(link, &value).await;
             }
         }
     }
@@ -916,8 +951,8 @@ impl crate::ipc::Sink for IpcSink {
     }
 }
 
-/// Any input task that ends (a panic, a closed channel) is an internal fault: the mission
-/// returns home.
+/// An input task that panics or is cancelled is an internal fault: the mission returns home.
+/// One that returns has ended by design (the signal task after a shutdown) or said why.
 async fn supervise(mut tasks: tokio::task::JoinSet<()>, events: mpsc::UnboundedSender<Event>) {
     while let Some(ended) = tasks.join_next().await {
         let reason = match ended {
@@ -942,7 +977,13 @@ async fn reload_on_hangup(path: std::path::PathBuf, events: mpsc::UnboundedSende
         return;
     };
     while hangup.recv().await.is_some() {
-        match DaemonConfig::load(Some(&path)) {
+        // Read and checked off the runtime's two workers, which the setpoint stream shares.
+        let file = path.clone();
+        let loaded = tokio::task::spawn_blocking(move || DaemonConfig::load(Some(&file)))
+            .await
+            .map_err(|e| anyhow::anyhow!("the reader failed: {e}"))
+            .and_then(|loaded| loaded.map_err(anyhow::Error::from));
+        match loaded {
             Ok(config) => {
                 crate::logging::set_level(&config.log);
                 log::info!(

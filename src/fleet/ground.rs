@@ -192,6 +192,16 @@ impl GroundBus {
     }
 }
 
+/// This ground station's name on the bus unless told: the host's name (its first label), so
+/// two laptops are two stations, or `ground` where the host's name is not a valid one.
+pub fn default_ground_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .and_then(|host| host.trim().split('.').next().map(str::to_string))
+        .filter(|name| wire::valid_name(name))
+        .unwrap_or_else(|| "ground".to_string())
+}
+
 /// One drone's line in `fleet status`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DroneRow {

@@ -198,9 +198,7 @@ impl FleetConfig {
             ("fleet.keep_out_m", self.keep_out_m, 5.0, 200.0),
             ("fleet.silent_return_s", self.silent_return_s, 0.0, 3600.0),
         ] {
-            if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                return Err(format!("{key}: must be between {lo} and {hi}"));
-            }
+            crate::bounds::within(v, lo, hi).map_err(|reason| format!("{key}: {reason}"))?;
         }
         if self.status_interval_s * 2.0 > self.silence_timeout_s {
             return Err(

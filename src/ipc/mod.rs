@@ -402,7 +402,11 @@ fn serve(
     let tick = waitset
         .attach_interval(STATUS_PERIOD)
         .map_err(|e| error("waitset")(format!("{e:?}")))?;
-    let mut failure = None;
+    // A failed receive belongs to one input and one wake-up (iceoryx2 fails it while any one
+    // publisher's connection cannot be made): logged, at most every ERROR_LOG_EVERY, and the
+    // bridge goes on, so no other input and no later sample is lost to it.
+    let mut last_logged: Option<std::time::Instant> = None;
+    let mut unlogged = 0u64;
     let on_event = |id: WaitSetAttachmentId<ipc::Service>| {
         let drained = if id.has_event_from(&reports_guard) {
             reports.drain(|r| sink.report(r))
@@ -424,19 +428,25 @@ fn serve(
         } else {
             Ok(())
         };
-        match drained {
-            Ok(()) => CallbackProgression::Continue,
-            Err(e) => {
-                failure = Some(e);
-                CallbackProgression::Stop
+        if let Err(e) = drained {
+            if last_logged.is_none_or(|at| at.elapsed() >= ERROR_LOG_EVERY) {
+                log::warn!("iceoryx2: {e} (and {unlogged} more since the last such line)");
+                last_logged = Some(std::time::Instant::now());
+                unlogged = 0;
+            } else {
+                unlogged += 1;
             }
         }
+        CallbackProgression::Continue
     };
     waitset
         .wait_and_process(on_event)
         .map_err(|e| error("waitset")(format!("{e:?}")))?;
-    failure.map_or(Ok(()), Err)
+    Ok(())
 }
+
+/// The least time between two log lines about failed receives.
+const ERROR_LOG_EVERY: std::time::Duration = std::time::Duration::from_secs(10);
 
 #[cfg(test)]
 mod tests {

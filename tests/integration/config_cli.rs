@@ -180,6 +180,18 @@ fn bad_configs_fail_with_ex_config_and_name_the_key() {
             "search.altitude_m",
         ),
         ("[search]\norigin_m = [1e9, 0.0]\n", &[], "search.origin_m"),
+        // The rectangle is held to the limits a drawn area is: one zero too many in
+        // `origin_m`, or in its size.
+        (
+            "[search]\norigin_m = [50000.0, 50000.0]\n",
+            &[],
+            "farther than the maximum transit of 2000 m",
+        ),
+        (
+            "[search]\nwidth_m = 100000.0\nheight_m = 100000.0\n",
+            &[],
+            "above the maximum of 10",
+        ),
         (
             "[search]\norigin_m = [-300.0, -300.0, 20.0]\n",
             &[],

@@ -1,7 +1,7 @@
 //! `sarpilot run` end to end against `sarpilot vehicle-sim`: two processes, MAVLink over UDP
 //! on 127.0.0.1, the daemon's log read back from its stderr.
 
-use crate::common::daemon::{BIN, Daemon, SMALL_AREA, VehicleSim, wait_with_timeout};
+use crate::common::daemon::{BIN, Daemon, Running, SMALL_AREA, VehicleSim, wait_with_timeout};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -423,4 +423,55 @@ fn a_normal_start_on_px4_logs_no_error() {
 #[test]
 fn a_normal_start_on_ardupilot_logs_no_error() {
     a_normal_start_logs_no_error("ardupilot");
+}
+
+/// systemd's contract (`Type=notify`): READY as soon as the daemon serves, whether or not the
+/// flight controller is on (a start waiting on hardware would be timed out and restarted by
+/// systemd every 90 s), and the link's arrival as a STATUS.
+#[test]
+fn systemd_hears_ready_with_the_autopilot_off_and_the_link_once_it_is_up() {
+    use std::os::unix::net::UnixDatagram;
+    let sim = VehicleSim::start("px4", &[]);
+    // The flight controller off: stopped before the daemon starts.
+    sim.signal("-STOP");
+    let daemon = Daemon::new("notify", &sim, SMALL_AREA);
+    let socket_path = daemon.dir.join("notify.sock");
+    let socket = UnixDatagram::bind(&socket_path).expect("notify socket");
+    socket
+        .set_read_timeout(Some(Duration::from_secs(1)))
+        .expect("timeout");
+    let mut command = daemon.command();
+    command.env("NOTIFY_SOCKET", &socket_path);
+    let _running = Running(command.spawn().expect("sarpilot run starts"));
+    let mut heard = Vec::new();
+    let mut wait_for = |wanted: &str, within: Duration| {
+        let deadline = Instant::now() + within;
+        let mut buffer = [0u8; 4096];
+        while Instant::now() < deadline {
+            if let Ok(n) = socket.recv(&mut buffer) {
+                let datagram = String::from_utf8_lossy(&buffer[..n]).to_string();
+                let found = datagram.contains(wanted);
+                heard.push(datagram);
+                if found {
+                    return heard.clone();
+                }
+            }
+        }
+        panic!(
+            "no {wanted:?} within {within:?}; heard {heard:?}\n{}",
+            daemon.log()
+        );
+    };
+    let before_link = wait_for("READY=1", Duration::from_secs(20));
+    let ready = before_link.last().expect("the READY datagram");
+    assert!(
+        ready.contains("STATUS=waiting for the autopilot link"),
+        "{ready}"
+    );
+    assert!(
+        !before_link.iter().any(|d| d.contains("autopilot link up")),
+        "{before_link:?}"
+    );
+    sim.signal("-CONT");
+    wait_for("STATUS=autopilot link up", Duration::from_secs(20));
 }

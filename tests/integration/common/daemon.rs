@@ -108,12 +108,18 @@ impl Daemon {
     /// Starts `sarpilot run`; its log goes to a file (appended across restarts), which never
     /// fills up and blocks the daemon as an unread pipe would.
     pub fn spawn(&self) -> Child {
+        self.command().spawn().expect("sarpilot run starts")
+    }
+
+    /// The command [`Daemon::spawn`] runs, for a test that adds to its environment.
+    pub fn command(&self) -> Command {
         let log = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(self.log_path())
             .expect("log file");
-        Command::new(BIN)
+        let mut command = Command::new(BIN);
+        command
             .args([
                 "run",
                 "--config",
@@ -122,9 +128,8 @@ impl Daemon {
             ])
             .env("RUST_LOG", "info")
             .stderr(Stdio::from(log))
-            .stdout(Stdio::null())
-            .spawn()
-            .expect("sarpilot run starts")
+            .stdout(Stdio::null());
+        command
     }
 
     fn log_path(&self) -> PathBuf {
