@@ -475,3 +475,35 @@ fn systemd_hears_ready_with_the_autopilot_off_and_the_link_once_it_is_up() {
     sim.signal("-CONT");
     wait_for("STATUS=autopilot link up", Duration::from_secs(20));
 }
+
+/// `level` in the file, applied by SIGHUP, where the log goes to stderr (a daemon run by hand,
+/// or `output = "stderr"`): raised from info to debug, the debug lines follow.
+#[test]
+fn sighup_raises_the_log_level_on_stderr() {
+    let sim = VehicleSim::start("px4", &[]);
+    let daemon = Daemon::new(
+        "sighup-level",
+        &sim,
+        &format!("{SMALL_AREA}\n[log]\noutput = \"stderr\"\nlevel = \"info\"\n"),
+    );
+    let mut command = daemon.command();
+    command.env_remove("RUST_LOG");
+    let mut child = command.spawn().expect("sarpilot run starts");
+    daemon.wait_for_phase("patrol");
+    assert!(!daemon.log().contains("DEBUG"), "{}", daemon.log());
+    let info = std::fs::read_to_string(&daemon.config).unwrap();
+    std::fs::write(
+        &daemon.config,
+        info.replace("level = \"info\"", "level = \"debug\""),
+    )
+    .unwrap();
+    let pid = child.id().to_string();
+    let _ = Command::new("kill").args(["-HUP", &pid]).status();
+    daemon.wait_for_log("SIGHUP: reloaded");
+    // A phase change's text to the ground is a debug line.
+    let _ = Command::new("kill").args(["-USR1", &pid]).status();
+    crate::common::daemon::wait_for_log(&daemon, "DEBUG", 1, Duration::from_secs(30));
+    let log = stop_and_read(&daemon, &mut child);
+    let after = &log[log.find("SIGHUP: reloaded").expect("reloaded")..];
+    assert!(after.contains("DEBUG"), "{after}");
+}
