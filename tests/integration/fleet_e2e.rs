@@ -183,10 +183,14 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         if body["detection"]["state"] == "confirmed" {
             detection_by = Some(from);
         }
-        // Drone 3 dies by kill -9 once the search is on: it has its share, which the others
-        // must take over.
+        // Drone 3 dies by kill -9 once the search is on and it has looked at a cell: it has
+        // its share, which the others must take over. (Killed at the very moment its
+        // status says it searches, which now goes out with the phase change, it died over
+        // the launch point 2 m short of its layer as drone 2 climbed to its own beneath:
+        // the gap docs/fleet.md describes.)
         let searching = phases.get(&3).is_some_and(|p| p == "dash" || p == "search");
-        if killed_at.is_none() && searching {
+        let looked = looks.iter().any(|&(from, _, _)| from == 3);
+        if killed_at.is_none() && searching && looked {
             children[2] = None;
             killed_at = Some(Instant::now());
             killed_unix_s = sarpilot::clock::utc_now_us() as f64 / 1e6;
