@@ -4,6 +4,7 @@
 mod grid;
 mod lawn_mower;
 mod moving_target;
+mod patrol;
 mod probability;
 mod strategy;
 #[cfg(test)]

@@ -7,8 +7,9 @@
 //! detection per second of flight, judged at the time the drone would get there (an
 //! intercept, not a chase).
 
-use super::{CellRect, Grid, PlanError, boustrophedon, weight_based_plan};
+use super::patrol::{PatrolBelief, PatrolRoute, SILENCE_STEP_S, SILENT_NOTICE};
 use super::{Context, EMPTY_ZONE_MISS, ObserverPost, SearchPlanner, Sighting};
+use super::{Grid, PlanError, weight_based_plan};
 use crate::geo::{Vec2, normalize_bearing_deg};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -543,15 +544,9 @@ impl Belief {
 /// Below this evidence for the hypotheses, the weight-based order takes over.
 const FALLBACK_EVIDENCE: f64 = 0.1;
 
-/// The patrol keeps to its lawn-mower lap unless the belief scores a cell more than
-/// 1 / LANE_SHARE times higher.
-const LANE_SHARE: f64 = 0.25;
-
-/// How often the observers' silence is counted, seconds.
-const SILENCE_STEP_S: f64 = 2.0;
-/// The chance an observer notices a survivor in their circle within one step: they look
-/// elsewhere, or the survivor is hidden, the rest of the time.
-const SILENT_NOTICE: f64 = 0.5;
+/// Before its first patrol point the observers have watched for this many silence steps
+/// (they were posted before the drone took off).
+const WATCHED_BEFORE_STEPS: f64 = 2.0;
 
 /// The shortest time between two looks at one cell.
 const MIN_REVISIT_S: f64 = 15.0;
@@ -587,13 +582,13 @@ pub(super) struct MovingTargetPlanner {
     silence_at_s: f64,
     /// It patrols by its belief too, before any report (else the lawn-mower patrols).
     patrols: bool,
-    /// The belief holds only the prior (no report yet): the patrol's.
-    prior_only: bool,
-    /// The patrol's lawn-mower lap (cell indices) and the next in it.
-    lanes: Vec<usize>,
-    lane_next: usize,
-    /// On a lane, the next point is promised one ahead (`peek`), so that the mission passes
-    /// lane points at speed instead of stopping on each.
+    /// The patrol's belief (on the grid, per way of moving) and its route, before any report.
+    patrol_belief: Option<PatrolBelief>,
+    route: PatrolRoute,
+    /// Scratch: which observers are silent, for the patrol's belief.
+    silent: Vec<bool>,
+    /// The patrol's next point is promised one ahead (`peek`), so that the mission passes
+    /// patrol points at speed instead of stopping on each.
     promised: Option<Vec2>,
     /// Scratch: one binned belief per horizon.
     bins: Vec<Vec<f64>>,
@@ -615,16 +610,17 @@ impl MovingTargetPlanner {
             observers: Vec::new(),
             silence_at_s: f64::NEG_INFINITY,
             patrols: false,
-            prior_only: false,
-            lanes: Vec::new(),
-            lane_next: 0,
+            patrol_belief: None,
+            route: PatrolRoute::default(),
+            silent: Vec::new(),
             promised: None,
             bins: Vec::new(),
         }
     }
 
-    /// Patrols by its belief before any report: toward where walkers stop, away from the
-    /// silent observers, on a lawn-mower lap where the belief is flat.
+    /// Patrols by its belief before any report: lawn-mower lanes over what the looks and the
+    /// silent observers have not emptied, and the edge where the walkers' arrivals make it
+    /// richer.
     pub(super) fn patrolling(mut self) -> Self {
         self.patrols = true;
         self
@@ -700,24 +696,6 @@ impl MovingTargetPlanner {
         best
     }
 
-    /// The lawn-mower's next cell not looked at lately, from where the drone is when a lap
-    /// begins.
-    fn next_lane(&mut self, grid: &Grid, ctx: &Context) -> Option<usize> {
-        for _ in 0..2 {
-            while let Some(&index) = self.lanes.get(self.lane_next) {
-                if self.background(index, ctx.now_s) > 0.5 {
-                    return Some(index);
-                }
-                self.lane_next += 1;
-            }
-            self.lanes = boustrophedon(grid, CellRect::whole(grid), ctx.uav)
-                .map(|cell| grid.index(cell))
-                .collect();
-            self.lane_next = 0;
-        }
-        None
-    }
-
     /// Counts the silent observers' evidence up to `now`, every `SILENCE_STEP_S`.
     fn hear_silence(&mut self, now: f64) {
         if now - self.silence_at_s < SILENCE_STEP_S {
@@ -753,11 +731,11 @@ impl SearchPlanner for MovingTargetPlanner {
         }
         grid.cell_of(sighting.position)?;
         match &mut self.belief {
-            Some(belief) if !self.prior_only => belief.update(grid, sighting),
-            // The report says far more than the patrol's prior: it starts the belief afresh.
+            Some(belief) => belief.update(grid, sighting),
             _ => self.belief = Some(Belief::from_sighting(grid, sighting, self.params)),
         }
-        self.prior_only = false;
+        // The report says far more than the patrol's prior: the search starts from it.
+        self.patrol_belief = None;
         self.promised = None;
         // Whoever reported has spoken: their silence from now on says nothing.
         let sigma = sighting
@@ -783,46 +761,36 @@ impl SearchPlanner for MovingTargetPlanner {
     }
 
     fn patrol(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
-        if !self.patrols {
+        if !self.patrols || self.belief.is_some() {
             return None;
         }
-        if self.belief.is_none() {
-            self.belief = Some(Belief::prior(grid, self.params, ctx.now_s));
-            self.prior_only = true;
-            self.last_look_s
-                .resize(grid.cell_count(), f64::NEG_INFINITY);
-        }
-        self.hear_silence(ctx.now_s);
-        let (best, best_score) = self.greedy(grid, ctx)?;
-        let lane_wins = |planner: &mut Self, lane: usize| {
-            planner
-                .score(grid, ctx, lane)
-                .is_some_and(|score| score >= best_score * LANE_SHARE)
+        self.silent.clear();
+        self.silent.extend(self.observers.iter().map(|(_, silent)| *silent));
+        let belief = self.patrol_belief.get_or_insert_with(|| {
+            let posts: Vec<ObserverPost> = self.observers.iter().map(|(o, _)| *o).collect();
+            let mix = &self.params.mix;
+            let mut b = PatrolBelief::new(
+                grid,
+                [mix.straight, mix.to_unknown_goal, mix.wandering, mix.stopped],
+                self.params.speed_range_mps,
+                self.params.detection_probability,
+                &posts,
+                ctx.now_s,
+            );
+            b.watched_before(&self.silent, WATCHED_BEFORE_STEPS);
+            b
+        });
+        // Decided on arrival only: the point promised last time, and the one after it.
+        belief.advance(ctx.now_s, &self.silent);
+        let point = match self.promised.take() {
+            Some(point) => point,
+            None => grid.center(grid.cell_at_index(self.route.next(grid, belief, ctx.uav)?)),
         };
-        // The lawn-mower's next cell unless the belief is markedly surer elsewhere: where it
-        // is flat (stranded survivors, say, who pile up nowhere) a sweep covers the area and a
-        // greedy choice leaves holes.
-        let on_lane = match self.promised.take() {
-            Some(point) => Some(point),
-            None => match self.next_lane(grid, ctx) {
-                Some(lane) if lane_wins(self, lane) => {
-                    self.lane_next += 1;
-                    Some(grid.center(grid.cell_at_index(lane)))
-                }
-                _ => None,
-            },
-        };
-        let Some(point) = on_lane else {
-            return Some(grid.center(grid.cell_at_index(best)));
-        };
-        // Still on the lane after this point? Then say so now, for the mission to pass this
-        // one at speed.
-        if let Some(&next) = self.lanes.get(self.lane_next)
-            && lane_wins(self, next)
-        {
-            self.lane_next += 1;
-            self.promised = Some(grid.center(grid.cell_at_index(next)));
-        }
+        self.promised = self
+            .route
+            .next(grid, belief, point)
+            .map(|i| grid.center(grid.cell_at_index(i)))
+            .filter(|next| *next != point);
         Some(point)
     }
 
@@ -846,6 +814,11 @@ impl SearchPlanner for MovingTargetPlanner {
     }
 
     fn empty_zone(&mut self, grid: &Grid, centre: Vec2, radius_m: f64, ctx: &Context) {
+        if let Some(patrol) = &mut self.patrol_belief {
+            for index in super::cells_within(grid, centre, radius_m) {
+                patrol.scale(index, EMPTY_ZONE_MISS);
+            }
+        }
         if let Some(belief) = &mut self.belief {
             let held = belief.emptied(centre, radius_m, ctx.now_s, EMPTY_ZONE_MISS);
             self.evidence *= 1.0 - held * (1.0 - EMPTY_ZONE_MISS);
@@ -861,6 +834,10 @@ impl SearchPlanner for MovingTargetPlanner {
     fn looked(&mut self, grid: &Grid, centre: Vec2, ctx: &Context) {
         if let Some(belief) = &mut self.belief {
             self.evidence *= 1.0 - belief.looked(centre, grid.cell_m(), ctx.now_s);
+        }
+        if let (Some(patrol), Some(cell)) = (&mut self.patrol_belief, grid.looked_cell(centre)) {
+            patrol.advance(ctx.now_s, &self.silent);
+            patrol.looked(grid.index(cell));
         }
         if let Some(seen) = grid
             .looked_cell(centre)
@@ -1026,7 +1003,7 @@ mod tests {
         );
         // And a report (from that observer) replaces the prior.
         p.begin(&g, &sighting(), &ctx).unwrap();
-        assert!(!p.prior_only);
+        assert!(p.patrol_belief.is_none() && p.belief.is_some());
         assert!(
             !p.observers[0].1,
             "the reporting observer is no longer silent"

@@ -1,0 +1,537 @@
+//! The patrol's belief before any report: where the survivor is, under each way of moving the
+//! mixture holds (straight to the area's edge, to a goal short of it, wandering, stranded), as
+//! one map of the grid's cells per way. Exact on the grid, not sampled: a particle prior
+//! spread over the whole area holds less than one stranded hypothesis a cell, so an empty
+//! look and a cell nobody sampled look alike, and a greedy choice over its noise flew the
+//! drone in loops that left holes (the stranded and drift-to-centre losses of the particle
+//! patrol). Every empty look and every silent observer lowers the maps where they look, and
+//! with them the weight of the ways of moving that put the survivor there; the patrol flies
+//! lawn-mower lanes over the cells the belief has not emptied, and a pass along the edge
+//! when the walkers' arrivals make it markedly richer than the rest.
+
+use super::{CellRect, Grid, ObserverPost, boustrophedon};
+use crate::geo::Vec2;
+
+/// How often the silence of the observers is counted, seconds.
+pub(super) const SILENCE_STEP_S: f64 = 2.0;
+/// The chance an observer notices a survivor in their circle within one step.
+pub(super) const SILENT_NOTICE: f64 = 0.5;
+
+/// A lane cell holding less than this share of the mean of the area's inner cells has been
+/// emptied (looked at, or watched by a silent observer): the lanes pass it by.
+const SKIP_SHARE: f64 = 0.5;
+/// A pass along the edge starts when the edge's cells hold this many times the inner cells'
+/// mean: it costs the flight to the edge and back, so it has to be worth more than the lane.
+const RING_FACTOR: f64 = 2.0;
+/// Within this many cells of the edge the drone turns onto an edge pass; farther, only for a
+/// twice richer edge.
+const RING_REACH_CELLS: f64 = 2.5;
+
+/// The ways of moving, in the order of [`super::MotionMix`].
+const EDGE: usize = 0;
+const GOAL: usize = 1;
+const WANDER: usize = 2;
+const STRANDED: usize = 3;
+
+/// The belief over the survivor's cell under each way of moving, before any report.
+#[derive(Debug, Clone)]
+pub(super) struct PatrolBelief {
+    /// Prior shares of the ways of moving (normalised).
+    prior: [f64; 4],
+    /// Per cell (row-major; 0 off the area): the walkers still on their way to the edge, those
+    /// arrived at it, the goal walkers, the wanderers and the stranded. Each starts as a
+    /// distribution (sum 1); what the looks leave of it is the chance that way of moving
+    /// explains the looks.
+    transit: Vec<f64>,
+    arrived: Vec<f64>,
+    goal: Vec<f64>,
+    wander: Vec<f64>,
+    stranded: Vec<f64>,
+    searchable: Vec<usize>,
+    inner: Vec<usize>,
+    /// Cells on the area's edge (next to outside or to a no-fly zone, where walkers stop),
+    /// chained nearest to nearest: the order of an edge pass.
+    ring: Vec<usize>,
+    is_ring: Vec<bool>,
+    /// The cells inside each observer's circle.
+    watched: Vec<Vec<usize>>,
+    /// Observers' circle diameters summed, over the area: the chance per metre walked of
+    /// walking into a circle.
+    crossing_per_m: Vec<f64>,
+    mean_speed_mps: f64,
+    /// Arrivals at the edge (and at a goal) per second: mean speed over the mean distance to
+    /// the edge.
+    arrival_rate: f64,
+    detection_probability: f64,
+    started_s: f64,
+    updated_s: f64,
+    silence_at_s: f64,
+}
+
+impl PatrolBelief {
+    pub(super) fn new(
+        grid: &Grid,
+        mix: [f64; 4],
+        speed_range_mps: (f64, f64),
+        detection_probability: f64,
+        observers: &[ObserverPost],
+        t0: f64,
+    ) -> Self {
+        let n = grid.cell_count();
+        let searchable: Vec<usize> = grid.searchable_cells().map(|c| grid.index(c)).collect();
+        let mut is_ring = vec![false; n];
+        for &i in &searchable {
+            let c = grid.cell_at_index(i);
+            let (cols, rows) = (i64::from(grid.cols()), i64::from(grid.rows()));
+            let (col, row) = (i64::from(c.col), i64::from(c.row));
+            is_ring[i] = [(1, 0), (-1, 0), (0, 1), (0, -1)].iter().any(|(dc, dr)| {
+                let (nc, nr) = (col + dc, row + dr);
+                !(0..cols).contains(&nc)
+                    || !(0..rows).contains(&nr)
+                    || !grid.is_searchable(super::Cell {
+                        col: nc as u32,
+                        row: nr as u32,
+                    })
+            });
+        }
+        let inner: Vec<usize> = searchable.iter().copied().filter(|&i| !is_ring[i]).collect();
+        let ring = chain(grid, searchable.iter().copied().filter(|&i| is_ring[i]));
+        let count = searchable.len().max(1) as f64;
+        let uniform = |v: &mut Vec<f64>| {
+            v.resize(n, 0.0);
+            for &i in &searchable {
+                v[i] = 1.0 / count;
+            }
+        };
+        let (mut transit, mut goal, mut wander, mut stranded) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        uniform(&mut transit);
+        uniform(&mut goal);
+        uniform(&mut wander);
+        uniform(&mut stranded);
+        let cell = grid.cell_m();
+        let area_m2 = count * cell * cell;
+        let perimeter_m = (ring.len().max(1) as f64) * cell;
+        // From a point anywhere, on a heading anyhow, to the edge: about 0.54 of the mean
+        // chord (pi A / P), as for a disc (8 R / 3 pi against pi R / 2).
+        let mean_reach_m = (0.54 * std::f64::consts::PI * area_m2 / perimeter_m).max(cell);
+        let (lo, hi) = speed_range_mps;
+        let mean_speed_mps = ((lo + hi) / 2.0).max(0.0);
+        let watched = observers
+            .iter()
+            .map(|o| {
+                searchable
+                    .iter()
+                    .copied()
+                    .filter(|&i| grid.center(grid.cell_at_index(i)).distance(o.position) <= o.radius_m)
+                    .collect()
+            })
+            .collect();
+        let crossing_per_m = observers.iter().map(|o| 2.0 * o.radius_m / area_m2).collect();
+        let total: f64 = mix.iter().map(|v| v.max(0.0)).sum();
+        let prior = if total > 0.0 {
+            mix.map(|v| v.max(0.0) / total)
+        } else {
+            [0.25; 4]
+        };
+        Self {
+            prior,
+            transit,
+            arrived: vec![0.0; n],
+            goal,
+            wander,
+            stranded,
+            searchable,
+            inner,
+            ring,
+            is_ring,
+            watched,
+            crossing_per_m,
+            mean_speed_mps,
+            arrival_rate: mean_speed_mps / mean_reach_m,
+            detection_probability: detection_probability.clamp(0.0, 1.0),
+            started_s: t0,
+            updated_s: t0,
+            silence_at_s: f64::NEG_INFINITY,
+        }
+    }
+
+    fn maps_mut(&mut self) -> [&mut Vec<f64>; 5] {
+        [
+            &mut self.transit,
+            &mut self.arrived,
+            &mut self.goal,
+            &mut self.wander,
+            &mut self.stranded,
+        ]
+    }
+
+    /// The chance the survivor is in cell `i`, up to a common factor.
+    pub(super) fn mass(&self, i: usize) -> f64 {
+        self.prior[EDGE] * (self.transit[i] + self.arrived[i])
+            + self.prior[GOAL] * self.goal[i]
+            + self.prior[WANDER] * self.wander[i]
+            + self.prior[STRANDED] * self.stranded[i]
+    }
+
+    /// What the looks and the silence have made of the mix: the share of each way of moving
+    /// (to the edge, to a goal, wandering, stranded).
+    pub(super) fn motion_shares(&self) -> [f64; 4] {
+        let sum = |v: &[f64]| self.searchable.iter().map(|&i| v[i]).sum::<f64>();
+        let likely = [
+            self.prior[EDGE] * (sum(&self.transit) + sum(&self.arrived)),
+            self.prior[GOAL] * sum(&self.goal),
+            self.prior[WANDER] * sum(&self.wander),
+            self.prior[STRANDED] * sum(&self.stranded),
+        ];
+        let total: f64 = likely.iter().sum();
+        if total > 0.0 {
+            likely.map(|v| v / total)
+        } else {
+            self.prior
+        }
+    }
+
+    /// The survivors' motion up to `t`, and what the silent observers (`silent[k]` for post
+    /// `k`) said meanwhile: the walkers reach the edge (or their goal) at the arrival rate, the
+    /// wanderers and goal walkers spread while they move, and a walker who crossed a silent
+    /// observer's circle would have been noticed.
+    pub(super) fn advance(&mut self, t: f64, silent: &[bool]) {
+        let dt = t - self.updated_s;
+        if !(dt > 0.0) {
+            return;
+        }
+        let moving_then = (-self.arrival_rate * (self.updated_s - self.started_s)).exp();
+        let moving_now = (-self.arrival_rate * (t - self.started_s)).exp();
+        self.updated_s = t;
+        // The circles a walker may walk into: the silent ones.
+        let crossing: f64 = self
+            .crossing_per_m
+            .iter()
+            .zip(silent)
+            .filter(|(_, s)| **s)
+            .map(|(c, _)| c)
+            .sum();
+        let unnoticed = (-crossing * self.mean_speed_mps * dt).exp();
+        let arrive = -(-self.arrival_rate * dt).exp_m1();
+        let mut arrivals = 0.0;
+        for &i in &self.searchable {
+            let moved = self.transit[i] * arrive;
+            self.transit[i] = (self.transit[i] - moved) * unnoticed;
+            arrivals += moved;
+        }
+        if !self.ring.is_empty() {
+            let share = arrivals / self.ring.len() as f64;
+            for &i in &self.ring {
+                self.arrived[i] += share;
+            }
+        }
+        // Goal walkers move (and spread over the area) until they reach their goal; wanderers
+        // keep moving.
+        let goal_moving = moving_then - moving_now;
+        let goal_mix = -(-goal_moving).exp_m1();
+        let goal_unnoticed =
+            (-crossing * self.mean_speed_mps * goal_moving / self.arrival_rate.max(1e-9)).exp();
+        let wander_mix = arrive;
+        for (map, mix, unnoticed) in [
+            (&mut self.goal, goal_mix, goal_unnoticed),
+            (&mut self.wander, wander_mix, unnoticed),
+        ] {
+            let mean = self.searchable.iter().map(|&i| map[i]).sum::<f64>()
+                / self.searchable.len().max(1) as f64;
+            for &i in &self.searchable {
+                map[i] = (map[i] + (mean - map[i]) * mix) * unnoticed;
+            }
+        }
+        // Whoever is in a silent observer's circle would have been seen, moving or not.
+        if t - self.silence_at_s >= SILENCE_STEP_S {
+            let steps = if self.silence_at_s.is_finite() {
+                ((t - self.silence_at_s) / SILENCE_STEP_S).min(100.0)
+            } else {
+                1.0
+            };
+            self.silence_at_s = t;
+            self.hear_silence(silent, (1.0 - SILENT_NOTICE).powf(steps));
+        }
+    }
+
+    fn hear_silence(&mut self, silent: &[bool], keep: f64) {
+        let watched = std::mem::take(&mut self.watched);
+        for (cells, _) in watched.iter().zip(silent).filter(|(_, s)| **s) {
+            for map in self.maps_mut() {
+                for &i in cells {
+                    map[i] *= keep;
+                }
+            }
+        }
+        self.watched = watched;
+    }
+
+    /// The observers have watched since before the patrol began: their circles start emptied
+    /// by `steps` of silence.
+    pub(super) fn watched_before(&mut self, silent: &[bool], steps: f64) {
+        self.hear_silence(silent, (1.0 - SILENT_NOTICE).powf(steps));
+    }
+
+    /// A look at cell `i` found nobody.
+    pub(super) fn looked(&mut self, i: usize) {
+        self.scale(i, 1.0 - self.detection_probability);
+    }
+
+    /// Keeps `keep` of every way of moving's chance in cell `i`.
+    pub(super) fn scale(&mut self, i: usize, keep: f64) {
+        for map in self.maps_mut() {
+            if let Some(v) = map.get_mut(i) {
+                *v *= keep;
+            }
+        }
+    }
+
+    fn mean_of(&self, cells: &[usize]) -> f64 {
+        if cells.is_empty() {
+            return 0.0;
+        }
+        cells.iter().map(|&i| self.mass(i)).sum::<f64>() / cells.len() as f64
+    }
+}
+
+/// Cells chained nearest to nearest from the first: the order to fly them in one pass.
+fn chain(grid: &Grid, cells: impl Iterator<Item = usize>) -> Vec<usize> {
+    let mut left: Vec<(usize, Vec2)> = cells
+        .map(|i| (i, grid.center(grid.cell_at_index(i))))
+        .collect();
+    let mut out = Vec::with_capacity(left.len());
+    let Some(first) = left.first().copied() else {
+        return out;
+    };
+    left.swap_remove(0);
+    out.push(first.0);
+    let mut at = first.1;
+    while !left.is_empty() {
+        let (k, _) = left
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.1.distance(at).total_cmp(&b.1.1.distance(at)))
+            .map_or((0, 0.0), |(k, c)| (k, c.1.distance(at)));
+        let (i, p) = left.swap_remove(k);
+        out.push(i);
+        at = p;
+    }
+    out
+}
+
+/// The patrol's route, decided a point at a time from the belief: lawn-mower lanes over the
+/// cells the belief has not emptied, and a pass along the edge when it is markedly richer.
+#[derive(Debug, Clone, Default)]
+pub(super) struct PatrolRoute {
+    lanes: Vec<usize>,
+    lane_next: usize,
+    /// The edge pass under way: the edge cells left to fly, in order.
+    edge_pass: Vec<usize>,
+    edge_next: usize,
+}
+
+impl PatrolRoute {
+    /// The next cell to look at, from `from`.
+    pub(super) fn next(&mut self, grid: &Grid, belief: &PatrolBelief, from: Vec2) -> Option<usize> {
+        let inner_mean = belief.mean_of(&belief.inner);
+        let skip_below = SKIP_SHARE
+            * if belief.inner.is_empty() {
+                belief.mean_of(&belief.ring)
+            } else {
+                inner_mean
+            };
+        let lane = self.lane_candidate(grid, belief, from, skip_below);
+        // What the lanes would look at next: the edge is worth a pass only when richer.
+        let reference = lane.map_or(inner_mean, |i| belief.mass(i)).max(1e-300);
+        if self.edge_next >= self.edge_pass.len() && !belief.ring.is_empty() {
+            let (nearest, distance) = belief
+                .ring
+                .iter()
+                .enumerate()
+                .map(|(k, &i)| (k, grid.center(grid.cell_at_index(i)).distance(from)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap_or((0, 0.0));
+            let near = distance <= RING_REACH_CELLS * grid.cell_m();
+            let factor = if near { RING_FACTOR } else { 2.0 * RING_FACTOR };
+            if belief.mean_of(&belief.ring) > factor * reference {
+                // Around the edge from its nearest cell, then the lanes again from wherever
+                // the pass ends.
+                self.edge_pass = belief.ring[nearest..]
+                    .iter()
+                    .chain(&belief.ring[..nearest])
+                    .copied()
+                    .collect();
+                self.edge_next = 0;
+            }
+        }
+        while let Some(&i) = self.edge_pass.get(self.edge_next) {
+            self.edge_next += 1;
+            // Only the edge cells still rich: the rest are the lanes' to fly.
+            if belief.mass(i) > RING_FACTOR * reference {
+                if self.edge_next >= self.edge_pass.len() {
+                    self.lanes.clear();
+                }
+                return Some(i);
+            }
+            if self.edge_next >= self.edge_pass.len() {
+                // The pass is over: a new lap from where it ends.
+                self.lanes.clear();
+                return self.lane_candidate(grid, belief, from, skip_below).inspect(|_| {
+                    self.lane_next += 1;
+                });
+            }
+        }
+        lane.inspect(|_| self.lane_next += 1).or_else(|| {
+            // Everything emptied alike: the richest cell.
+            belief
+                .searchable
+                .iter()
+                .copied()
+                .max_by(|&a, &b| belief.mass(a).total_cmp(&belief.mass(b)))
+        })
+    }
+
+    /// The lanes' next cell not emptied (left as the next), from a new lap when this one is
+    /// flown.
+    fn lane_candidate(
+        &mut self,
+        grid: &Grid,
+        belief: &PatrolBelief,
+        from: Vec2,
+        skip_below: f64,
+    ) -> Option<usize> {
+        for _ in 0..2 {
+            while let Some(&i) = self.lanes.get(self.lane_next) {
+                if belief.mass(i) >= skip_below {
+                    return Some(i);
+                }
+                self.lane_next += 1;
+            }
+            // A new lap from the corner nearest the drone: what is still unlooked, lane by
+            // lane.
+            self.lanes = boustrophedon(grid, CellRect::whole(grid), from)
+                .map(|cell| grid.index(cell))
+                .collect();
+            self.lane_next = 0;
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid() -> Grid {
+        Grid::new(Vec2::ZERO, 600.0, 600.0, 18.0).unwrap()
+    }
+
+    fn belief(mix: [f64; 4]) -> PatrolBelief {
+        PatrolBelief::new(&grid(), mix, (0.2, 2.5), 0.9, &[], 0.0)
+    }
+
+    #[test]
+    fn empty_looks_at_the_edge_lower_the_walkers_to_the_edge() {
+        let mut b = belief([0.35, 0.2, 0.3, 0.15]);
+        // Long enough for the walkers to have reached the edge.
+        b.advance(2000.0, &[]);
+        let before = b.motion_shares();
+        let ring = b.ring.clone();
+        for &i in &ring {
+            b.looked(i);
+        }
+        let after = b.motion_shares();
+        assert!(after[EDGE] < before[EDGE] * 0.3, "{before:?} -> {after:?}");
+        assert!(after[STRANDED] > before[STRANDED], "{before:?} -> {after:?}");
+        assert!((after.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn empty_looks_inside_lower_the_stranded_and_raise_the_edge() {
+        let mut b = belief([0.35, 0.2, 0.3, 0.15]);
+        b.advance(2000.0, &[]);
+        let before = b.motion_shares();
+        let inner = b.inner.clone();
+        for &i in &inner {
+            b.looked(i);
+        }
+        let after = b.motion_shares();
+        assert!(after[STRANDED] < before[STRANDED] * 0.5, "{before:?} -> {after:?}");
+        assert!(after[EDGE] > before[EDGE], "{before:?} -> {after:?}");
+    }
+
+    #[test]
+    fn a_silent_observer_lowers_the_walkers_who_would_have_crossed_their_circle() {
+        let g = grid();
+        let post = ObserverPost {
+            position: Vec2::new(300.0, 300.0),
+            radius_m: 60.0,
+        };
+        let mut b = PatrolBelief::new(&g, [0.25; 4], (0.2, 2.5), 0.9, &[post], 0.0);
+        let before = b.motion_shares();
+        for t in (1..=300).map(|s| f64::from(s) * 2.0) {
+            b.advance(t, &[true]);
+        }
+        let after = b.motion_shares();
+        assert!(after[WANDER] < before[WANDER], "{before:?} -> {after:?}");
+        assert!(after[STRANDED] > before[STRANDED], "{before:?} -> {after:?}");
+        let centre = g.index(g.nearest_cell(post.position));
+        let far = g.index(g.nearest_cell(Vec2::new(500.0, 500.0)));
+        assert!(b.mass(centre) < 1e-2 * b.mass(far), "{} {}", b.mass(centre), b.mass(far));
+    }
+
+    #[test]
+    fn a_flat_belief_is_flown_as_the_lawn_mower() {
+        let g = grid();
+        // Stranded only, nobody watching: the belief is flat until looked at.
+        let mut b = belief([0.0, 0.0, 0.0, 1.0]);
+        let mut route = PatrolRoute::default();
+        let start = Vec2::new(0.0, 600.0);
+        let lawn_mower: Vec<usize> = boustrophedon(&g, CellRect::whole(&g), start)
+            .map(|c| g.index(c))
+            .collect();
+        let mut at = start;
+        for (k, expected) in lawn_mower.iter().enumerate() {
+            let i = route.next(&g, &b, at).unwrap();
+            assert_eq!(i, *expected, "point {k}");
+            b.looked(i);
+            at = g.center(g.cell_at_index(i));
+        }
+    }
+
+    #[test]
+    fn the_lanes_pass_by_what_the_observers_have_watched() {
+        let g = grid();
+        let post = ObserverPost {
+            position: Vec2::new(100.0, 500.0),
+            radius_m: 80.0,
+        };
+        let mut b = PatrolBelief::new(&g, [0.0, 0.0, 0.0, 1.0], (0.2, 2.5), 0.9, &[post], 0.0);
+        b.watched_before(&[true], 2.0);
+        let mut route = PatrolRoute::default();
+        let mut at = Vec2::new(0.0, 600.0);
+        for _ in 0..200 {
+            let i = route.next(&g, &b, at).unwrap();
+            let p = g.center(g.cell_at_index(i));
+            assert!(p.distance(post.position) > post.radius_m, "{p:?}");
+            b.looked(i);
+            at = p;
+        }
+    }
+
+    #[test]
+    fn once_the_walkers_arrive_it_flies_the_edge() {
+        let g = grid();
+        let mut b = belief([0.6, 0.1, 0.1, 0.2]);
+        b.advance(600.0, &[]);
+        let mut route = PatrolRoute::default();
+        let mut at = Vec2::new(9.0, 300.0);
+        for _ in 0..60 {
+            let i = route.next(&g, &b, at).unwrap();
+            assert!(b.is_ring[i], "{i}");
+            b.looked(i);
+            at = g.center(g.cell_at_index(i));
+        }
+    }
+}
