@@ -17,7 +17,7 @@ pub(super) const SILENCE_STEP_S: f64 = 2.0;
 /// The chance an observer notices a survivor in their circle within one step.
 pub(super) const SILENT_NOTICE: f64 = 0.5;
 
-/// A lane cell holding less than this share of the mean of the area's inner cells has been
+/// A lane cell holding less than this share of the richest of the area's inner cells has been
 /// emptied (looked at, or watched by a silent observer): the lanes pass it by.
 const SKIP_SHARE: f64 = 0.5;
 /// A pass along the edge starts when the edge's cells hold this many times the inner cells'
@@ -32,6 +32,8 @@ const EDGE: usize = 0;
 const GOAL: usize = 1;
 const WANDER: usize = 2;
 const STRANDED: usize = 3;
+/// Bins of the walkers' unknown speed.
+const SPEED_BINS: usize = 4;
 
 /// The belief over the survivor's cell under each way of moving, before any report.
 #[derive(Debug, Clone)]
@@ -42,8 +44,9 @@ pub(super) struct PatrolBelief {
     /// arrived at it, the goal walkers, the wanderers and the stranded. Each starts as a
     /// distribution (sum 1); what the looks leave of it is the chance that way of moving
     /// explains the looks.
-    transit: Vec<f64>,
+    transit: [Vec<f64>; SPEED_BINS],
     arrived: Vec<f64>,
+    wander_arrived: Vec<f64>,
     goal: Vec<f64>,
     wander: Vec<f64>,
     stranded: Vec<f64>,
@@ -59,6 +62,10 @@ pub(super) struct PatrolBelief {
     /// walking into a circle.
     crossing_per_m: Vec<f64>,
     mean_speed_mps: f64,
+    /// The walkers' speeds, one per transit map: the unknown speed's range in equal bins, so
+    /// that the slow walkers' late arrivals are not averaged away.
+    speeds_mps: [f64; SPEED_BINS],
+    mean_reach_m: f64,
     /// Arrivals at the edge (and at a goal) per second: mean speed over the mean distance to
     /// the edge.
     arrival_rate: f64,
@@ -103,9 +110,13 @@ impl PatrolBelief {
                 v[i] = 1.0 / count;
             }
         };
-        let (mut transit, mut goal, mut wander, mut stranded) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        uniform(&mut transit);
+        let (mut goal, mut wander, mut stranded) = (Vec::new(), Vec::new(), Vec::new());
+        let transit = std::array::from_fn(|_| {
+            let mut v = Vec::new();
+            uniform(&mut v);
+            v.iter_mut().for_each(|p| *p /= SPEED_BINS as f64);
+            v
+        });
         uniform(&mut goal);
         uniform(&mut wander);
         uniform(&mut stranded);
@@ -117,6 +128,9 @@ impl PatrolBelief {
         let mean_reach_m = (0.54 * std::f64::consts::PI * area_m2 / perimeter_m).max(cell);
         let (lo, hi) = speed_range_mps;
         let mean_speed_mps = ((lo + hi) / 2.0).max(0.0);
+        let speeds_mps = std::array::from_fn(|k| {
+            (lo + (hi - lo) * (k as f64 + 0.5) / SPEED_BINS as f64).max(0.0)
+        });
         let watched = observers
             .iter()
             .map(|o| {
@@ -138,6 +152,7 @@ impl PatrolBelief {
             prior,
             transit,
             arrived: vec![0.0; n],
+            wander_arrived: vec![0.0; n],
             goal,
             wander,
             stranded,
@@ -148,6 +163,8 @@ impl PatrolBelief {
             watched,
             crossing_per_m,
             mean_speed_mps,
+            speeds_mps,
+            mean_reach_m,
             arrival_rate: mean_speed_mps / mean_reach_m,
             detection_probability: detection_probability.clamp(0.0, 1.0),
             started_s: t0,
@@ -156,21 +173,21 @@ impl PatrolBelief {
         }
     }
 
-    fn maps_mut(&mut self) -> [&mut Vec<f64>; 5] {
-        [
-            &mut self.transit,
+    fn maps_mut(&mut self) -> impl Iterator<Item = &mut Vec<f64>> {
+        self.transit.iter_mut().chain([
             &mut self.arrived,
+            &mut self.wander_arrived,
             &mut self.goal,
             &mut self.wander,
             &mut self.stranded,
-        ]
+        ])
     }
 
     /// The chance the survivor is in cell `i`, up to a common factor.
     pub(super) fn mass(&self, i: usize) -> f64 {
-        self.prior[EDGE] * (self.transit[i] + self.arrived[i])
+        self.prior[EDGE] * (self.transit.iter().map(|m| m[i]).sum::<f64>() + self.arrived[i])
             + self.prior[GOAL] * self.goal[i]
-            + self.prior[WANDER] * self.wander[i]
+            + self.prior[WANDER] * (self.wander[i] + self.wander_arrived[i])
             + self.prior[STRANDED] * self.stranded[i]
     }
 
@@ -179,9 +196,10 @@ impl PatrolBelief {
     pub(super) fn motion_shares(&self) -> [f64; 4] {
         let sum = |v: &[f64]| self.searchable.iter().map(|&i| v[i]).sum::<f64>();
         let likely = [
-            self.prior[EDGE] * (sum(&self.transit) + sum(&self.arrived)),
+            self.prior[EDGE]
+                * (self.transit.iter().map(|m| sum(m)).sum::<f64>() + sum(&self.arrived)),
             self.prior[GOAL] * sum(&self.goal),
-            self.prior[WANDER] * sum(&self.wander),
+            self.prior[WANDER] * (sum(&self.wander) + sum(&self.wander_arrived)),
             self.prior[STRANDED] * sum(&self.stranded),
         ];
         let total: f64 = likely.iter().sum();
@@ -215,10 +233,14 @@ impl PatrolBelief {
         let unnoticed = (-crossing * self.mean_speed_mps * dt).exp();
         let arrive = -(-self.arrival_rate * dt).exp_m1();
         let mut arrivals = 0.0;
-        for &i in &self.searchable {
-            let moved = self.transit[i] * arrive;
-            self.transit[i] = (self.transit[i] - moved) * unnoticed;
-            arrivals += moved;
+        for (map, speed) in self.transit.iter_mut().zip(self.speeds_mps) {
+            let arrive = -(-speed / self.mean_reach_m * dt).exp_m1();
+            let unnoticed = (-crossing * speed * dt).exp();
+            for &i in &self.searchable {
+                let moved = map[i] * arrive;
+                map[i] = (map[i] - moved) * unnoticed;
+                arrivals += moved;
+            }
         }
         if !self.ring.is_empty() {
             let share = arrivals / self.ring.len() as f64;
@@ -233,6 +255,21 @@ impl PatrolBelief {
         let goal_unnoticed =
             (-crossing * self.mean_speed_mps * goal_moving / self.arrival_rate.max(1e-9)).exp();
         let wander_mix = arrive;
+        // A wanderer ends at the edge too, later than a straight walker: a correlated random
+        // walk gets there at about half the rate.
+        let wander_arrive = -(-0.5 * self.arrival_rate * dt).exp_m1();
+        let mut wander_arrivals = 0.0;
+        for &i in &self.searchable {
+            let moved = self.wander[i] * wander_arrive;
+            self.wander[i] -= moved;
+            wander_arrivals += moved;
+        }
+        if !self.ring.is_empty() {
+            let share = wander_arrivals / self.ring.len() as f64;
+            for &i in &self.ring {
+                self.wander_arrived[i] += share;
+            }
+        }
         for (map, mix, unnoticed) in [
             (&mut self.goal, goal_mix, goal_unnoticed),
             (&mut self.wander, wander_mix, unnoticed),
@@ -335,12 +372,15 @@ impl PatrolRoute {
     /// The next cell to look at, from `from`.
     pub(super) fn next(&mut self, grid: &Grid, belief: &PatrolBelief, from: Vec2) -> Option<usize> {
         let inner_mean = belief.mean_of(&belief.inner);
-        let skip_below = SKIP_SHARE
-            * if belief.inner.is_empty() {
-                belief.mean_of(&belief.ring)
-            } else {
-                inner_mean
-            };
+        // Against the cells not looked at yet (the richest inside), not the mean: as a lap
+        // goes on the mean falls toward what the looks left, and the lanes would fly again
+        // cells just looked at.
+        let cells = if belief.inner.is_empty() {
+            &belief.ring
+        } else {
+            &belief.inner
+        };
+        let skip_below = SKIP_SHARE * cells.iter().map(|&i| belief.mass(i)).fold(0.0, f64::max);
         let lane = self.lane_candidate(grid, belief, from, skip_below);
         // What the lanes would look at next: the edge is worth a pass only when richer.
         let reference = lane.map_or(inner_mean, |i| belief.mass(i)).max(1e-300);
@@ -403,7 +443,10 @@ impl PatrolRoute {
     ) -> Option<usize> {
         for _ in 0..2 {
             while let Some(&i) = self.lanes.get(self.lane_next) {
-                if belief.mass(i) >= skip_below {
+                // The edge is the edge passes' to fly: a lane that flew it too would fly it
+                // twice, once before the walkers arrive and once after.
+                let edge = belief.is_ring[i] && !belief.inner.is_empty();
+                if !edge && belief.mass(i) >= skip_below {
                     return Some(i);
                 }
                 self.lane_next += 1;
