@@ -88,7 +88,8 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         }
         StrategyKind::ProbabilityBased
         | StrategyKind::MovingTarget
-        | StrategyKind::MovingTargetPatrol => bail!(
+        | StrategyKind::MovingTargetPatrol
+        | StrategyKind::MovingTargetCoverage => bail!(
             "--strategy {} decides in flight from what it has seen; try it with `sarpilot sim`",
             args.strategy.name()
         ),

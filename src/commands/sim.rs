@@ -17,7 +17,7 @@ pub struct SimArgs {
         long,
         value_parser = super::strategy_parser(),
         value_delimiter = ',',
-        default_value = "lawn-mower,weight-based,weighted-lawn-mower,probability-based,moving-target,moving-target-patrol"
+        default_value = "lawn-mower,weight-based,weighted-lawn-mower,probability-based,moving-target,moving-target-patrol,moving-target-coverage"
     )]
     strategies: Vec<StrategyKind>,
     #[arg(long, default_value_t = 1000)]

@@ -643,6 +643,9 @@ impl DaemonConfig {
             }
             within("search.observers", o.radius_m, 1.0, 10_000.0)?;
         }
+        s.belief
+            .validate()
+            .map_err(|(key, reason)| ConfigError::Invalid { key, reason })?;
         s.grid().map_err(|e| ConfigError::Invalid {
             key: "search",
             reason: e.to_string(),

@@ -2,7 +2,7 @@
 
 use crate::area::{Area, AreaError, AreaLimits};
 use crate::geo::Vec2;
-use crate::planner::{Grid, ObserverPost, PlanError, StrategyKind};
+use crate::planner::{BeliefParams, Grid, MotionMix, ObserverPost, PlanError, StrategyKind};
 use serde::{Deserialize, Serialize};
 
 /// Where the search area comes from.
@@ -69,6 +69,214 @@ pub struct SearchConfig {
     /// The on-ground observers the team has posted, where known: the moving-target planner
     /// reads their silence as evidence.
     pub observers: Vec<ObserverConfig>,
+    /// The moving-target strategies' priors over how the survivor moves, for a team that
+    /// knows its terrain.
+    pub belief: BeliefConfig,
+}
+
+/// The priors of the moving-target strategies' belief: how survivors move here, and how far
+/// the observers' reports are off when they do not say.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BeliefConfig {
+    /// Shares of the ways of moving (0 to 1 each, normalised): straight on to the area's
+    /// edge, straight on to a goal short of it, wandering, stranded (not moving).
+    pub to_edge: f64,
+    pub to_goal: f64,
+    pub wandering: f64,
+    pub stranded: f64,
+    /// The walkers' speed when the report does not give it, uniform in this range, m/s.
+    #[serde(deserialize_with = "crate::geo::exactly_two")]
+    pub speed_range_mps: [f64; 2],
+    /// The wanderers' heading noise, uniform in this range, degrees per square root of a
+    /// second.
+    #[serde(deserialize_with = "crate::geo::exactly_two")]
+    pub wander_noise_range_deg: [f64; 2],
+    /// One standard deviation of a report's position and heading when it does not say.
+    pub position_sigma_m: f64,
+    pub heading_sigma_deg: f64,
+}
+
+impl Default for BeliefConfig {
+    fn default() -> Self {
+        let p = BeliefParams::default();
+        Self {
+            to_edge: p.mix.straight,
+            to_goal: p.mix.to_unknown_goal,
+            wandering: p.mix.wandering,
+            stranded: p.mix.stopped,
+            speed_range_mps: [p.speed_range_mps.0, p.speed_range_mps.1],
+            wander_noise_range_deg: [p.wander_noise_range_deg.0, p.wander_noise_range_deg.1],
+            position_sigma_m: p.position_sigma_m,
+            heading_sigma_deg: p.heading_sigma_deg,
+        }
+    }
+}
+
+impl BeliefConfig {
+    /// The first key out of its range, and why.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let within = |key: &'static str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err((key, format!("must be between {lo} and {hi}")))
+            }
+        };
+        within("search.belief.to_edge", self.to_edge, 0.0, 1.0)?;
+        within("search.belief.to_goal", self.to_goal, 0.0, 1.0)?;
+        within("search.belief.wandering", self.wandering, 0.0, 1.0)?;
+        within("search.belief.stranded", self.stranded, 0.0, 1.0)?;
+        if self.to_edge + self.to_goal + self.wandering + self.stranded <= 0.0 {
+            return Err((
+                "search.belief",
+                "to_edge, to_goal, wandering and stranded are all 0: at least one must be more"
+                    .to_string(),
+            ));
+        }
+        let range = |key: &'static str, [lo, hi]: [f64; 2], min: f64, max: f64| {
+            if lo.is_finite() && hi.is_finite() && min <= lo && lo <= hi && hi <= max {
+                Ok(())
+            } else {
+                Err((
+                    key,
+                    format!("must be [low, high] with {min} <= low <= high <= {max}"),
+                ))
+            }
+        };
+        range(
+            "search.belief.speed_range_mps",
+            self.speed_range_mps,
+            0.0,
+            10.0,
+        )?;
+        range(
+            "search.belief.wander_noise_range_deg",
+            self.wander_noise_range_deg,
+            0.1,
+            180.0,
+        )?;
+        within(
+            "search.belief.position_sigma_m",
+            self.position_sigma_m,
+            0.5,
+            1_000.0,
+        )?;
+        within(
+            "search.belief.heading_sigma_deg",
+            self.heading_sigma_deg,
+            1.0,
+            180.0,
+        )?;
+        Ok(())
+    }
+
+    /// The planner's parameters: these priors, the rest as built in.
+    pub fn params(&self) -> BeliefParams {
+        BeliefParams {
+            position_sigma_m: self.position_sigma_m,
+            heading_sigma_deg: self.heading_sigma_deg,
+            speed_range_mps: (self.speed_range_mps[0], self.speed_range_mps[1]),
+            wander_noise_range_deg: (
+                self.wander_noise_range_deg[0],
+                self.wander_noise_range_deg[1],
+            ),
+            mix: MotionMix {
+                straight: self.to_edge,
+                to_unknown_goal: self.to_goal,
+                wandering: self.wandering,
+                stopped: self.stranded,
+            },
+            ..BeliefParams::default()
+        }
+    }
+}
+
+#[cfg(test)]
+mod belief_tests {
+    use super::*;
+
+    #[test]
+    fn the_default_priors_are_the_planners_and_valid() {
+        let c = BeliefConfig::default();
+        assert_eq!(c.validate(), Ok(()));
+        assert_eq!(c.params(), BeliefParams::default());
+    }
+
+    #[test]
+    fn priors_out_of_range_name_their_key() {
+        let bad = |c: BeliefConfig| c.validate().unwrap_err().0;
+        let d = BeliefConfig::default;
+        assert_eq!(
+            bad(BeliefConfig {
+                to_edge: -0.1,
+                ..d()
+            }),
+            "search.belief.to_edge"
+        );
+        assert_eq!(
+            bad(BeliefConfig {
+                stranded: f64::NAN,
+                ..d()
+            }),
+            "search.belief.stranded"
+        );
+        assert_eq!(
+            bad(BeliefConfig {
+                to_edge: 0.0,
+                to_goal: 0.0,
+                wandering: 0.0,
+                stranded: 0.0,
+                ..d()
+            }),
+            "search.belief"
+        );
+        for speeds in [[2.0, 1.0], [-1.0, 1.0], [0.2, 11.0], [0.2, f64::INFINITY]] {
+            let c = BeliefConfig {
+                speed_range_mps: speeds,
+                ..d()
+            };
+            assert_eq!(bad(c), "search.belief.speed_range_mps", "{speeds:?}");
+        }
+        let c = BeliefConfig {
+            wander_noise_range_deg: [0.0, 10.0],
+            ..d()
+        };
+        assert_eq!(bad(c), "search.belief.wander_noise_range_deg");
+        let c = BeliefConfig {
+            position_sigma_m: 0.0,
+            ..d()
+        };
+        assert_eq!(bad(c), "search.belief.position_sigma_m");
+        let c = BeliefConfig {
+            heading_sigma_deg: 500.0,
+            ..d()
+        };
+        assert_eq!(bad(c), "search.belief.heading_sigma_deg");
+        // A stranded team: everyone still, no speed.
+        let mountain = BeliefConfig {
+            to_edge: 0.0,
+            to_goal: 0.0,
+            wandering: 0.0,
+            stranded: 1.0,
+            speed_range_mps: [0.0, 0.0],
+            ..d()
+        };
+        assert_eq!(mountain.validate(), Ok(()));
+    }
+
+    #[test]
+    fn a_belief_table_parses_and_an_unknown_key_is_refused() {
+        let c: SearchConfig = toml::from_str(
+            "[belief]\nto_edge = 0.1\nstranded = 0.7\nspeed_range_mps = [0.0, 1.0]\n",
+        )
+        .unwrap();
+        assert_eq!(c.belief.to_edge, 0.1);
+        assert_eq!(c.belief.stranded, 0.7);
+        assert_eq!(c.belief.to_goal, BeliefConfig::default().to_goal);
+        assert_eq!(c.belief.params().speed_range_mps, (0.0, 1.0));
+        assert!(toml::from_str::<SearchConfig>("[belief]\nto_river = 0.5\n").is_err());
+    }
 }
 
 /// One observer's post, metres east and north of home, and how far they see.
@@ -104,6 +312,7 @@ impl Default for SearchConfig {
             found_hover_s: 10.0,
             survivors: super::Survivors::Count(1),
             observers: Vec::new(),
+            belief: BeliefConfig::default(),
         }
     }
 }

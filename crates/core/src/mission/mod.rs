@@ -19,7 +19,8 @@ pub use crate::report::DetectionState;
 pub use crate::return_profile::ReturnProfile;
 pub use area::AreaUpdate;
 pub use config::{
-    AreaSource, FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig, SearchConfig,
+    AreaSource, BeliefConfig, FailsafeConfig, MAX_OBSERVERS, MissionConfig, ObserverConfig,
+    SearchConfig,
 };
 pub use detection::{
     Answer, Candidate, DetectionConfig, DetectionRecord, FalseAlarm, MAX_DETECTIONS, MAX_QUEUED,
@@ -354,10 +355,11 @@ impl Mission {
         let fingerprint = rectangle.fingerprint();
         let flown =
             area::FlownArea::new(rectangle, &grid, config.search.no_fly_margin_m, fingerprint);
-        let strategy = config
-            .search
-            .strategy
-            .build(grid.clone(), &config.search.observer_posts());
+        let strategy = config.search.strategy.build_with(
+            grid.clone(),
+            &config.search.observer_posts(),
+            config.search.belief.params(),
+        );
         let flight_altitude_m = config.search.altitude_m;
         Ok(Self {
             config,
@@ -863,7 +865,11 @@ impl Mission {
         let split = if searching {
             kind.follows_route()
         } else {
-            kind != crate::planner::StrategyKind::MovingTargetPatrol
+            !matches!(
+                kind,
+                crate::planner::StrategyKind::MovingTargetPatrol
+                    | crate::planner::StrategyKind::MovingTargetCoverage
+            )
         };
         // Bounded: a route is consumed by skips, a greedy strategy hears of each skipped cell
         // as looked at; a fleet that owns nothing of the patrol still flies the last offer.

@@ -16,7 +16,7 @@ pub use grid::{Cell, Grid, MAX_CELLS, MAX_MASKED_CELLS, camera_footprint_m};
 pub use lawn_mower::{
     CellRect, boustrophedon, lawn_mower_plan, quadrant_rect, weighted_lawn_mower_plan,
 };
-pub use moving_target::{Belief, BeliefParams};
+pub use moving_target::{Belief, BeliefParams, MotionMix};
 pub use strategy::{Strategy, StrategyKind};
 pub use weight_based::{WeightField, weight_based_plan};
 pub use weights::{Quadrant, QuadrantPriority, Weights};

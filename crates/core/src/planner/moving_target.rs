@@ -8,8 +8,8 @@
 //! intercept, not a chase).
 
 use super::patrol::{PatrolBelief, PatrolRoute, SILENCE_STEP_S, SILENT_NOTICE};
+use super::{CellRect, Grid, PlanError, boustrophedon, weight_based_plan};
 use super::{Context, EMPTY_ZONE_MISS, ObserverPost, SearchPlanner, Sighting};
-use super::{Grid, PlanError, weight_based_plan};
 use crate::geo::{Vec2, normalize_bearing_deg};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -544,6 +544,10 @@ impl Belief {
 /// Below this evidence for the hypotheses, the weight-based order takes over.
 const FALLBACK_EVIDENCE: f64 = 0.1;
 
+/// The particle patrol keeps to its lawn-mower lap unless the belief scores a cell more than
+/// 1 / LANE_SHARE times higher.
+const LANE_SHARE: f64 = 0.25;
+
 /// Before its first patrol point the observers have watched for this many silence steps
 /// (they were posted before the drone took off).
 const WATCHED_BEFORE_STEPS: f64 = 2.0;
@@ -558,6 +562,20 @@ fn nearest_horizon(horizons: &[f64], t: f64) -> usize {
         .enumerate()
         .min_by(|a, b| (a.1 - t).abs().total_cmp(&(b.1 - t).abs()))
         .map_or(0, |(k, _)| k)
+}
+
+/// How the planner patrols before any report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub(super) enum PatrolMode {
+    /// It does not: the host's lawn-mower patrols.
+    #[default]
+    LawnMower,
+    /// Its particle belief's prior, greedy unless a lane cell scores within 1 / LANE_SHARE
+    /// of the best (`moving-target-patrol`).
+    Particles,
+    /// The belief on the grid per way of moving, flown as lanes over what it has not emptied
+    /// and edge passes (`moving-target-coverage`).
+    Coverage,
 }
 
 /// The planner: picks the cell with the most detection probability per second, at the
@@ -580,8 +598,13 @@ pub(super) struct MovingTargetPlanner {
     observers: Vec<(ObserverPost, bool)>,
     /// When the observers' silence was last counted.
     silence_at_s: f64,
-    /// It patrols by its belief too, before any report (else the lawn-mower patrols).
-    patrols: bool,
+    /// How it patrols before any report.
+    patrols: PatrolMode,
+    /// The particle patrol: the belief holds only its prior (no report yet).
+    prior_only: bool,
+    /// The particle patrol's lawn-mower lap (cell indices) and the next in it.
+    lanes: Vec<usize>,
+    lane_next: usize,
     /// The patrol's belief (on the grid, per way of moving) and its route, before any report.
     patrol_belief: Option<PatrolBelief>,
     route: PatrolRoute,
@@ -609,7 +632,10 @@ impl MovingTargetPlanner {
             fallback_next: 0,
             observers: Vec::new(),
             silence_at_s: f64::NEG_INFINITY,
-            patrols: false,
+            patrols: PatrolMode::LawnMower,
+            prior_only: false,
+            lanes: Vec::new(),
+            lane_next: 0,
             patrol_belief: None,
             route: PatrolRoute::default(),
             silent: Vec::new(),
@@ -618,11 +644,18 @@ impl MovingTargetPlanner {
         }
     }
 
-    /// Patrols by its belief before any report: lawn-mower lanes over what the looks and the
-    /// silent observers have not emptied, and the edge where the walkers' arrivals make it
-    /// richer.
+    /// Patrols by its particle belief before any report: toward where walkers stop, away
+    /// from the silent observers, on a lawn-mower lap where the belief is flat.
     pub(super) fn patrolling(mut self) -> Self {
-        self.patrols = true;
+        self.patrols = PatrolMode::Particles;
+        self
+    }
+
+    /// Patrols by its belief on the grid before any report: lawn-mower lanes over what the
+    /// looks and the silent observers have not emptied, and the edge where the walkers'
+    /// arrivals make it richer.
+    pub(super) fn covering(mut self) -> Self {
+        self.patrols = PatrolMode::Coverage;
         self
     }
 
@@ -696,6 +729,104 @@ impl MovingTargetPlanner {
         best
     }
 
+    /// The lawn-mower's next cell not looked at lately, from where the drone is when a lap
+    /// begins.
+    fn next_lane(&mut self, grid: &Grid, ctx: &Context) -> Option<usize> {
+        for _ in 0..2 {
+            while let Some(&index) = self.lanes.get(self.lane_next) {
+                if self.background(index, ctx.now_s) > 0.5 {
+                    return Some(index);
+                }
+                self.lane_next += 1;
+            }
+            self.lanes = boustrophedon(grid, CellRect::whole(grid), ctx.uav)
+                .map(|cell| grid.index(cell))
+                .collect();
+            self.lane_next = 0;
+        }
+        None
+    }
+
+    /// `moving-target-patrol`'s patrol: the particle prior, greedy unless the lane is close.
+    fn patrol_particles(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
+        if self.belief.is_none() {
+            self.belief = Some(Belief::prior(grid, self.params, ctx.now_s));
+            self.prior_only = true;
+            self.last_look_s
+                .resize(grid.cell_count(), f64::NEG_INFINITY);
+        }
+        self.hear_silence(ctx.now_s);
+        let (best, best_score) = self.greedy(grid, ctx)?;
+        let lane_wins = |planner: &mut Self, lane: usize| {
+            planner
+                .score(grid, ctx, lane)
+                .is_some_and(|score| score >= best_score * LANE_SHARE)
+        };
+        // The lawn-mower's next cell unless the belief is markedly surer elsewhere: where it
+        // is flat (stranded survivors, say, who pile up nowhere) a sweep covers the area and a
+        // greedy choice leaves holes.
+        let on_lane = match self.promised.take() {
+            Some(point) => Some(point),
+            None => match self.next_lane(grid, ctx) {
+                Some(lane) if lane_wins(self, lane) => {
+                    self.lane_next += 1;
+                    Some(grid.center(grid.cell_at_index(lane)))
+                }
+                _ => None,
+            },
+        };
+        let Some(point) = on_lane else {
+            return Some(grid.center(grid.cell_at_index(best)));
+        };
+        // Still on the lane after this point? Then say so now, for the mission to pass this
+        // one at speed.
+        if let Some(&next) = self.lanes.get(self.lane_next)
+            && lane_wins(self, next)
+        {
+            self.lane_next += 1;
+            self.promised = Some(grid.center(grid.cell_at_index(next)));
+        }
+        Some(point)
+    }
+
+    /// `moving-target-coverage`'s patrol: the belief on the grid, decided on arrival only.
+    fn patrol_coverage(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
+        self.silent.clear();
+        self.silent
+            .extend(self.observers.iter().map(|(_, silent)| *silent));
+        let belief = self.patrol_belief.get_or_insert_with(|| {
+            let posts: Vec<ObserverPost> = self.observers.iter().map(|(o, _)| *o).collect();
+            let mix = &self.params.mix;
+            let mut b = PatrolBelief::new(
+                grid,
+                [
+                    mix.straight,
+                    mix.to_unknown_goal,
+                    mix.wandering,
+                    mix.stopped,
+                ],
+                self.params.speed_range_mps,
+                self.params.detection_probability,
+                &posts,
+                ctx.now_s,
+            );
+            b.watched_before(&self.silent, WATCHED_BEFORE_STEPS);
+            b
+        });
+        // Decided on arrival only: the point promised last time, and the one after it.
+        belief.advance(ctx.now_s, &self.silent);
+        let point = match self.promised.take() {
+            Some(point) => point,
+            None => grid.center(grid.cell_at_index(self.route.next(grid, belief, ctx.uav)?)),
+        };
+        self.promised = self
+            .route
+            .next(grid, belief, point)
+            .map(|i| grid.center(grid.cell_at_index(i)))
+            .filter(|next| *next != point);
+        Some(point)
+    }
+
     /// Counts the silent observers' evidence up to `now`, every `SILENCE_STEP_S`.
     fn hear_silence(&mut self, now: f64) {
         if now - self.silence_at_s < SILENCE_STEP_S {
@@ -731,10 +862,11 @@ impl SearchPlanner for MovingTargetPlanner {
         }
         grid.cell_of(sighting.position)?;
         match &mut self.belief {
-            Some(belief) => belief.update(grid, sighting),
+            Some(belief) if !self.prior_only => belief.update(grid, sighting),
+            // The report says far more than the patrol's prior: it starts the belief afresh.
             _ => self.belief = Some(Belief::from_sighting(grid, sighting, self.params)),
         }
-        // The report says far more than the patrol's prior: the search starts from it.
+        self.prior_only = false;
         self.patrol_belief = None;
         self.promised = None;
         // Whoever reported has spoken: their silence from now on says nothing.
@@ -761,37 +893,12 @@ impl SearchPlanner for MovingTargetPlanner {
     }
 
     fn patrol(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
-        if !self.patrols || self.belief.is_some() {
-            return None;
+        match self.patrols {
+            PatrolMode::LawnMower => None,
+            PatrolMode::Particles => self.patrol_particles(grid, ctx),
+            PatrolMode::Coverage if self.belief.is_none() => self.patrol_coverage(grid, ctx),
+            PatrolMode::Coverage => None,
         }
-        self.silent.clear();
-        self.silent.extend(self.observers.iter().map(|(_, silent)| *silent));
-        let belief = self.patrol_belief.get_or_insert_with(|| {
-            let posts: Vec<ObserverPost> = self.observers.iter().map(|(o, _)| *o).collect();
-            let mix = &self.params.mix;
-            let mut b = PatrolBelief::new(
-                grid,
-                [mix.straight, mix.to_unknown_goal, mix.wandering, mix.stopped],
-                self.params.speed_range_mps,
-                self.params.detection_probability,
-                &posts,
-                ctx.now_s,
-            );
-            b.watched_before(&self.silent, WATCHED_BEFORE_STEPS);
-            b
-        });
-        // Decided on arrival only: the point promised last time, and the one after it.
-        belief.advance(ctx.now_s, &self.silent);
-        let point = match self.promised.take() {
-            Some(point) => point,
-            None => grid.center(grid.cell_at_index(self.route.next(grid, belief, ctx.uav)?)),
-        };
-        self.promised = self
-            .route
-            .next(grid, belief, point)
-            .map(|i| grid.center(grid.cell_at_index(i)))
-            .filter(|next| *next != point);
-        Some(point)
     }
 
     fn peek(&self) -> Option<Vec2> {
@@ -1003,7 +1110,7 @@ mod tests {
         );
         // And a report (from that observer) replaces the prior.
         p.begin(&g, &sighting(), &ctx).unwrap();
-        assert!(p.patrol_belief.is_none() && p.belief.is_some());
+        assert!(!p.prior_only);
         assert!(
             !p.observers[0].1,
             "the reporting observer is no longer silent"
@@ -1082,14 +1189,17 @@ mod tests {
     fn on_a_masked_turned_grid_it_targets_only_cells_to_search() {
         use crate::planner::test_grids::{at, masked, target_cell};
         for (name, g) in masked() {
-            for patrols in [false, true] {
+            for patrols in [
+                PatrolMode::LawnMower,
+                PatrolMode::Particles,
+                PatrolMode::Coverage,
+            ] {
                 let mut p = MovingTargetPlanner::with_params(BeliefParams {
                     particles: 500,
                     ..BeliefParams::default()
                 });
-                if patrols {
-                    p = p.patrolling();
-                }
+                p.patrols = patrols;
+                let patrols = patrols != PatrolMode::LawnMower;
                 let mut ctx = Context {
                     now_s: 100.0,
                     uav: at(&g, 0.0, 0.0),

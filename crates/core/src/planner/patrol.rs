@@ -101,7 +101,11 @@ impl PatrolBelief {
                     })
             });
         }
-        let inner: Vec<usize> = searchable.iter().copied().filter(|&i| !is_ring[i]).collect();
+        let inner: Vec<usize> = searchable
+            .iter()
+            .copied()
+            .filter(|&i| !is_ring[i])
+            .collect();
         let ring = chain(grid, searchable.iter().copied().filter(|&i| is_ring[i]));
         let count = searchable.len().max(1) as f64;
         let uniform = |v: &mut Vec<f64>| {
@@ -137,11 +141,16 @@ impl PatrolBelief {
                 searchable
                     .iter()
                     .copied()
-                    .filter(|&i| grid.center(grid.cell_at_index(i)).distance(o.position) <= o.radius_m)
+                    .filter(|&i| {
+                        grid.center(grid.cell_at_index(i)).distance(o.position) <= o.radius_m
+                    })
                     .collect()
             })
             .collect();
-        let crossing_per_m = observers.iter().map(|o| 2.0 * o.radius_m / area_m2).collect();
+        let crossing_per_m = observers
+            .iter()
+            .map(|o| 2.0 * o.radius_m / area_m2)
+            .collect();
         let total: f64 = mix.iter().map(|v| v.max(0.0)).sum();
         let prior = if total > 0.0 {
             mix.map(|v| v.max(0.0) / total)
@@ -417,9 +426,11 @@ impl PatrolRoute {
             if self.edge_next >= self.edge_pass.len() {
                 // The pass is over: a new lap from where it ends.
                 self.lanes.clear();
-                return self.lane_candidate(grid, belief, from, skip_below).inspect(|_| {
-                    self.lane_next += 1;
-                });
+                return self
+                    .lane_candidate(grid, belief, from, skip_below)
+                    .inspect(|_| {
+                        self.lane_next += 1;
+                    });
             }
         }
         lane.inspect(|_| self.lane_next += 1).or_else(|| {
@@ -486,7 +497,10 @@ mod tests {
         }
         let after = b.motion_shares();
         assert!(after[EDGE] < before[EDGE] * 0.3, "{before:?} -> {after:?}");
-        assert!(after[STRANDED] > before[STRANDED], "{before:?} -> {after:?}");
+        assert!(
+            after[STRANDED] > before[STRANDED],
+            "{before:?} -> {after:?}"
+        );
         assert!((after.iter().sum::<f64>() - 1.0).abs() < 1e-9);
     }
 
@@ -500,7 +514,10 @@ mod tests {
             b.looked(i);
         }
         let after = b.motion_shares();
-        assert!(after[STRANDED] < before[STRANDED] * 0.5, "{before:?} -> {after:?}");
+        assert!(
+            after[STRANDED] < before[STRANDED] * 0.5,
+            "{before:?} -> {after:?}"
+        );
         assert!(after[EDGE] > before[EDGE], "{before:?} -> {after:?}");
     }
 
@@ -518,29 +535,46 @@ mod tests {
         }
         let after = b.motion_shares();
         assert!(after[WANDER] < before[WANDER], "{before:?} -> {after:?}");
-        assert!(after[STRANDED] > before[STRANDED], "{before:?} -> {after:?}");
+        assert!(
+            after[STRANDED] > before[STRANDED],
+            "{before:?} -> {after:?}"
+        );
         let centre = g.index(g.nearest_cell(post.position));
         let far = g.index(g.nearest_cell(Vec2::new(500.0, 500.0)));
-        assert!(b.mass(centre) < 1e-2 * b.mass(far), "{} {}", b.mass(centre), b.mass(far));
+        assert!(
+            b.mass(centre) < 1e-2 * b.mass(far),
+            "{} {}",
+            b.mass(centre),
+            b.mass(far)
+        );
     }
 
     #[test]
-    fn a_flat_belief_is_flown_as_the_lawn_mower() {
+    fn a_flat_belief_is_flown_as_the_lawn_mower_then_the_edge_every_cell_once() {
         let g = grid();
         // Stranded only, nobody watching: the belief is flat until looked at.
         let mut b = belief([0.0, 0.0, 0.0, 1.0]);
         let mut route = PatrolRoute::default();
         let start = Vec2::new(0.0, 600.0);
-        let lawn_mower: Vec<usize> = boustrophedon(&g, CellRect::whole(&g), start)
+        let lanes: Vec<usize> = boustrophedon(&g, CellRect::whole(&g), start)
             .map(|c| g.index(c))
+            .filter(|&i| !b.is_ring[i])
             .collect();
         let mut at = start;
-        for (k, expected) in lawn_mower.iter().enumerate() {
+        let mut flown = Vec::new();
+        for _ in 0..g.searchable_count() {
             let i = route.next(&g, &b, at).unwrap();
-            assert_eq!(i, *expected, "point {k}");
             b.looked(i);
             at = g.center(g.cell_at_index(i));
+            flown.push(i);
         }
+        // The inside lane by lane, as the lawn-mower flies it, then the edge.
+        assert_eq!(flown[..lanes.len()], lanes[..]);
+        assert!(flown[lanes.len()..].iter().all(|&i| b.is_ring[i]));
+        let mut once = flown.clone();
+        once.sort_unstable();
+        once.dedup();
+        assert_eq!(once.len(), g.searchable_count());
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! The one interface every search strategy offers to the mission, the simulator and the tests.
 
-use super::moving_target::MovingTargetPlanner;
+use super::moving_target::{BeliefParams, MovingTargetPlanner};
 use super::probability::ProbabilityPlanner;
 use super::{
     CellRect, Context, Grid, ObserverPost, PlanError, SearchPlanner, Sighting, boustrophedon,
@@ -61,16 +61,22 @@ pub enum StrategyKind {
     /// Moving-target, and before the first report its belief patrols too: toward where
     /// walkers stop, away from the observers who have seen nothing.
     MovingTargetPatrol,
+    /// Moving-target, and before the first report a patrol by a belief on the grid over how
+    /// the survivor moves (to the edge, to a goal, wandering, stranded), emptied by every look
+    /// and every silent observer: lawn-mower lanes over what it has not emptied, edge passes
+    /// where the walkers' arrivals make the edge richer. The default.
+    MovingTargetCoverage,
 }
 
 impl StrategyKind {
-    pub const ALL: [StrategyKind; 6] = [
+    pub const ALL: [StrategyKind; 7] = [
         StrategyKind::LawnMower,
         StrategyKind::WeightBased,
         StrategyKind::WeightedLawnMower,
         StrategyKind::ProbabilityBased,
         StrategyKind::MovingTarget,
         StrategyKind::MovingTargetPatrol,
+        StrategyKind::MovingTargetCoverage,
     ];
 
     pub fn name(self) -> &'static str {
@@ -81,6 +87,7 @@ impl StrategyKind {
             StrategyKind::ProbabilityBased => "probability-based",
             StrategyKind::MovingTarget => "moving-target",
             StrategyKind::MovingTargetPatrol => "moving-target-patrol",
+            StrategyKind::MovingTargetCoverage => "moving-target-coverage",
         }
     }
 
@@ -101,6 +108,18 @@ impl StrategyKind {
     /// The strategy over `grid`, told where the observers stand (the moving-target planner
     /// uses them; the paper's strategies do not).
     pub fn build(self, grid: Grid, observers: &[ObserverPost]) -> Box<dyn Strategy> {
+        self.build_with(grid, observers, BeliefParams::default())
+    }
+
+    /// As [`build`](Self::build), the belief's priors (the mix of ways of moving, the speed
+    /// range, the report's sigmas) as the team set them.
+    pub fn build_with(
+        self,
+        grid: Grid,
+        observers: &[ObserverPost],
+        params: BeliefParams,
+    ) -> Box<dyn Strategy> {
+        let belief = || MovingTargetPlanner::with_params(params).with_observers(observers);
         let search: Box<dyn SearchPlanner> = match self {
             StrategyKind::LawnMower => return Box::new(Patrolling::new(self, grid, None)),
             StrategyKind::WeightBased => Box::new(RoutePlanner::new(weight_based_route)),
@@ -108,14 +127,9 @@ impl StrategyKind {
                 Box::new(RoutePlanner::new(weighted_lawn_mower_route))
             }
             StrategyKind::ProbabilityBased => Box::new(ProbabilityPlanner::default()),
-            StrategyKind::MovingTarget => {
-                Box::new(MovingTargetPlanner::new().with_observers(observers))
-            }
-            StrategyKind::MovingTargetPatrol => Box::new(
-                MovingTargetPlanner::new()
-                    .with_observers(observers)
-                    .patrolling(),
-            ),
+            StrategyKind::MovingTarget => Box::new(belief()),
+            StrategyKind::MovingTargetPatrol => Box::new(belief().patrolling()),
+            StrategyKind::MovingTargetCoverage => Box::new(belief().covering()),
         };
         Box::new(Patrolling::new(self, grid, Some(search)))
     }
@@ -301,7 +315,9 @@ mod tests {
                 // The particle belief's decisions cost milliseconds: fewer of them.
                 let belief = matches!(
                     kind,
-                    StrategyKind::MovingTarget | StrategyKind::MovingTargetPatrol
+                    StrategyKind::MovingTarget
+                        | StrategyKind::MovingTargetPatrol
+                        | StrategyKind::MovingTargetCoverage
                 );
                 let steps = if belief { 40 } else { grid.searchable_count() };
                 // One lap of the patrol: every cell once (the lawn-mower patrols).
@@ -309,7 +325,10 @@ mod tests {
                 for _ in 0..steps {
                     let target = strategy.next_target(&ctx).unwrap();
                     let cell = target_cell(&grid, target);
-                    if !matches!(kind, StrategyKind::MovingTargetPatrol) {
+                    if !matches!(
+                        kind,
+                        StrategyKind::MovingTargetPatrol | StrategyKind::MovingTargetCoverage
+                    ) {
                         assert!(lap.insert(cell), "{name} {}: {cell:?} twice", kind.name());
                     }
                     ctx.now_s += 1.0;
@@ -372,6 +391,7 @@ mod tests {
             StrategyKind::ProbabilityBased,
             StrategyKind::MovingTarget,
             StrategyKind::MovingTargetPatrol,
+            StrategyKind::MovingTargetCoverage,
         ] {
             let mut strategy = kind.build(grid.clone(), &[]);
             strategy.on_sighting(&sighting, &ctx).unwrap();
