@@ -77,19 +77,26 @@ fn decisions(c: &mut Criterion) {
             radius_m: 30.0,
         })
         .collect();
-    let mut patrol = StrategyKind::MovingTargetPatrol.build(grid.clone(), &observers);
-    let mut now = 60.0;
-    group.bench_function(
-        BenchmarkId::new("patrol", StrategyKind::MovingTargetPatrol.name()),
-        |b| {
+    for kind in [
+        StrategyKind::MovingTargetPatrol,
+        StrategyKind::MovingTargetCoverage,
+    ] {
+        let mut patrol = kind.build(grid.clone(), &observers);
+        let mut now = 60.0;
+        group.bench_function(BenchmarkId::new("patrol", kind.name()), |b| {
             b.iter(|| {
-                // A new decision each time: the silence is counted every 2 s of mission time.
+                // A new decision each time, 2 s of mission time on (the silence is counted
+                // every 2 s), after the look a patrol point brings.
                 now += 2.0;
                 let ctx = Context { now_s: now, ..ctx };
-                black_box(patrol.next_target(black_box(&ctx)))
+                let target = black_box(patrol.next_target(black_box(&ctx)));
+                if let Some(point) = target {
+                    patrol.on_looked(point, &Context { uav: point, ..ctx });
+                }
+                target
             })
-        },
-    );
+        });
+    }
     group.finish();
 }
 
