@@ -618,6 +618,7 @@ pub(super) struct MovingTargetPlanner {
 }
 
 impl MovingTargetPlanner {
+    #[cfg(test)]
     pub(super) fn new() -> Self {
         Self::with_params(BeliefParams::default())
     }

@@ -202,6 +202,7 @@ impl PatrolBelief {
 
     /// What the looks and the silence have made of the mix: the share of each way of moving
     /// (to the edge, to a goal, wandering, stranded).
+    #[cfg(test)]
     pub(super) fn motion_shares(&self) -> [f64; 4] {
         let sum = |v: &[f64]| self.searchable.iter().map(|&i| v[i]).sum::<f64>();
         let likely = [
@@ -225,7 +226,8 @@ impl PatrolBelief {
     /// observer's circle would have been noticed.
     pub(super) fn advance(&mut self, t: f64, silent: &[bool]) {
         let dt = t - self.updated_s;
-        if !(dt > 0.0) {
+        // Not NaN, and forward only.
+        if dt.is_nan() || dt <= 0.0 {
             return;
         }
         let moving_then = (-self.arrival_rate * (self.updated_s - self.started_s)).exp();
