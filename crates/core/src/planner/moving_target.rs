@@ -7,6 +7,7 @@
 //! detection per second of flight, judged at the time the drone would get there (an
 //! intercept, not a chase).
 
+use super::patrol::{PatrolBelief, PatrolRoute, SILENCE_STEP_S, SILENT_NOTICE};
 use super::{CellRect, Grid, PlanError, boustrophedon, weight_based_plan};
 use super::{Context, EMPTY_ZONE_MISS, ObserverPost, SearchPlanner, Sighting};
 use crate::geo::{Vec2, normalize_bearing_deg};
@@ -543,15 +544,13 @@ impl Belief {
 /// Below this evidence for the hypotheses, the weight-based order takes over.
 const FALLBACK_EVIDENCE: f64 = 0.1;
 
-/// The patrol keeps to its lawn-mower lap unless the belief scores a cell more than
+/// The particle patrol keeps to its lawn-mower lap unless the belief scores a cell more than
 /// 1 / LANE_SHARE times higher.
 const LANE_SHARE: f64 = 0.25;
 
-/// How often the observers' silence is counted, seconds.
-const SILENCE_STEP_S: f64 = 2.0;
-/// The chance an observer notices a survivor in their circle within one step: they look
-/// elsewhere, or the survivor is hidden, the rest of the time.
-const SILENT_NOTICE: f64 = 0.5;
+/// Before its first patrol point the observers have watched for this many silence steps
+/// (they were posted before the drone took off).
+const WATCHED_BEFORE_STEPS: f64 = 2.0;
 
 /// The shortest time between two looks at one cell.
 const MIN_REVISIT_S: f64 = 15.0;
@@ -563,6 +562,20 @@ fn nearest_horizon(horizons: &[f64], t: f64) -> usize {
         .enumerate()
         .min_by(|a, b| (a.1 - t).abs().total_cmp(&(b.1 - t).abs()))
         .map_or(0, |(k, _)| k)
+}
+
+/// How the planner patrols before any report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub(super) enum PatrolMode {
+    /// It does not: the host's lawn-mower patrols.
+    #[default]
+    LawnMower,
+    /// Its particle belief's prior, greedy unless a lane cell scores within 1 / LANE_SHARE
+    /// of the best (`moving-target-patrol`).
+    Particles,
+    /// The belief on the grid per way of moving, flown as lanes over what it has not emptied
+    /// and edge passes (`moving-target-coverage`).
+    Coverage,
 }
 
 /// The planner: picks the cell with the most detection probability per second, at the
@@ -585,21 +598,27 @@ pub(super) struct MovingTargetPlanner {
     observers: Vec<(ObserverPost, bool)>,
     /// When the observers' silence was last counted.
     silence_at_s: f64,
-    /// It patrols by its belief too, before any report (else the lawn-mower patrols).
-    patrols: bool,
-    /// The belief holds only the prior (no report yet): the patrol's.
+    /// How it patrols before any report.
+    patrols: PatrolMode,
+    /// The particle patrol: the belief holds only its prior (no report yet).
     prior_only: bool,
-    /// The patrol's lawn-mower lap (cell indices) and the next in it.
+    /// The particle patrol's lawn-mower lap (cell indices) and the next in it.
     lanes: Vec<usize>,
     lane_next: usize,
-    /// On a lane, the next point is promised one ahead (`peek`), so that the mission passes
-    /// lane points at speed instead of stopping on each.
+    /// The patrol's belief (on the grid, per way of moving) and its route, before any report.
+    patrol_belief: Option<PatrolBelief>,
+    route: PatrolRoute,
+    /// Scratch: which observers are silent, for the patrol's belief.
+    silent: Vec<bool>,
+    /// The patrol's next point is promised one ahead (`peek`), so that the mission passes
+    /// patrol points at speed instead of stopping on each.
     promised: Option<Vec2>,
     /// Scratch: one binned belief per horizon.
     bins: Vec<Vec<f64>>,
 }
 
 impl MovingTargetPlanner {
+    #[cfg(test)]
     pub(super) fn new() -> Self {
         Self::with_params(BeliefParams::default())
     }
@@ -614,19 +633,30 @@ impl MovingTargetPlanner {
             fallback_next: 0,
             observers: Vec::new(),
             silence_at_s: f64::NEG_INFINITY,
-            patrols: false,
+            patrols: PatrolMode::LawnMower,
             prior_only: false,
             lanes: Vec::new(),
             lane_next: 0,
+            patrol_belief: None,
+            route: PatrolRoute::default(),
+            silent: Vec::new(),
             promised: None,
             bins: Vec::new(),
         }
     }
 
-    /// Patrols by its belief before any report: toward where walkers stop, away from the
-    /// silent observers, on a lawn-mower lap where the belief is flat.
+    /// Patrols by its particle belief before any report: toward where walkers stop, away
+    /// from the silent observers, on a lawn-mower lap where the belief is flat.
     pub(super) fn patrolling(mut self) -> Self {
-        self.patrols = true;
+        self.patrols = PatrolMode::Particles;
+        self
+    }
+
+    /// Patrols by its belief on the grid before any report: lawn-mower lanes over what the
+    /// looks and the silent observers have not emptied, and the edge where the walkers'
+    /// arrivals make it richer.
+    pub(super) fn covering(mut self) -> Self {
+        self.patrols = PatrolMode::Coverage;
         self
     }
 
@@ -718,74 +748,8 @@ impl MovingTargetPlanner {
         None
     }
 
-    /// Counts the silent observers' evidence up to `now`, every `SILENCE_STEP_S`.
-    fn hear_silence(&mut self, now: f64) {
-        if now - self.silence_at_s < SILENCE_STEP_S {
-            return;
-        }
-        self.silence_at_s = now;
-        if let Some(belief) = &mut self.belief {
-            belief.silent(&self.observers, now, SILENT_NOTICE);
-        }
-    }
-
-    /// The background's probability in cell `index` at time `t`, per cell of a uniform
-    /// prior: all of it where no look has been, less right after one.
-    fn background(&self, index: usize, t: f64) -> f64 {
-        match self.last_look_s.get(index) {
-            Some(&seen) if seen.is_finite() => {
-                let since = (t - seen).max(0.0);
-                1.0 - self.params.detection_probability
-                    * (-since / self.params.background_recovery_s.max(1.0)).exp()
-            }
-            _ => 1.0,
-        }
-    }
-}
-
-impl SearchPlanner for MovingTargetPlanner {
-    fn begin(&mut self, grid: &Grid, sighting: &Sighting, _ctx: &Context) -> Result<(), PlanError> {
-        if !(sighting.position.is_finite()
-            && sighting.heading_deg.is_finite()
-            && sighting.time_s.is_finite())
-        {
-            return Err(PlanError::invalid("sighting", "must be finite"));
-        }
-        grid.cell_of(sighting.position)?;
-        match &mut self.belief {
-            Some(belief) if !self.prior_only => belief.update(grid, sighting),
-            // The report says far more than the patrol's prior: it starts the belief afresh.
-            _ => self.belief = Some(Belief::from_sighting(grid, sighting, self.params)),
-        }
-        self.prior_only = false;
-        self.promised = None;
-        // Whoever reported has spoken: their silence from now on says nothing.
-        let sigma = sighting
-            .position_sigma_m
-            .filter(|v| v.is_finite() && *v > 0.0)
-            .unwrap_or(self.params.position_sigma_m);
-        for (o, silent) in &mut self.observers {
-            if sighting.position.distance(o.position) <= o.radius_m + 2.0 * sigma {
-                *silent = false;
-            }
-        }
-        // A report is fresh evidence for the hypotheses it seeds.
-        self.evidence = 1.0;
-        self.fallback = weight_based_plan(grid, sighting.position, sighting.heading_deg)?
-            .waypoints
-            .iter()
-            .map(|w| w.position())
-            .collect();
-        self.fallback_next = 0;
-        self.last_look_s
-            .resize(grid.cell_count(), f64::NEG_INFINITY);
-        Ok(())
-    }
-
-    fn patrol(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
-        if !self.patrols {
-            return None;
-        }
+    /// `moving-target-patrol`'s patrol: the particle prior, greedy unless the lane is close.
+    fn patrol_particles(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
         if self.belief.is_none() {
             self.belief = Some(Belief::prior(grid, self.params, ctx.now_s));
             self.prior_only = true;
@@ -826,6 +790,118 @@ impl SearchPlanner for MovingTargetPlanner {
         Some(point)
     }
 
+    /// `moving-target-coverage`'s patrol: the belief on the grid, decided on arrival only.
+    fn patrol_coverage(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
+        self.silent.clear();
+        self.silent
+            .extend(self.observers.iter().map(|(_, silent)| *silent));
+        let belief = self.patrol_belief.get_or_insert_with(|| {
+            let posts: Vec<ObserverPost> = self.observers.iter().map(|(o, _)| *o).collect();
+            let mix = &self.params.mix;
+            let mut b = PatrolBelief::new(
+                grid,
+                [
+                    mix.straight,
+                    mix.to_unknown_goal,
+                    mix.wandering,
+                    mix.stopped,
+                ],
+                self.params.speed_range_mps,
+                self.params.detection_probability,
+                &posts,
+                ctx.now_s,
+            );
+            b.watched_before(&self.silent, WATCHED_BEFORE_STEPS);
+            b
+        });
+        // Decided on arrival only: the point promised last time, and the one after it.
+        belief.advance(ctx.now_s, &self.silent);
+        let point = match self.promised.take() {
+            Some(point) => point,
+            None => grid.center(grid.cell_at_index(self.route.next(grid, belief, ctx.uav)?)),
+        };
+        self.promised = self
+            .route
+            .next(grid, belief, point)
+            .map(|i| grid.center(grid.cell_at_index(i)))
+            .filter(|next| *next != point);
+        Some(point)
+    }
+
+    /// Counts the silent observers' evidence up to `now`, every `SILENCE_STEP_S`.
+    fn hear_silence(&mut self, now: f64) {
+        if now - self.silence_at_s < SILENCE_STEP_S {
+            return;
+        }
+        self.silence_at_s = now;
+        if let Some(belief) = &mut self.belief {
+            belief.silent(&self.observers, now, SILENT_NOTICE);
+        }
+    }
+
+    /// The background's probability in cell `index` at time `t`, per cell of a uniform
+    /// prior: all of it where no look has been, less right after one.
+    fn background(&self, index: usize, t: f64) -> f64 {
+        match self.last_look_s.get(index) {
+            Some(&seen) if seen.is_finite() => {
+                let since = (t - seen).max(0.0);
+                1.0 - self.params.detection_probability
+                    * (-since / self.params.background_recovery_s.max(1.0)).exp()
+            }
+            _ => 1.0,
+        }
+    }
+}
+
+impl SearchPlanner for MovingTargetPlanner {
+    fn begin(&mut self, grid: &Grid, sighting: &Sighting, _ctx: &Context) -> Result<(), PlanError> {
+        if !(sighting.position.is_finite()
+            && sighting.heading_deg.is_finite()
+            && sighting.time_s.is_finite())
+        {
+            return Err(PlanError::invalid("sighting", "must be finite"));
+        }
+        grid.cell_of(sighting.position)?;
+        match &mut self.belief {
+            Some(belief) if !self.prior_only => belief.update(grid, sighting),
+            // The report says far more than the patrol's prior: it starts the belief afresh.
+            _ => self.belief = Some(Belief::from_sighting(grid, sighting, self.params)),
+        }
+        self.prior_only = false;
+        self.patrol_belief = None;
+        self.promised = None;
+        // Whoever reported has spoken: their silence from now on says nothing.
+        let sigma = sighting
+            .position_sigma_m
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .unwrap_or(self.params.position_sigma_m);
+        for (o, silent) in &mut self.observers {
+            if sighting.position.distance(o.position) <= o.radius_m + 2.0 * sigma {
+                *silent = false;
+            }
+        }
+        // A report is fresh evidence for the hypotheses it seeds.
+        self.evidence = 1.0;
+        self.fallback = weight_based_plan(grid, sighting.position, sighting.heading_deg)?
+            .waypoints
+            .iter()
+            .map(|w| w.position())
+            .collect();
+        self.fallback_next = 0;
+        self.last_look_s
+            .resize(grid.cell_count(), f64::NEG_INFINITY);
+        Ok(())
+    }
+
+    fn patrol(&mut self, grid: &Grid, ctx: &Context) -> Option<Vec2> {
+        match self.patrols {
+            PatrolMode::LawnMower => None,
+            PatrolMode::Particles => self.patrol_particles(grid, ctx),
+            PatrolMode::Coverage if self.belief.is_none() => self.patrol_coverage(grid, ctx),
+            PatrolMode::Coverage => None,
+        }
+    }
+
     fn peek(&self) -> Option<Vec2> {
         self.promised
     }
@@ -846,6 +922,11 @@ impl SearchPlanner for MovingTargetPlanner {
     }
 
     fn empty_zone(&mut self, grid: &Grid, centre: Vec2, radius_m: f64, ctx: &Context) {
+        if let Some(patrol) = &mut self.patrol_belief {
+            for index in super::cells_within(grid, centre, radius_m) {
+                patrol.scale(index, EMPTY_ZONE_MISS);
+            }
+        }
         if let Some(belief) = &mut self.belief {
             let held = belief.emptied(centre, radius_m, ctx.now_s, EMPTY_ZONE_MISS);
             self.evidence *= 1.0 - held * (1.0 - EMPTY_ZONE_MISS);
@@ -861,6 +942,10 @@ impl SearchPlanner for MovingTargetPlanner {
     fn looked(&mut self, grid: &Grid, centre: Vec2, ctx: &Context) {
         if let Some(belief) = &mut self.belief {
             self.evidence *= 1.0 - belief.looked(centre, grid.cell_m(), ctx.now_s);
+        }
+        if let (Some(patrol), Some(cell)) = (&mut self.patrol_belief, grid.looked_cell(centre)) {
+            patrol.advance(ctx.now_s, &self.silent);
+            patrol.looked(grid.index(cell));
         }
         if let Some(seen) = grid
             .looked_cell(centre)
@@ -1105,14 +1190,17 @@ mod tests {
     fn on_a_masked_turned_grid_it_targets_only_cells_to_search() {
         use crate::planner::test_grids::{at, masked, target_cell};
         for (name, g) in masked() {
-            for patrols in [false, true] {
+            for patrols in [
+                PatrolMode::LawnMower,
+                PatrolMode::Particles,
+                PatrolMode::Coverage,
+            ] {
                 let mut p = MovingTargetPlanner::with_params(BeliefParams {
                     particles: 500,
                     ..BeliefParams::default()
                 });
-                if patrols {
-                    p = p.patrolling();
-                }
+                p.patrols = patrols;
+                let patrols = patrols != PatrolMode::LawnMower;
                 let mut ctx = Context {
                     now_s: 100.0,
                     uav: at(&g, 0.0, 0.0),
