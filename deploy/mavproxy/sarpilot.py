@@ -238,10 +238,12 @@ class SarpilotModule(mp_module.MPModule):
         if m.get_srcComponent() != SARPILOT_COMPONENT or \
                 self.sar_settings.system not in (0, m.get_srcSystem()):
             return
+        # The drone is known from the first of its messages, whichever comes first: its status
+        # may arrive before its heartbeat, and a command typed after the status must go.
+        if self.sar_settings.system == 0:
+            self.sar_settings.system = m.get_srcSystem()
+            print(f"sarpilot: drone {m.get_srcSystem()} heard")
         if kind == "HEARTBEAT":
-            if self.sar_settings.system == 0:
-                self.sar_settings.system = m.get_srcSystem()
-                print(f"sarpilot: drone {m.get_srcSystem()} heard")
             # A link added after loading (`link add`) decodes our messages too.
             self.teach_master()
         elif kind == "SEARCH_STATUS":
