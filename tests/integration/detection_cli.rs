@@ -3,9 +3,7 @@
 //! `sarpilot fleet router`). Each prints the drone's own answer, a refusal with its reason,
 //! and an unsigned command on a signed fleet changes nothing.
 
-use crate::common::daemon::{
-    Daemon, FleetRouter, Running, SMALL_AREA, VehicleSim, fleet_key_file, wait_for_log,
-};
+use crate::common::daemon::{Daemon, FleetRouter, Running, SMALL_AREA, VehicleSim, wait_for_log};
 use crate::common::detector::Detector;
 use crate::common::{free_tcp_port, free_udp_port, sarpilot};
 use std::time::Duration;
@@ -33,13 +31,7 @@ fn a_detection_is_answered_over_the_radio_and_over_the_fleet_bus() {
             router.endpoint
         ),
     );
-    let key_file = fleet_key_file(&daemon.dir, KEY_HEX);
-    let config = std::fs::read_to_string(&daemon.config).unwrap();
-    std::fs::write(
-        &daemon.config,
-        config.replace("KEYFILE", &key_file.display().to_string()),
-    )
-    .unwrap();
+    let key_file = daemon.with_fleet_key(KEY_HEX);
     let _running = Running(daemon.spawn());
     daemon.wait_for_phase("patrol");
     wait_for_log(&daemon, "fleet link up", 1, Duration::from_secs(30));

@@ -118,7 +118,6 @@ fn logged_at(daemon: &Daemon, text: &str) -> Instant {
 
 #[test]
 fn a_false_alarm_leaves_the_fleet_searching_forgeries_change_nothing_and_survivors_are_shared() {
-    use std::os::unix::fs::PermissionsExt;
     let fleet = format!("fd{}", std::process::id());
     let ports: Vec<u16> = (0..4).map(|_| free_tcp_port()).collect();
     let endpoint = |i: usize| format!("tcp/127.0.0.1:{}", ports[i]);
@@ -145,15 +144,7 @@ fn a_false_alarm_leaves_the_fleet_searching_forgeries_change_nothing_and_survivo
                 connect.join(", ")
             ),
         );
-        let key_file = daemon.dir.join("fleet.key");
-        std::fs::write(&key_file, KEY_HEX).unwrap();
-        std::fs::set_permissions(&key_file, std::fs::Permissions::from_mode(0o600)).unwrap();
-        let text = std::fs::read_to_string(&daemon.config).unwrap();
-        std::fs::write(
-            &daemon.config,
-            text.replace("KEYFILE", &key_file.display().to_string()),
-        )
-        .unwrap();
+        daemon.with_fleet_key(KEY_HEX);
         daemons.push(daemon);
     }
     let key_file = daemons[0].dir.join("fleet.key");

@@ -19,7 +19,6 @@ const KEY_HEX: &str = "5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5
 
 #[test]
 fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
-    use std::os::unix::fs::PermissionsExt;
     let fleet = format!("e2e{}", std::process::id());
     let ports: Vec<u16> = (0..4).map(|_| free_tcp_port()).collect();
     let radio = crate::common::free_udp_port();
@@ -66,15 +65,7 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
                 connect.join(", ")
             ),
         );
-        let key_file = daemon.dir.join("fleet.key");
-        std::fs::write(&key_file, KEY_HEX).unwrap();
-        std::fs::set_permissions(&key_file, std::fs::Permissions::from_mode(0o600)).unwrap();
-        let text = std::fs::read_to_string(&daemon.config).unwrap();
-        std::fs::write(
-            &daemon.config,
-            text.replace("KEYFILE", &key_file.display().to_string()),
-        )
-        .unwrap();
+        daemon.with_fleet_key(KEY_HEX);
         daemons.push(daemon);
     }
     // The ground station listens where the drones connect to (the fourth port). The report

@@ -3,9 +3,7 @@
 //! forged and replayed messages change nothing, and the ground's tools say what is wrong
 //! instead of hanging.
 
-use crate::common::daemon::{
-    Daemon, FleetRouter, Running, SMALL_AREA, VehicleSim, fleet_key_file, wait_for_log,
-};
+use crate::common::daemon::{Daemon, FleetRouter, Running, SMALL_AREA, VehicleSim, wait_for_log};
 use crate::common::{free_tcp_port, near_home, sarpilot};
 use sarpilot::fleet::wire::{Body, Envelope, Sender, WIRE_VERSION, WireReport};
 use sarpilot::geo::LatLon;
@@ -162,13 +160,7 @@ fn forged_and_replayed_messages_change_nothing() {
             router.endpoint
         ),
     );
-    let key_file = fleet_key_file(&daemon.dir, KEY_HEX);
-    let text = std::fs::read_to_string(&daemon.config).unwrap();
-    std::fs::write(
-        &daemon.config,
-        text.replace("KEYFILE", &key_file.display().to_string()),
-    )
-    .unwrap();
+    daemon.with_fleet_key(KEY_HEX);
     // A genuine member's detection, signed, recorded before this flight.
     let inside = near_home(10.0, 10.0);
     let recorded = envelope(&fleet, 2, now_s(), survivor(inside));
@@ -289,13 +281,7 @@ fn a_message_recorded_before_a_restart_is_refused_after_it() {
             router.endpoint
         ),
     );
-    let key_file = fleet_key_file(&daemon.dir, KEY_HEX);
-    let text = std::fs::read_to_string(&daemon.config).unwrap();
-    std::fs::write(
-        &daemon.config,
-        text.replace("KEYFILE", &key_file.display().to_string()),
-    )
-    .unwrap();
+    daemon.with_fleet_key(KEY_HEX);
     let child = Running(daemon.spawn());
     daemon.wait_for_phase("patrol");
     wait_for_log(&daemon, "fleet link up", 1, Duration::from_secs(30));

@@ -105,6 +105,19 @@ impl Daemon {
         (daemon, ground_port)
     }
 
+    /// Writes the fleet's key (mode 0600) into the test's folder and names it where the config
+    /// says `signing_key_file = "KEYFILE"`; returns the key file.
+    pub fn with_fleet_key(&self, key_hex: &str) -> PathBuf {
+        let key_file = fleet_key_file(&self.dir, key_hex);
+        let text = std::fs::read_to_string(&self.config).unwrap();
+        std::fs::write(
+            &self.config,
+            text.replace("KEYFILE", &key_file.display().to_string()),
+        )
+        .unwrap();
+        key_file
+    }
+
     /// Starts `sarpilot run`; its log goes to a file (appended across restarts), which never
     /// fills up and blocks the daemon as an unread pipe would.
     pub fn spawn(&self) -> Child {
