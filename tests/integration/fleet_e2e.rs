@@ -1,13 +1,14 @@
 //! Three daemons, three simulated autopilots and one survivor, as a fleet over Zenoh on
-//! loopback, with a ground station on the fleet bus written in Python (eclipse-zenoh): the
-//! wire format is usable from outside Rust, and what the drones tell each other is read
-//! by an independent client. A report by radio to drone 1 reaches the others, drone 3 is
-//! killed once the search is on, the survivor is still found, no cell is looked at by two drones, and a
-//! report signed with a wrong key is refused and counted. From arming to disarming, the
-//! killed drone's own return included, no two drones in the air come within the keep-out
-//! less than a layer apart.
+//! loopback through `sarpilot fleet router` (the drones and the ground its clients, as at a
+//! ground station), with a ground station on the fleet bus written in Python
+//! (eclipse-zenoh): the wire format is usable from outside Rust, and what the drones tell
+//! each other is read by an independent client. A report by radio to drone 1 reaches the
+//! others, drone 3 is killed once the search is on, the survivor is still found, no cell is
+//! looked at by two drones, and a report signed with a wrong key is refused and counted.
+//! From the first arming to the last disarming, the killed drone's own return included, no
+//! two drones in the air come within the keep-out less than a layer apart.
 
-use crate::common::daemon::{Daemon, Running, VehicleSim};
+use crate::common::daemon::{Daemon, FleetRouter, Running, VehicleSim};
 use crate::common::track::{TrackPoint, read_track};
 use crate::common::{free_tcp_port, near_home};
 use std::collections::{BTreeMap, BTreeSet};
@@ -20,7 +21,8 @@ const KEY_HEX: &str = "5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5a5
 #[test]
 fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
     let fleet = format!("e2e{}", std::process::id());
-    let ports: Vec<u16> = (0..4).map(|_| free_tcp_port()).collect();
+    // Every message goes through the router: a drone hears the others only by it.
+    let router = FleetRouter::start(free_tcp_port());
     let radio = crate::common::free_udp_port();
     // Each autopilot's own flight track, for the separation between them.
     let tracks: Vec<std::path::PathBuf> = (1..=3)
@@ -38,12 +40,6 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
     // of over home for 15 s (75 simulated), more than drone 3's return takes (about 57 simulated from the far corner).
     for (index, sim) in sims.iter().enumerate() {
         let id = index + 1;
-        let connect: Vec<String> = ports
-            .iter()
-            .enumerate()
-            .filter(|&(other, _)| other != index)
-            .map(|(_, port)| format!("\"tcp/127.0.0.1:{port}\""))
-            .collect();
         // Only drone 1 has a radio to the ground: the fleet tells the others.
         let ground = if id == 1 {
             format!("[ground]\nurl = \"udpin:127.0.0.1:{radio}\"\n")
@@ -56,21 +52,20 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
             &format!(
                 "{}\n{ground}\n[virtual_survivor]\nstart_m = [60.0, 70.0]\nheading_deg = 45.0\n\
                  speed_mps = 0.0\ntime_scale = 5.0\n\n[fleet]\nenabled = true\nname = \"{fleet}\"\n\
-                 drone_id = {id}\nlisten = [\"tcp/127.0.0.1:{}\"]\nconnect = [{}]\n\
+                 drone_id = {id}\nmode = \"client\"\nconnect = [\"{}\"]\n\
                  silence_timeout_s = 3.0\nrequire_signing = true\nsigning_key_file = \"KEYFILE\"\n\
                  members = [1, 2, 3]\ntake_off_stagger_s = 2.0\nstatus_interval_s = 0.2\n\
                  silent_return_s = 15.0\n",
                 crate::common::daemon::SMALL_AREA,
-                ports[index],
-                connect.join(", ")
+                router.endpoint
             ),
         );
         daemon.with_fleet_key(KEY_HEX);
         daemons.push(daemon);
     }
-    // The ground station listens where the drones connect to (the fourth port). The report
-    // puts the survivor 57 m south-west of where the drones stand, heading north-east; the
-    // survivor stands 150 m further on, at (60, 70).
+    // The ground station is the router's client too. The report puts the survivor 57 m
+    // south-west of where the drones stand, heading north-east; the survivor stands 150 m
+    // further on, at (60, 70).
     let report = near_home(-40.0, -40.0);
     let mut ground = Running(
         Command::new("python3")
@@ -81,11 +76,12 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
             .args([
                 &fleet,
                 KEY_HEX,
-                &format!("tcp/127.0.0.1:{}", ports[3]),
+                &router.endpoint,
                 &report.lat_deg.to_string(),
                 &report.lon_deg.to_string(),
                 "45",
                 "3",
+                "client",
             ])
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
@@ -220,9 +216,14 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
         );
     }
     drop(ground);
-    // Each daemon set its autopilot's return altitude to its own layer at link-up.
+    // Each daemon set its autopilot's return altitude to its own layer at link-up, a link to
+    // the router and to no peer: the router carried the fleet.
     for (daemon, layer) in daemons.iter().zip([10, 20, 30]) {
         let log = daemon.log();
+        assert!(
+            log.contains("fleet link up: 0 peer(s), 1 router(s)"),
+            "{log}"
+        );
         assert!(
             log.contains(&format!(
                 "return altitude set to this drone's layer, {layer} m (RTL_RETURN_ALT)"
@@ -230,7 +231,21 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
             "{log}"
         );
     }
-    // From arming to landing, the autopilots' tracks (all three share one home): no two
+    // The separation is checked to the last disarming: drone 3's autopilot may still be on
+    // its own return when the others have landed, and a landing is where drones meet.
+    let landed = |track: &[TrackPoint]| {
+        track.iter().any(TrackPoint::airborne)
+            && track.last().is_some_and(|p| !p.armed && !p.airborne())
+    };
+    let deadline = Instant::now() + Duration::from_secs(90);
+    while !tracks.iter().all(|t| landed(&read_track(t))) {
+        assert!(
+            Instant::now() < deadline,
+            "not every autopilot landed and disarmed"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    // From arming to disarming, the autopilots' tracks (all three share one home): no two
     // airborne vehicles within the keep-out horizontally less than a layer apart vertically.
     // Drone 3 counts throughout: once its daemon is killed its autopilot flies its own
     // return, at its layer, and the others keep out of over home until it would be down.
@@ -238,6 +253,8 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
     let tracks: Vec<Vec<TrackPoint>> = tracks_paths.iter().map(|t| read_track(t)).collect();
     let (keep_out_m, same_layer_m) = (15.0, 8.0);
     let mut least_horizontal = f64::INFINITY;
+    // Where the closest approach under a layer apart was, for the figure.
+    let mut closest = String::new();
     let mut least_vertical = f64::INFINITY;
     let mut least_3d = f64::INFINITY;
     let mut pairs = 0;
@@ -253,7 +270,17 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
                 pairs += 1;
                 least_3d = least_3d.min(horizontal.hypot(vertical));
                 if vertical < same_layer_m {
-                    least_horizontal = least_horizontal.min(horizontal);
+                    if horizontal < least_horizontal {
+                        least_horizontal = horizontal;
+                        closest = format!(
+                            "drones {} and {} at {:.1} m and {:.1} m up, {:.1} s after the kill",
+                            a + 1,
+                            b + 1,
+                            p.up_m,
+                            q.up_m,
+                            p.unix_s - killed_unix_s
+                        );
+                    }
                 }
                 if horizontal < keep_out_m {
                     least_vertical = least_vertical.min(vertical);
@@ -275,7 +302,7 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
     }
     assert!(pairs > 100, "the tracks hardly overlap: {pairs} points");
     println!(
-        "separation over {pairs} samples of two drones in the air: closest {least_horizontal:.1} m horizontally while under {same_layer_m} m apart vertically, least {least_vertical:.1} m vertically while within {keep_out_m} m horizontally; least 3-D distance {least_3d:.1} m"
+        "separation over {pairs} samples of two drones in the air: closest {least_horizontal:.1} m horizontally while under {same_layer_m} m apart vertically ({closest}), least {least_vertical:.1} m vertically while within {keep_out_m} m horizontally; least 3-D distance {least_3d:.1} m"
     );
     assert!(
         violations.is_empty(),

@@ -2,7 +2,9 @@
 messages and sends them an observer report, signed as the fleet's key asks, plus one
 signed with a wrong key that every drone must refuse.
 
-Usage: fleet_ground.py FLEET KEY_HEX LISTEN_ENDPOINT LAT LON HEADING DRONES
+Usage: fleet_ground.py FLEET KEY_HEX ENDPOINT LAT LON HEADING DRONES [MODE]
+MODE "peer" (the default) listens on ENDPOINT for the drones; "client" connects to a
+router there (`sarpilot fleet router`), as a ground station on the router's host would.
 Prints one JSON line per message heard ({"key": ..., "message": ...}) and "ready" once
 every drone's status has been heard; sends the reports when a line arrives on stdin, then
 prints "sent"; exits after a drone's survivor, a detection confirmed (or after 120 s).
@@ -18,12 +20,17 @@ import time
 import zenoh
 
 fleet, key_hex, endpoint, lat, lon, heading, drones = sys.argv[1:8]
+mode = sys.argv[8] if len(sys.argv) > 8 else "peer"
 key = bytes.fromhex(key_hex)
 drones = int(drones)
 
+if mode == "client":
+    where = {"connect": {"endpoints": [endpoint]}}
+else:
+    where = {"listen": {"endpoints": [endpoint]}}
 config = zenoh.Config.from_json5(json.dumps({
-    "mode": "peer",
-    "listen": {"endpoints": [endpoint]},
+    "mode": mode,
+    **where,
     "scouting": {"multicast": {"enabled": False}},
 }))
 session = zenoh.open(config)
