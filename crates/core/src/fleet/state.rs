@@ -269,18 +269,27 @@ impl FleetState {
         self.deferred.clear();
     }
 
-    /// The order the drones alive take the search's wedges in. A drone that joins during
-    /// the search is placed by its distance when it is first counted.
+    /// The order the drones alive take the search's wedges in. A drone whose position was
+    /// not known when the report came is placed by its launch point when that is known, and
+    /// otherwise by where it is when it is first counted (one that joins during the search).
+    ///
+    /// Not by where it is then, when its launch point is known: every drone must compute the
+    /// same order, and a report at power-on comes before any status carries a position.
+    /// Each drone first counts the others when it begins to fly the search, at its own
+    /// moment in the staggered take-off, by when those above it have flown towards the
+    /// report: each then put itself behind the others, all of them flew the same wedge and
+    /// nobody the rest (`sarpilot sim --drones 3 --run 10`: never found in 1800 s, against
+    /// 63 s alone). Where each launched from is the same for every drone, and is where each
+    /// stood when the report came.
     fn search_order(&mut self, now: f64) -> Vec<DroneId> {
         let alive = self.alive(now);
         let positions: Vec<(DroneId, Option<Vec2>)> = alive
             .iter()
             .map(|&id| {
-                let at = self
-                    .members
-                    .get(&id)
-                    .and_then(|m| m.status)
-                    .and_then(|s| s.position);
+                let member = self.members.get(&id);
+                let at = member
+                    .and_then(|m| m.home)
+                    .or_else(|| member.and_then(|m| m.status).and_then(|s| s.position));
                 (id, at)
             })
             .collect();
@@ -856,6 +865,93 @@ mod tests {
             .collect();
         assert_eq!(orders[0], vec![1, 2]);
         assert_eq!(orders[0], orders[1]);
+    }
+
+    #[test]
+    fn a_report_at_power_on_is_split_alike_by_drones_that_take_off_in_turn() {
+        // The report comes before any status carries a position; each drone first counts
+        // the others when it begins to fly the search, the drones above it already on their
+        // way to the report. Every cell must still be one drone's, and one drone's only.
+        let g = grid();
+        let report = Vec2::new(150.0, 150.0);
+        let pad = Vec2::new(5.0, 5.0);
+        let towards = |metres: f64| pad + (report - pad) * (metres / report.distance(pad));
+        let at = |position: Vec2, phase: Phase, altitude_m: f64| {
+            FleetNews::Status(MemberStatus {
+                phase,
+                position: Some(position),
+                battery_percent: Some(90.0),
+                altitude_m: Some(altitude_m),
+                target: None,
+                cells_searched: 0,
+                area: None,
+            })
+        };
+        let mut fleets: Vec<FleetState> = (1..=3)
+            .map(|id| FleetState::new(FleetSettings::new(id)))
+            .collect();
+        // Drone 2 has the report first, the others a bus delay later.
+        for (index, when) in [(1, 0.1), (0, 0.3), (2, 0.3)] {
+            fleets[index].begin_search(&g, report, 0.1, pad, when);
+        }
+        // On the pad: every drone hears the others.
+        for (index, fleet) in fleets.iter_mut().enumerate() {
+            for other in (1..=3).filter(|&o| o != index as DroneId + 1) {
+                fleet.hear(
+                    &g,
+                    &message(other, 1.0, at(pad, Phase::Preflight, 0.0)),
+                    1.0,
+                );
+            }
+        }
+        // The top layer (drone 3) first: each drone's first look at the split comes when
+        // it begins its dash, with the others where their latest statuses put them.
+        let mut flies: BTreeMap<Cell, Vec<DroneId>> = BTreeMap::new();
+        let heard: [(usize, f64, [(DroneId, Vec2, Phase, f64); 2]); 3] = [
+            (
+                2,
+                14.0,
+                [
+                    (1, pad, Phase::Preflight, 0.0),
+                    (2, pad, Phase::TakingOff, 10.0),
+                ],
+            ),
+            (
+                1,
+                16.0,
+                [
+                    (1, pad, Phase::Preflight, 0.0),
+                    (3, towards(24.0), Phase::Dash, 29.0),
+                ],
+            ),
+            (
+                0,
+                18.0,
+                [
+                    (2, towards(24.0), Phase::Dash, 19.0),
+                    (3, towards(48.0), Phase::Dash, 29.0),
+                ],
+            ),
+        ];
+        for (index, now, news) in heard {
+            let fleet = &mut fleets[index];
+            for (from, position, phase, altitude) in news {
+                fleet.hear(&g, &message(from, now, at(position, phase, altitude)), now);
+            }
+            for i in 0..g.cell_count() {
+                let cell = g.cell_at_index(i);
+                if fleet.verdict(&g, cell, true, true, now) == Verdict::Fly {
+                    flies.entry(cell).or_default().push(fleet.id());
+                }
+            }
+        }
+        let unowned = g.cell_count() - flies.len();
+        let shared = flies.values().filter(|who| who.len() > 1).count();
+        assert_eq!(
+            (unowned, shared),
+            (0, 0),
+            "cells nobody flies, cells several fly"
+        );
     }
 
     #[test]
