@@ -87,6 +87,37 @@ fn the_ground_sees_the_fleet_reports_to_it_and_a_flood_is_held() {
     );
     assert!(stdout.contains("accepted by drone 4"), "{stdout}");
     assert!(daemon.log().contains("via fleet accepted"));
+    // The table shows where it flies, how high, to what and for whom: the position, the
+    // target and the survivor searched for as points, the altitude, the counts.
+    let points = |row: &str| {
+        row.split_whitespace()
+            .filter(|t| t.split(',').count() == 2 && t.split(',').all(|v| v.parse::<f64>().is_ok()))
+            .count()
+    };
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let (table, row) = loop {
+        let out = sarpilot(&[&["fleet", "status", "--seconds", "1.5"][..], &bus[..]].concat());
+        let table = String::from_utf8_lossy(&out.stdout).to_string();
+        let row = table
+            .lines()
+            .find(|l| l.trim_start().starts_with('4'))
+            .unwrap_or("")
+            .to_string();
+        if points(&row) == 3 {
+            break (table, row);
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no survivor in the table: {table}"
+        );
+    };
+    for column in ["alt", "target", "survivor", "reports", "detections"] {
+        assert!(
+            table.lines().next().unwrap_or("").contains(column),
+            "{table}"
+        );
+    }
+    assert!(row.contains(" m "), "{table}");
     // Out of the area: refused, and the tool says it was not confirmed.
     let far = near_home(5000.0, 0.0);
     let out = sarpilot(

@@ -29,15 +29,32 @@ fn the_router_down_holds_nothing_and_the_fleet_rejoins_when_it_returns() {
              mode = \"client\"\nconnect = [\"tcp/127.0.0.1:{port}\"]\nrequire_signing = false\n"
         ),
     );
+    // systemd's notify socket: READY must not wait for the fleet either.
+    let socket_path = daemon.dir.join("notify.sock");
+    let socket = std::os::unix::net::UnixDatagram::bind(&socket_path).expect("notify socket");
+    socket.set_nonblocking(true).expect("non-blocking");
+    let mut command = daemon.command();
+    command.env("NOTIFY_SOCKET", &socket_path);
     // Power-on with no router: the take-off does not wait for it.
     let started = Instant::now();
-    let mut first = Running(daemon.spawn());
+    let mut first = Running(command.spawn().expect("sarpilot run starts"));
     daemon.wait_for_phase("patrol");
     eprintln!(
         "router down: patrol {:.1} s after start",
         started.elapsed().as_secs_f64()
     );
     wait_for_log(&daemon, "fleet link not up yet", 1, Duration::from_secs(10));
+    let mut buffer = [0u8; 4096];
+    let mut ready = false;
+    while let Ok(n) = socket.recv(&mut buffer) {
+        ready |= String::from_utf8_lossy(&buffer[..n]).contains("READY=1");
+    }
+    assert!(ready, "no READY with the router down:\n{}", daemon.log());
+    assert!(
+        !daemon.log().contains("fleet link up"),
+        "nothing listens on the router's port: {}",
+        daemon.log()
+    );
     let log = daemon.log();
     assert!(
         log.contains("is unsigned"),
@@ -198,8 +215,11 @@ fn forged_and_replayed_messages_change_nothing() {
         put(envelope(&fleet, 99, now_s(), survivor(far)), false).await;
         put(envelope(&fleet, 99, now_s(), Body::Claim(inside)), false).await;
         put(envelope(&fleet, 99, now_s(), Body::Looked(inside)), false).await;
-        // Signed, but not a member.
+        // Signed with the fleet's key, but not a member: a detection, a claim and a look,
+        // each refused before it is read.
         put(envelope(&fleet, 99, now_s(), survivor(inside)), true).await;
+        put(envelope(&fleet, 99, now_s(), Body::Claim(inside)), true).await;
+        put(envelope(&fleet, 99, now_s(), Body::Looked(inside)), true).await;
         // A member, signed, 16 km outside the area.
         put(envelope(&fleet, 2, now_s(), survivor(far)), true).await;
         // The member's detection from before this flight, replayed.
@@ -214,7 +234,7 @@ fn forged_and_replayed_messages_change_nothing() {
     wait_for_log(
         &daemon,
         "drone 99 is not a member",
-        1,
+        3,
         Duration::from_secs(10),
     );
     wait_for_log(
