@@ -1007,6 +1007,30 @@ mod tests {
         assert_eq!(owned, g.cell_count());
     }
 
+    #[test]
+    fn drones_waiting_for_their_take_off_or_climbing_keep_their_share_of_the_patrol() {
+        // Counted from their preflight: the drone in the air does not take everything while
+        // the others wait for their slot in the stagger (it flew to the same corner cell as
+        // them, together, when they were not counted).
+        let g = grid();
+        let mut fleet = FleetState::new(FleetSettings::new(1));
+        fleet.hear(
+            &g,
+            &message(2, 0.0, status(Vec2::ZERO, Phase::Preflight)),
+            0.0,
+        );
+        fleet.hear(
+            &g,
+            &message(3, 0.0, status(Vec2::ZERO, Phase::TakingOff)),
+            0.0,
+        );
+        assert_eq!(fleet.alive(0.5), vec![1, 2, 3]);
+        let owned = (0..g.cell_count())
+            .filter(|&i| fleet.verdict(&g, g.cell_at_index(i), false, true, 0.5) == Verdict::Fly)
+            .count();
+        assert!((120..=140).contains(&owned), "{owned}");
+    }
+
     fn status_over(at: Vec2, area: u64) -> FleetNews {
         let FleetNews::Status(s) = status(at, Phase::Patrol) else {
             unreachable!("status() makes a status")
