@@ -237,10 +237,23 @@ fn a_drone_whose_fleet_cannot_open_searches_alone() {
              listen = [\"tcp/127.0.0.1:{port}\"]\nrequire_signing = false\n"
         ),
     );
-    let log = daemon.run(Duration::from_secs(90));
-    assert!(log.contains("fleet unavailable, searching alone"), "{log}");
-    assert!(log.contains("survivor found"), "{log}");
+    let mut child = daemon.spawn();
+    crate::common::daemon::wait_for_log(
+        &daemon,
+        "fleet unavailable, searching alone",
+        1,
+        Duration::from_secs(30),
+    );
+    // The port freed, the open is retried and the fleet comes up in the same flight.
     drop(taken);
+    crate::common::daemon::wait_for_log(&daemon, "open, listening on", 1, Duration::from_secs(30));
+    assert!(
+        crate::common::daemon::wait_with_timeout(&mut child, Duration::from_secs(90)),
+        "did not land:\n{}",
+        daemon.log()
+    );
+    let log = daemon.log();
+    assert!(log.contains("survivor found"), "{log}");
 }
 
 #[test]
