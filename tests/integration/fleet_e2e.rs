@@ -269,18 +269,16 @@ fn three_drones_share_a_report_lose_one_and_still_find_the_survivor() {
                 let vertical = (p.up_m - q.up_m).abs();
                 pairs += 1;
                 least_3d = least_3d.min(horizontal.hypot(vertical));
-                if vertical < same_layer_m {
-                    if horizontal < least_horizontal {
-                        least_horizontal = horizontal;
-                        closest = format!(
-                            "drones {} and {} at {:.1} m and {:.1} m up, {:.1} s after the kill",
-                            a + 1,
-                            b + 1,
-                            p.up_m,
-                            q.up_m,
-                            p.unix_s - killed_unix_s
-                        );
-                    }
+                if vertical < same_layer_m && horizontal < least_horizontal {
+                    least_horizontal = horizontal;
+                    closest = format!(
+                        "drones {} and {} at {:.1} m and {:.1} m up, {:.1} s after the kill",
+                        a + 1,
+                        b + 1,
+                        p.up_m,
+                        q.up_m,
+                        p.unix_s - killed_unix_s
+                    );
                 }
                 if horizontal < keep_out_m {
                     least_vertical = least_vertical.min(vertical);

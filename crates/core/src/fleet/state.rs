@@ -907,7 +907,9 @@ mod tests {
         // The top layer (drone 3) first: each drone's first look at the split comes when
         // it begins its dash, with the others where their latest statuses put them.
         let mut flies: BTreeMap<Cell, Vec<DroneId>> = BTreeMap::new();
-        let heard: [(usize, f64, [(DroneId, Vec2, Phase, f64); 2]); 3] = [
+        // Who, where, in what phase, how high.
+        type Heard = (DroneId, Vec2, Phase, f64);
+        let heard: [(usize, f64, [Heard; 2]); 3] = [
             (
                 2,
                 14.0,
