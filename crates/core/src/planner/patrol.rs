@@ -7,7 +7,7 @@
 //! patrol). Every empty look and every silent observer lowers the maps where they look, and
 //! with them the weight of the ways of moving that put the survivor there; the patrol flies
 //! lawn-mower lanes over the cells the belief has not emptied, and a pass along the edge
-//! when the walkers' arrivals make it markedly richer than the rest.
+//! when the walkers who arrived there since it was last flown make it richer than the lanes.
 
 use super::{CellRect, Grid, ObserverPost, boustrophedon};
 use crate::geo::Vec2;
@@ -20,12 +20,6 @@ pub(super) const SILENT_NOTICE: f64 = 0.5;
 /// A lane cell holding less than this share of the richest of the area's inner cells has been
 /// emptied (looked at, or watched by a silent observer): the lanes pass it by.
 const SKIP_SHARE: f64 = 0.5;
-/// A pass along the edge starts when the edge's cells hold this many times the inner cells'
-/// mean: it costs the flight to the edge and back, so it has to be worth more than the lane.
-const RING_FACTOR: f64 = 2.0;
-/// Within this many cells of the edge the drone turns onto an edge pass; farther, only for a
-/// twice richer edge.
-const RING_REACH_CELLS: f64 = 2.5;
 
 /// The ways of moving, in the order of [`super::MotionMix`].
 const EDGE: usize = 0;
@@ -190,6 +184,13 @@ impl PatrolBelief {
             &mut self.wander,
             &mut self.stranded,
         ])
+    }
+
+    /// The part of [`mass`](Self::mass) in cell `i` that arrived there: the walkers and
+    /// wanderers stopped at the edge.
+    pub(super) fn arrived_mass(&self, i: usize) -> f64 {
+        self.prior[EDGE] * self.arrived.get(i).copied().unwrap_or(0.0)
+            + self.prior[WANDER] * self.wander_arrived.get(i).copied().unwrap_or(0.0)
     }
 
     /// The chance the survivor is in cell `i`, up to a common factor.
@@ -368,6 +369,46 @@ fn chain(grid: &Grid, cells: impl Iterator<Item = usize>) -> Vec<usize> {
     out
 }
 
+/// The lawn-mower's lanes over the cells off the edge (the edge is the edge passes' to fly),
+/// each lane from the end nearest where the last one ended, the first from the end nearest
+/// `from`. Dropping the edge cells from the lawn-mower's own lanes instead would leave its
+/// first lane (all edge) out and start the lap at the far end of the second: the drone
+/// crossed the whole area before its first look, and the cells near the take-off, where
+/// walkers who start close are, were looked at last.
+fn inner_lanes(grid: &Grid, belief: &PatrolBelief, from: Vec2) -> Vec<usize> {
+    let along_x = grid.cols() >= grid.rows();
+    let mut lanes: Vec<Vec<usize>> = Vec::new();
+    let mut lane_of = None;
+    for cell in boustrophedon(grid, CellRect::whole(grid), from) {
+        let lane = if along_x { cell.row } else { cell.col };
+        if lane_of != Some(lane) {
+            lanes.push(Vec::new());
+            lane_of = Some(lane);
+        }
+        let i = grid.index(cell);
+        if (!belief.is_ring[i] || belief.inner.is_empty())
+            && let Some(l) = lanes.last_mut()
+        {
+            l.push(i);
+        }
+    }
+    let centre = |i: usize| grid.center(grid.cell_at_index(i));
+    let mut at = from;
+    let mut out = Vec::with_capacity(belief.searchable.len());
+    for mut lane in lanes.into_iter().filter(|l| !l.is_empty()) {
+        if let (Some(&first), Some(&last)) = (lane.first(), lane.last())
+            && centre(last).distance(at) < centre(first).distance(at)
+        {
+            lane.reverse();
+        }
+        if let Some(&last) = lane.last() {
+            at = centre(last);
+        }
+        out.extend(lane);
+    }
+    out
+}
+
 /// The patrol's route, decided a point at a time from the belief: lawn-mower lanes over the
 /// cells the belief has not emptied, and a pass along the edge when it is markedly richer.
 #[derive(Debug, Clone, Default)]
@@ -393,9 +434,10 @@ impl PatrolRoute {
         };
         let skip_below = SKIP_SHARE * cells.iter().map(|&i| belief.mass(i)).fold(0.0, f64::max);
         let lane = self.lane_candidate(grid, belief, from, skip_below);
-        // What the lanes would look at next: the edge is worth a pass only when richer.
-        let reference = lane.map_or(inner_mean, |i| belief.mass(i)).max(1e-300);
-        if self.edge_next >= self.edge_pass.len() && !belief.ring.is_empty() {
+        if self.edge_next >= self.edge_pass.len()
+            && !belief.ring.is_empty()
+            && !belief.inner.is_empty()
+        {
             let (nearest, distance) = belief
                 .ring
                 .iter()
@@ -403,9 +445,29 @@ impl PatrolRoute {
                 .map(|(k, &i)| (k, grid.center(grid.cell_at_index(i)).distance(from)))
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .unwrap_or((0, 0.0));
-            let near = distance <= RING_REACH_CELLS * grid.cell_m();
-            let factor = if near { RING_FACTOR } else { 2.0 * RING_FACTOR };
-            if belief.mean_of(&belief.ring) > factor * reference {
+            // What a pass would find per cell flown (the flight to the edge counted) against
+            // what the lanes would find over as many cells, from what the belief says of the
+            // edge now: a pass flown lately left a tenth of what it looked at, so an empty
+            // pass is flown again only once the arrivals since make up for it, and where the
+            // looks and the silence have made walkers unlikely (stranded survivors) they never
+            // do. The arrivals (walkers stopped at the edge) and the rest of the edge's mass
+            // (those who happen to be in its cells, as in any other) are weighed apart: the
+            // rest keeps as well as the lanes' mass does, and counted with the arrivals it
+            // flew the edge as soon as the first few arrived, emptied it too early for the
+            // many who came later, and cost a second pass. The fixed factor over the lanes'
+            // next cell this replaces flew the edge once early and never again: the slow
+            // walkers, who arrive all flight long, were missed.
+            let pass_cells = belief.ring.len() as f64 + distance / grid.cell_m();
+            let (arrived, held) = belief.ring.iter().fold((0.0, 0.0), |(a, h), &i| {
+                let arrived = belief.arrived_mass(i);
+                (a + arrived, h + belief.mass(i) - arrived)
+            });
+            let (arrived_rate, held_rate) = (arrived / pass_cells, held / pass_cells);
+            let lane_rate = self
+                .lanes_ahead(belief, skip_below, belief.ring.len())
+                .or(lane.map(|i| belief.mass(i)))
+                .unwrap_or(inner_mean);
+            if arrived_rate > lane_rate || held_rate > lane_rate {
                 // Around the edge from its nearest cell, then the lanes again from wherever
                 // the pass ends.
                 self.edge_pass = belief.ring[nearest..]
@@ -418,8 +480,8 @@ impl PatrolRoute {
         }
         while let Some(&i) = self.edge_pass.get(self.edge_next) {
             self.edge_next += 1;
-            // Only the edge cells still rich: the rest are the lanes' to fly.
-            if belief.mass(i) > RING_FACTOR * reference {
+            // Only the edge cells not emptied: the pass flies past the rest.
+            if belief.mass(i) >= skip_below {
                 if self.edge_next >= self.edge_pass.len() {
                     self.lanes.clear();
                 }
@@ -445,6 +507,19 @@ impl PatrolRoute {
         })
     }
 
+    /// The mean mass of the lanes' next `n` cells not emptied, in this lap.
+    fn lanes_ahead(&self, belief: &PatrolBelief, skip_below: f64, n: usize) -> Option<f64> {
+        let (sum, count) = self
+            .lanes
+            .iter()
+            .skip(self.lane_next)
+            .map(|&i| belief.mass(i))
+            .filter(|&m| m >= skip_below)
+            .take(n)
+            .fold((0.0, 0usize), |(s, k), m| (s + m, k + 1));
+        (count > 0).then(|| sum / count as f64)
+    }
+
     /// The lanes' next cell not emptied (left as the next), from a new lap when this one is
     /// flown.
     fn lane_candidate(
@@ -466,9 +541,7 @@ impl PatrolRoute {
             }
             // A new lap from the corner nearest the drone: what is still unlooked, lane by
             // lane.
-            self.lanes = boustrophedon(grid, CellRect::whole(grid), from)
-                .map(|cell| grid.index(cell))
-                .collect();
+            self.lanes = inner_lanes(grid, belief, from);
             self.lane_next = 0;
         }
         None
@@ -558,10 +631,7 @@ mod tests {
         let mut b = belief([0.0, 0.0, 0.0, 1.0]);
         let mut route = PatrolRoute::default();
         let start = Vec2::new(0.0, 600.0);
-        let lanes: Vec<usize> = boustrophedon(&g, CellRect::whole(&g), start)
-            .map(|c| g.index(c))
-            .filter(|&i| !b.is_ring[i])
-            .collect();
+        let inner = b.inner.len();
         let mut at = start;
         let mut flown = Vec::new();
         for _ in 0..g.searchable_count() {
@@ -570,13 +640,101 @@ mod tests {
             at = g.center(g.cell_at_index(i));
             flown.push(i);
         }
-        // The inside lane by lane, as the lawn-mower flies it, then the edge.
-        assert_eq!(flown[..lanes.len()], lanes[..]);
-        assert!(flown[lanes.len()..].iter().all(|&i| b.is_ring[i]));
+        // The inside lane by lane from the inner cell nearest the take-off, every step to a
+        // neighbour (each lane back the other way), then the edge.
+        let first = g.cell_at_index(flown[0]);
+        assert_eq!((first.col, first.row), (1, g.rows() - 2));
+        for pair in flown[..inner].windows(2) {
+            let (a, c) = (g.cell_at_index(pair[0]), g.cell_at_index(pair[1]));
+            assert_eq!(
+                a.col.abs_diff(c.col) + a.row.abs_diff(c.row),
+                1,
+                "{a:?} {c:?}"
+            );
+        }
+        assert!(flown[..inner].iter().all(|&i| !b.is_ring[i]));
+        assert!(flown[inner..].iter().all(|&i| b.is_ring[i]));
         let mut once = flown.clone();
         once.sort_unstable();
         once.dedup();
         assert_eq!(once.len(), g.searchable_count());
+    }
+
+    /// Flies the route from `at` until it leaves the edge, the looks all empty; the cells flown.
+    fn fly_edge_pass(g: &Grid, b: &mut PatrolBelief, route: &mut PatrolRoute, at: &mut Vec2) {
+        loop {
+            let i = route.next(g, b, *at).unwrap();
+            if !b.is_ring[i] {
+                // Not flown: the test asks again.
+                *route = PatrolRoute::default();
+                return;
+            }
+            b.looked(i);
+            *at = g.center(g.cell_at_index(i));
+        }
+    }
+
+    #[test]
+    fn an_empty_edge_pass_is_flown_again_only_once_the_arrivals_since_make_up_for_it() {
+        let g = grid();
+        let mut b = belief([0.35, 0.2, 0.3, 0.15]);
+        let mut at = Vec2::new(9.0, 300.0);
+        b.advance(400.0, &[]);
+        let ring_arrived = |b: &PatrolBelief| -> f64 {
+            b.ring.iter().map(|&i| b.arrived_mass(i)).sum::<f64>() / b.ring.len() as f64
+        };
+        let before = ring_arrived(&b);
+        let edge_before = b.motion_shares()[EDGE];
+        // The walkers have arrived: an edge pass, all of it empty.
+        let mut route = PatrolRoute::default();
+        assert!(b.is_ring[route.next(&g, &b, at).unwrap()]);
+        route = PatrolRoute::default();
+        fly_edge_pass(&g, &mut b, &mut route, &mut at);
+        // The belief learnt it: fewer walkers to the edge, what arrived is a tenth.
+        assert!(b.motion_shares()[EDGE] < 0.6 * edge_before);
+        assert!(ring_arrived(&b) < 0.2 * before);
+        // So the lanes, not the edge again, while the arrivals since are few.
+        for _ in 0..100 {
+            let i = route.next(&g, &b, at).unwrap();
+            assert!(!b.is_ring[i], "the edge again at {i}");
+            b.looked(i);
+            at = g.center(g.cell_at_index(i));
+        }
+        // The walkers still on their way arrive: the edge again, as soon as what arrived
+        // there is about what the lanes would find, not twice as much.
+        let mut back = None;
+        for t in (1..=120).map(|k| 400.0 + 10.0 * f64::from(k)) {
+            b.advance(t, &[]);
+            let richest_inside = b.inner.iter().map(|&i| b.mass(i)).fold(0.0, f64::max);
+            let i = route.next(&g, &b, at).unwrap();
+            if b.is_ring[i] {
+                back = Some(ring_arrived(&b) / richest_inside);
+                break;
+            }
+            b.looked(i);
+            at = g.center(g.cell_at_index(i));
+        }
+        let ratio = back.expect("never back to the edge");
+        assert!((1.0..1.3).contains(&ratio), "{ratio}");
+    }
+
+    #[test]
+    fn a_stranded_belief_flies_the_edge_once_and_the_lanes_in_between() {
+        // Walkers ruled out (the edge flown empty, again and again): stranded survivors do
+        // not gather at the edge, and it is flown only as the lap's cells are.
+        let g = grid();
+        let mut b = belief([0.0, 0.0, 0.0, 1.0]);
+        b.advance(600.0, &[]);
+        let mut route = PatrolRoute::default();
+        let mut at = Vec2::new(0.0, 600.0);
+        let mut ring_looks = 0;
+        for _ in 0..g.searchable_count() {
+            let i = route.next(&g, &b, at).unwrap();
+            ring_looks += usize::from(b.is_ring[i]);
+            b.looked(i);
+            at = g.center(g.cell_at_index(i));
+        }
+        assert_eq!(ring_looks, b.ring.len());
     }
 
     #[test]
