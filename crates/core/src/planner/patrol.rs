@@ -410,7 +410,7 @@ fn inner_lanes(grid: &Grid, belief: &PatrolBelief, from: Vec2) -> Vec<usize> {
 }
 
 /// The patrol's route, decided a point at a time from the belief: lawn-mower lanes over the
-/// cells the belief has not emptied, and a pass along the edge when it is markedly richer.
+/// cells the belief has not emptied, and a pass along the edge when it is richer than them.
 #[derive(Debug, Clone, Default)]
 pub(super) struct PatrolRoute {
     lanes: Vec<usize>,
@@ -660,7 +660,8 @@ mod tests {
         assert_eq!(once.len(), g.searchable_count());
     }
 
-    /// Flies the route from `at` until it leaves the edge, the looks all empty; the cells flown.
+    /// Flies the route from `at` until it leaves the edge, the looks all empty, and starts the
+    /// route afresh (the cell off the edge it gave is not flown).
     fn fly_edge_pass(g: &Grid, b: &mut PatrolBelief, route: &mut PatrolRoute, at: &mut Vec2) {
         loop {
             let i = route.next(g, b, *at).unwrap();
@@ -720,8 +721,8 @@ mod tests {
 
     #[test]
     fn a_stranded_belief_flies_the_edge_once_and_the_lanes_in_between() {
-        // Walkers ruled out (the edge flown empty, again and again): stranded survivors do
-        // not gather at the edge, and it is flown only as the lap's cells are.
+        // Stranded only: nobody arrives at the edge, so it holds what any cell holds and is
+        // flown once, as the lap's cells are.
         let g = grid();
         let mut b = belief([0.0, 0.0, 0.0, 1.0]);
         b.advance(600.0, &[]);
