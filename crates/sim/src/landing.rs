@@ -125,6 +125,9 @@ mod tests {
         /// The least vertical distance of two drones in the air less than the horizontal
         /// separation apart; the rule asks for at least the vertical separation.
         least_vertical_m: Option<f64>,
+        /// Drones whose daemon has died: their autopilot flies on alone (its take-off, its
+        /// failsafe's hold and return), they say and hear nothing.
+        dead: Vec<bool>,
     }
 
     impl Fleet {
@@ -150,6 +153,7 @@ mod tests {
                 dt,
                 view_every: ((VIEW_EVERY_S / dt).round() as u64).max(1),
                 least_vertical_m: None,
+                dead: vec![false; drones],
             }
         }
 
@@ -177,9 +181,16 @@ mod tests {
                 self.step += 1;
                 let now = self.now();
                 for (to, message) in self.bus.due(now) {
-                    self.pairs[to].fleet_message(message, now);
+                    if !self.dead[to] {
+                        self.pairs[to].fleet_message(message, now);
+                    }
                 }
                 for (index, pair) in self.pairs.iter_mut().enumerate() {
+                    if self.dead[index] {
+                        // No setpoint, no mission: the autopilot on its own.
+                        pair.vehicle.step(self.dt, now);
+                        continue;
+                    }
                     if !flying[index] {
                         continue;
                     }
@@ -217,6 +228,46 @@ mod tests {
                 "two drones within {HORIZONTAL_SEPARATION_M} m horizontally came to {:?} m vertically",
                 self.least_vertical_m
             );
+        }
+    }
+
+    impl Fleet {
+        /// Every drone on the ground and disarmed, the dead ones too.
+        fn all_down(&self) -> bool {
+            self.pairs.iter().all(down)
+        }
+
+        /// The rest of the flight after a death: the others search on for `search_s`, are
+        /// called home and land in turn; the dead drone's autopilot brings it down by itself
+        /// (its failsafe's return, or the battery's landing once the others are down).
+        fn fly_to_the_end(&mut self, search_s: f64) {
+            let all = vec![true; self.pairs.len()];
+            self.until(&all, search_s, |_| false);
+            let now = self.now();
+            for index in 0..self.pairs.len() {
+                if !self.dead[index] && flying(&self.pairs[index]) {
+                    self.pairs[index].set_detour(None);
+                    self.pairs[index].operator(OperatorCommand::Abort, now);
+                }
+            }
+            let dead = self.dead.clone();
+            let live_down = |p: &[Pair]| p.iter().zip(&dead).all(|(p, &d)| d || down(p));
+            assert!(
+                self.until(&all, LANDING_LIMIT_S, live_down),
+                "the live drones landed"
+            );
+            // A PX4 whose daemon died before its hand-over finished its take-off and loiters
+            // there (AUTO.LOITER has no companion-loss failsafe): its battery lands it.
+            for (pair, &dead) in self.pairs.iter_mut().zip(&self.dead) {
+                if dead && pair.in_air() {
+                    pair.vehicle.params.endurance_s = 1.0;
+                }
+            }
+            assert!(
+                self.until(&all, LANDING_LIMIT_S, |p| p.iter().all(down)),
+                "every drone landed"
+            );
+            assert!(self.all_down());
         }
     }
 
@@ -317,5 +368,51 @@ mod tests {
             "drone 1 left the ground while drone 2 was still landing"
         );
         fleet.assert_kept_apart();
+    }
+
+    /// Four drones from one launch point; the top one's daemon dies once `when` says so, and
+    /// its autopilot flies on alone. Returns the fleet flown to the end.
+    fn a_death_in_the_launch(when: impl Fn(&Pair) -> bool) -> Fleet {
+        let mut fleet = Fleet::new(4, |_| {});
+        let all = [true; 4];
+        for pair in &mut fleet.pairs {
+            pair.start(0.0);
+        }
+        assert!(
+            fleet.until(&all, 120.0, |p| when(&p[3])),
+            "the moment of the death came"
+        );
+        fleet.dead[3] = true;
+        fleet.fly_to_the_end(60.0);
+        fleet.assert_kept_apart();
+        assert!(
+            fleet.least_vertical_m.is_some(),
+            "they were over the pad together"
+        );
+        fleet
+    }
+
+    #[test]
+    fn a_drone_dead_at_the_end_of_its_climb_is_never_within_a_layer_of_the_one_below() {
+        // The end-to-end test's case: killed the moment its climb ends (its status first says
+        // it flies on), the top drone is held by its autopilot's failsafe where it was, then
+        // returns and comes down over the pad; drone 3 climbs beneath it meanwhile.
+        a_death_in_the_launch(|top| {
+            top.mission.phase() != Phase::TakingOff
+                && top.mission.phase() != Phase::Preflight
+                && top.in_air()
+        });
+    }
+
+    #[test]
+    fn a_drone_dead_mid_climb_over_the_pad_is_never_within_a_layer_of_the_one_below() {
+        // Killed half-way up: its autopilot's take-off goes on without the daemon.
+        a_death_in_the_launch(|top| climbing(top) && top.altitude_m() >= 20.0);
+    }
+
+    #[test]
+    fn a_drone_dead_just_before_its_hand_over_is_never_within_a_layer_of_the_one_below() {
+        // Killed as the climb is taken for done (the hold streams, the hand-over is asked).
+        a_death_in_the_launch(|top| climbing(top) && top.altitude_m() >= 35.0);
     }
 }

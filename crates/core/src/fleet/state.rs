@@ -41,6 +41,9 @@ const RETURN_TIME_FACTOR: f64 = 1.5;
 const LANDING_DELAY_S: f64 = 5.0;
 /// A member that has missed this many statuses in a row may be on its autopilot's return.
 const MISSED_STATUSES: f64 = 3.0;
+/// A column coming down is kept out of this many keep-outs wide (a step out of it goes to
+/// 1.5).
+const COLUMN_MARGIN: f64 = 1.25;
 
 /// The search being split: its survivor cell, when the report was made, and each drone's
 /// distance from the report when it came (the order stays put while the drones move).
@@ -551,9 +554,19 @@ impl FleetState {
                 continue;
             }
             let Some(at) = s.position else { continue };
+            let descending = matches!(s.phase, Phase::Landing | Phase::Returning);
+            // A column coming down is kept out of with a margin: a silent member's is where
+            // its autopilot brings it down, known to within its position hold, and a drone
+            // holding at the keep-out's edge drifts a little into it (at the bare keep-out
+            // one held 14.9 m from a dead drone's descent).
+            let column = if descending {
+                COLUMN_MARGIN * radius
+            } else {
+                radius
+            };
             // Inside the keep-out of one coming down (an arrival that could not stop in
             // time, a silent member's return): out of it, straight away from it.
-            if matches!(s.phase, Phase::Landing | Phase::Returning) && at.distance(me) < radius {
+            if descending && at.distance(me) < column {
                 let away = me - at;
                 let side = if away.length() > 1e-6 {
                     away * (1.0 / away.length())
@@ -583,7 +596,7 @@ impl FleetState {
                     to: on_leg + side * (1.5 * radius),
                 };
             }
-            if hold.is_none() && leg_enters(me, target, at, radius) {
+            if hold.is_none() && leg_enters(me, target, at, column) {
                 hold = Some(id);
             }
         }
@@ -651,7 +664,8 @@ impl FleetState {
     /// a take-off only once it has begun), nor while one on its way home by setpoints will
     /// arrive here, nor while one is in the air here below this drone's layer (the climb
     /// would pass through it). The wait ends when it has landed or moved on. Another
-    /// drone still climbing is left to the stagger, which has the layers above climb first.
+    /// drone climbing from here is waited for if it is of a lower layer, or of a higher one
+    /// still less than a layer spacing up ([`FleetState::climb_in_the_way`]).
     pub fn take_off_turn(&self, me: Vec2, altitude_m: f64, now: f64) -> LandingTurn {
         let near = 2.0 * self.settings.keep_out_m;
         // Landing here and not yet disarmed, however low: the last metre is flown too.
@@ -663,11 +677,17 @@ impl FleetState {
             if landing_here && now - m.heard_at <= timeout {
                 return LandingTurn::Wait { after: id };
             }
+            if now - m.heard_at <= timeout
+                && m.status.is_some_and(|s| self.climb_in_the_way(id, &s, me))
+            {
+                return LandingTurn::Wait { after: id };
+            }
         }
         for (id, s) in self.airborne_others(now) {
             let (Some(at), Some(theirs)) = (s.position, s.altitude_m) else {
                 continue;
             };
+            // Climbs are the rule above's (a silent one is taken for a return here).
             if s.phase == Phase::TakingOff {
                 continue;
             }
@@ -687,6 +707,48 @@ impl FleetState {
             }
         }
         LandingTurn::Land
+    }
+
+    /// Whether `s`, member `id`'s status, is a take-off from near `me` that a take-off from
+    /// `me` must wait for. Layers go by id (the rank among the members, or the id less one),
+    /// so both drones know which climbs higher:
+    /// - one of a lower layer stops at its layer, in this drone's climb: wait until it has
+    ///   climbed and moved away (then the rule for drones over the pad takes it);
+    /// - one of a higher layer climbs on to its layer, at least a layer above this drone's,
+    ///   by its autopilot's own take-off even if its daemon dies, and hands over only there
+    ///   (`climb_done_m`): climbing as fast, this drone stays as far below it as it was when
+    ///   it left, so it leaves once that one is a layer spacing up (by its last status: it is
+    ///   higher by now). The stagger has it higher than that already; two drones released
+    ///   from one hold at once would otherwise climb together.
+    fn climb_in_the_way(&self, id: DroneId, s: &MemberStatus, me: Vec2) -> bool {
+        let near = 2.0 * self.settings.keep_out_m;
+        let here = s.position.is_some_and(|p| p.distance(me) <= near);
+        let low = s
+            .altitude_m
+            .is_none_or(|a| a < self.settings.layer_spacing_m);
+        s.phase == Phase::TakingOff && here && (id < self.id() || low)
+    }
+
+    /// How long a take-off held at `me` waits once the hold ends: the stagger again, behind
+    /// each drone of a higher layer (a higher id) waiting on the ground near here, whose own
+    /// hold ended at the same moment. Without it the drones held together all left together.
+    pub fn restagger_s(&self, me: Vec2, now: f64) -> f64 {
+        let near = 2.0 * self.settings.keep_out_m;
+        let timeout = self.settings.silence_timeout_s;
+        let above = self
+            .members
+            .iter()
+            .filter(|&(&id, m)| {
+                id > self.id()
+                    && now - m.heard_at <= timeout
+                    && m.status.is_some_and(|s| {
+                        matches!(s.phase, Phase::Preflight | Phase::WaitingForVehicle)
+                            && s.position.is_some_and(|p| p.distance(me) <= near)
+                    })
+            })
+            .count();
+        // A count of members: far below f64's exact integers.
+        above as f64 * self.settings.take_off_stagger_s
     }
 }
 
@@ -1400,6 +1462,141 @@ mod tests {
         assert_eq!(
             fleet.landing_turn(Vec2::ZERO, 20.0, 0.5),
             LandingTurn::Wait { after: 1 }
+        );
+    }
+
+    #[test]
+    fn a_take_off_waits_for_a_climb_below_it_and_for_one_above_until_a_layer_up() {
+        let g = grid();
+        let home = Vec2::ZERO;
+        let beside = Vec2::new(5.0, 0.0);
+        // Drone 2 (layer 1 of 3: 20 m) on the ground at home, its slot come.
+        let turn = |id: DroneId, altitude_m: f64, phase: Phase| {
+            let mut fleet = FleetState::new(FleetSettings::new(2));
+            fleet.hear(
+                &g,
+                &message(id, 0.0, flying(beside, altitude_m, None, phase)),
+                0.0,
+            );
+            fleet.take_off_turn(home, 20.0, 0.5)
+        };
+        // Drone 3 climbs to the layer above: on the ground still, or less than a layer
+        // spacing up, drone 2 would climb with it; 10 m up, it climbs on above drone 2.
+        assert_eq!(
+            turn(3, 0.0, Phase::TakingOff),
+            LandingTurn::Wait { after: 3 }
+        );
+        assert_eq!(
+            turn(3, 6.0, Phase::TakingOff),
+            LandingTurn::Wait { after: 3 }
+        );
+        assert_eq!(turn(3, 10.0, Phase::TakingOff), LandingTurn::Land);
+        // Drone 1 climbs to the layer below: it stops in drone 2's climb, however high.
+        assert_eq!(
+            turn(1, 0.0, Phase::TakingOff),
+            LandingTurn::Wait { after: 1 }
+        );
+        assert_eq!(
+            turn(1, 9.0, Phase::TakingOff),
+            LandingTurn::Wait { after: 1 }
+        );
+        // Far from this launch point, nobody's climb is in the way.
+        let mut fleet = FleetState::new(FleetSettings::new(2));
+        fleet.hear(
+            &g,
+            &message(
+                1,
+                0.0,
+                flying(Vec2::new(150.0, 0.0), 2.0, None, Phase::TakingOff),
+            ),
+            0.0,
+        );
+        assert_eq!(fleet.take_off_turn(home, 20.0, 0.5), LandingTurn::Land);
+        // Nor a climb heard last beyond the silence timeout (a silent one in the air is
+        // taken for a return).
+        let mut fleet = FleetState::new(FleetSettings::new(2));
+        fleet.hear(
+            &g,
+            &message(3, 0.0, flying(beside, 0.0, None, Phase::TakingOff)),
+            0.0,
+        );
+        assert_eq!(fleet.take_off_turn(home, 20.0, 6.0), LandingTurn::Land);
+    }
+
+    #[test]
+    fn drones_released_from_one_hold_are_staggered_again_the_higher_layers_first() {
+        let g = grid();
+        let home = Vec2::ZERO;
+        let mut one = FleetState::new(FleetSettings::new(1));
+        for id in [2, 3] {
+            one.hear(
+                &g,
+                &message(
+                    id,
+                    0.0,
+                    flying(Vec2::new(3.0, 0.0), 0.0, None, Phase::Preflight),
+                ),
+                0.0,
+            );
+        }
+        // Drone 4 on the ground far away, drone 3 in the air: neither waits with it.
+        one.hear(
+            &g,
+            &message(
+                4,
+                0.0,
+                flying(Vec2::new(150.0, 0.0), 0.0, None, Phase::Preflight),
+            ),
+            0.0,
+        );
+        assert_eq!(one.restagger_s(home, 0.5), 10.0);
+        let mut three = FleetState::new(FleetSettings::new(3));
+        three.hear(
+            &g,
+            &message(1, 0.0, flying(home, 0.0, None, Phase::Preflight)),
+            0.0,
+        );
+        assert_eq!(three.restagger_s(home, 0.5), 0.0);
+        // One not heard within the silence timeout waits for nothing.
+        assert_eq!(one.restagger_s(home, 6.0), 0.0);
+    }
+
+    #[test]
+    fn a_column_coming_down_is_kept_out_of_with_a_margin() {
+        // Drone 3 lands at (0, 0) from above; drone 1, at 20 m, 16 m from it (outside the
+        // bare 15 m keep-out), steps further out, and a leg that passes 17 m from it holds.
+        let g = grid();
+        let mut one = FleetState::new(FleetSettings::new(1));
+        one.hear(
+            &g,
+            &message(3, 0.0, flying(Vec2::ZERO, 35.0, None, Phase::Landing)),
+            0.0,
+        );
+        assert_eq!(
+            one.separation(Vec2::new(16.0, 0.0), 20.0, Vec2::new(16.0, 90.0), 0.5),
+            Separation::Sidestep {
+                from: 3,
+                to: Vec2::new(22.5, 0.0)
+            }
+        );
+        assert_eq!(
+            one.separation(Vec2::new(-60.0, 17.0), 20.0, Vec2::new(60.0, 17.0), 0.5),
+            Separation::Hold { from: 3 }
+        );
+        // Clear of the margin, and for a drone of its layer not coming down, the bare
+        // keep-out.
+        assert_eq!(
+            one.separation(Vec2::new(-60.0, 19.0), 20.0, Vec2::new(60.0, 19.0), 0.5),
+            Separation::Clear
+        );
+        one.hear(
+            &g,
+            &message(3, 1.0, flying(Vec2::ZERO, 22.0, None, Phase::Patrol)),
+            1.0,
+        );
+        assert_eq!(
+            one.separation(Vec2::new(-60.0, 17.0), 20.0, Vec2::new(60.0, 17.0), 1.5),
+            Separation::Clear
         );
     }
 }

@@ -154,6 +154,22 @@ impl Mission {
             LandingTurn::Land => {
                 if let KeepApart::WaitingToTakeOff { after } = self.keep_apart {
                     self.keep_apart = KeepApart::Flying;
+                    // The drones held with it are released together: staggered again, the
+                    // higher layers first.
+                    let again = fleet.restagger_s(at, now);
+                    if again > 0.0 {
+                        let delay = fleet.settings().take_off_delay_s();
+                        self.checks_passed_at = Some(now + again - delay);
+                        self.log(
+                            out,
+                            Level::Info,
+                            format!(
+                                "drone {after} has landed or moved away: taking off in {again:.0} s, after the drones of the layers above"
+                            ),
+                            vec![("FLEET_FROM", after.to_string())],
+                        );
+                        return false;
+                    }
                     self.log(
                         out,
                         Level::Info,

@@ -26,7 +26,9 @@ pub use link::{
 pub use setpoint::{Setpoint, SetpointStreamer};
 pub use signing::{KeyError, Signing, load_key};
 pub use state::{GlobalPosition, LandedState, LocalNed, Stamped, VehicleState};
-pub use takeoff::{CLIMB_DONE_FRACTION, PX4_OFFBOARD_PRESTREAM, TakeOff};
+pub use takeoff::{
+    CLIMB_DONE_FRACTION, CLIMB_DONE_WITHIN_M, PX4_OFFBOARD_PRESTREAM, TakeOff, climb_done_m,
+};
 
 /// The message set spoken on the vehicle link: common.xml and the sarpilot messages, so
 /// ground messages the autopilot routes to us are understood.

@@ -34,8 +34,18 @@ pub const CLIMB_STALL_GAIN_M: f64 = 0.3;
 pub const CLIMB_STALL_WINDOW_S: f64 = 8.0;
 /// Below this height a stalled climb never got off the ground.
 pub const MIN_FLYING_HEIGHT_M: f64 = 1.5;
-/// A climb has reached its altitude at this share of it.
+/// A climb has reached its altitude at this share of it ...
 pub const CLIMB_DONE_FRACTION: f64 = 0.9;
+/// ... or this close to it, whichever is higher: a fleet's drone hands over only at its layer
+/// (a tenth short of 39 m is 3.9 m, and the layer below is 10 m down): its autopilot holds it
+/// where the hand-over left it if the daemon dies then, and the drone below climbs to 10 m
+/// under the layer, not under that height.
+pub const CLIMB_DONE_WITHIN_M: f64 = 1.0;
+
+/// The height at which a climb to `altitude_m` is done.
+pub fn climb_done_m(altitude_m: f64) -> f64 {
+    (CLIMB_DONE_FRACTION * altitude_m).max(altitude_m - CLIMB_DONE_WITHIN_M)
+}
 /// The longest a climb is watched.
 pub const CLIMB_TIMEOUT_S: f64 = 120.0;
 /// PX4 refuses OFFBOARD unless setpoints stream: the hold streams this long before it is
@@ -410,7 +420,7 @@ impl TakeOff {
         };
         // (+ 0.0: a height of -0.0, on the ground, is told as 0.0.)
         let h = self.height() + 0.0;
-        if h >= CLIMB_DONE_FRACTION * altitude_m {
+        if h >= climb_done_m(altitude_m) {
             self.climbed(h, now, out);
             return;
         }
