@@ -514,6 +514,7 @@ impl DaemonConfig {
         MissionConfig {
             search: self.search.clone(),
             failsafe: self.failsafe.clone(),
+            reports: self.reports.clone(),
         }
     }
 

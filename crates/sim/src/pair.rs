@@ -59,6 +59,7 @@ pub fn mission_config(scenario: &Scenario, grid: &Grid, kind: StrategyKind) -> M
             flight_time_limit_s: scenario.uav.flight_time_s,
             ..FailsafeConfig::default()
         },
+        reports: Default::default(),
     }
 }
 

@@ -397,4 +397,8 @@ pub struct MissionConfig {
     pub search: SearchConfig,
     #[serde(default)]
     pub failsafe: FailsafeConfig,
+    /// The input gate's limits (`[reports]`): a report kept during a return is flown on a
+    /// resume only while it is as fresh as the gate asks of a new one.
+    #[serde(default)]
+    pub reports: crate::report::ValidationConfig,
 }

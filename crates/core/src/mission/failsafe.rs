@@ -143,7 +143,11 @@ impl Mission {
         false
     }
 
-    fn failsafe_trigger(&self, f: &FailsafeConfig, now: f64) -> Option<(&'static str, String)> {
+    pub(super) fn failsafe_trigger(
+        &self,
+        f: &FailsafeConfig,
+        now: f64,
+    ) -> Option<(&'static str, String)> {
         let flight = self.flight_time_s(now);
         if flight >= f.flight_time_limit_s {
             return Some((

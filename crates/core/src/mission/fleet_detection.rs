@@ -253,6 +253,7 @@ mod tests {
                 ..SearchConfig::default()
             },
             failsafe: FailsafeConfig::default(),
+            reports: Default::default(),
         };
         let mut m = Mission::new(config, true).expect("a mission");
         m.join_fleet(FleetSettings::new(2));

@@ -237,6 +237,9 @@ pub struct Mission {
     /// feed-forward): crossing the line through it, square to that, counts as reaching it.
     passing: Option<Vec2>,
     sightings: Vec<SightingRecord>,
+    /// Reports received while this drone was not searching (a return, a takeover, a lost
+    /// link), the newest last: flown when the operator resumes, if still fresh.
+    kept_reports: Vec<Sighting>,
     /// Cells reached since the latest sighting.
     searched: BTreeSet<Cell>,
     /// Cells a previous life of the daemon searched (from the record): each is skipped once
@@ -349,6 +352,9 @@ const PERSIST_EVERY_S: f64 = 5.0;
 const REANNOUNCE_REPORT_FOR_S: f64 = 300.0;
 /// Sightings kept (and written) at most.
 pub const MAX_SIGHTINGS: usize = 32;
+/// Reports kept while not searching, at most: the newest say the most about where the
+/// survivor is, and a flood must not grow them.
+pub const MAX_KEPT_REPORTS: usize = 4;
 
 impl Mission {
     pub fn new(config: MissionConfig, auto_start: bool) -> Result<Self, PlanError> {
@@ -380,6 +386,7 @@ impl Mission {
             target: None,
             passing: None,
             sightings: Vec::new(),
+            kept_reports: Vec::new(),
             searched: BTreeSet::new(),
             searched_before_restart: BTreeSet::new(),
             flight_time_before_s: 0.0,
@@ -1323,13 +1330,7 @@ impl Mission {
                     | Phase::WaitingForVehicle
             )
         {
-            self.log(
-                out,
-                Level::Info,
-                format!("report kept, not acted on in phase {}", self.phase),
-                fields,
-            );
-            return Err(format!("report: not acted on ({})", self.phase));
+            return self.keep_report(sighting, fields, out);
         }
         if self.knows(&sighting) {
             self.log(
@@ -1414,6 +1415,142 @@ impl Mission {
         // Written whatever the phase: a second report during a dash changes no phase.
         self.persist(now, out);
         Ok(())
+    }
+
+    /// A report while this drone does not search: in the air on a return, taken over or with
+    /// its link lost, it is kept for the operator's resume (which plans from it); on the
+    /// ground after the flight nothing would fly it.
+    fn keep_report(
+        &mut self,
+        sighting: Sighting,
+        fields: Vec<(&'static str, String)>,
+        out: &mut Vec<Action>,
+    ) -> Result<(), String> {
+        let resumable = matches!(
+            self.phase,
+            Phase::Returning
+                | Phase::ReturningBySetpoints
+                | Phase::Landing
+                | Phase::TakenOver
+                | Phase::LinkLost
+        ) && self.airborne_since.is_some();
+        if !resumable {
+            self.log(
+                out,
+                Level::Info,
+                format!("report not acted on in phase {}", self.phase),
+                fields,
+            );
+            return Err(format!("report: not acted on ({})", self.phase));
+        }
+        if let Some(survivor) = self.book.survivor_near(sighting.position) {
+            let id = survivor.id;
+            self.log(
+                out,
+                Level::Info,
+                format!("report explained by survivor {id}, found there: not kept"),
+                fields,
+            );
+            return Err(format!("report: survivor {id} found there"));
+        }
+        let known = |k: &Sighting| {
+            k.position.distance(sighting.position) < 1.0
+                && crate::geo::bearing_difference_deg(k.heading_deg, sighting.heading_deg).abs()
+                    < 1.0
+        };
+        if self.kept_reports.iter().any(known) || self.knows(&sighting) {
+            self.log(
+                out,
+                Level::Info,
+                "report repeats a known sighting; nothing new kept".into(),
+                fields,
+            );
+            return Err("report: repeats a known one".into());
+        }
+        self.kept_reports.push(sighting);
+        if self.kept_reports.len() > MAX_KEPT_REPORTS {
+            let excess = self.kept_reports.len() - MAX_KEPT_REPORTS;
+            self.kept_reports.drain(..excess);
+        }
+        self.log(
+            out,
+            Level::Info,
+            format!(
+                "report kept in phase {}: flown if the operator resumes the search",
+                self.phase
+            ),
+            fields,
+        );
+        out.push(Action::Status(
+            "sarpilot: report kept; flown on resume".into(),
+        ));
+        Ok(())
+    }
+
+    /// The kept reports still as fresh as the input gate asks of a new one (seen within
+    /// `[reports] max_age_s`); the stale ones are dropped.
+    fn fresh_kept_reports(&mut self, now: f64) -> usize {
+        let max_age_s = self.config.reports.max_age_s;
+        self.kept_reports
+            .retain(|s| s.time_s.is_finite() && now - s.time_s <= max_age_s);
+        self.kept_reports.len()
+    }
+
+    /// On a resume, the search plans from the reports kept meanwhile (oldest first, so the
+    /// newest is planned from last), not from the plan it had. True if one was taken.
+    fn fly_kept_reports(&mut self, now: f64, out: &mut Vec<Action>) -> bool {
+        if self.fresh_kept_reports(now) == 0 || !self.phase.is_searching() {
+            return false;
+        }
+        let mut taken = false;
+        for sighting in std::mem::take(&mut self.kept_reports) {
+            taken |= self.accept_sighting(sighting, now, out).is_ok();
+        }
+        taken
+    }
+
+    /// The operator resumes the search during a return: only with a fresh report kept since
+    /// (the plan it had was given up, for a reason), and only if no failsafe would send it
+    /// straight home again.
+    fn resume_from_return(&mut self, now: f64, out: &mut Vec<Action>) -> Answer {
+        if self.fresh_kept_reports(now) == 0 {
+            return Answer::Denied(format!(
+                "resume: nothing to resume ({}, no fresh report since)",
+                self.phase
+            ));
+        }
+        if !self.link_up {
+            return Answer::TemporarilyRejected("resume: autopilot link is down".into());
+        }
+        if !self.vehicle.is_some_and(|v| v.armed && v.in_air) {
+            return Answer::Denied("resume: vehicle not flying".into());
+        }
+        let f = self.config.failsafe.clone();
+        if let Some((name, reason)) = self.failsafe_trigger(&f, now) {
+            return Answer::Denied(format!("resume: failsafe {name}: {reason}"));
+        }
+        let at = self.position().unwrap_or(Vec2::ZERO);
+        // The autopilot flies its own return or landing: control is taken back. A return by
+        // setpoints is ours already.
+        if matches!(self.phase, Phase::Returning | Phase::Landing) {
+            self.take_control(at, out);
+        } else {
+            self.goto(at, out);
+        }
+        self.return_reason = None;
+        self.return_after_climb = None;
+        self.keep_apart = separation::KeepApart::Flying;
+        self.target = None;
+        self.set_phase(
+            Phase::Patrol,
+            "operator resumed the search, from the report kept during the return",
+            now,
+            out,
+        );
+        if !self.fly_kept_reports(now, out) {
+            self.advance(now, out);
+        }
+        Answer::Accepted
     }
 
     fn on_fleet(&mut self, message: FleetMessage, now: f64, out: &mut Vec<Action>) {
@@ -1549,6 +1686,7 @@ impl Mission {
                 self.return_home("operator abort", now, out);
                 Answer::Accepted
             }
+            OperatorCommand::Resume if flying_home => self.resume_from_return(now, out),
             OperatorCommand::Resume => {
                 let resumable = matches!(self.phase, Phase::TakenOver | Phase::LinkLost);
                 if !resumable {
@@ -1564,15 +1702,18 @@ impl Mission {
                     let at = self.position().unwrap_or(Vec2::ZERO);
                     self.take_control(at, out);
                     self.resume_after_takeover("operator resumed after a takeover", now, out);
+                    self.fly_kept_reports(now, out);
                     return Answer::Accepted;
                 }
                 let phase = self.resume_phase.take().unwrap_or(Phase::Patrol);
                 let at = self.position().unwrap_or(Vec2::ZERO);
                 self.take_control(at, out);
                 self.set_phase(phase, "operator resumed after link loss", now, out);
-                match self.target {
-                    Some(t) => self.goto(t, out),
-                    None => self.advance(now, out),
+                if !self.fly_kept_reports(now, out) {
+                    match self.target {
+                        Some(t) => self.goto(t, out),
+                        None => self.advance(now, out),
+                    }
                 }
                 Answer::Accepted
             }

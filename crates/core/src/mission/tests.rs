@@ -25,6 +25,7 @@ fn config() -> MissionConfig {
             ..SearchConfig::default()
         },
         failsafe: FailsafeConfig::default(),
+        reports: crate::report::ValidationConfig::default(),
     }
 }
 
@@ -1512,7 +1513,7 @@ fn every_command_is_answered_with_what_the_mission_did() {
     assert_eq!(answer, Answer::Accepted);
     let (answer, _) = ask(&mut m, 8, OperatorCommand::Abort, now + 6.0);
     assert_eq!(answer, Answer::Denied("abort: already returning".into()));
-    // A report while returning is kept, and said to be.
+    // A report while returning is kept, and said to be: flown on a resume.
     let a = m.handle(
         Event::Request {
             id: 9,
@@ -1522,9 +1523,140 @@ fn every_command_is_answered_with_what_the_mission_did() {
         now + 7.0,
     );
     assert!(!a.iter().any(|a| matches!(a, Action::Goto { .. })));
+    assert_eq!(m.take_answers(), vec![(9, Answer::Accepted)]);
+    assert!(
+        has(
+            &a,
+            &Action::Status("sarpilot: report kept; flown on resume".into())
+        ),
+        "{a:?}"
+    );
+}
+
+/// A report to a drone flying home: answered as kept, nothing flown yet.
+fn report_during_the_return(m: &mut Mission, at: Sighting, now: f64) {
+    let a = m.handle(
+        Event::Request {
+            id: 1,
+            from: "observer".into(),
+            request: Request::Sighting(at),
+        },
+        now,
+    );
+    assert_eq!(m.take_answers(), vec![(1, Answer::Accepted)]);
+    assert!(logged(&a, "report kept in phase"), "{a:?}");
+    assert!(!a.iter().any(|a| matches!(a, Action::Goto { .. })));
+}
+
+#[test]
+fn a_report_during_a_return_is_flown_when_the_operator_resumes() {
+    let (mut m, now) = patrolling();
+    let now = fly(&mut m, now, 3);
+    m.handle(Event::Operator(OperatorCommand::Abort), now);
+    assert_eq!(m.phase(), Phase::Returning);
+    m.handle(Event::Vehicle(view(10.0, 10.0)), now + 1.0);
+    report_during_the_return(&mut m, sighting(60.0, -50.0, 90.0, now + 2.0), now + 2.0);
+    assert_eq!(m.phase(), Phase::Returning, "kept, not flown yet");
+    // Resumed: control taken back from the autopilot's return, and the search planned from
+    // the new report, not the old plan: the dash heads for it.
+    let (answer, a) = ask(&mut m, 2, OperatorCommand::Resume, now + 5.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert!(a.iter().any(|a| matches!(a, Action::TakeControl { .. })), "{a:?}");
+    assert_eq!(m.phase(), Phase::Dash);
+    let to = goto(&a).expect("a target");
+    let report = Vec2::new(60.0, -50.0);
+    assert!(
+        to.distance(report) < to.distance(Vec2::new(10.0, 10.0)),
+        "the dash goes towards the report: {to:?}"
+    );
+    assert_eq!(m.return_reason(), None);
+    // It is in the record as a report planned from.
+    assert_eq!(m.record(now + 5.0).sightings.len(), 1);
+}
+
+#[test]
+fn a_stale_report_kept_during_a_return_is_not_flown_and_without_one_nothing_resumes() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Operator(OperatorCommand::Abort), now);
+    // Nothing kept: a resume is refused, as before.
+    let (answer, _) = ask(&mut m, 1, OperatorCommand::Resume, now + 1.0);
     assert_eq!(
-        m.take_answers(),
-        vec![(9, Answer::Denied("report: not acted on (returning)".into()))]
+        answer,
+        Answer::Denied("resume: nothing to resume (returning, no fresh report since)".into())
+    );
+    // Seen 590 s ago, fresh at its arrival ([reports] max_age_s 600) ...
+    let max_age = m.config().reports.max_age_s;
+    report_during_the_return(
+        &mut m,
+        sighting(60.0, -50.0, 90.0, now + 2.0 - (max_age - 10.0)),
+        now + 2.0,
+    );
+    // ... and stale 20 s later: not flown, the return goes on.
+    let (answer, a) = ask(&mut m, 2, OperatorCommand::Resume, now + 22.0);
+    assert_eq!(
+        answer,
+        Answer::Denied("resume: nothing to resume (returning, no fresh report since)".into())
+    );
+    assert!(!commands_the_autopilot(&a), "{a:?}");
+    assert_eq!(m.phase(), Phase::Returning);
+}
+
+#[test]
+fn a_resume_is_refused_when_a_failsafe_would_send_the_drone_home_again() {
+    let mut config = config();
+    config.failsafe.flight_time_limit_s = 100.0;
+    let mut m = Mission::new(config, true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
+    run_until(&mut m, 101.0);
+    m.handle(Event::Vehicle(view(0.0, 0.0)), 101.0);
+    assert_eq!(m.phase(), Phase::Returning);
+    report_during_the_return(&mut m, sighting(60.0, -50.0, 90.0, 102.0), 102.0);
+    let (answer, _) = ask(&mut m, 2, OperatorCommand::Resume, 103.0);
+    assert!(
+        matches!(&answer, Answer::Denied(r) if r.starts_with("resume: failsafe flight-time")),
+        "{answer:?}"
+    );
+    assert_eq!(m.phase(), Phase::Returning);
+}
+
+#[test]
+fn a_fleet_sent_home_flies_a_fresh_ground_report_on_resume() {
+    // The row: the fleet went home on a detection, and a fresh ground report during
+    // the return was ignored. Drone 2 of two layers hears drone 1 found the survivor and
+    // flies home by setpoints to land in turn; a report comes; the operator resumes.
+    let mut m = in_fleet_of_two(2, 1);
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff { altitude_m: 25.0 }, 10.0);
+    assert_eq!(m.phase(), Phase::Patrol);
+    m.handle(Event::Vehicle(view(40.0, 40.0)), 11.0);
+    m.handle(
+        Event::Fleet(FleetMessage {
+            from: 1,
+            sent_s: 11.0,
+            news: FleetNews::Detection(crate::fleet::SharedDetection {
+                id: 3,
+                position: Vec2::new(-30.0, 30.0),
+                sigma_m: 5.0,
+                class_id: crate::report::class::PERSON,
+                confidence: 0.9,
+                state: crate::report::DetectionState::Confirmed,
+            }),
+        }),
+        11.5,
+    );
+    assert_eq!(m.phase(), Phase::ReturningBySetpoints);
+    report_during_the_return(&mut m, sighting(60.0, -50.0, 90.0, 12.0), 12.0);
+    // The report goes to the fleet too: the others may still be searching.
+    let (answer, a) = ask(&mut m, 2, OperatorCommand::Resume, 14.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert_eq!(m.phase(), Phase::Dash);
+    let to = goto(&a).expect("a target");
+    assert!(
+        to.distance(Vec2::new(60.0, -50.0)) < to.distance(Vec2::new(40.0, 40.0)),
+        "{to:?}"
     );
 }
 
