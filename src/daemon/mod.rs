@@ -204,6 +204,10 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     mission.check_companion_loss(config.control.accept_unsafe_companion_loss);
 
     let clock = options.clock.clone().unwrap_or_else(Clock::system);
+    // Records are stamped on the wall clock: a restart in the air counts the time down.
+    if let Some(offset) = clock.wall_clock_offset_s() {
+        mission.set_wall_clock(offset);
+    }
     let v = &config.vehicle;
     let mut link_config = LinkConfig::new(v.url.clone());
     link_config.clock = clock.reader();

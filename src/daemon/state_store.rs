@@ -206,6 +206,7 @@ mod tests {
             detections: vec![],
             survivors: vec![],
             false_alarms: vec![],
+            written_at_s: Some(1_800_000_000.0),
         }
     }
 
@@ -242,11 +243,13 @@ mod tests {
             "detections",
             "survivors",
             "false_alarms",
+            "written_at_s",
         ] {
             old.as_object_mut().unwrap().remove(key);
         }
         let old: MissionRecord = serde_json::from_value(old).unwrap();
         assert!(old.survivors.is_empty() && old.detections.is_empty());
+        assert_eq!(old.written_at_s, None);
     }
 
     fn temp_dir(name: &str) -> PathBuf {

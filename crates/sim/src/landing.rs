@@ -188,7 +188,7 @@ mod tests {
                 for (index, pair) in self.pairs.iter_mut().enumerate() {
                     if self.dead[index] {
                         // No setpoint, no mission: the autopilot on its own.
-                        pair.vehicle.step(self.dt, now);
+                        pair.daemon_down(self.dt, now);
                         continue;
                     }
                     if !flying[index] {

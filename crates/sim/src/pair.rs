@@ -152,7 +152,9 @@ impl Pair {
             .then(|| scenario.area_from(home))
             .transpose()
             .map_err(|e| sarpilot_core::planner::PlanError::Area(e.to_string()))?;
-        let mission = Mission::new(config.clone(), true)?;
+        let mut mission = Mission::new(config.clone(), true)?;
+        // The simulated world's time is the wall clock: it runs on while the daemon is down.
+        mission.set_wall_clock(0.0);
         let mut pair = Self {
             mission,
             vehicle: SimVehicle::new(params),
@@ -227,7 +229,9 @@ impl Pair {
     }
 
     /// The daemon dies and starts again: a new mission from the record the old one wrote
-    /// (`None`: the record is lost), with the host's operations forgotten.
+    /// (`None`: the record is lost), with the host's operations forgotten. The time since the
+    /// record was written (its stamp on the world's clock, to `now`) is the time it was down.
+    /// [`Pair::daemon_down`] flies the vehicle alone meanwhile.
     pub fn restart(
         &mut self,
         record: Option<sarpilot_core::mission::MissionRecord>,
@@ -242,11 +246,18 @@ impl Pair {
                 fresh
             }
         };
+        self.mission.set_wall_clock(0.0);
         self.streaming = None;
         self.procedure = None;
         self.give_area(now);
         self.link_came_up(now);
         Ok(())
+    }
+
+    /// The daemon is down for `dt` to `now`: the autopilot flies alone (no setpoint, no
+    /// mission), as after a `kill -9`, its failsafes its own.
+    pub fn daemon_down(&mut self, dt: f64, now: f64) {
+        self.vehicle.step(dt, now);
     }
 
     /// Sends an operator command, as the ground would.

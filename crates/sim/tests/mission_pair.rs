@@ -316,6 +316,49 @@ fn a_restart_from_the_record_resumes_the_search_in_the_air() {
     f.landed_at_home();
 }
 
+/// A restart after 39 s down (the issue's): the vehicle flew on alone, holding (PX4's
+/// offboard-loss hold, COM_OBL_RC_ACT 5), and the flight-time limit counts those 39 s: it is
+/// home-bound when the limit is reached from arming, not 39 s later.
+#[test]
+fn a_restart_counts_the_time_the_daemon_was_down_in_the_flight_time() {
+    let mut f = Flight::with_vehicle(
+        |s| s.uav.flight_time_s = 120.0,
+        |v| {
+            let held = v.parameters.set("COM_OBL_RC_ACT", 5.0);
+            assert!(held.is_ok());
+        },
+    );
+    f.phase_is(Phase::TakingOff, 30.0);
+    let armed_at = f.now;
+    f.phase_is(Phase::Patrol, 30.0);
+    f.fly_for(20.0);
+    let record = f.pair.mission.record(f.now);
+    assert!(record.written_at_s.is_some(), "stamped");
+    let down_from = f.now;
+    while f.now < down_from + 39.0 {
+        f.now += 0.1;
+        f.pair.daemon_down(0.1, f.now);
+    }
+    assert!(
+        f.pair.in_air() && f.pair.vehicle.armed,
+        "it held in the air"
+    );
+    f.pair
+        .restart(Some(record), ResumePolicy::Search, f.now)
+        .expect("restored");
+    f.phase_is(Phase::Patrol, 10.0);
+    assert!(f.log().contains("the daemon was down 39 s"), "{}", f.log());
+    f.returns_because("flight-time", 120.0);
+    // The limit from arming (a view or two late at most), not 39 s past it.
+    let flown = f.now - armed_at;
+    assert!(
+        (120.0..123.0).contains(&flown),
+        "home-bound {flown:.1} s after arming\n{}",
+        f.log()
+    );
+    f.landed_at_home();
+}
+
 /// Restarted over a flying vehicle with the record gone: it takes control where the vehicle
 /// is and never takes off again.
 #[test]

@@ -248,6 +248,9 @@ pub struct Mission {
     /// survivor makes an old look stale).
     searched_before_restart: BTreeSet<Cell>,
     flight_time_before_s: f64,
+    /// The host's wall clock less the mission clock: records are stamped with the wall time
+    /// they were written at, and a restart counts the time since. `None`: no wall clock.
+    wall_clock_offset_s: Option<f64>,
     airborne_since: Option<f64>,
     battery_at_takeoff: Option<(f64, f64)>,
     last_ground_heard: f64,
@@ -390,6 +393,7 @@ impl Mission {
             searched: BTreeSet::new(),
             searched_before_restart: BTreeSet::new(),
             flight_time_before_s: 0.0,
+            wall_clock_offset_s: None,
             airborne_since: None,
             battery_at_takeoff: None,
             last_ground_heard: 0.0,
@@ -585,7 +589,23 @@ impl Mission {
             detections: self.book.detections.clone(),
             survivors: self.book.survivors.clone(),
             false_alarms: self.false_alarms(now),
+            written_at_s: self.wall_clock_s(now),
         }
+    }
+
+    /// The host's wall clock is the mission clock plus `offset_s` (the daemon: UTC seconds
+    /// since 1970 less its monotonic mission seconds, read once at start; the simulator: 0,
+    /// its world's time). Records are stamped with it, and a record restored in the air adds
+    /// the time since it was written to the flight time. The mission reads no clock itself.
+    pub fn set_wall_clock(&mut self, offset_s: f64) {
+        self.wall_clock_offset_s = offset_s.is_finite().then_some(offset_s);
+    }
+
+    /// `now` on the host's wall clock, if it has one.
+    fn wall_clock_s(&self, now: f64) -> Option<f64> {
+        self.wall_clock_offset_s
+            .map(|offset| now + offset)
+            .filter(|t| t.is_finite())
     }
 
     /// Feeds one event; returns what the host must do, in order.

@@ -44,4 +44,10 @@ pub struct MissionRecord {
     /// Rejected zones still holding.
     #[serde(default)]
     pub false_alarms: Vec<FalseAlarm>,
+    /// When it was written, on the host's wall clock (the daemon: UTC seconds since 1970;
+    /// the simulator: its world's time), so that a restart in the air counts the time the
+    /// daemon was down in the flight time. Absent in records written before it was kept, or
+    /// by a host with no wall clock: the time down is then not counted.
+    #[serde(default)]
+    pub written_at_s: Option<f64>,
 }

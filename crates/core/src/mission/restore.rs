@@ -10,6 +10,10 @@ use crate::geo::Vec2;
 use crate::phase::Phase;
 use crate::planner::{Context, PlanError};
 
+/// A record stamped this little after now is taken as written now: clocks read a moment
+/// apart.
+const CLOCK_SLACK_S: f64 = 1.0;
+
 impl Mission {
     /// A mission continuing from a record a previous run left. The record is applied when
     /// the first vehicle view arrives: in flight, per `policy`; on the ground, from scratch.
@@ -139,7 +143,7 @@ impl Mission {
             self.searched_before_restart.clear();
             self.log_area_mismatch(out);
         }
-        self.flight_time_before_s = record.flight_time_s;
+        self.flight_time_before_s = record.flight_time_s + self.time_down_s(&record, now, out);
         self.airborne_since = Some(now);
         self.last_ground_heard = now;
         self.return_reason = record.return_reason.clone();
@@ -210,6 +214,65 @@ impl Mission {
                 self.return_home(&reason, now, out);
             }
         }
+    }
+
+    /// How long the vehicle flew without this daemon, from the record's stamp to `now` on
+    /// the wall clock: it stayed armed and in the air (the record is trusted only then), so
+    /// it all counts as flight time. The clock is the daemon's; a restart of the daemon does
+    /// not change it, a reboot of the computer can (a Raspberry Pi has no clock of its own
+    /// until GPS or NTP sets it):
+    /// - a clock that went back (the record written "later" than now, beyond a second): the
+    ///   time down cannot be told, and is not counted (logged; the battery failsafe, the
+    ///   autopilot's own reading, is unaffected);
+    /// - a clock that jumped ahead: counted, however long; past the flight-time limit it
+    ///   sends the drone home at once. Early is the safe side of a limit, and a vehicle that
+    ///   really hovered alone that long must come home;
+    /// - no stamp (an older record) or no wall clock: not counted, as before.
+    fn time_down_s(&self, record: &MissionRecord, now: f64, out: &mut Vec<Action>) -> f64 {
+        let (Some(written), Some(wall)) = (record.written_at_s, self.wall_clock_s(now)) else {
+            self.log(
+                out,
+                Level::Info,
+                "the record has no time written, or there is no wall clock: the time the daemon was down is not counted in the flight time".into(),
+                vec![],
+            );
+            return 0.0;
+        };
+        let down = wall - written;
+        if !down.is_finite() {
+            return 0.0;
+        }
+        if down < -CLOCK_SLACK_S {
+            self.log(
+                out,
+                Level::Warn,
+                format!(
+                    "the record was written {:.0} s after now by the wall clock (the clock went back): the time the daemon was down is not counted",
+                    -down
+                ),
+                vec![("DOWN_S", format!("{down:.1}"))],
+            );
+            return 0.0;
+        }
+        let down = down.max(0.0);
+        let limit = self.config.failsafe.flight_time_limit_s;
+        let flown = record.flight_time_s + down;
+        let text = if flown >= limit {
+            format!(
+                "the daemon was down {down:.0} s by the wall clock: {flown:.0} s flown, past the {limit:.0} s limit (or the clock jumped ahead)"
+            )
+        } else {
+            format!(
+                "the daemon was down {down:.0} s: counted in the flight time, {flown:.0} s flown"
+            )
+        };
+        self.log(
+            out,
+            Level::Warn,
+            text,
+            vec![("DOWN_S", format!("{down:.1}"))],
+        );
+        down
     }
 
     /// Drops the sightings, the searched cells and the plan a record brought: a fresh

@@ -517,6 +517,88 @@ fn a_restart_mid_search_resumes_without_reflying_searched_cells() {
     );
 }
 
+/// The daemon dies at `died_at` on its clock (its wall clock 1.8e9 + that) and a new one
+/// starts with its wall clock at `restart_wall_s`; the vehicle is still in the air. Returns
+/// the new mission once it has seen the vehicle (at 2 s on its clock) and what it did.
+fn restarted_at_wall(
+    limit_s: f64,
+    died_at: f64,
+    restart_wall_s: Option<f64>,
+    stamped: bool,
+) -> (Mission, MissionRecord, Vec<Action>) {
+    let mut config = config();
+    config.failsafe.flight_time_limit_s = limit_s;
+    let mut m = Mission::new(config.clone(), true).unwrap();
+    m.set_wall_clock(1.8e9);
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
+    let mut record = m.record(died_at);
+    assert_eq!(record.written_at_s, Some(1.8e9 + died_at));
+    if !stamped {
+        record.written_at_s = None;
+    }
+    let mut resumed = Mission::restore(config, true, record.clone(), ResumePolicy::Search).unwrap();
+    if let Some(wall) = restart_wall_s {
+        // The new daemon's mission clock starts at 0.
+        resumed.set_wall_clock(wall);
+    }
+    resumed.handle(Event::LinkUp, 1.0);
+    let a = resumed.handle(Event::Vehicle(view(10.0, 10.0)), 2.0);
+    (resumed, record, a)
+}
+
+#[test]
+fn a_restart_in_the_air_counts_the_time_the_daemon_was_down() {
+    // Written 40 s into the flight (39.9 s flown, from arming), restarted 39 s later: 2 s
+    // after its start the new mission has 39.9 + 39 + 2 s flown.
+    let (mut m, record, a) = restarted_at_wall(300.0, 40.0, Some(1.8e9 + 40.0 + 39.0), true);
+    assert!((record.flight_time_s - 39.9).abs() < 1e-9);
+    assert_eq!(m.phase(), Phase::Patrol);
+    assert!(logged(&a, "the daemon was down 41 s"), "{a:?}");
+    assert!((m.flight_time_s(2.0) - 80.9).abs() < 1e-6);
+    // The limit comes 300 s after arming: 221.1 s on this clock, not 39 s later.
+    run_until(&mut m, 220.5);
+    m.handle(Event::Vehicle(view(10.0, 10.0)), 220.5);
+    assert_eq!(m.phase(), Phase::Patrol);
+    run_until(&mut m, 221.5);
+    m.handle(Event::Vehicle(view(10.0, 10.0)), 221.5);
+    assert_eq!(m.phase(), Phase::Returning);
+    assert!(
+        m.return_reason()
+            .unwrap_or_default()
+            .contains("flight-time")
+    );
+    // The new record carries it on: stamped on the new clock, flight time with the time down.
+    let again = m.record(222.0);
+    assert_eq!(again.written_at_s, Some(1.8e9 + 40.0 + 39.0 + 222.0));
+    assert!((again.flight_time_s - 300.9).abs() < 1e-6);
+}
+
+#[test]
+fn a_clock_gone_back_or_no_stamp_counts_no_time_down_and_one_far_ahead_sends_it_home() {
+    // A reboot set the clock back an hour: the time down cannot be told, nothing counted.
+    let (m, _, a) = restarted_at_wall(300.0, 40.0, Some(1.8e9 - 3600.0), true);
+    assert!(logged(&a, "the record was written"), "{a:?}");
+    assert!((m.flight_time_s(2.0) - 39.9).abs() < 1e-6);
+    assert_eq!(m.phase(), Phase::Patrol);
+    // A record from before the stamp, or a host with no wall clock: as before.
+    for (wall, stamped) in [(Some(1.8e9 + 79.0), false), (None, true)] {
+        let (m, _, a) = restarted_at_wall(300.0, 40.0, wall, stamped);
+        assert!(logged(&a, "the record has no time written"), "{a:?}");
+        assert!((m.flight_time_s(2.0) - 39.9).abs() < 1e-6);
+    }
+    // A clock a moment behind (read a moment apart): taken as no time down.
+    let (m, _, _) = restarted_at_wall(300.0, 40.0, Some(1.8e9 + 40.0 - 2.5), true);
+    assert!((m.flight_time_s(2.0) - 39.9).abs() < 1e-6);
+    // Jumped a day ahead: counted; past the limit, home at once.
+    let (mut m, _, a) = restarted_at_wall(300.0, 40.0, Some(1.8e9 + 86_400.0), true);
+    assert!(logged(&a, "the daemon was down"), "{a:?}");
+    run_until(&mut m, 3.0);
+    m.handle(Event::Vehicle(view(10.0, 10.0)), 3.0);
+    assert_eq!(m.phase(), Phase::Returning);
+}
+
 #[test]
 fn a_restart_with_the_return_policy_goes_home() {
     let (mut m, now) = patrolling();
@@ -1561,7 +1643,10 @@ fn a_report_during_a_return_is_flown_when_the_operator_resumes() {
     // the new report, not the old plan: the dash heads for it.
     let (answer, a) = ask(&mut m, 2, OperatorCommand::Resume, now + 5.0);
     assert_eq!(answer, Answer::Accepted);
-    assert!(a.iter().any(|a| matches!(a, Action::TakeControl { .. })), "{a:?}");
+    assert!(
+        a.iter().any(|a| matches!(a, Action::TakeControl { .. })),
+        "{a:?}"
+    );
     assert_eq!(m.phase(), Phase::Dash);
     let to = goto(&a).expect("a target");
     let report = Vec2::new(60.0, -50.0);
