@@ -355,6 +355,12 @@ const PERSIST_EVERY_S: f64 = 5.0;
 const REANNOUNCE_REPORT_FOR_S: f64 = 300.0;
 /// Sightings kept (and written) at most.
 pub const MAX_SIGHTINGS: usize = 32;
+/// The same place and heading: a repeat of one report, not news.
+fn same_sighting(a: &Sighting, b: &Sighting) -> bool {
+    a.position.distance(b.position) < 1.0
+        && crate::geo::bearing_difference_deg(a.heading_deg, b.heading_deg).abs() < 1.0
+}
+
 /// Reports kept while not searching, at most: the newest say the most about where the
 /// survivor is, and a flood must not grow them.
 pub const MAX_KEPT_REPORTS: usize = 4;
@@ -1312,15 +1318,9 @@ impl Mission {
 
     /// A sighting already planned from (the same place and heading).
     fn knows(&self, sighting: &Sighting) -> bool {
-        self.sightings.iter().any(|known| {
-            known.sighting.position.distance(sighting.position) < 1.0
-                && crate::geo::bearing_difference_deg(
-                    known.sighting.heading_deg,
-                    sighting.heading_deg,
-                )
-                .abs()
-                    < 1.0
-        })
+        self.sightings
+            .iter()
+            .any(|known| same_sighting(&known.sighting, sighting))
     }
 
     /// Plans from a sighting; true if it was accepted.
@@ -1473,11 +1473,7 @@ impl Mission {
             );
             return Err(format!("report: survivor {id} found there"));
         }
-        let known = |k: &Sighting| {
-            k.position.distance(sighting.position) < 1.0
-                && crate::geo::bearing_difference_deg(k.heading_deg, sighting.heading_deg).abs()
-                    < 1.0
-        };
+        let known = |k: &Sighting| same_sighting(k, &sighting);
         if self.kept_reports.iter().any(known) || self.knows(&sighting) {
             self.log(
                 out,

@@ -1687,6 +1687,33 @@ fn a_stale_report_kept_during_a_return_is_not_flown_and_without_one_nothing_resu
 }
 
 #[test]
+fn the_reports_kept_during_a_return_are_bounded_newest_last_and_not_repeated() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Operator(OperatorCommand::Abort), now);
+    for i in 0..6 {
+        let x = -80.0 + 20.0 * f64::from(i);
+        report_during_the_return(&mut m, sighting(x, 40.0, 90.0, now + 1.0), now + 1.0);
+    }
+    // A repeat of one kept is news to nobody.
+    let a = m.handle(
+        Event::Sighting(sighting(20.0, 40.0, 90.0, now + 2.0)),
+        now + 2.0,
+    );
+    assert!(logged(&a, "report repeats a known sighting"), "{a:?}");
+    assert_eq!(m.kept_reports.len(), MAX_KEPT_REPORTS);
+    assert_eq!(m.kept_reports.last().map(|s| s.position.x), Some(20.0));
+    assert_eq!(m.kept_reports.first().map(|s| s.position.x), Some(-40.0));
+    // On the ground after the flight, nothing is kept.
+    m.handle(Event::Vehicle(on_ground()), now + 60.0);
+    assert_eq!(m.phase(), Phase::Landed);
+    let a = m.handle(
+        Event::Sighting(sighting(0.0, 0.0, 10.0, now + 61.0)),
+        now + 61.0,
+    );
+    assert!(logged(&a, "report not acted on in phase landed"), "{a:?}");
+}
+
+#[test]
 fn a_resume_is_refused_when_a_failsafe_would_send_the_drone_home_again() {
     let mut config = config();
     config.failsafe.flight_time_limit_s = 100.0;
