@@ -25,6 +25,7 @@ fn config() -> MissionConfig {
             ..SearchConfig::default()
         },
         failsafe: FailsafeConfig::default(),
+        reports: crate::report::ValidationConfig::default(),
     }
 }
 
@@ -514,6 +515,88 @@ fn a_restart_mid_search_resumes_without_reflying_searched_cells() {
         resumed.flight_time_s(t) >= m.flight_time_s(now),
         "flight time carries over"
     );
+}
+
+/// The daemon dies at `died_at` on its clock (its wall clock 1.8e9 + that) and a new one
+/// starts with its wall clock at `restart_wall_s`; the vehicle is still in the air. Returns
+/// the new mission once it has seen the vehicle (at 2 s on its clock) and what it did.
+fn restarted_at_wall(
+    limit_s: f64,
+    died_at: f64,
+    restart_wall_s: Option<f64>,
+    stamped: bool,
+) -> (Mission, MissionRecord, Vec<Action>) {
+    let mut config = config();
+    config.failsafe.flight_time_limit_s = limit_s;
+    let mut m = Mission::new(config.clone(), true).unwrap();
+    m.set_wall_clock(1.8e9);
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
+    let mut record = m.record(died_at);
+    assert_eq!(record.written_at_s, Some(1.8e9 + died_at));
+    if !stamped {
+        record.written_at_s = None;
+    }
+    let mut resumed = Mission::restore(config, true, record.clone(), ResumePolicy::Search).unwrap();
+    if let Some(wall) = restart_wall_s {
+        // The new daemon's mission clock starts at 0.
+        resumed.set_wall_clock(wall);
+    }
+    resumed.handle(Event::LinkUp, 1.0);
+    let a = resumed.handle(Event::Vehicle(view(10.0, 10.0)), 2.0);
+    (resumed, record, a)
+}
+
+#[test]
+fn a_restart_in_the_air_counts_the_time_the_daemon_was_down() {
+    // Written 40 s into the flight (39.9 s flown, from arming), restarted 39 s later: 2 s
+    // after its start the new mission has 39.9 + 39 + 2 s flown.
+    let (mut m, record, a) = restarted_at_wall(300.0, 40.0, Some(1.8e9 + 40.0 + 39.0), true);
+    assert!((record.flight_time_s - 39.9).abs() < 1e-9);
+    assert_eq!(m.phase(), Phase::Patrol);
+    assert!(logged(&a, "the daemon was down 41 s"), "{a:?}");
+    assert!((m.flight_time_s(2.0) - 80.9).abs() < 1e-6);
+    // The limit comes 300 s after arming: 221.1 s on this clock, not 39 s later.
+    run_until(&mut m, 220.5);
+    m.handle(Event::Vehicle(view(10.0, 10.0)), 220.5);
+    assert_eq!(m.phase(), Phase::Patrol);
+    run_until(&mut m, 221.5);
+    m.handle(Event::Vehicle(view(10.0, 10.0)), 221.5);
+    assert_eq!(m.phase(), Phase::Returning);
+    assert!(
+        m.return_reason()
+            .unwrap_or_default()
+            .contains("flight-time")
+    );
+    // The new record carries it on: stamped on the new clock, flight time with the time down.
+    let again = m.record(222.0);
+    assert_eq!(again.written_at_s, Some(1.8e9 + 40.0 + 39.0 + 222.0));
+    assert!((again.flight_time_s - 300.9).abs() < 1e-6);
+}
+
+#[test]
+fn a_clock_gone_back_or_no_stamp_counts_no_time_down_and_one_far_ahead_sends_it_home() {
+    // A reboot set the clock back an hour: the time down cannot be told, nothing counted.
+    let (m, _, a) = restarted_at_wall(300.0, 40.0, Some(1.8e9 - 3600.0), true);
+    assert!(logged(&a, "the record was written"), "{a:?}");
+    assert!((m.flight_time_s(2.0) - 39.9).abs() < 1e-6);
+    assert_eq!(m.phase(), Phase::Patrol);
+    // A record from before the stamp, or a host with no wall clock: as before.
+    for (wall, stamped) in [(Some(1.8e9 + 79.0), false), (None, true)] {
+        let (m, _, a) = restarted_at_wall(300.0, 40.0, wall, stamped);
+        assert!(logged(&a, "the record has no time written"), "{a:?}");
+        assert!((m.flight_time_s(2.0) - 39.9).abs() < 1e-6);
+    }
+    // A clock a moment behind (read a moment apart): taken as no time down.
+    let (m, _, _) = restarted_at_wall(300.0, 40.0, Some(1.8e9 + 40.0 - 2.5), true);
+    assert!((m.flight_time_s(2.0) - 39.9).abs() < 1e-6);
+    // Jumped a day ahead: counted; past the limit, home at once.
+    let (mut m, _, a) = restarted_at_wall(300.0, 40.0, Some(1.8e9 + 86_400.0), true);
+    assert!(logged(&a, "the daemon was down"), "{a:?}");
+    run_until(&mut m, 3.0);
+    m.handle(Event::Vehicle(view(10.0, 10.0)), 3.0);
+    assert_eq!(m.phase(), Phase::Returning);
 }
 
 #[test]
@@ -1512,7 +1595,7 @@ fn every_command_is_answered_with_what_the_mission_did() {
     assert_eq!(answer, Answer::Accepted);
     let (answer, _) = ask(&mut m, 8, OperatorCommand::Abort, now + 6.0);
     assert_eq!(answer, Answer::Denied("abort: already returning".into()));
-    // A report while returning is kept, and said to be.
+    // A report while returning is kept, and said to be: flown on a resume.
     let a = m.handle(
         Event::Request {
             id: 9,
@@ -1522,9 +1605,170 @@ fn every_command_is_answered_with_what_the_mission_did() {
         now + 7.0,
     );
     assert!(!a.iter().any(|a| matches!(a, Action::Goto { .. })));
+    assert_eq!(m.take_answers(), vec![(9, Answer::Accepted)]);
+    assert!(
+        has(
+            &a,
+            &Action::Status("sarpilot: report kept; flown on resume".into())
+        ),
+        "{a:?}"
+    );
+}
+
+/// A report to a drone flying home: answered as kept, nothing flown yet.
+fn report_during_the_return(m: &mut Mission, at: Sighting, now: f64) {
+    let a = m.handle(
+        Event::Request {
+            id: 1,
+            from: "observer".into(),
+            request: Request::Sighting(at),
+        },
+        now,
+    );
+    assert_eq!(m.take_answers(), vec![(1, Answer::Accepted)]);
+    assert!(logged(&a, "report kept in phase"), "{a:?}");
+    assert!(!a.iter().any(|a| matches!(a, Action::Goto { .. })));
+}
+
+#[test]
+fn a_report_during_a_return_is_flown_when_the_operator_resumes() {
+    let (mut m, now) = patrolling();
+    let now = fly(&mut m, now, 3);
+    m.handle(Event::Operator(OperatorCommand::Abort), now);
+    assert_eq!(m.phase(), Phase::Returning);
+    m.handle(Event::Vehicle(view(10.0, 10.0)), now + 1.0);
+    report_during_the_return(&mut m, sighting(60.0, -50.0, 90.0, now + 2.0), now + 2.0);
+    assert_eq!(m.phase(), Phase::Returning, "kept, not flown yet");
+    // Resumed: control taken back from the autopilot's return, and the search planned from
+    // the new report, not the old plan: the dash heads for it.
+    let (answer, a) = ask(&mut m, 2, OperatorCommand::Resume, now + 5.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert!(
+        a.iter().any(|a| matches!(a, Action::TakeControl { .. })),
+        "{a:?}"
+    );
+    assert_eq!(m.phase(), Phase::Dash);
+    let to = goto(&a).expect("a target");
+    let report = Vec2::new(60.0, -50.0);
+    assert!(
+        to.distance(report) < to.distance(Vec2::new(10.0, 10.0)),
+        "the dash goes towards the report: {to:?}"
+    );
+    assert_eq!(m.return_reason(), None);
+    // It is in the record as a report planned from.
+    assert_eq!(m.record(now + 5.0).sightings.len(), 1);
+}
+
+#[test]
+fn a_stale_report_kept_during_a_return_is_not_flown_and_without_one_nothing_resumes() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Operator(OperatorCommand::Abort), now);
+    // Nothing kept: a resume is refused, as before.
+    let (answer, _) = ask(&mut m, 1, OperatorCommand::Resume, now + 1.0);
     assert_eq!(
-        m.take_answers(),
-        vec![(9, Answer::Denied("report: not acted on (returning)".into()))]
+        answer,
+        Answer::Denied("resume: nothing to resume (returning, no fresh report since)".into())
+    );
+    // Seen 590 s ago, fresh at its arrival ([reports] max_age_s 600) ...
+    let max_age = m.config().reports.max_age_s;
+    report_during_the_return(
+        &mut m,
+        sighting(60.0, -50.0, 90.0, now + 2.0 - (max_age - 10.0)),
+        now + 2.0,
+    );
+    // ... and stale 20 s later: not flown, the return goes on.
+    let (answer, a) = ask(&mut m, 2, OperatorCommand::Resume, now + 22.0);
+    assert_eq!(
+        answer,
+        Answer::Denied("resume: nothing to resume (returning, no fresh report since)".into())
+    );
+    assert!(!commands_the_autopilot(&a), "{a:?}");
+    assert_eq!(m.phase(), Phase::Returning);
+}
+
+#[test]
+fn the_reports_kept_during_a_return_are_bounded_newest_last_and_not_repeated() {
+    let (mut m, now) = patrolling();
+    m.handle(Event::Operator(OperatorCommand::Abort), now);
+    for i in 0..6 {
+        let x = -80.0 + 20.0 * f64::from(i);
+        report_during_the_return(&mut m, sighting(x, 40.0, 90.0, now + 1.0), now + 1.0);
+    }
+    // A repeat of one kept is news to nobody.
+    let a = m.handle(
+        Event::Sighting(sighting(20.0, 40.0, 90.0, now + 2.0)),
+        now + 2.0,
+    );
+    assert!(logged(&a, "report repeats a known sighting"), "{a:?}");
+    assert_eq!(m.kept_reports.len(), MAX_KEPT_REPORTS);
+    assert_eq!(m.kept_reports.last().map(|s| s.position.x), Some(20.0));
+    assert_eq!(m.kept_reports.first().map(|s| s.position.x), Some(-40.0));
+    // On the ground after the flight, nothing is kept.
+    m.handle(Event::Vehicle(on_ground()), now + 60.0);
+    assert_eq!(m.phase(), Phase::Landed);
+    let a = m.handle(
+        Event::Sighting(sighting(0.0, 0.0, 10.0, now + 61.0)),
+        now + 61.0,
+    );
+    assert!(logged(&a, "report not acted on in phase landed"), "{a:?}");
+}
+
+#[test]
+fn a_resume_is_refused_when_a_failsafe_would_send_the_drone_home_again() {
+    let mut config = config();
+    config.failsafe.flight_time_limit_s = 100.0;
+    let mut m = Mission::new(config, true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
+    run_until(&mut m, 101.0);
+    m.handle(Event::Vehicle(view(0.0, 0.0)), 101.0);
+    assert_eq!(m.phase(), Phase::Returning);
+    report_during_the_return(&mut m, sighting(60.0, -50.0, 90.0, 102.0), 102.0);
+    let (answer, _) = ask(&mut m, 2, OperatorCommand::Resume, 103.0);
+    assert!(
+        matches!(&answer, Answer::Denied(r) if r.starts_with("resume: failsafe flight-time")),
+        "{answer:?}"
+    );
+    assert_eq!(m.phase(), Phase::Returning);
+}
+
+#[test]
+fn a_fleet_sent_home_flies_a_fresh_ground_report_on_resume() {
+    // The row: the fleet went home on a detection, and a fresh ground report during
+    // the return was ignored. Drone 2 of two layers hears drone 1 found the survivor and
+    // flies home by setpoints to land in turn; a report comes; the operator resumes.
+    let mut m = in_fleet_of_two(2, 1);
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff { altitude_m: 25.0 }, 10.0);
+    assert_eq!(m.phase(), Phase::Patrol);
+    m.handle(Event::Vehicle(view(40.0, 40.0)), 11.0);
+    m.handle(
+        Event::Fleet(FleetMessage {
+            from: 1,
+            sent_s: 11.0,
+            news: FleetNews::Detection(crate::fleet::SharedDetection {
+                id: 3,
+                position: Vec2::new(-30.0, 30.0),
+                sigma_m: 5.0,
+                class_id: crate::report::class::PERSON,
+                confidence: 0.9,
+                state: crate::report::DetectionState::Confirmed,
+            }),
+        }),
+        11.5,
+    );
+    assert_eq!(m.phase(), Phase::ReturningBySetpoints);
+    report_during_the_return(&mut m, sighting(60.0, -50.0, 90.0, 12.0), 12.0);
+    // The report goes to the fleet too: the others may still be searching.
+    let (answer, a) = ask(&mut m, 2, OperatorCommand::Resume, 14.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert_eq!(m.phase(), Phase::Dash);
+    let to = goto(&a).expect("a target");
+    assert!(
+        to.distance(Vec2::new(60.0, -50.0)) < to.distance(Vec2::new(40.0, 40.0)),
+        "{to:?}"
     );
 }
 
