@@ -87,6 +87,37 @@ fn the_ground_sees_the_fleet_reports_to_it_and_a_flood_is_held() {
     );
     assert!(stdout.contains("accepted by drone 4"), "{stdout}");
     assert!(daemon.log().contains("via fleet accepted"));
+    // The table shows where it flies, how high, to what and for whom: the position, the
+    // target and the survivor searched for as points, the altitude, the counts.
+    let points = |row: &str| {
+        row.split_whitespace()
+            .filter(|t| t.split(',').count() == 2 && t.split(',').all(|v| v.parse::<f64>().is_ok()))
+            .count()
+    };
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let (table, row) = loop {
+        let out = sarpilot(&[&["fleet", "status", "--seconds", "1.5"][..], &bus[..]].concat());
+        let table = String::from_utf8_lossy(&out.stdout).to_string();
+        let row = table
+            .lines()
+            .find(|l| l.trim_start().starts_with('4'))
+            .unwrap_or("")
+            .to_string();
+        if points(&row) == 3 {
+            break (table, row);
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no survivor in the table: {table}"
+        );
+    };
+    for column in ["alt", "target", "survivor", "reports", "detections"] {
+        assert!(
+            table.lines().next().unwrap_or("").contains(column),
+            "{table}"
+        );
+    }
+    assert!(row.contains(" m "), "{table}");
     // Out of the area: refused, and the tool says it was not confirmed.
     let far = near_home(5000.0, 0.0);
     let out = sarpilot(
@@ -206,10 +237,23 @@ fn a_drone_whose_fleet_cannot_open_searches_alone() {
              listen = [\"tcp/127.0.0.1:{port}\"]\nrequire_signing = false\n"
         ),
     );
-    let log = daemon.run(Duration::from_secs(90));
-    assert!(log.contains("fleet unavailable, searching alone"), "{log}");
-    assert!(log.contains("survivor found"), "{log}");
+    let mut child = daemon.spawn();
+    crate::common::daemon::wait_for_log(
+        &daemon,
+        "fleet unavailable, searching alone",
+        1,
+        Duration::from_secs(30),
+    );
+    // The port freed, the open is retried and the fleet comes up in the same flight.
     drop(taken);
+    crate::common::daemon::wait_for_log(&daemon, "open, listening on", 1, Duration::from_secs(30));
+    assert!(
+        crate::common::daemon::wait_with_timeout(&mut child, Duration::from_secs(90)),
+        "did not land:\n{}",
+        daemon.log()
+    );
+    let log = daemon.log();
+    assert!(log.contains("survivor found"), "{log}");
 }
 
 #[test]
