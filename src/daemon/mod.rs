@@ -478,6 +478,12 @@ impl Host {
                 }
             };
             let now = self.clock.now_s();
+            // Read again at each event: a clock set by NTP or GPS mid-flight (a Raspberry Pi
+            // has none of its own) then stamps the records on its new time, and a restart
+            // does not count the step as time down.
+            if let Some(offset) = self.clock.wall_clock_offset_s() {
+                self.mission.set_wall_clock(offset);
+            }
             if let Some(Event::LinkUp) = event
                 && !link_seen
             {

@@ -600,7 +600,7 @@ impl Mission {
     }
 
     /// The host's wall clock is the mission clock plus `offset_s` (the daemon: UTC seconds
-    /// since 1970 less its monotonic mission seconds, read once at start; the simulator: 0,
+    /// since 1970 less its monotonic mission seconds, read at each event; the simulator: 0,
     /// its world's time). Records are stamped with it, and a record restored in the air adds
     /// the time since it was written to the flight time. The mission reads no clock itself.
     pub fn set_wall_clock(&mut self, offset_s: f64) {
