@@ -126,6 +126,11 @@ pub fn view_of(state: &VehicleState, now: f64) -> VehicleView {
             (Some(_), Some(l)) => l.age_s(now),
             _ => f64::INFINITY,
         },
+        // NED north and east are the mission frame's y and x (it is only shifted from it).
+        velocity: match (placed, state.local) {
+            (Some(_), Some(l)) => Vec2::new(f64::from(l.value.vy), f64::from(l.value.vx)),
+            _ => Vec2::ZERO,
+        },
         armed: state.armed,
         in_air: state.in_air_at(now),
         on_ground: state.on_ground_at(now),

@@ -346,6 +346,10 @@ impl Pair {
             position: ready.then_some(Vec2::new(e, n)),
             altitude_m: v.altitude_m(),
             position_age_s: 0.0,
+            velocity: {
+                let [vn, ve, _] = v.velocity_ned();
+                Vec2::new(ve, vn)
+            },
             armed: v.armed,
             in_air: !v.on_ground(),
             on_ground: v.on_ground(),

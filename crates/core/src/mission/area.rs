@@ -4,8 +4,12 @@
 use super::{Action, Level, Mission};
 use crate::area::{Area, Router};
 use crate::geo::Vec2;
+use crate::kinematics::PointMass;
 use crate::planner::{Cell, Grid, PlanError};
 use std::collections::BTreeSet;
+
+/// How far outside the area a turn may carry the vehicle before it brakes first, metres.
+const TURN_OUTSIDE_M: f64 = 0.5;
 
 /// A search area the host has read and put in the mission's frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -249,10 +253,16 @@ impl Mission {
         velocity: impl FnOnce(&Self, Vec2) -> Vec2,
         out: &mut Vec<Action>,
     ) {
-        let via = match self.position() {
+        // A leg that breaks off another at speed starts, where its turn would swing the
+        // vehicle out of the area, with a stop straight ahead.
+        let brake = self.position().and_then(|from| self.brake_point(from, end));
+        let via = match brake.or(self.position()) {
             Some(from) => match self.flown.router.route(from, end) {
                 Some(mut points) => {
                     points.pop();
+                    if let Some(stop) = brake {
+                        points.insert(0, stop);
+                    }
                     points
                 }
                 None => {
@@ -279,6 +289,77 @@ impl Mission {
             end: Some((end, velocity)),
         };
         self.next_leg_point(out);
+    }
+
+    /// Where the vehicle at `from` stops first, when the leg to `end` breaks off the one it
+    /// is on at speed and its turn would swing it out of the area or into a no-fly zone's
+    /// margin: a position controller sent a new target keeps its momentum, so a drone
+    /// turned back by a report at 12 m/s bulges out by its stopping distance (v^2 / 2a, 29
+    /// m). The stop is where it comes to straight on, along the leg it was flying, pulled
+    /// back to where it may fly. `None` when the turn keeps inside, or nothing is to gain.
+    fn brake_point(&self, from: Vec2, end: Vec2) -> Option<Vec2> {
+        let velocity = self.vehicle?.velocity;
+        let speed = velocity.length();
+        let breaks_off = self.target.is_some_and(|t| !self.reached(from, t));
+        let accel = self.config.search.turn_accel_mps2;
+        if !(breaks_off && speed > 1.0 && speed.is_finite() && accel > 0.0) {
+            return None;
+        }
+        if !self.may_fly(from) {
+            return None;
+        }
+        let first = self
+            .flown
+            .router
+            .route(from, end)
+            .and_then(|points| points.first().copied())
+            .unwrap_or(end);
+        if self.turn_keeps_inside(from, velocity, first) {
+            return None;
+        }
+        let heading = velocity * (1.0 / speed);
+        let mut stop_m = speed * speed / (2.0 * accel);
+        while stop_m > 0.0 && !self.may_fly(from + heading * stop_m) {
+            stop_m -= 1.0;
+        }
+        let stop = from + heading * stop_m.max(0.0);
+        // Routed from there, or no stop at all.
+        self.flown.router.route(stop, end).map(|_| stop)
+    }
+
+    /// Whether a vehicle at `from` moving at `velocity`, sent to `to`, turns there without
+    /// leaving where it may fly: its path predicted as the autopilot's position control
+    /// flies it (a point mass at the turn acceleration), until it heads straight at `to`.
+    fn turn_keeps_inside(&self, from: Vec2, velocity: Vec2, to: Vec2) -> bool {
+        const STEP_S: f64 = 0.1;
+        const HORIZON_S: f64 = 30.0;
+        let s = &self.config.search;
+        let mut vehicle = PointMass::new(
+            from,
+            s.cruise_speed_mps.max(velocity.length()),
+            s.turn_accel_mps2,
+        );
+        vehicle.velocity = velocity;
+        for _ in 0..(HORIZON_S / STEP_S) as usize {
+            vehicle.step(Some(to), STEP_S);
+            if !self.may_fly(vehicle.position) {
+                return false;
+            }
+            let (ahead, v) = (to - vehicle.position, vehicle.velocity);
+            let straight_at = ahead.x * v.x + ahead.y * v.y >= 0.999 * ahead.length() * v.length();
+            if ahead.length() <= s.acceptance_radius_m || straight_at {
+                return true;
+            }
+        }
+        true
+    }
+
+    /// Inside the area (to within a turn's tolerance) and out of the no-fly zones' inner half
+    /// margin: where a turn may carry the vehicle.
+    fn may_fly(&self, p: Vec2) -> bool {
+        let area = &self.flown.area;
+        area.distance_outside(p) <= TURN_OUTSIDE_M
+            && !area.in_no_fly(p, self.config.search.no_fly_margin_m / 2.0)
     }
 
     /// Whether the straight way from `from` to `to` keeps clear of the no-fly zones.

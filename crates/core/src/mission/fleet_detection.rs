@@ -224,6 +224,7 @@ mod tests {
             position: Some(Vec2::new(x, y)),
             altitude_m: 15.0,
             position_age_s: 0.0,
+            velocity: Vec2::ZERO,
             armed: true,
             in_air: true,
             on_ground: false,

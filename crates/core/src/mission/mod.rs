@@ -48,6 +48,8 @@ pub struct VehicleView {
     pub altitude_m: f64,
     /// How old the position estimate is.
     pub position_age_s: f64,
+    /// Horizontal velocity in the mission's frame (east, north), m/s; zero when unknown.
+    pub velocity: Vec2,
     pub armed: bool,
     pub in_air: bool,
     pub on_ground: bool,

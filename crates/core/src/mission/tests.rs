@@ -34,6 +34,7 @@ fn view(x: f64, y: f64) -> VehicleView {
         position: Some(Vec2::new(x, y)),
         altitude_m: 15.0,
         position_age_s: 0.0,
+        velocity: Vec2::ZERO,
         armed: true,
         in_air: true,
         on_ground: false,
@@ -342,6 +343,7 @@ fn failsafe_stale_and_invalid_position() {
     // ...a vehicle that talks but whose position is old is.
     let old = VehicleView {
         position_age_s: 1.2,
+        velocity: Vec2::ZERO,
         ..view(0.0, 0.0)
     };
     let a = m.handle(Event::Vehicle(old), now + 1.6);
@@ -353,6 +355,7 @@ fn failsafe_stale_and_invalid_position() {
     m.handle(Event::Vehicle(view(0.0, 0.0)), now);
     let last = VehicleView {
         position_age_s: 0.3,
+        velocity: Vec2::ZERO,
         ..view(0.0, 0.0)
     };
     m.handle(Event::Vehicle(last), now + 0.3);
@@ -488,6 +491,7 @@ fn a_restart_mid_search_resumes_without_reflying_searched_cells() {
     let no_position = VehicleView {
         position: None,
         position_age_s: f64::INFINITY,
+        velocity: Vec2::ZERO,
         ..view(0.0, 0.0)
     };
     let a = resumed.handle(Event::Vehicle(no_position), now + 4.5);
@@ -2043,4 +2047,72 @@ fn the_queue_is_bounded_and_a_full_one_says_so() {
             .all(|d| d.state == DetectionState::Unconfirmed)
     );
     assert_eq!(restored.detections().len(), MAX_QUEUED + 1);
+}
+
+/// Flies a point-mass vehicle (the autopilot's position control, as in the simulator) to
+/// the mission's targets for `seconds` from `now`, telling the mission where it is and, if
+/// `tell_velocity`, how fast it goes; returns how far outside the 200 m square it went.
+fn fly_point_mass(
+    m: &mut Mission,
+    vehicle: &mut crate::kinematics::PointMass,
+    mut now: f64,
+    seconds: f64,
+    tell_velocity: bool,
+) -> f64 {
+    let mut outside: f64 = 0.0;
+    for _ in 0..(seconds * 10.0) as usize {
+        vehicle.step(m.target(), 0.1);
+        now += 0.1;
+        let p = vehicle.position;
+        outside = outside.max((p.x.abs() - 100.0).max(p.y.abs() - 100.0));
+        let velocity = if tell_velocity {
+            vehicle.velocity
+        } else {
+            Vec2::ZERO
+        };
+        m.handle(
+            Event::Vehicle(VehicleView {
+                velocity,
+                ..view(p.x, p.y)
+            }),
+            now,
+        );
+    }
+    outside
+}
+
+#[test]
+fn a_report_behind_a_drone_at_speed_is_turned_to_from_a_stop_inside_the_area() {
+    // Flying south-west at 11.3 m/s, 30 m from the west edge, when a report comes from the
+    // north: a turn straight there keeps the westward momentum and swings out of the area.
+    let outside = |tell_velocity: bool| {
+        let (mut m, now) = patrolling();
+        let at = Vec2::new(-70.0, -45.0);
+        let mut vehicle = crate::kinematics::PointMass::new(at, 12.0, 2.5);
+        vehicle.velocity = Vec2::new(-8.0, -8.0);
+        let velocity = if tell_velocity {
+            vehicle.velocity
+        } else {
+            Vec2::ZERO
+        };
+        m.handle(
+            Event::Vehicle(VehicleView {
+                velocity,
+                ..view(at.x, at.y)
+            }),
+            now,
+        );
+        let a = m.handle(Event::Sighting(sighting(-90.0, 90.0, 0.0, now)), now);
+        assert_eq!(m.phase(), Phase::Dash, "{a:?}");
+        let first = goto(&a).expect("a target");
+        (fly_point_mass(&mut m, &mut vehicle, now, 25.0, tell_velocity), first)
+    };
+    let (braked, first) = outside(true);
+    // The first target is the stop straight ahead (128 / 5 = 25.6 m on), inside.
+    let stop = Vec2::new(-70.0, -45.0) + Vec2::new(-1.0, -1.0) * (25.6 / 2f64.sqrt());
+    assert!(first.distance(stop) < 0.1, "{first:?}");
+    assert!(braked <= 0.0, "out by {braked:.1} m");
+    // Not told the velocity, the mission turns at once, and the vehicle leaves the area.
+    let (turned, _) = outside(false);
+    assert!(turned > 2.0, "out by {turned:.1} m");
 }
