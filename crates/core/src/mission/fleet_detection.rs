@@ -212,7 +212,7 @@ impl Mission {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fleet::{FleetMessage, FleetSettings};
+    use crate::fleet::{FleetMessage, FleetSettings, MemberStatus};
     use crate::mission::{
         Answer, Event, FailsafeConfig, MissionConfig, OperatorCommand, Request, SearchConfig,
         Survivors, VehicleView,
@@ -298,10 +298,67 @@ mod tests {
             .collect()
     }
 
+    fn sighting(x: f64, y: f64, time_s: f64) -> Sighting {
+        Sighting {
+            position: Vec2::new(x, y),
+            heading_deg: 90.0,
+            time_s,
+            speed_mps: None,
+            position_sigma_m: None,
+            heading_sigma_deg: None,
+        }
+    }
+
+    /// The last position target among `actions`.
+    fn goto(actions: &[Action]) -> Option<Vec2> {
+        actions.iter().rev().find_map(|a| match a {
+            Action::Goto { position, .. } => Some(*position),
+            _ => None,
+        })
+    }
+
     fn logged(actions: &[Action], text: &str) -> bool {
         actions
             .iter()
             .any(|a| matches!(a, Action::Log(r) if r.message.contains(text)))
+    }
+
+    #[test]
+    fn a_new_target_while_holding_short_of_a_keep_out_is_held_for_again() {
+        let (mut m, now) = member(Survivors::Count(1));
+        // Drone 3 comes down over home from above, a column drone 2 keeps out of.
+        let landing = MemberStatus {
+            phase: Phase::Landing,
+            position: Some(Vec2::ZERO),
+            battery_percent: Some(80.0),
+            altitude_m: Some(30.0),
+            target: None,
+            cells_searched: 0,
+            area: None,
+        };
+        let heard = |now: f64| {
+            Event::Fleet(FleetMessage {
+                from: 3,
+                sent_s: now,
+                news: FleetNews::Status(landing),
+            })
+        };
+        let me = Vec2::new(-40.0, 0.0);
+        m.handle(heard(now), now);
+        m.handle(Event::Vehicle(view(me.x, me.y)), now);
+        // A report across home: the leg there holds short of the column.
+        let a = m.handle(Event::Sighting(sighting(40.0, 0.0, now)), now + 0.1);
+        assert!(goto(&a).is_some_and(|t| t.x > 30.0), "{a:?}");
+        let a = m.handle(Event::Vehicle(view(me.x, me.y)), now + 0.2);
+        assert!(logged(&a, "holding at (-40.0, 0.0)"), "{a:?}");
+        assert_eq!(goto(&a), Some(me));
+        // A second report, still across home: sent there, and held again at once, not left
+        // to fly on through the column.
+        m.handle(heard(now + 1.0), now + 1.0);
+        let a = m.handle(Event::Sighting(sighting(60.0, -10.0, now + 1.0)), now + 1.1);
+        assert!(goto(&a).is_some_and(|t| t.x > 30.0), "{a:?}");
+        let a = m.handle(Event::Vehicle(view(me.x, me.y)), now + 1.2);
+        assert_eq!(goto(&a), Some(me), "{a:?}");
     }
 
     #[test]

@@ -813,6 +813,7 @@ impl Mission {
     fn enter(&mut self, phase: Phase) {
         self.phase = phase;
         self.phase_timer = None;
+        self.end_hold();
     }
 
     fn altitude(&self) -> f64 {
@@ -857,6 +858,7 @@ impl Mission {
     fn fly_to_at(&mut self, position: Vec2, altitude_m: f64, out: &mut Vec<Action>) {
         self.target = Some(position);
         self.passing = None;
+        self.end_hold();
         out.push(Action::Goto {
             position,
             altitude_m,
@@ -866,6 +868,7 @@ impl Mission {
 
     fn fly_to(&mut self, position: Vec2, velocity: Vec2, out: &mut Vec<Action>) {
         self.target = Some(position);
+        self.end_hold();
         let speed = velocity.length();
         self.passing = (speed > 1e-6).then(|| velocity * (1.0 / speed));
         out.push(Action::Goto {

@@ -106,6 +106,19 @@ impl Mission {
         }
     }
 
+    /// A new target, or a new phase, ends a hold or a step aside: the vehicle is sent
+    /// elsewhere, so the next check holds it again where it then is if the way is still not
+    /// clear. Kept, the hold would not be commanded again, and the drone flew on to its new
+    /// target into the keep-out it was holding short of.
+    pub(super) fn end_hold(&mut self) {
+        if matches!(
+            self.keep_apart,
+            KeepApart::Holding { .. } | KeepApart::SteppingAside { .. }
+        ) {
+            self.keep_apart = KeepApart::Flying;
+        }
+    }
+
     /// Above home, whether this drone comes down now: alone always; in a fleet once no drone
     /// near this home is coming down or waits lower. Waiting, it hovers at its own layer.
     pub(super) fn landing_turn(&mut self, at: Vec2, now: f64, out: &mut Vec<Action>) -> bool {

@@ -2105,7 +2105,10 @@ fn a_report_behind_a_drone_at_speed_is_turned_to_from_a_stop_inside_the_area() {
         let a = m.handle(Event::Sighting(sighting(-90.0, 90.0, 0.0, now)), now);
         assert_eq!(m.phase(), Phase::Dash, "{a:?}");
         let first = goto(&a).expect("a target");
-        (fly_point_mass(&mut m, &mut vehicle, now, 25.0, tell_velocity), first)
+        (
+            fly_point_mass(&mut m, &mut vehicle, now, 25.0, tell_velocity),
+            first,
+        )
     };
     let (braked, first) = outside(true);
     // The first target is the stop straight ahead (128 / 5 = 25.6 m on), inside.
