@@ -373,16 +373,21 @@ mod tests {
     /// Four drones from one launch point; the top one's daemon dies once `when` says so, and
     /// its autopilot flies on alone. Returns the fleet flown to the end.
     fn a_death_in_the_launch(when: impl Fn(&Pair) -> bool) -> Fleet {
+        a_death_in_the_launch_of(3, when)
+    }
+
+    /// As [`a_death_in_the_launch`], for drone `index` (0 the lowest layer, the last up).
+    fn a_death_in_the_launch_of(index: usize, when: impl Fn(&Pair) -> bool) -> Fleet {
         let mut fleet = Fleet::new(4, |_| {});
         let all = [true; 4];
         for pair in &mut fleet.pairs {
             pair.start(0.0);
         }
         assert!(
-            fleet.until(&all, 120.0, |p| when(&p[3])),
+            fleet.until(&all, 120.0, |p| when(&p[index])),
             "the moment of the death came"
         );
-        fleet.dead[3] = true;
+        fleet.dead[index] = true;
         fleet.fly_to_the_end(60.0);
         fleet.assert_kept_apart();
         assert!(
@@ -414,5 +419,22 @@ mod tests {
     fn a_drone_dead_just_before_its_hand_over_is_never_within_a_layer_of_the_one_below() {
         // Killed as the climb is taken for done (the hold streams, the hand-over is asked).
         a_death_in_the_launch(|top| climbing(top) && top.altitude_m() >= 35.0);
+    }
+
+    #[test]
+    fn a_drone_dead_before_its_hand_over_under_the_others_is_not_landed_through() {
+        // The lowest layer takes off last. Killed as its climb is taken for done, its PX4
+        // finishes the take-off and loiters over the pad (AUTO.LOITER has no companion-loss
+        // failsafe) until its battery lands it: the drones above, called home, must not come
+        // down through it.
+        let fleet = a_death_in_the_launch_of(0, |low| climbing(low) && low.altitude_m() >= 8.0);
+        let pad = fleet.pairs[0].position();
+        for pair in &fleet.pairs[1..] {
+            assert!(
+                pair.position().distance(pad) >= 2.0 * HORIZONTAL_SEPARATION_M - 1.0,
+                "landed {:.1} m from the drone over the pad",
+                pair.position().distance(pad)
+            );
+        }
     }
 }

@@ -447,12 +447,18 @@ pub enum Separation {
 }
 
 /// Whether this drone may start its descent at home.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum LandingTurn {
     Land,
     /// `after` lands first: it is coming down near this home, or waits lower above it.
     Wait {
         after: DroneId,
+    },
+    /// `of` went silent in its take-off over this home, below this drone: its autopilot may
+    /// hover there (at `at`) until its battery lands it. Land elsewhere, beside it.
+    Beside {
+        of: DroneId,
+        at: Vec2,
     },
 }
 
@@ -512,6 +518,16 @@ impl FleetState {
     /// lands where it was.
     fn presumed_return(&self, m: &Member, s: MemberStatus, now: f64) -> Option<MemberStatus> {
         let (at, altitude_m) = (s.position?, s.altitude_m?);
+        if s.phase == Phase::TakingOff {
+            // Its autopilot's take-off goes on without the daemon and ends in a hold: PX4's
+            // AUTO.TAKEOFF, then AUTO.LOITER, which has no companion-loss failsafe (the
+            // daemon had not taken control yet), so only its battery brings it down. It is
+            // taken to hover where it climbed for the rest of the flight.
+            return Some(MemberStatus {
+                target: Some(at),
+                ..s
+            });
+        }
         let p = &self.return_profile;
         let (home, reckoned) = if s.phase == Phase::Landing {
             // The autopilot's landing goes on without the daemon: just the descent.
@@ -559,11 +575,15 @@ impl FleetState {
         }
         let mut hold = None;
         for (id, s) in self.airborne_others(now) {
-            if !self.in_my_layer(&s, altitude_m) {
+            // One gone silent in its climb hovers somewhere above its last altitude.
+            let hovering = self.silent_in_take_off(id, &s, now)
+                && s.altitude_m
+                    .is_some_and(|a| a < altitude_m + self.settings.same_layer_m());
+            if !(hovering || self.in_my_layer(&s, altitude_m)) {
                 continue;
             }
             let Some(at) = s.position else { continue };
-            let descending = matches!(s.phase, Phase::Landing | Phase::Returning);
+            let descending = hovering || matches!(s.phase, Phase::Landing | Phase::Returning);
             // A column coming down is kept out of with a margin: a silent member's is where
             // its autopilot brings it down, known to within its position hold, and a drone
             // holding at the keep-out's edge drifts a little into it (at the bare keep-out
@@ -625,6 +645,9 @@ impl FleetState {
     /// descent.
     pub fn landing_turn(&self, me: Vec2, altitude_m: f64, now: f64) -> LandingTurn {
         let radius = self.settings.keep_out_m;
+        if let Some((of, at)) = self.hovering_near(me, altitude_m, now) {
+            return LandingTurn::Beside { of, at };
+        }
         // One taking off near here, still on the ground or climbing, comes up through the
         // descent (an early find ends the search while the lowest layers take off).
         // So does one on the autopilot's return still on the ground (a take-off cut short):
@@ -634,7 +657,9 @@ impl FleetState {
             let taking_off = m.status.is_some_and(|s| {
                 let leaving = s.phase == Phase::TakingOff
                     || (s.phase == Phase::Returning && s.altitude_m.is_none_or(|a| a <= 1.0));
-                leaving && s.position.is_some_and(|p| p.distance(me) <= 2.0 * radius)
+                leaving
+                    && s.position.is_some_and(|p| p.distance(me) <= 2.0 * radius)
+                    && !self.silent_in_take_off(id, &s, now)
             });
             if taking_off && now - m.heard_at <= timeout {
                 return LandingTurn::Wait { after: id };
@@ -644,6 +669,10 @@ impl FleetState {
             let (Some(at), Some(theirs)) = (s.position, s.altitude_m) else {
                 continue;
             };
+            // One hovering where its climb ended does not come this way (see above).
+            if self.silent_in_take_off(id, &s, now) {
+                continue;
+            }
             let descending = matches!(s.phase, Phase::Landing | Phase::Returning);
             if descending && at.distance(me) <= radius {
                 return LandingTurn::Wait { after: id };
@@ -696,8 +725,9 @@ impl FleetState {
             let (Some(at), Some(theirs)) = (s.position, s.altitude_m) else {
                 continue;
             };
-            // Climbs are the rule above's (a silent one is taken for a return here).
-            if s.phase == Phase::TakingOff {
+            // Climbs are the rule above's; one gone silent in its climb hovers where it
+            // climbed, and a climb from under it waits.
+            if s.phase == Phase::TakingOff && !self.silent_in_take_off(id, &s, now) {
                 continue;
             }
             let here = at.distance(me) <= near;
@@ -716,6 +746,32 @@ impl FleetState {
             }
         }
         LandingTurn::Land
+    }
+
+    /// A member gone silent in its take-off near `me` (its column's keep-out, with the
+    /// margin) whose climb this drone at `altitude_m` is in or above: it climbs on from its
+    /// last altitude to a layer the others cannot tell, and hovers there, so it is kept out
+    /// of from that altitude up. Its id and where it is.
+    pub fn hovering_near(&self, me: Vec2, altitude_m: f64, now: f64) -> Option<(DroneId, Vec2)> {
+        let near = COLUMN_MARGIN * self.settings.keep_out_m;
+        self.airborne_others(now).find_map(|(id, s)| {
+            let (at, theirs) = (s.position?, s.altitude_m?);
+            (self.silent_in_take_off(id, &s, now)
+                && at.distance(me) <= near
+                && theirs < altitude_m + self.settings.same_layer_m())
+            .then_some((id, at))
+        })
+    }
+
+    /// Whether member `id`, last heard (`s`) taking off, has missed its statuses since: its
+    /// daemon may have died before taking control, and its autopilot hovers where it climbed.
+    fn silent_in_take_off(&self, id: DroneId, s: &MemberStatus, now: f64) -> bool {
+        let missed = MISSED_STATUSES * self.settings.status_interval_s;
+        s.phase == Phase::TakingOff
+            && self
+                .members
+                .get(&id)
+                .is_some_and(|m| now - m.heard_at > missed)
     }
 
     /// Whether `s`, member `id`'s status, is a take-off from near `me` that a take-off from
@@ -1720,5 +1776,49 @@ mod tests {
             one.separation(Vec2::new(-60.0, 17.0), 20.0, Vec2::new(60.0, 17.0), 1.5),
             Separation::Clear
         );
+    }
+
+    #[test]
+    fn a_drone_silent_in_its_climb_is_kept_out_of_from_its_altitude_up_for_good() {
+        // Drone 2 was last heard climbing over the pad at 15 m; its autopilot's take-off
+        // goes on to a layer nobody else knows, and it hovers there.
+        let g = grid();
+        let mut one = FleetState::new(FleetSettings::new(1));
+        let pad = Vec2::ZERO;
+        one.hear(
+            &g,
+            &message(2, 0.0, flying(pad, 15.0, None, Phase::TakingOff)),
+            0.0,
+        );
+        // Heard a moment ago, it is a live climb: the take-off rule's.
+        assert_eq!(one.hovering_near(pad, 30.0, 0.2), None);
+        // Silent for good: drones above 7 m land beside it, however long after.
+        for now in [5.0, 600.0] {
+            assert_eq!(
+                one.hovering_near(Vec2::new(15.0, 0.0), 30.0, now),
+                Some((2, pad))
+            );
+            assert_eq!(
+                one.landing_turn(pad, 30.0, now),
+                LandingTurn::Beside { of: 2, at: pad }
+            );
+            // A take-off from under it waits.
+            assert_eq!(
+                one.take_off_turn(pad, 30.0, now),
+                LandingTurn::Wait { after: 2 }
+            );
+            // A leg at 30 m across the pad holds short of its column.
+            assert_eq!(
+                one.separation(Vec2::new(-60.0, 0.0), 30.0, Vec2::new(60.0, 0.0), now),
+                Separation::Hold { from: 2 }
+            );
+            // Two keep-outs away, the landing spot is clear.
+            assert_eq!(
+                one.landing_turn(Vec2::new(30.0, 0.0), 30.0, now),
+                LandingTurn::Land
+            );
+        }
+        // One more than a layer below it lands under it.
+        assert_eq!(one.landing_turn(pad, 5.0, 600.0), LandingTurn::Land);
     }
 }

@@ -389,9 +389,21 @@ impl Mission {
         true
     }
 
-    /// Home by our own setpoints, around the no-fly zones.
-    pub(super) fn fly_home(&mut self, out: &mut Vec<Action>) {
-        self.fly_leg(Vec2::ZERO, |_, _| Vec2::ZERO, out);
+    /// Home by our own setpoints, around the no-fly zones (or to the spot beside it this
+    /// drone lands at instead).
+    pub(super) fn fly_home(&mut self, now: f64, out: &mut Vec<Action>) {
+        if self.landing_spot.is_none()
+            && let (Some(fleet), Some(view)) = (self.fleet.as_ref(), self.vehicle)
+            && let Some((of, pad)) = fleet.hovering_near(Vec2::ZERO, view.altitude_m, now)
+        {
+            self.land_beside(of, pad, out);
+        }
+        self.fly_leg(self.landing_point(), |_, _| Vec2::ZERO, out);
+    }
+
+    /// Where this drone comes down: home, or the spot beside it chosen in flight.
+    pub(super) fn landing_point(&self) -> Vec2 {
+        self.landing_spot.unwrap_or(Vec2::ZERO)
     }
 
     /// Whether the autopilot's straight return from here would cross a no-fly zone.

@@ -87,7 +87,7 @@ impl Mission {
                     now,
                     out,
                 );
-                self.fly_home(out);
+                self.fly_home(now, out);
             }
             Operation::Land | Operation::Hold => {}
         }
@@ -321,7 +321,7 @@ impl Mission {
                 now,
                 out,
             );
-            self.fly_home(out);
+            self.fly_home(now, out);
             return;
         }
         self.lose_control();

@@ -312,6 +312,8 @@ pub struct Mission {
     area_wait_logged: bool,
     /// What this drone does to keep apart from the fleet's others (`separation`).
     keep_apart: separation::KeepApart,
+    /// Where this drone lands when not at home: beside a member hovering over it.
+    landing_spot: Option<Vec2>,
     /// The leg flown: corners around the no-fly zones, then its end.
     leg: area::Leg,
     /// A restored record's area fingerprint, until the area is known to compare it with.
@@ -432,6 +434,7 @@ impl Mission {
             area_ready,
             area_wait_logged: false,
             keep_apart: separation::KeepApart::default(),
+            landing_spot: None,
             leg: area::Leg::default(),
             record_area: None,
             book: detection::Book::default(),
@@ -1066,11 +1069,15 @@ impl Mission {
                     return;
                 }
                 if let Some(p) = view.position
-                    && p.length() <= self.config.search.acceptance_radius_m
+                    && p.distance(self.landing_point()) <= self.config.search.acceptance_radius_m
                     && self.landing_turn(p, now, out)
                 {
                     out.push(Action::Land);
-                    self.set_phase(Phase::Landing, "home reached by setpoints", now, out);
+                    let reason = match self.landing_spot {
+                        Some(_) => "landing spot reached by setpoints",
+                        None => "home reached by setpoints",
+                    };
+                    self.set_phase(Phase::Landing, reason, now, out);
                 }
             }
             Phase::Returning | Phase::Landing => {
@@ -1225,7 +1232,7 @@ impl Mission {
                 now,
                 out,
             );
-            self.fly_home(out);
+            self.fly_home(now, out);
             return;
         }
         if !self.has_search() {

@@ -138,6 +138,14 @@ impl Mission {
                 self.keep_apart = KeepApart::Flying;
                 true
             }
+            LandingTurn::Beside { of, at: pad } => {
+                if self.landing_spot.is_none() {
+                    self.land_beside(of, pad, out);
+                }
+                self.keep_apart = KeepApart::Flying;
+                self.fly_home(now, out);
+                false
+            }
             LandingTurn::Wait { after } => {
                 if self.keep_apart != (KeepApart::WaitingToLand { after }) {
                     self.keep_apart = KeepApart::WaitingToLand { after };
@@ -154,6 +162,36 @@ impl Mission {
                 false
             }
         }
+    }
+
+    /// Lands two keep-outs from member `of`, which went silent in its take-off over home
+    /// (at `pad`) and may hover there until its battery lands it: on this drone's side of
+    /// it, so the way there keeps out of its column; the others that land beside it are
+    /// taken in turn there as at home.
+    pub(super) fn land_beside(&mut self, of: DroneId, pad: Vec2, out: &mut Vec<Action>) {
+        let (Some(fleet), Some(me)) = (self.fleet.as_ref(), self.position()) else {
+            return;
+        };
+        let away = me - pad;
+        let side = if away.length() > 1.0 {
+            away * (1.0 / away.length())
+        } else {
+            Vec2::new(1.0, 0.0)
+        };
+        let spot = pad + side * (2.0 * fleet.settings().keep_out_m);
+        self.landing_spot = Some(spot);
+        self.log(
+            out,
+            Level::Warn,
+            format!(
+                "drone {of} went silent in its take-off and may hover over home until its battery lands it: landing beside it at ({:.1}, {:.1})",
+                spot.x, spot.y
+            ),
+            vec![("FLEET_FROM", of.to_string())],
+        );
+        out.push(Action::Status(format!(
+            "sarpilot: landing beside home, drone {of} may hover over it"
+        )));
     }
 
     /// On the ground at `at`, its slot in the stagger come: whether this drone takes off
@@ -192,7 +230,8 @@ impl Mission {
                 }
                 true
             }
-            LandingTurn::Wait { after } => {
+            // A take-off is never told to go elsewhere: it waits under one hovering.
+            LandingTurn::Wait { after } | LandingTurn::Beside { of: after, .. } => {
                 if self.keep_apart != (KeepApart::WaitingToTakeOff { after }) {
                     self.keep_apart = KeepApart::WaitingToTakeOff { after };
                     self.log(

@@ -195,7 +195,7 @@ impl Mission {
         };
         self.set_phase(phase, reason, now, out);
         match (phase, self.target) {
-            (Phase::ReturningBySetpoints, _) => self.fly_home(out),
+            (Phase::ReturningBySetpoints, _) => self.fly_home(now, out),
             (_, Some(t)) => self.goto(t, out),
             (_, None) => self.advance(now, out),
         }
