@@ -2065,20 +2065,22 @@ fn fly_point_mass(
         now += 0.1;
         let p = vehicle.position;
         outside = outside.max((p.x.abs() - 100.0).max(p.y.abs() - 100.0));
-        let velocity = if tell_velocity {
+        m.handle(Event::Vehicle(point_mass_view(vehicle, tell_velocity)), now);
+    }
+    outside
+}
+
+/// Where a point-mass vehicle is, as the mission hears it: with its velocity, or without.
+fn point_mass_view(vehicle: &crate::kinematics::PointMass, tell_velocity: bool) -> VehicleView {
+    let p = vehicle.position;
+    VehicleView {
+        velocity: if tell_velocity {
             vehicle.velocity
         } else {
             Vec2::ZERO
-        };
-        m.handle(
-            Event::Vehicle(VehicleView {
-                velocity,
-                ..view(p.x, p.y)
-            }),
-            now,
-        );
+        },
+        ..view(p.x, p.y)
     }
-    outside
 }
 
 #[test]
@@ -2090,16 +2092,8 @@ fn a_report_behind_a_drone_at_speed_is_turned_to_from_a_stop_inside_the_area() {
         let at = Vec2::new(-70.0, -45.0);
         let mut vehicle = crate::kinematics::PointMass::new(at, 12.0, 2.5);
         vehicle.velocity = Vec2::new(-8.0, -8.0);
-        let velocity = if tell_velocity {
-            vehicle.velocity
-        } else {
-            Vec2::ZERO
-        };
         m.handle(
-            Event::Vehicle(VehicleView {
-                velocity,
-                ..view(at.x, at.y)
-            }),
+            Event::Vehicle(point_mass_view(&vehicle, tell_velocity)),
             now,
         );
         let a = m.handle(Event::Sighting(sighting(-90.0, 90.0, 0.0, now)), now);
