@@ -121,8 +121,10 @@ fn a_mission_over_the_fence(flavour: &str) {
     assert!(airborne.len() > 100, "{} airborne points", airborne.len());
     let mast = Vec2::new(MAST.0, MAST.1);
     let mut closest = f64::INFINITY;
+    let mut farthest_out = f64::NEG_INFINITY;
     for p in &airborne {
         let outside = signed_distance(&L, p.at());
+        farthest_out = farthest_out.max(outside);
         assert!(
             outside < 2.0,
             "at {:.1} s the drone was {outside:.1} m outside the area at {:?}:\n{log}",
@@ -138,7 +140,15 @@ fn a_mission_over_the_fence(flavour: &str) {
             p.at()
         );
     }
-    eprintln!("{flavour}: closest to the mast's zone {closest:.1} m (margin {NO_FLY_MARGIN_M} m)");
+    eprintln!(
+        "{flavour}: closest to the mast's zone {closest:.1} m (margin {NO_FLY_MARGIN_M} m); nearest the fence {:.1} m {}",
+        farthest_out.abs(),
+        if farthest_out > 0.0 {
+            "outside"
+        } else {
+            "inside"
+        }
+    );
     // The straight way home from the survivor crosses the mast: it was flown around.
     assert!(
         log.contains("around the no-fly zones"),
