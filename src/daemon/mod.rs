@@ -172,9 +172,12 @@ pub fn emit(record: &LogRecord) {
 pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary> {
     let store = StateStore::new(&config.state.dir);
     let mission_config = config.mission();
+    // A record's clock stamps, for the mission clock to go on from.
+    let mut record_clock = (None, None);
     let mut mission = match store.load() {
         Loaded::Nothing => Mission::new(mission_config, config.control.auto_start)?,
         Loaded::Record(record) => {
+            record_clock = (record.mission_time_s, record.written_at_s);
             log::warn!(
                 "found a mission record in phase {} ({} cells searched): {:?} policy",
                 record.phase,
@@ -208,7 +211,16 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
     mission.set_detection_config(config.detection.clone());
     mission.check_companion_loss(config.control.accept_unsafe_companion_loss);
 
-    let clock = options.clock.clone().unwrap_or_else(Clock::system);
+    let clock = options.clock.clone().unwrap_or_else(|| {
+        let (mission_s, wall_s) = record_clock;
+        Clock::continuing(mission_s, wall_s, clock::wall_clock_now_s())
+    });
+    if record_clock.0.is_some() {
+        log::info!(
+            "mission clock goes on from the record's: {:.1} s",
+            clock.now_s()
+        );
+    }
     // Records are stamped on the wall clock: a restart in the air counts the time down.
     if let Some(offset) = clock.wall_clock_offset_s() {
         mission.set_wall_clock(offset);

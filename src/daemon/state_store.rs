@@ -207,6 +207,7 @@ mod tests {
             survivors: vec![],
             false_alarms: vec![],
             written_at_s: Some(1_800_000_000.0),
+            mission_time_s: Some(312.5),
         }
     }
 
@@ -244,12 +245,14 @@ mod tests {
             "survivors",
             "false_alarms",
             "written_at_s",
+            "mission_time_s",
         ] {
             old.as_object_mut().unwrap().remove(key);
         }
         let old: MissionRecord = serde_json::from_value(old).unwrap();
         assert!(old.survivors.is_empty() && old.detections.is_empty());
         assert_eq!(old.written_at_s, None);
+        assert_eq!(old.mission_time_s, None);
     }
 
     fn temp_dir(name: &str) -> PathBuf {

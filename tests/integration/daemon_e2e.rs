@@ -266,6 +266,21 @@ resume = \"search\"
                 Some(2),
                 "both reports are kept"
             );
+            // The second life's clock goes on from the first's: its reports keep their
+            // ages (on a clock begun again at 0 they were made in the future).
+            let clock = |v: &serde_json::Value| v["mission_time_s"].as_f64().unwrap_or(-1.0);
+            let latest_report = r["sightings"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter_map(|s| s["sighting"]["time_s"].as_f64())
+                .fold(f64::NEG_INFINITY, f64::max);
+            assert!(
+                clock(&r) > clock(&before) && clock(&r) > latest_report,
+                "the clock began again: {} after {}, reports at up to {latest_report}",
+                clock(&r),
+                clock(&before)
+            );
             break;
         }
         if let Some(r) = daemon.record()

@@ -601,6 +601,7 @@ impl Mission {
             survivors: self.book.survivors.clone(),
             false_alarms: self.false_alarms(now),
             written_at_s: self.wall_clock_s(now),
+            mission_time_s: now.is_finite().then_some(now),
         }
     }
 

@@ -50,4 +50,8 @@ pub struct MissionRecord {
     /// by a host with no wall clock: the time down is then not counted.
     #[serde(default)]
     pub written_at_s: Option<f64>,
+    /// The mission clock when it was written: a restarted daemon's clock goes on from it (and
+    /// the time down), so the times in the record keep their meaning. Absent in older records.
+    #[serde(default)]
+    pub mission_time_s: Option<f64>,
 }

@@ -25,7 +25,13 @@ impl Mission {
     ) -> Result<Self, PlanError> {
         let mut mission = Self::new(config, auto_start)?;
         mission.resume_policy = policy;
-        let ctx = mission.context(0.0);
+        // The host's clock goes on from the record's time (the daemon's `Clock::continuing`,
+        // the simulator's world): what the record holds is placed on it from there.
+        let written = record
+            .mission_time_s
+            .filter(|t| t.is_finite() && *t >= 0.0)
+            .unwrap_or(0.0);
+        let ctx = mission.context(written);
         for s in &record.sightings {
             let at = Context {
                 uav: s.uav_at,
@@ -39,7 +45,7 @@ impl Mission {
         mission.searched = record.searched.iter().copied().collect();
         mission.searched_before_restart = mission.searched.clone();
         mission.record_area = Some(record.area_fingerprint);
-        mission.restore_detections(&record, 0.0);
+        mission.restore_detections(&record, written);
         mission.restored = Some((record, policy));
         Ok(mission)
     }

@@ -1562,7 +1562,8 @@ fn survivors_and_false_alarms_outlive_a_restart() {
     let restored = Mission::restore(config(), true, record, ResumePolicy::Search).unwrap();
     assert_eq!(restored.survivors().len(), 1);
     assert_eq!(restored.survivors()[0].position, Vec2::new(-40.0, 40.0));
-    assert_eq!(restored.false_alarms(0.0).len(), 1);
+    // The host's clock goes on from the record's time: the zone holds from there.
+    assert_eq!(restored.false_alarms(now + 4.0).len(), 1);
     assert_eq!(restored.detections().len(), 2);
 }
 
