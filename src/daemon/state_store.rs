@@ -208,6 +208,7 @@ mod tests {
             false_alarms: vec![],
             written_at_s: Some(1_800_000_000.0),
             mission_time_s: Some(312.5),
+            kept_reports: vec![],
         }
     }
 
@@ -246,6 +247,7 @@ mod tests {
             "false_alarms",
             "written_at_s",
             "mission_time_s",
+            "kept_reports",
         ] {
             old.as_object_mut().unwrap().remove(key);
         }

@@ -602,6 +602,7 @@ impl Mission {
             false_alarms: self.false_alarms(now),
             written_at_s: self.wall_clock_s(now),
             mission_time_s: now.is_finite().then_some(now),
+            kept_reports: self.kept_reports.clone(),
         }
     }
 
@@ -1363,7 +1364,7 @@ impl Mission {
                     | Phase::WaitingForVehicle
             )
         {
-            return self.keep_report(sighting, fields, out);
+            return self.keep_report(sighting, fields, now, out);
         }
         if self.knows(&sighting) {
             self.log(
@@ -1457,6 +1458,7 @@ impl Mission {
         &mut self,
         sighting: Sighting,
         fields: Vec<(&'static str, String)>,
+        now: f64,
         out: &mut Vec<Action>,
     ) -> Result<(), String> {
         let resumable = matches!(
@@ -1513,6 +1515,8 @@ impl Mission {
         out.push(Action::Status(
             "sarpilot: report kept; flown on resume".into(),
         ));
+        // In the record: a restart during the return keeps it for the resume too.
+        self.persist(now, out);
         Ok(())
     }
 

@@ -54,4 +54,8 @@ pub struct MissionRecord {
     /// the time down), so the times in the record keep their meaning. Absent in older records.
     #[serde(default)]
     pub mission_time_s: Option<f64>,
+    /// Reports that came while the drone did not search (a return, a takeover), kept for
+    /// the operator's resume. Absent in older records.
+    #[serde(default)]
+    pub kept_reports: Vec<Sighting>,
 }

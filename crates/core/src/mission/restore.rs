@@ -42,6 +42,9 @@ impl Mission {
             mission.strategy.on_sighting(&s.sighting, &at)?;
         }
         mission.sightings = record.sightings.clone();
+        // Newest last, as many as a flight keeps.
+        let kept = &record.kept_reports;
+        mission.kept_reports = kept[kept.len().saturating_sub(super::MAX_KEPT_REPORTS)..].to_vec();
         mission.searched = record.searched.iter().copied().collect();
         mission.searched_before_restart = mission.searched.clone();
         mission.record_area = Some(record.area_fingerprint);

@@ -1665,6 +1665,38 @@ fn a_report_during_a_return_is_flown_when_the_operator_resumes() {
 }
 
 #[test]
+fn a_report_kept_during_a_return_outlives_a_restart_and_is_flown_on_resume() {
+    let (mut m, now) = patrolling();
+    let now = fly(&mut m, now, 3);
+    m.handle(Event::Operator(OperatorCommand::Abort), now);
+    m.handle(Event::Vehicle(view(10.0, 10.0)), now + 1.0);
+    report_during_the_return(&mut m, sighting(60.0, -50.0, 90.0, now + 2.0), now + 2.0);
+    // The daemon dies during the return; the next one reads the record, its clock going
+    // on from the record's time, and finds the vehicle still flying home.
+    let record = m.record(now + 3.0);
+    assert_eq!(record.kept_reports.len(), 1);
+    let mut restored = Mission::restore(config(), true, record, ResumePolicy::Return).unwrap();
+    restored.handle(Event::LinkUp, now + 10.0);
+    restored.handle(Event::Vehicle(view(5.0, 5.0)), now + 10.0);
+    assert!(
+        matches!(
+            restored.phase(),
+            Phase::Returning | Phase::ReturningBySetpoints
+        ),
+        "{}",
+        restored.phase()
+    );
+    let (answer, a) = ask(&mut restored, 2, OperatorCommand::Resume, now + 11.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert_eq!(restored.phase(), Phase::Dash);
+    let to = goto(&a).expect("a target");
+    assert!(
+        to.distance(Vec2::new(60.0, -50.0)) < to.distance(Vec2::new(5.0, 5.0)),
+        "the dash goes towards the kept report: {to:?}"
+    );
+}
+
+#[test]
 fn a_stale_report_kept_during_a_return_is_not_flown_and_without_one_nothing_resumes() {
     let (mut m, now) = patrolling();
     m.handle(Event::Operator(OperatorCommand::Abort), now);
