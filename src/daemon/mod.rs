@@ -187,7 +187,7 @@ pub async fn run(config: DaemonConfig, options: RunOptions) -> Result<RunSummary
             let restored = Mission::restore(
                 mission_config.clone(),
                 config.control.auto_start,
-                record,
+                *record,
                 config.state.resume,
             );
             match restored {

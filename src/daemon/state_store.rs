@@ -18,7 +18,7 @@ pub struct StateStore {
 #[derive(Debug)]
 pub enum Loaded {
     Nothing,
-    Record(MissionRecord),
+    Record(Box<MissionRecord>),
     /// The file was unusable and now lives at `moved_to`.
     Rejected {
         reason: String,
@@ -69,7 +69,7 @@ impl StateStore {
             );
         }
         match serde_json::from_value::<MissionRecord>(value) {
-            Ok(record) => Loaded::Record(record),
+            Ok(record) => Loaded::Record(Box::new(record)),
             Err(e) => self.reject(&path, format!("invalid: {e}")),
         }
     }
@@ -294,7 +294,7 @@ mod tests {
         assert!(matches!(store.load(), Loaded::Nothing));
         store.save(&record()).unwrap();
         match store.load() {
-            Loaded::Record(r) => assert_eq!(r, record()),
+            Loaded::Record(r) => assert_eq!(*r, record()),
             other => panic!("{other:?}"),
         }
         let names: Vec<_> = fs::read_dir(&dir)
