@@ -319,7 +319,7 @@ impl Mission {
         }
         let heading = velocity * (1.0 / speed);
         let mut stop_m = speed * speed / (2.0 * accel);
-        while stop_m > 0.0 && !self.may_fly(from + heading * stop_m) {
+        while stop_m > 0.0 && !self.may_target(from + heading * stop_m) {
             stop_m -= 1.0;
         }
         let stop = from + heading * stop_m.max(0.0);
@@ -352,6 +352,13 @@ impl Mission {
             }
         }
         true
+    }
+
+    /// Inside the area and the no-fly zones' margin off: where a target may be, as every leg's
+    /// (the router keeps the margin).
+    fn may_target(&self, p: Vec2) -> bool {
+        let area = &self.flown.area;
+        area.distance_outside(p) <= 0.0 && !area.in_no_fly(p, self.config.search.no_fly_margin_m)
     }
 
     /// Inside the area (to within a turn's tolerance) and out of the no-fly zones' inner half

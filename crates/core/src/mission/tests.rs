@@ -2146,3 +2146,21 @@ fn a_report_behind_a_drone_at_speed_is_turned_to_from_a_stop_inside_the_area() {
     let (turned, _) = outside(false);
     assert!(turned > 2.0, "out by {turned:.1} m");
 }
+
+#[test]
+fn a_stop_before_a_turn_is_never_set_outside_the_area() {
+    // 10 m from the west edge at 11.3 m/s: the stop straight ahead would be 8 m beyond it.
+    let (mut m, now) = patrolling();
+    let at = Vec2::new(-90.0, -45.0);
+    let mut vehicle = crate::kinematics::PointMass::new(at, 12.0, 2.5);
+    vehicle.velocity = Vec2::new(-8.0, -8.0);
+    m.handle(Event::Vehicle(point_mass_view(&vehicle, true)), now);
+    let a = m.handle(Event::Sighting(sighting(-90.0, 90.0, 0.0, now)), now);
+    for t in a.iter().filter_map(|a| match a {
+        Action::Goto { position, .. } => Some(*position),
+        _ => None,
+    }) {
+        assert!(t.x >= -100.0 && t.y >= -100.0, "a target outside: {t:?}");
+    }
+    assert!(m.target().is_some_and(|t| t.x >= -100.0), "{a:?}");
+}
