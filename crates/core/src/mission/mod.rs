@@ -1375,16 +1375,7 @@ impl Mission {
             );
             return Err("report: repeats a known one".into());
         }
-        if let Some(survivor) = self.book.survivor_near(sighting.position) {
-            let id = survivor.id;
-            self.log(
-                out,
-                Level::Info,
-                format!("report explained by survivor {id}, found there: search goes on"),
-                fields,
-            );
-            return Err(format!("report: survivor {id} found there"));
-        }
+        self.explained_by_a_survivor(&sighting, &fields, "search goes on", out)?;
         if let Err(error) = self.strategy.on_sighting(&sighting, &ctx) {
             let mut fields = fields;
             fields.push(("REJECT_REASON", error.to_string()));
@@ -1451,6 +1442,27 @@ impl Mission {
         Ok(())
     }
 
+    /// A report of where a survivor was found: logged with what comes of it (`then`) and
+    /// refused, as the survivor explains it.
+    fn explained_by_a_survivor(
+        &mut self,
+        sighting: &Sighting,
+        fields: &[(&'static str, String)],
+        then: &str,
+        out: &mut Vec<Action>,
+    ) -> Result<(), String> {
+        let Some(id) = self.book.survivor_near(sighting.position).map(|s| s.id) else {
+            return Ok(());
+        };
+        self.log(
+            out,
+            Level::Info,
+            format!("report explained by survivor {id}, found there: {then}"),
+            fields.to_vec(),
+        );
+        Err(format!("report: survivor {id} found there"))
+    }
+
     /// A report while this drone does not search: in the air on a return, taken over or with
     /// its link lost, it is kept for the operator's resume (which plans from it); on the
     /// ground after the flight nothing would fly it.
@@ -1478,16 +1490,7 @@ impl Mission {
             );
             return Err(format!("report: not acted on ({})", self.phase));
         }
-        if let Some(survivor) = self.book.survivor_near(sighting.position) {
-            let id = survivor.id;
-            self.log(
-                out,
-                Level::Info,
-                format!("report explained by survivor {id}, found there: not kept"),
-                fields,
-            );
-            return Err(format!("report: survivor {id} found there"));
-        }
+        self.explained_by_a_survivor(&sighting, &fields, "not kept", out)?;
         let known = |k: &Sighting| same_sighting(k, &sighting);
         if self.kept_reports.iter().any(known) || self.knows(&sighting) {
             self.log(
