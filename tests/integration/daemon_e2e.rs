@@ -249,6 +249,7 @@ resume = \"search\"
     let mut second = daemon.spawn();
     let deadline = Instant::now() + Duration::from_secs(60);
     let mut seen_targets = Vec::new();
+    let mut resumed = None;
     loop {
         if let Some(r) = daemon.record()
             && r["searched"]
@@ -266,21 +267,7 @@ resume = \"search\"
                 Some(2),
                 "both reports are kept"
             );
-            // The second life's clock goes on from the first's: its reports keep their
-            // ages (on a clock begun again at 0 they were made in the future).
-            let clock = |v: &serde_json::Value| v["mission_time_s"].as_f64().unwrap_or(-1.0);
-            let latest_report = r["sightings"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .filter_map(|s| s["sighting"]["time_s"].as_f64())
-                .fold(f64::NEG_INFINITY, f64::max);
-            assert!(
-                clock(&r) > clock(&before) && clock(&r) > latest_report,
-                "the clock began again: {} after {}, reports at up to {latest_report}",
-                clock(&r),
-                clock(&before)
-            );
+            resumed = Some(r);
             break;
         }
         if let Some(r) = daemon.record()
@@ -308,6 +295,22 @@ resume = \"search\"
     let finished = wait_with_timeout(&mut second, Duration::from_secs(30));
     let log = daemon.log();
     assert!(finished, "{log}");
+    // The second life's clock goes on from the first's: its reports keep their ages (on a
+    // clock begun again at 0 they were made in the future).
+    let r = resumed.expect("the search resumed");
+    let clock = |v: &serde_json::Value| v["mission_time_s"].as_f64().unwrap_or(-1.0);
+    let latest_report = r["sightings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|s| s["sighting"]["time_s"].as_f64())
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        clock(&r) > clock(&before) && clock(&r) > latest_report,
+        "the clock began again: {} after {}, reports at up to {latest_report}",
+        clock(&r),
+        clock(&before)
+    );
     assert_logged(
         &log,
         &[
