@@ -336,6 +336,17 @@ impl PatrolBelief {
         }
     }
 
+    /// How long the slowest walkers the belief allows (its lowest speed bin) take to walk
+    /// the mean reach: by then the edge holds walkers of every speed.
+    pub(super) fn slowest_arrival_s(&self) -> f64 {
+        let slowest = self.speeds_mps[0];
+        if slowest > 0.0 && self.prior[EDGE] + self.prior[WANDER] > 0.0 {
+            self.mean_reach_m / slowest
+        } else {
+            0.0
+        }
+    }
+
     fn mean_of(&self, cells: &[usize]) -> f64 {
         if cells.is_empty() {
             return 0.0;
@@ -418,6 +429,8 @@ pub(super) struct PatrolRoute {
     /// The edge pass under way: the edge cells left to fly, in order.
     edge_pass: Vec<usize>,
     edge_next: usize,
+    /// Lane cells given since an edge pass became due, while waiting for the lane's end.
+    due_cells: usize,
 }
 
 impl PatrolRoute {
@@ -467,9 +480,21 @@ impl PatrolRoute {
                 .lanes_ahead(belief, skip_below, belief.ring.len())
                 .or(lane.map(|i| belief.mass(i)))
                 .unwrap_or(inner_mean);
-            if arrived_rate > lane_rate || held_rate > lane_rate {
-                // Around the edge from its nearest cell, then the lanes again from wherever
-                // the pass ends.
+            // Not before the slowest walkers the belief allows have had the time to get there:
+            // walkers stop at the edge and wait, so a pass then finds the fast ones as well,
+            // and one flown for the fast ones first (at about 70 s) left the slow ones to a
+            // second (at about 370 s): two passes of 2.3 km in a flight of 19.8 km, and a
+            // stranded survivor lost the end of the lap.
+            let waited = belief.updated_s - belief.started_s >= belief.slowest_arrival_s();
+            // And from the end of a lane, next to the edge, unless the lane is long: a pass
+            // begun in the middle of one flew there and back across half the area.
+            let at_edge = distance <= 1.5 * grid.cell_m()
+                || self.due_cells > grid.cols().max(grid.rows()) as usize;
+            let due = (arrived_rate > lane_rate || held_rate > lane_rate) && waited;
+            self.due_cells = if due { self.due_cells + 1 } else { 0 };
+            if due && at_edge {
+                self.due_cells = 0;
+                // Around the edge from its nearest cell, and back.
                 self.edge_pass = belief.ring[nearest..]
                     .iter()
                     .chain(&belief.ring[..nearest])
@@ -482,14 +507,13 @@ impl PatrolRoute {
             self.edge_next += 1;
             // Only the edge cells not emptied: the pass flies past the rest.
             if belief.mass(i) >= skip_below {
-                if self.edge_next >= self.edge_pass.len() {
-                    self.lanes.clear();
-                }
                 return Some(i);
             }
             if self.edge_next >= self.edge_pass.len() {
-                // The pass is over: a new lap from where it ends.
-                self.lanes.clear();
+                // The pass is over, back next to the lane's end where it began: the lap goes
+                // on from there. (A new lap laid from the pass's end turned its lanes by the
+                // cells already flown, and the drone crossed the area, 570 m, to the far end
+                // of the next lane.)
                 return self
                     .lane_candidate(grid, belief, from, skip_below)
                     .inspect(|_| {
@@ -680,7 +704,8 @@ mod tests {
         let g = grid();
         let mut b = belief([0.35, 0.2, 0.3, 0.15]);
         let mut at = Vec2::new(9.0, 300.0);
-        b.advance(400.0, &[]);
+        // After the slowest walkers' time to the edge.
+        b.advance(600.0, &[]);
         let ring_arrived = |b: &PatrolBelief| -> f64 {
             b.ring.iter().map(|&i| b.arrived_mass(i)).sum::<f64>() / b.ring.len() as f64
         };
@@ -702,16 +727,23 @@ mod tests {
             at = g.center(g.cell_at_index(i));
         }
         // The walkers still on their way arrive: the edge again, as soon as what arrived
-        // there is about what the lanes would find, not twice as much.
+        // there is about what the lanes would find, not twice as much (asked from a lane's
+        // end, where a pass may begin).
         let mut back = None;
-        for t in (1..=120).map(|k| 400.0 + 10.0 * f64::from(k)) {
+        let lane_end = Vec2::new(27.0, 300.0);
+        for t in (1..=120).map(|k| 600.0 + 10.0 * f64::from(k)) {
             b.advance(t, &[]);
             let richest_inside = b.inner.iter().map(|&i| b.mass(i)).fold(0.0, f64::max);
-            let i = route.next(&g, &b, at).unwrap();
-            if b.is_ring[i] {
+            if route
+                .clone()
+                .next(&g, &b, lane_end)
+                .is_some_and(|i| b.is_ring[i])
+            {
                 back = Some(ring_arrived(&b) / richest_inside);
                 break;
             }
+            let i = route.next(&g, &b, at).unwrap();
+            assert!(!b.is_ring[i], "the edge again at {i}, mid-lane");
             b.looked(i);
             at = g.center(g.cell_at_index(i));
         }
@@ -771,5 +803,79 @@ mod tests {
             b.looked(i);
             at = g.center(g.cell_at_index(i));
         }
+    }
+
+    #[test]
+    fn the_edge_waits_for_the_slowest_walkers_then_one_pass_finds_them_all() {
+        let g = grid();
+        let mut b = belief([0.35, 0.2, 0.3, 0.15]);
+        let at = Vec2::new(9.0, 300.0);
+        // By 300 s the fast walkers have arrived and the edge is richer than the lanes...
+        b.advance(300.0, &[]);
+        let arrived: f64 =
+            b.ring.iter().map(|&i| b.arrived_mass(i)).sum::<f64>() / b.ring.len() as f64;
+        let richest_inside = b.inner.iter().map(|&i| b.mass(i)).fold(0.0, f64::max);
+        assert!(arrived > richest_inside, "{arrived} {richest_inside}");
+        // ... but the slow ones (0.2-0.78 m/s) are mostly on their way: the lanes still,
+        // right next to the edge.
+        assert!(b.slowest_arrival_s() > 500.0, "{}", b.slowest_arrival_s());
+        let mut route = PatrolRoute::default();
+        assert!(!b.is_ring[route.next(&g, &b, at).unwrap()]);
+        // Once they have had the time, the edge.
+        b.advance(b.slowest_arrival_s() + 1.0, &[]);
+        let mut route = PatrolRoute::default();
+        assert!(b.is_ring[route.next(&g, &b, at).unwrap()]);
+        // Stranded only, nobody walks to the edge: nothing to wait for.
+        assert_eq!(belief([0.0, 0.0, 0.0, 1.0]).slowest_arrival_s(), 0.0);
+    }
+
+    #[test]
+    fn a_pass_begins_at_a_lanes_end_and_the_lap_goes_on_from_there() {
+        let g = grid();
+        let mut b = belief([0.35, 0.2, 0.3, 0.15]);
+        let mut route = PatrolRoute::default();
+        let mut at = Vec2::new(0.0, 600.0);
+        // Into the fourth lane (the first and the last run along the edge), before any pass
+        // is due.
+        for _ in 0..3 * (g.cols() as usize - 2) + 10 {
+            let i = route.next(&g, &b, at).unwrap();
+            assert!(!b.is_ring[i]);
+            b.looked(i);
+            at = g.center(g.cell_at_index(i));
+        }
+        // Due now (the walkers have arrived), with the drone in the middle of its lane: the
+        // lane is flown to its end first, every cell of it.
+        b.advance(700.0, &[]);
+        let row = g.nearest_cell(at).row;
+        let mut lane_cells = 0;
+        let first_ring = loop {
+            let i = route.next(&g, &b, at).unwrap();
+            if b.is_ring[i] {
+                break i;
+            }
+            assert_eq!(g.cell_at_index(i).row, row, "off the lane before the pass");
+            lane_cells += 1;
+            b.looked(i);
+            at = g.center(g.cell_at_index(i));
+        };
+        assert!(lane_cells >= 10, "{lane_cells}");
+        let start = g.center(g.cell_at_index(first_ring));
+        assert!(start.distance(at) <= 1.5 * g.cell_m(), "{start:?} {at:?}");
+        // The pass, then the lap again next to where the pass began, not across the area.
+        b.looked(first_ring);
+        at = start;
+        let after = loop {
+            let i = route.next(&g, &b, at).unwrap();
+            if !b.is_ring[i] {
+                break i;
+            }
+            b.looked(i);
+            at = g.center(g.cell_at_index(i));
+        };
+        let resumed = g.center(g.cell_at_index(after));
+        assert!(
+            resumed.distance(start) <= 2.5 * g.cell_m(),
+            "{resumed:?} {start:?}"
+        );
     }
 }
