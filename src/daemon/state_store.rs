@@ -18,7 +18,7 @@ pub struct StateStore {
 #[derive(Debug)]
 pub enum Loaded {
     Nothing,
-    Record(MissionRecord),
+    Record(Box<MissionRecord>),
     /// The file was unusable and now lives at `moved_to`.
     Rejected {
         reason: String,
@@ -69,7 +69,7 @@ impl StateStore {
             );
         }
         match serde_json::from_value::<MissionRecord>(value) {
-            Ok(record) => Loaded::Record(record),
+            Ok(record) => Loaded::Record(Box::new(record)),
             Err(e) => self.reject(&path, format!("invalid: {e}")),
         }
     }
@@ -207,6 +207,8 @@ mod tests {
             survivors: vec![],
             false_alarms: vec![],
             written_at_s: Some(1_800_000_000.0),
+            mission_time_s: Some(312.5),
+            kept_reports: vec![],
         }
     }
 
@@ -244,12 +246,15 @@ mod tests {
             "survivors",
             "false_alarms",
             "written_at_s",
+            "mission_time_s",
+            "kept_reports",
         ] {
             old.as_object_mut().unwrap().remove(key);
         }
         let old: MissionRecord = serde_json::from_value(old).unwrap();
         assert!(old.survivors.is_empty() && old.detections.is_empty());
         assert_eq!(old.written_at_s, None);
+        assert_eq!(old.mission_time_s, None);
     }
 
     fn temp_dir(name: &str) -> PathBuf {
@@ -289,7 +294,7 @@ mod tests {
         assert!(matches!(store.load(), Loaded::Nothing));
         store.save(&record()).unwrap();
         match store.load() {
-            Loaded::Record(r) => assert_eq!(r, record()),
+            Loaded::Record(r) => assert_eq!(*r, record()),
             other => panic!("{other:?}"),
         }
         let names: Vec<_> = fs::read_dir(&dir)

@@ -601,6 +601,8 @@ impl Mission {
             survivors: self.book.survivors.clone(),
             false_alarms: self.false_alarms(now),
             written_at_s: self.wall_clock_s(now),
+            mission_time_s: now.is_finite().then_some(now),
+            kept_reports: self.kept_reports.clone(),
         }
     }
 
@@ -1362,7 +1364,7 @@ impl Mission {
                     | Phase::WaitingForVehicle
             )
         {
-            return self.keep_report(sighting, fields, out);
+            return self.keep_report(sighting, fields, now, out);
         }
         if self.knows(&sighting) {
             self.log(
@@ -1373,16 +1375,7 @@ impl Mission {
             );
             return Err("report: repeats a known one".into());
         }
-        if let Some(survivor) = self.book.survivor_near(sighting.position) {
-            let id = survivor.id;
-            self.log(
-                out,
-                Level::Info,
-                format!("report explained by survivor {id}, found there: search goes on"),
-                fields,
-            );
-            return Err(format!("report: survivor {id} found there"));
-        }
+        self.explained_by_a_survivor(&sighting, &fields, "search goes on", out)?;
         if let Err(error) = self.strategy.on_sighting(&sighting, &ctx) {
             let mut fields = fields;
             fields.push(("REJECT_REASON", error.to_string()));
@@ -1449,6 +1442,27 @@ impl Mission {
         Ok(())
     }
 
+    /// A report of where a survivor was found: logged with what comes of it (`then`) and
+    /// refused, as the survivor explains it.
+    fn explained_by_a_survivor(
+        &mut self,
+        sighting: &Sighting,
+        fields: &[(&'static str, String)],
+        then: &str,
+        out: &mut Vec<Action>,
+    ) -> Result<(), String> {
+        let Some(id) = self.book.survivor_near(sighting.position).map(|s| s.id) else {
+            return Ok(());
+        };
+        self.log(
+            out,
+            Level::Info,
+            format!("report explained by survivor {id}, found there: {then}"),
+            fields.to_vec(),
+        );
+        Err(format!("report: survivor {id} found there"))
+    }
+
     /// A report while this drone does not search: in the air on a return, taken over or with
     /// its link lost, it is kept for the operator's resume (which plans from it); on the
     /// ground after the flight nothing would fly it.
@@ -1456,6 +1470,7 @@ impl Mission {
         &mut self,
         sighting: Sighting,
         fields: Vec<(&'static str, String)>,
+        now: f64,
         out: &mut Vec<Action>,
     ) -> Result<(), String> {
         let resumable = matches!(
@@ -1475,16 +1490,7 @@ impl Mission {
             );
             return Err(format!("report: not acted on ({})", self.phase));
         }
-        if let Some(survivor) = self.book.survivor_near(sighting.position) {
-            let id = survivor.id;
-            self.log(
-                out,
-                Level::Info,
-                format!("report explained by survivor {id}, found there: not kept"),
-                fields,
-            );
-            return Err(format!("report: survivor {id} found there"));
-        }
+        self.explained_by_a_survivor(&sighting, &fields, "not kept", out)?;
         let known = |k: &Sighting| same_sighting(k, &sighting);
         if self.kept_reports.iter().any(known) || self.knows(&sighting) {
             self.log(
@@ -1512,6 +1518,8 @@ impl Mission {
         out.push(Action::Status(
             "sarpilot: report kept; flown on resume".into(),
         ));
+        // In the record: a restart during the return keeps it for the resume too.
+        self.persist(now, out);
         Ok(())
     }
 

@@ -1562,7 +1562,8 @@ fn survivors_and_false_alarms_outlive_a_restart() {
     let restored = Mission::restore(config(), true, record, ResumePolicy::Search).unwrap();
     assert_eq!(restored.survivors().len(), 1);
     assert_eq!(restored.survivors()[0].position, Vec2::new(-40.0, 40.0));
-    assert_eq!(restored.false_alarms(0.0).len(), 1);
+    // The host's clock goes on from the record's time: the zone holds from there.
+    assert_eq!(restored.false_alarms(now + 4.0).len(), 1);
     assert_eq!(restored.detections().len(), 2);
 }
 
@@ -1661,6 +1662,38 @@ fn a_report_during_a_return_is_flown_when_the_operator_resumes() {
     assert_eq!(m.return_reason(), None);
     // It is in the record as a report planned from.
     assert_eq!(m.record(now + 5.0).sightings.len(), 1);
+}
+
+#[test]
+fn a_report_kept_during_a_return_outlives_a_restart_and_is_flown_on_resume() {
+    let (mut m, now) = patrolling();
+    let now = fly(&mut m, now, 3);
+    m.handle(Event::Operator(OperatorCommand::Abort), now);
+    m.handle(Event::Vehicle(view(10.0, 10.0)), now + 1.0);
+    report_during_the_return(&mut m, sighting(60.0, -50.0, 90.0, now + 2.0), now + 2.0);
+    // The daemon dies during the return; the next one reads the record, its clock going
+    // on from the record's time, and finds the vehicle still flying home.
+    let record = m.record(now + 3.0);
+    assert_eq!(record.kept_reports.len(), 1);
+    let mut restored = Mission::restore(config(), true, record, ResumePolicy::Return).unwrap();
+    restored.handle(Event::LinkUp, now + 10.0);
+    restored.handle(Event::Vehicle(view(5.0, 5.0)), now + 10.0);
+    assert!(
+        matches!(
+            restored.phase(),
+            Phase::Returning | Phase::ReturningBySetpoints
+        ),
+        "{}",
+        restored.phase()
+    );
+    let (answer, a) = ask(&mut restored, 2, OperatorCommand::Resume, now + 11.0);
+    assert_eq!(answer, Answer::Accepted);
+    assert_eq!(restored.phase(), Phase::Dash);
+    let to = goto(&a).expect("a target");
+    assert!(
+        to.distance(Vec2::new(60.0, -50.0)) < to.distance(Vec2::new(5.0, 5.0)),
+        "the dash goes towards the kept report: {to:?}"
+    );
 }
 
 #[test]
@@ -2112,4 +2145,22 @@ fn a_report_behind_a_drone_at_speed_is_turned_to_from_a_stop_inside_the_area() {
     // Not told the velocity, the mission turns at once, and the vehicle leaves the area.
     let (turned, _) = outside(false);
     assert!(turned > 2.0, "out by {turned:.1} m");
+}
+
+#[test]
+fn a_stop_before_a_turn_is_never_set_outside_the_area() {
+    // 10 m from the west edge at 11.3 m/s: the stop straight ahead would be 8 m beyond it.
+    let (mut m, now) = patrolling();
+    let at = Vec2::new(-90.0, -45.0);
+    let mut vehicle = crate::kinematics::PointMass::new(at, 12.0, 2.5);
+    vehicle.velocity = Vec2::new(-8.0, -8.0);
+    m.handle(Event::Vehicle(point_mass_view(&vehicle, true)), now);
+    let a = m.handle(Event::Sighting(sighting(-90.0, 90.0, 0.0, now)), now);
+    for t in a.iter().filter_map(|a| match a {
+        Action::Goto { position, .. } => Some(*position),
+        _ => None,
+    }) {
+        assert!(t.x >= -100.0 && t.y >= -100.0, "a target outside: {t:?}");
+    }
+    assert!(m.target().is_some_and(|t| t.x >= -100.0), "{a:?}");
 }
