@@ -249,7 +249,7 @@ resume = \"search\"
     let mut second = daemon.spawn();
     let deadline = Instant::now() + Duration::from_secs(60);
     let mut seen_targets = Vec::new();
-    let mut resumed = None;
+    let resumed: serde_json::Value;
     loop {
         if let Some(r) = daemon.record()
             && r["searched"]
@@ -267,7 +267,7 @@ resume = \"search\"
                 Some(2),
                 "both reports are kept"
             );
-            resumed = Some(r);
+            resumed = r;
             break;
         }
         if let Some(r) = daemon.record()
@@ -297,7 +297,7 @@ resume = \"search\"
     assert!(finished, "{log}");
     // The second life's clock goes on from the first's: its reports keep their ages (on a
     // clock begun again at 0 they were made in the future).
-    let r = resumed.expect("the search resumed");
+    let r = resumed;
     let clock = |v: &serde_json::Value| v["mission_time_s"].as_f64().unwrap_or(-1.0);
     let latest_report = r["sightings"]
         .as_array()
