@@ -346,7 +346,7 @@ impl Mission {
                 return false;
             }
             let (ahead, v) = (to - vehicle.position, vehicle.velocity);
-            let straight_at = ahead.x * v.x + ahead.y * v.y >= 0.999 * ahead.length() * v.length();
+            let straight_at = ahead.dot(v) >= 0.999 * ahead.length() * v.length();
             if ahead.length() <= s.acceptance_radius_m || straight_at {
                 return true;
             }
