@@ -12,6 +12,9 @@ use crate::planner::{Cell, Grid};
 const MIN_PART: f64 = 1e-6;
 /// How far inside the polygon, or outside a grown zone, a look point moved onto it is put.
 const LOOK_INSET_M: f64 = 0.01;
+/// How much nearer the outside a cell on the polygon's edge is looked at from: the daemon's
+/// default acceptance radius, the shift the mission gives a rectangle's edge cells.
+const EDGE_LOOK_SHIFT_M: f64 = 3.0;
 /// Samples per side of the lattice tried when no simpler look point qualifies.
 const LATTICE: usize = 6;
 
@@ -168,6 +171,33 @@ impl Masker {
         }
         let centroid = self.grid.from_grid_frame(moment * (1.0 / area));
         self.place(centroid, bounds)
+            .map(|look| self.toward_the_boundary(look, bounds))
+    }
+
+    /// A cell next to the outside of the polygon is looked at from `EDGE_LOOK_SHIFT_M` nearer
+    /// that side (both sides at a corner), as the mission does on a rectangle's edge: survivors
+    /// who walk until the boundary stop on it, and a footprint one cell wide centred on the
+    /// cell reaches it only when the vehicle is exactly there; flown past at speed within the
+    /// acceptance radius, it missed them. Not toward a no-fly zone: the look point keeps the
+    /// zone's margin.
+    fn toward_the_boundary(&self, look: Vec2, bounds: Bbox) -> Vec2 {
+        let cell = self.grid.cell_m();
+        let at = self.grid.to_grid_frame(look);
+        let mut shifted = at;
+        for (axis, step) in [(Vec2::new(1.0, 0.0), cell), (Vec2::new(0.0, 1.0), cell)] {
+            for sign in [-1.0, 1.0] {
+                let beyond = self.grid.from_grid_frame(at + axis * (sign * step));
+                if !self.obstacles.inside_inclusion(beyond) {
+                    shifted = shifted + axis * (sign * EDGE_LOOK_SHIFT_M);
+                }
+            }
+        }
+        let moved = self.grid.from_grid_frame(shifted);
+        if shifted != at && self.allowed(moved) && self.near(moved, bounds) {
+            moved
+        } else {
+            look
+        }
     }
 
     /// Allowed as a look point: inside the polygon, outside every grown zone.

@@ -65,7 +65,53 @@ fn an_l_shaped_grid_covers_the_l_only() {
     assert!(grid.is_searchable(Cell { col: 4, row: 9 }));
     for cell in grid.searchable_cells() {
         assert!(area.contains(grid.center(cell)), "{cell:?}");
-        assert_eq!(grid.center(cell), grid.geometric_center(cell));
+        // Looked at from 3 m nearer each side that is the L's boundary, as a rectangle's edge
+        // cells are: survivors stop on the boundary.
+        let outside = |dc: i64, dr: i64| {
+            let (c, r) = (i64::from(cell.col) + dc, i64::from(cell.row) + dr);
+            !(0..10).contains(&c)
+                || !(0..10).contains(&r)
+                || !grid.is_searchable(Cell {
+                    col: c as u32,
+                    row: r as u32,
+                })
+        };
+        let shift = |low: bool, high: bool| match (low, high) {
+            (true, false) => -3.0,
+            (false, true) => 3.0,
+            _ => 0.0,
+        };
+        let expected = grid.geometric_center(cell)
+            + Vec2::new(
+                shift(outside(-1, 0), outside(1, 0)),
+                shift(outside(0, -1), outside(0, 1)),
+            );
+        assert!(
+            grid.center(cell).distance(expected) < 1e-9,
+            "{cell:?} {:?} {expected:?}",
+            grid.center(cell)
+        );
+    }
+}
+
+#[test]
+fn an_edge_cell_is_looked_at_from_nearer_the_boundary_not_nearer_a_zone() {
+    // A zone hugging the L's west side at mid-height, 40 m from it.
+    let zone = Zone::Circle {
+        centre: Vec2::new(80.0, 150.0),
+        radius_m: 15.0,
+    };
+    let area = l_area(vec![zone.clone()]);
+    let grid = area.grid(20.0, 10.0).unwrap();
+    // On the south edge: 3 m south of the cell's centre, still inside.
+    let south = Cell { col: 4, row: 0 };
+    assert_eq!(grid.center(south), Vec2::new(90.0, 7.0));
+    // The south-west corner: toward both sides.
+    assert_eq!(grid.center(Cell { col: 0, row: 0 }), Vec2::new(7.0, 7.0));
+    // Next to the zone, away from any boundary: where the margin puts it, not nearer.
+    for cell in grid.searchable_cells() {
+        assert!(zone.distance(grid.center(cell)) >= 10.0 - 1e-9, "{cell:?}");
+        assert!(area.contains(grid.center(cell)), "{cell:?}");
     }
 }
 
