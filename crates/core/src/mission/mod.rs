@@ -951,6 +951,11 @@ impl Mission {
             };
             let cell = self.grid.nearest_cell(next);
             if searching && self.searched_before_restart.remove(&cell) {
+                // Looked at in the daemon's last life: a greedy strategy that has not heard
+                // of it would offer it again, and it would be flown.
+                if !split {
+                    self.strategy.on_looked(next, &ctx);
+                }
                 continue;
             }
             // A rejected detection's zone was looked at, and was empty.

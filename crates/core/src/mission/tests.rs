@@ -469,15 +469,34 @@ fn shutdown_returns_home_or_holds() {
 
 #[test]
 fn a_restart_mid_search_resumes_without_reflying_searched_cells() {
-    let (mut m, now) = patrolling();
+    // A route (weight-based) skips what the record says was searched; a greedy strategy must
+    // hear of it as looked at, or it offers the cell again.
+    for strategy in [
+        crate::planner::StrategyKind::WeightBased,
+        crate::planner::StrategyKind::MovingTarget,
+        crate::planner::StrategyKind::MovingTargetCoverage,
+    ] {
+        restart_mid_search_resumes_without_reflying(strategy);
+    }
+}
+
+fn restart_mid_search_resumes_without_reflying(strategy: crate::planner::StrategyKind) {
+    let mut config = config();
+    config.search.strategy = strategy;
+    let mut m = Mission::new(config.clone(), true).unwrap();
+    m.handle(Event::LinkUp, 0.0);
+    m.handle(Event::Vehicle(on_ground()), 0.1);
+    m.handle(Event::TookOff { altitude_m: 15.0 }, 10.0);
+    assert_eq!(m.phase(), Phase::Patrol, "{strategy:?}");
+    let now = 10.0;
     m.handle(Event::Sighting(sighting(30.0, 30.0, 45.0, now)), now);
     let now = fly(&mut m, now, 12);
     let record = m.record(now);
     let searched: BTreeSet<Cell> = m.searched_cells().clone();
-    assert!(searched.len() >= 10);
+    assert!(searched.len() >= 10, "{strategy:?}");
     let next_before = m.target();
 
-    let mut resumed = Mission::restore(config(), true, record, ResumePolicy::Search).unwrap();
+    let mut resumed = Mission::restore(config, true, record, ResumePolicy::Search).unwrap();
     resumed.handle(Event::LinkUp, now + 5.0);
     // Until the autopilot says whether it is flying, the record waits.
     let unknown = VehicleView {
@@ -508,7 +527,7 @@ fn a_restart_mid_search_resumes_without_reflying_searched_cells() {
             break;
         };
         let cell = resumed.grid().nearest_cell(target);
-        assert!(!searched.contains(&cell), "re-flew {cell:?}");
+        assert!(!searched.contains(&cell), "{strategy:?} re-flew {cell:?}");
         t += 1.0;
         resumed.handle(Event::Vehicle(view(target.x, target.y)), t);
         if resumed.phase() != Phase::Search {
