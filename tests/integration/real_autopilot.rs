@@ -430,7 +430,9 @@ async fn a_take_off_stalled_on_the_ground_on_ardupilot_is_flown_again() {
 }
 
 /// The search area is placed from home, not from the EKF origin: with the two 50 m apart,
-/// the patrol's first waypoint is a corner cell of the area around home.
+/// the patrol's first waypoint is a corner of the area around home: the corner cell of the
+/// lawn-mower's lanes, or the corner of the coverage patrol's, one cell in from the edge
+/// (the edge is its edge passes' to fly).
 async fn area_around_home(name: &str, autopilot: Autopilot) {
     let mut flight = fly(
         name,
@@ -440,7 +442,7 @@ async fn area_around_home(name: &str, autopilot: Autopilot) {
     )
     .await;
     flight.wait_for("-> patrol", Duration::from_secs(40)).await;
-    let corners = [(-81.0, -81.0), (81.0, -81.0), (-81.0, 81.0), (81.0, 81.0)];
+    let corners = [81.0, 63.0].map(|c| [(-c, -c), (c, -c), (-c, c), (c, c)]);
     let deadline = Instant::now() + Duration::from_secs(20);
     loop {
         let v = flight.sitl.vehicle().unwrap();
@@ -449,6 +451,7 @@ async fn area_around_home(name: &str, autopilot: Autopilot) {
         let (east, north) = (e - he, n - hn);
         if corners
             .iter()
+            .flatten()
             .any(|(x, y)| (east - x).hypot(north - y) < 3.0)
         {
             break;

@@ -304,7 +304,7 @@ impl Default for SearchConfig {
             height_m: 600.0,
             cell_m: 18.0,
             altitude_m: 20.0,
-            strategy: StrategyKind::WeightBased,
+            strategy: StrategyKind::MovingTargetCoverage,
             cruise_speed_mps: 12.0,
             acceptance_radius_m: 3.0,
             feed_forward: true,
