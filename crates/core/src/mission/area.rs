@@ -322,7 +322,12 @@ impl Mission {
         while stop_m > 0.0 && !self.may_target(from + heading * stop_m) {
             stop_m -= 1.0;
         }
-        let stop = from + heading * stop_m.max(0.0);
+        // Nowhere ahead to stop: the vehicle itself may be a turn's tolerance outside, and a
+        // stop there would be a target outside.
+        if stop_m <= 0.0 {
+            return None;
+        }
+        let stop = from + heading * stop_m;
         // Routed from there, or no stop at all.
         self.flown.router.route(stop, end).map(|_| stop)
     }

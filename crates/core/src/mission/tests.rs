@@ -2183,3 +2183,25 @@ fn a_stop_before_a_turn_is_never_set_outside_the_area() {
     }
     assert!(m.target().is_some_and(|t| t.x >= -100.0), "{a:?}");
 }
+
+#[test]
+fn a_drone_a_little_outside_at_speed_is_not_stopped_where_it_is() {
+    // 0.2 m beyond the west edge (within a turn's tolerance), flying on out at 11.3 m/s: no
+    // point ahead is inside, and the stop must not be the drone's own position.
+    let (mut m, now) = patrolling();
+    let mut vehicle = crate::kinematics::PointMass::new(Vec2::new(-100.2, -45.0), 12.0, 2.5);
+    vehicle.velocity = Vec2::new(-8.0, -8.0);
+    m.handle(Event::Vehicle(point_mass_view(&vehicle, true)), now);
+    let a = m.handle(Event::Sighting(sighting(-90.0, 90.0, 0.0, now)), now);
+    let targets: Vec<Vec2> = a
+        .iter()
+        .filter_map(|a| match a {
+            Action::Goto { position, .. } => Some(*position),
+            _ => None,
+        })
+        .collect();
+    assert!(!targets.is_empty(), "{a:?}");
+    for t in targets {
+        assert!(t.x >= -100.0 && t.y >= -100.0, "a target outside: {t:?}");
+    }
+}
