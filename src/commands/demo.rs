@@ -26,7 +26,8 @@ pub struct DemoArgs {
     /// The scenario whose area, vehicle and survivor the demo plays.
     #[arg(long, default_value = "paper-table-1.1-v0.6")]
     scenario: String,
-    #[arg(long, value_parser = super::strategy_parser(), default_value = "weight-based")]
+    /// The strategy flown; by default the daemon's (`[search] strategy`).
+    #[arg(long, value_parser = super::strategy_parser(), default_value = "moving-target-coverage")]
     strategy: StrategyKind,
     #[arg(long, value_parser = super::autopilot_parser(), default_value = "px4")]
     flavour: Autopilot,
@@ -653,4 +654,22 @@ fn plot(
         "--plot {}: this build has no plotting (feature `plot`)",
         path.display()
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Demo {
+        #[command(flatten)]
+        args: DemoArgs,
+    }
+
+    #[test]
+    fn the_demo_flies_the_daemons_default_strategy() {
+        let demo = Demo::try_parse_from(["demo"]).unwrap();
+        assert_eq!(demo.args.strategy, SearchConfig::default().strategy);
+    }
 }
