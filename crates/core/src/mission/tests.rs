@@ -1665,18 +1665,15 @@ fn a_report_during_a_return_is_flown_when_the_operator_resumes() {
     assert_eq!(m.phase(), Phase::Returning, "kept, not flown yet");
     // Resumed: control taken back from the autopilot's return, and the search planned from
     // the new report, not the old plan: the dash heads for it.
-    let (answer, a) = ask(&mut m, 2, OperatorCommand::Resume, now + 5.0);
-    assert_eq!(answer, Answer::Accepted);
+    let a = resume_dashes_towards(
+        &mut m,
+        Vec2::new(60.0, -50.0),
+        Vec2::new(10.0, 10.0),
+        now + 5.0,
+    );
     assert!(
         a.iter().any(|a| matches!(a, Action::TakeControl { .. })),
         "{a:?}"
-    );
-    assert_eq!(m.phase(), Phase::Dash);
-    let to = goto(&a).expect("a target");
-    let report = Vec2::new(60.0, -50.0);
-    assert!(
-        to.distance(report) < to.distance(Vec2::new(10.0, 10.0)),
-        "the dash goes towards the report: {to:?}"
     );
     assert_eq!(m.return_reason(), None);
     // It is in the record as a report planned from.
@@ -1705,14 +1702,26 @@ fn a_report_kept_during_a_return_outlives_a_restart_and_is_flown_on_resume() {
         "{}",
         restored.phase()
     );
-    let (answer, a) = ask(&mut restored, 2, OperatorCommand::Resume, now + 11.0);
+    resume_dashes_towards(
+        &mut restored,
+        Vec2::new(60.0, -50.0),
+        Vec2::new(5.0, 5.0),
+        now + 11.0,
+    );
+}
+
+/// The operator's resume (request 2) is accepted and dashes from `from` towards `report`;
+/// returns what the mission did.
+fn resume_dashes_towards(m: &mut Mission, report: Vec2, from: Vec2, now: f64) -> Vec<Action> {
+    let (answer, a) = ask(m, 2, OperatorCommand::Resume, now);
     assert_eq!(answer, Answer::Accepted);
-    assert_eq!(restored.phase(), Phase::Dash);
+    assert_eq!(m.phase(), Phase::Dash);
     let to = goto(&a).expect("a target");
     assert!(
-        to.distance(Vec2::new(60.0, -50.0)) < to.distance(Vec2::new(5.0, 5.0)),
-        "the dash goes towards the kept report: {to:?}"
+        to.distance(report) < to.distance(from),
+        "the dash goes towards the report: {to:?}"
     );
+    a
 }
 
 #[test]
@@ -1818,14 +1827,7 @@ fn a_fleet_sent_home_flies_a_fresh_ground_report_on_resume() {
     assert_eq!(m.phase(), Phase::ReturningBySetpoints);
     report_during_the_return(&mut m, sighting(60.0, -50.0, 90.0, 12.0), 12.0);
     // The report goes to the fleet too: the others may still be searching.
-    let (answer, a) = ask(&mut m, 2, OperatorCommand::Resume, 14.0);
-    assert_eq!(answer, Answer::Accepted);
-    assert_eq!(m.phase(), Phase::Dash);
-    let to = goto(&a).expect("a target");
-    assert!(
-        to.distance(Vec2::new(60.0, -50.0)) < to.distance(Vec2::new(40.0, 40.0)),
-        "{to:?}"
-    );
+    resume_dashes_towards(&mut m, Vec2::new(60.0, -50.0), Vec2::new(40.0, 40.0), 14.0);
 }
 
 #[test]
